@@ -1,0 +1,30 @@
+#include <pybind11/eigen.h>
+#include <pybind11/pybind11.h>
+
+#include "arrays.hpp"
+#include "sqgrasp/mesh.hpp"
+
+namespace py = pybind11;
+using namespace sqgrasp;
+
+void expose_mesh(py::module_& m) {
+  py::class_<MeshReport>(m, "MeshReport", "What check_mesh found about a triangle mesh.")
+      .def_readonly("finite", &MeshReport::finite)
+      .def_readonly("indices_valid", &MeshReport::indices_valid)
+      .def_readonly("closed", &MeshReport::closed)
+      .def_readonly("consistently_oriented", &MeshReport::consistently_oriented)
+      .def_readonly("degenerate_faces", &MeshReport::degenerate_faces)
+      .def_readonly("signed_volume", &MeshReport::signed_volume)
+      .def_readonly("euler_characteristic", &MeshReport::euler_characteristic)
+      .def_property_readonly("ok", &MeshReport::ok)
+      .def_property_readonly("problem", &MeshReport::problem);
+
+  m.def(
+      "check_mesh",
+      [](const Vertices& v, const Faces& f) { return check_mesh(TriangleMesh{v, f}); },
+      py::arg("vertices"), py::arg("faces"),
+      "Closedness, orientation, degeneracy and signed volume of a triangle mesh.");
+  m.def(
+      "surface_centroid", [](const Vertices& v, const Faces& f) { return surface_centroid(TriangleMesh{v, f}); },
+      py::arg("vertices"), py::arg("faces"), "Area-weighted centroid of the surface (GraspIt!'s default CoG).");
+}

@@ -1,0 +1,14 @@
+// sqgrasp._core: the thin pybind11 layer over the C++ core. One expose_*() per topic, each in its
+// own file; conversions, shape checks, GIL release and error translation only.
+#include <pybind11/pybind11.h>
+
+namespace py = pybind11;
+
+void expose_mesh(py::module_& m);
+void expose_superquadric(py::module_& m);
+
+PYBIND11_MODULE(_core, m) {
+  m.doc() = "sqgrasp C++ core: superquadrics, the Barrett hand, the grasp tester and grasp quality.";
+  expose_mesh(m);
+  expose_superquadric(m);
+}

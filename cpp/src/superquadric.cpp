@@ -1,0 +1,107 @@
+#include "sqgrasp/superquadric.hpp"
+
+#include <cmath>
+#include <sstream>
+#include <stdexcept>
+
+namespace sqgrasp {
+
+namespace {
+constexpr double kPi = 3.14159265358979323846;
+
+void require(bool ok, const char* name, double value, const char* allowed) {
+  if (ok) return;
+  std::ostringstream s;
+  s << name << " = " << value << " is out of range: allowed " << allowed;
+  throw std::invalid_argument(s.str());
+}
+}  // namespace
+
+double spow(double x, double e) {
+  if (x == 0.0) return 0.0;
+  return std::copysign(std::pow(std::abs(x), e), x);
+}
+
+Superquadric::Superquadric(double e1, double e2, const Eigen::Vector3d& a, double extent)
+    : e1_(e1), e2_(e2), a_(a), extent_(extent) {
+  // NaN fails every comparison, so these also reject NaN.
+  require(e1 > 0.0 && e1 <= 2.0, "e1", e1, "0 < e1 <= 2");
+  require(e2 > 0.0 && e2 <= 2.0, "e2", e2, "0 < e2 <= 2");
+  for (int i = 0; i < 3; ++i) {
+    const char* names[3] = {"a1", "a2", "a3"};
+    require(a[i] > 0.0 && std::isfinite(a[i]), names[i], a[i], "0 < a < inf");
+  }
+  require(extent > 0.0 && std::isfinite(extent), "extent", extent, "0 < extent < inf (mm)");
+  // max |x| on the surface is exactly a1 (|cos|^e <= 1), so the extent along axis i is 2 a_i.
+  axes_ = a * (extent / (2.0 * a.maxCoeff()));
+}
+
+Eigen::Vector3d Superquadric::surface_point(double eta, double omega) const {
+  const double ce = std::cos(eta), se = std::sin(eta), cw = std::cos(omega), sw = std::sin(omega);
+  const double c1 = spow(ce, e1_);
+  return {axes_[0] * c1 * spow(cw, e2_), axes_[1] * c1 * spow(sw, e2_), axes_[2] * spow(se, e1_)};
+}
+
+Eigen::Vector3d Superquadric::normal(double eta, double omega) const {
+  const double ce = std::cos(eta), se = std::sin(eta), cw = std::cos(omega), sw = std::sin(omega);
+  const double c1 = spow(ce, 2.0 - e1_);
+  Eigen::Vector3d n(c1 * spow(cw, 2.0 - e2_) / axes_[0], c1 * spow(sw, 2.0 - e2_) / axes_[1],
+                    spow(se, 2.0 - e1_) / axes_[2]);
+  const double len = n.norm();
+  if (!(len > 0.0) || !std::isfinite(len)) {
+    // Only reachable on the sharp edges of e = 2 shapes; the pole direction is the limit there.
+    return Eigen::Vector3d(0.0, 0.0, se >= 0.0 ? 1.0 : -1.0);
+  }
+  return n / len;
+}
+
+double Superquadric::inside_outside(const Eigen::Vector3d& x) const {
+  const double px = std::pow(std::abs(x[0] / axes_[0]), 2.0 / e2_);
+  const double py = std::pow(std::abs(x[1] / axes_[1]), 2.0 / e2_);
+  const double pz = std::pow(std::abs(x[2] / axes_[2]), 2.0 / e1_);
+  return std::pow(px + py, e2_ / e1_) + pz;
+}
+
+Eigen::Vector3d Superquadric::ray_point(const Eigen::Vector3d& u) const {
+  if (!u.allFinite() || u.squaredNorm() == 0.0) {
+    throw std::invalid_argument("u must be a finite, non-zero direction");
+  }
+  // Work with the unit direction so that F(u) stays well scaled.
+  const Eigen::Vector3d d = u.normalized();
+  const double f = inside_outside(d);
+  return d * std::pow(f, -e1_ / 2.0);
+}
+
+TriangleMesh Superquadric::mesh(int resolution) const {
+  if (resolution < 4) {
+    throw std::invalid_argument("resolution = " + std::to_string(resolution) + " is out of range: allowed resolution >= 4 (3 gives a flat, zero-volume mesh)");
+  }
+  const int n = resolution;
+  const int cols = n - 1;  // omega = pi merges into omega = -pi
+  const int rings = n - 2;  // the two pole rows become one vertex each
+  TriangleMesh m;
+  m.vertices.resize(2 + rings * cols, 3);
+  m.faces.resize(2 * cols * (rings - 1) + 2 * cols, 3);
+  auto eta_at = [&](int i) { return -kPi / 2 + kPi * i / (n - 1); };
+  auto omega_at = [&](int j) { return -kPi + 2 * kPi * j / (n - 1); };
+  m.vertices.row(0) = surface_point(-kPi / 2, -kPi);
+  for (int i = 1; i <= rings; ++i)
+    for (int j = 0; j < cols; ++j) m.vertices.row(1 + (i - 1) * cols + j) = surface_point(eta_at(i), omega_at(j));
+  const int north = 1 + rings * cols;
+  m.vertices.row(north) = surface_point(kPi / 2, -kPi);
+  auto vid = [&](int ring, int j) { return 1 + ring * cols + (j % cols); };
+  int f = 0;
+  // Orientation: omega increases counter-clockwise seen from +z, eta increases upward, so
+  // (ring, j) -> (ring, j+1) -> (ring+1, j) runs counter-clockwise seen from outside.
+  for (int j = 0; j < cols; ++j) m.faces.row(f++) << 0, vid(0, j + 1), vid(0, j);
+  for (int r = 0; r + 1 < rings; ++r) {
+    for (int j = 0; j < cols; ++j) {
+      m.faces.row(f++) << vid(r, j), vid(r, j + 1), vid(r + 1, j + 1);
+      m.faces.row(f++) << vid(r, j), vid(r + 1, j + 1), vid(r + 1, j);
+    }
+  }
+  for (int j = 0; j < cols; ++j) m.faces.row(f++) << vid(rings - 1, j), vid(rings - 1, j + 1), north;
+  return m;
+}
+
+}  // namespace sqgrasp

@@ -1,0 +1,88 @@
+"""Superquadric objects (the paper's eq. (1)) and the paper's shape sets.
+
+Every method is vectorised over numpy arrays and works in the scaled object frame, in mm.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from . import _core
+from ._validate import finite_array, integer, real
+from .mesh import Mesh
+
+
+class Superquadric:
+    """The superellipsoid of eq. (1) with 0 < e1, e2 <= 2 and axis lengths `a` > 0, scaled uniformly so
+    that its largest extent is `extent` mm (the paper: a 180 mm cube) and centred at the origin."""
+
+    def __init__(self, e1: float, e2: float, a: Any = (1.0, 1.0, 1.0), extent: float = 180.0) -> None:
+        e1 = real("e1", e1, low=0.0, high=2.0, low_open=True)
+        e2 = real("e2", e2, low=0.0, high=2.0, low_open=True)
+        av = finite_array("a", a, shape=(3,))
+        for i, ai in enumerate(av):
+            real(f"a{i + 1}", ai, low=0.0, low_open=True)
+        extent = real("extent", extent, low=0.0, low_open=True)
+        self._core = _core.Superquadric(e1, e2, av, extent)
+
+    e1 = property(lambda self: self._core.e1, doc="Roundness exponent of the latitude curve.")
+    e2 = property(lambda self: self._core.e2, doc="Roundness exponent of the longitude curve.")
+    a = property(lambda self: np.asarray(self._core.a), doc="Axis lengths as given (unscaled).")
+    semi_axes = property(lambda self: np.asarray(self._core.semi_axes), doc="Scaled semi-axes, mm.")
+    extent = property(lambda self: self._core.extent, doc="Largest extent, mm.")
+
+    def __repr__(self) -> str:
+        return f"Superquadric(e1={self.e1:g}, e2={self.e2:g}, a={tuple(self.a.tolist())}, extent={self.extent:g})"
+
+    def _angles(self, eta: Any, omega: Any) -> tuple[NDArray[np.float64], NDArray[np.float64], tuple[int, ...]]:
+        e = finite_array("eta", eta)
+        w = finite_array("omega", omega)
+        try:
+            e, w = np.broadcast_arrays(e, w)
+        except ValueError:
+            raise ValueError(f"eta and omega must broadcast together, got shapes {e.shape} and {w.shape}") from None
+        return np.ascontiguousarray(e.ravel()), np.ascontiguousarray(w.ravel()), e.shape
+
+    def surface_point(self, eta: Any, omega: Any) -> NDArray[np.float64]:
+        """r(eta, omega) of eq. (1), shape broadcast(eta, omega).shape + (3,), mm."""
+        e, w, shape = self._angles(eta, omega)
+        return self._core.surface_points(e, w).reshape(shape + (3,))
+
+    def normal(self, eta: Any, omega: Any) -> NDArray[np.float64]:
+        """Unit outward normal at r(eta, omega), shape broadcast(eta, omega).shape + (3,)."""
+        e, w, shape = self._angles(eta, omega)
+        return self._core.normals(e, w).reshape(shape + (3,))
+
+    def inside_outside(self, points: Any) -> NDArray[np.float64]:
+        """F(x) of design.md for points (..., 3): < 1 inside, 1 on the surface, > 1 outside."""
+        p = finite_array("points", points)
+        if p.ndim == 0 or p.shape[-1] != 3:
+            raise ValueError(f"points must have shape (..., 3), got {p.shape}")
+        return self._core.inside_outside(p.reshape(-1, 3)).reshape(p.shape[:-1])
+
+    def ray_point(self, u: Any) -> NDArray[np.float64]:
+        """The surface point in the direction u (..., 3) from the centre (u need not be unit)."""
+        d = finite_array("u", u)
+        if d.ndim == 0 or d.shape[-1] != 3:
+            raise ValueError(f"u must have shape (..., 3), got {d.shape}")
+        flat = d.reshape(-1, 3)
+        zero = ~np.any(flat != 0.0, axis=1)
+        if np.any(zero):
+            raise ValueError(f"u must be non-zero, got a zero vector at index {int(np.argmax(zero))}")
+        return self._core.ray_points(flat).reshape(d.shape)
+
+    def mesh(self, resolution: int = 25) -> Mesh:
+        """The paper's tessellation: a resolution x resolution (eta, omega) grid, poles and seam merged;
+        closed and outward (554 vertices, 1,104 triangles at 25)."""
+        resolution = integer("resolution", resolution, low=4, high=4096)
+        v, f = self._core.mesh(resolution)
+        return Mesh(v, f)
+
+
+def paper_training_set() -> list[tuple[float, float]]:
+    """The paper's nine training shapes: (e1, e2) with e1 and e2 each in {0.3, 1.0, 1.7}."""
+    values = (0.3, 1.0, 1.7)
+    return [(e1, e2) for e1 in values for e2 in values]

@@ -1,0 +1,17 @@
+find_package(GTest QUIET)
+if(NOT TARGET GTest::gtest_main)
+  message(FATAL_ERROR "sqgrasp's C++ tests need GoogleTest: apt-get install libgtest-dev (or configure with -DSQGRASP_BUILD_TESTS=OFF)")
+endif()
+include(GoogleTest)
+# One executable per test file, so a crash in one unit cannot hide the others.
+file(GLOB SQGRASP_TEST_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/test_*.cpp)
+foreach(src ${SQGRASP_TEST_SOURCES})
+  get_filename_component(name ${src} NAME_WE)
+  add_executable(${name} ${src})
+  target_link_libraries(${name} PRIVATE sqgrasp_core fcl GTest::gtest_main)
+  target_compile_definitions(${name} PRIVATE
+    SQGRASP_SHARED_DIR="${PROJECT_SOURCE_DIR}/../shared"
+    SQGRASP_HANDS_DIR="${PROJECT_SOURCE_DIR}/python/sqgrasp/data/hands"
+    SQGRASP_TEST_DATA_DIR="${CMAKE_CURRENT_SOURCE_DIR}/data")
+  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60)
+endforeach()

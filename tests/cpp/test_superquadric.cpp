@@ -1,0 +1,143 @@
+// Superquadric geometry against analytic facts and GraspIt!'s own copy of the paper mesh.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <fstream>
+#include <string>
+#include <vector>
+
+#include "sqgrasp/superquadric.hpp"
+
+using namespace sqgrasp;
+
+namespace {
+constexpr double kPi = 3.14159265358979323846;
+const std::vector<std::pair<double, double>> kShapes = {
+    {0.3, 0.3}, {0.3, 1.0}, {1.0, 0.3}, {1.0, 1.0}, {1.7, 1.7}, {0.3, 1.7}, {1.7, 0.3}, {1.0, 0.2}, {2.0, 2.0}, {0.1, 0.5}};
+
+Superquadric shape(double e1, double e2) { return Superquadric(e1, e2, Eigen::Vector3d(1.0, 0.8, 1.3), 180.0); }
+}  // namespace
+
+TEST(Superquadric, SurfacePointsSatisfyInsideOutside) {
+  for (auto [e1, e2] : kShapes) {
+    const Superquadric s = shape(e1, e2);
+    for (int i = 0; i <= 40; ++i) {
+      for (int j = 0; j <= 80; ++j) {
+        const double eta = -kPi / 2 + kPi * i / 40, omega = -kPi + 2 * kPi * j / 80;
+        const Eigen::Vector3d p = s.surface_point(eta, omega);
+        // Points at the poles/axes have F computed from exact zeros; elsewhere F = 1 to rounding.
+        EXPECT_NEAR(s.inside_outside(p), 1.0, 1e-9) << e1 << " " << e2 << " " << eta << " " << omega;
+      }
+    }
+  }
+}
+
+TEST(Superquadric, NormalsAreUnitAndOrthogonalToTangents) {
+  for (auto [e1, e2] : kShapes) {
+    if (e1 >= 2.0 || e2 >= 2.0) continue;  // e = 2 has sharp edges: normals are not smooth there
+    const Superquadric s = shape(e1, e2);
+    const double h = 1e-6;
+    for (int i = 1; i < 20; ++i) {
+      for (int j = 0; j < 40; ++j) {
+        const double eta = -kPi / 2 + kPi * i / 20 + 0.013, omega = -kPi + 2 * kPi * j / 40 + 0.021;
+        const Eigen::Vector3d n = s.normal(eta, omega);
+        EXPECT_NEAR(n.norm(), 1.0, 1e-12);
+        const Eigen::Vector3d te = (s.surface_point(eta + h, omega) - s.surface_point(eta - h, omega)) / (2 * h);
+        const Eigen::Vector3d tw = (s.surface_point(eta, omega + h) - s.surface_point(eta, omega - h)) / (2 * h);
+        if (te.norm() > 1e-3) EXPECT_NEAR(n.dot(te.normalized()), 0.0, 1e-5) << e1 << " " << e2;
+        if (tw.norm() > 1e-3) EXPECT_NEAR(n.dot(tw.normalized()), 0.0, 1e-5) << e1 << " " << e2;
+        // Outward: a small step along n leaves the solid.
+        EXPECT_GT(s.inside_outside(s.surface_point(eta, omega) + 1e-3 * n), 1.0);
+      }
+    }
+  }
+}
+
+TEST(Superquadric, RayPointLandsOnTheSurfaceAlongTheRay) {
+  for (auto [e1, e2] : kShapes) {
+    const Superquadric s = shape(e1, e2);
+    for (int k = 0; k < 200; ++k) {
+      const Eigen::Vector3d u(std::sin(0.7 * k + 0.1), std::cos(1.3 * k), std::sin(0.37 * k - 0.2));
+      const Eigen::Vector3d p = s.ray_point(3.0 * u);
+      EXPECT_NEAR(s.inside_outside(p), 1.0, 1e-9);
+      EXPECT_NEAR(p.normalized().dot(u.normalized()), 1.0, 1e-12);
+    }
+  }
+  EXPECT_THROW(shape(1.0, 1.0).ray_point(Eigen::Vector3d::Zero()), std::invalid_argument);
+}
+
+TEST(Superquadric, SphereIsTheNinetyMillimetreSphere) {
+  const Superquadric s(1.0, 1.0);
+  for (int k = 0; k < 100; ++k) {
+    const double eta = -1.5 + 0.03 * k, omega = -3.1 + 0.062 * k;
+    const Eigen::Vector3d p = s.surface_point(eta, omega);
+    EXPECT_NEAR(p.norm(), 90.0, 1e-9);
+    EXPECT_NEAR(s.normal(eta, omega).dot(p / 90.0), 1.0, 1e-12);
+  }
+}
+
+TEST(Superquadric, PaperMeshIsClosedOutwardAndSized) {
+  for (auto [e1, e2] : kShapes) {
+    const Superquadric s = shape(e1, e2);
+    const TriangleMesh m = s.mesh(25);
+    EXPECT_EQ(m.vertices.rows(), 554);
+    EXPECT_EQ(m.faces.rows(), 1104);
+    const MeshReport r = check_mesh(m);
+    EXPECT_TRUE(r.ok()) << r.problem();
+    EXPECT_EQ(r.euler_characteristic, 2);
+    EXPECT_GT(r.signed_volume, 0.0);
+    const Eigen::Vector3d ext = m.vertices.colwise().maxCoeff() - m.vertices.colwise().minCoeff();
+    EXPECT_NEAR(ext.maxCoeff(), 180.0, 1e-9);
+    for (Eigen::Index i = 0; i < m.vertices.rows(); ++i)
+      EXPECT_NEAR(s.inside_outside(m.vertices.row(i).transpose()), 1.0, 1e-9);
+  }
+}
+
+TEST(Superquadric, OtherResolutionsStayClosed) {
+  for (int n : {4, 5, 7, 50}) {
+    const TriangleMesh m = Superquadric(0.6, 1.4).mesh(n);
+    EXPECT_EQ(m.vertices.rows(), 2 + (n - 2) * (n - 1));
+    const MeshReport r = check_mesh(m);
+    EXPECT_TRUE(r.ok()) << n << ": " << r.problem();
+    EXPECT_EQ(r.euler_characteristic, 2);
+  }
+}
+
+TEST(Superquadric, MeshEqualsGraspItsCopyOfThePaperMesh) {
+  // The oracle's .off files are the meshes GraspIt! loaded (same grid, merged poles and seam).
+  for (const char* name : {"se_e1_1.0_e2_1.0", "se_e1_1.0_e2_0.3"}) {
+    std::ifstream in(std::string(SQGRASP_SHARED_DIR) + "/reference/graspit-oracle/" + name + ".off");
+    ASSERT_TRUE(in.good()) << name;
+    std::string magic;
+    int nv, nf, ne;
+    in >> magic >> nv >> nf >> ne;
+    const double e2 = std::string(name).find("0.3") != std::string::npos ? 0.3 : 1.0;
+    const TriangleMesh m = Superquadric(1.0, e2).mesh(25);
+    ASSERT_EQ(nv, m.vertices.rows());
+    ASSERT_EQ(nf, m.faces.rows());
+    for (int i = 0; i < nv; ++i) {
+      double x, y, z;
+      in >> x >> y >> z;
+      EXPECT_NEAR(x, m.vertices(i, 0), 1e-6);
+      EXPECT_NEAR(y, m.vertices(i, 1), 1e-6);
+      EXPECT_NEAR(z, m.vertices(i, 2), 1e-6);
+    }
+    for (int f = 0; f < nf; ++f) {
+      int k, a, b, c;
+      in >> k >> a >> b >> c;
+      EXPECT_EQ(a, m.faces(f, 0));
+      EXPECT_EQ(b, m.faces(f, 1));
+      EXPECT_EQ(c, m.faces(f, 2));
+    }
+  }
+}
+
+TEST(Superquadric, RejectsOutOfRangeParameters) {
+  EXPECT_THROW(Superquadric(0.0, 1.0), std::invalid_argument);
+  EXPECT_THROW(Superquadric(2.1, 1.0), std::invalid_argument);
+  EXPECT_THROW(Superquadric(1.0, std::nan("")), std::invalid_argument);
+  EXPECT_THROW(Superquadric(1.0, 1.0, Eigen::Vector3d(1, -1, 1)), std::invalid_argument);
+  EXPECT_THROW(Superquadric(1.0, 1.0, Eigen::Vector3d::Ones(), INFINITY), std::invalid_argument);
+  EXPECT_THROW(Superquadric(1.0, 1.0).mesh(2), std::invalid_argument);
+  EXPECT_THROW(Superquadric(1.0, 1.0).mesh(3), std::invalid_argument);
+}
