@@ -1,0 +1,135 @@
+/// \file hand.hpp
+/// \brief A serial-chain robot hand read from a hand file: kinematics, DOF coupling, breakaway,
+/// link geometry, materials and self-collision rules. Nothing here is Barrett-specific.
+///
+/// Model/state split (Pinocchio's Model/Data): HandModel is immutable after loading and shared
+/// read-only by any number of threads; HandState is the small per-grasp mutable part.
+#pragma once
+
+#include "sqgrasp/materials.hpp"
+#include "sqgrasp/mesh.hpp"
+
+#include <Eigen/Core>
+#include <Eigen/Geometry>
+
+#include <string>
+#include <utility>
+#include <vector>
+
+namespace sqgrasp {
+
+enum class DofType { Rigid, Breakaway };
+
+/// \brief A motor: drives one or more joints through coupling ratios.
+struct DofModel {
+  std::string name;
+  DofType type = DofType::Rigid;
+  double min = 0.0, max = 0.0;  ///< rad; the tightest of the file's DOF limits and joint limits / ratio
+  /// Closing speed relative to the other DOFs (GraspIt!'s defaultVelocity): the fingers 1, the spread
+  /// 0 (held while closing).
+  double close_velocity = 0.0;
+};
+
+/// \brief A revolute joint with standard DH parameters: Rz(theta) Tz(d) Tx(a) Rx(alpha),
+/// theta = ratio * q_dof + theta_offset; q (without the offset) is limited to [min, max].
+struct JointModel {
+  int dof = 0;
+  double ratio = 1.0;
+  double theta_offset = 0.0, d = 0.0, a = 0.0, alpha = 0.0;  ///< rad and mm
+  double min = 0.0, max = 0.0;                               ///< rad
+  int chain = 0;  ///< chain it belongs to
+};
+
+/// \brief A rigid body of the hand: the palm (chain -1) or the link after one joint of a chain.
+struct BodyModel {
+  std::string name;   ///< e.g. "palm", "finger1_proximal"
+  int chain = -1;     ///< -1 for the palm
+  int joint = -1;     ///< index into HandModel::joints of the joint this link follows (-1 for the palm)
+  Material material = Material::Plastic;
+  TriangleMesh mesh;  ///< in the body frame (for a link: origin at its distal joint, along -x)
+};
+
+/// \brief A kinematic chain (finger): a base transform in the palm frame and its joints in order.
+struct ChainModel {
+  std::string name;
+  Eigen::Isometry3d base = Eigen::Isometry3d::Identity();
+  std::vector<int> joints;  ///< indices into HandModel::joints, from the base outward
+  std::vector<int> bodies;  ///< body after each joint (same length as joints)
+};
+
+/// \brief Per-grasp mutable kinematic state.
+struct HandState {
+  Eigen::VectorXd dofs;         ///< DOF values, rad
+  Eigen::VectorXd joints;       ///< joint values q, rad (without theta offsets)
+  std::vector<char> stopped;    ///< per joint: stopped in the closing (positive) direction
+  std::vector<char> breakaway;  ///< per joint: left behind by its still-moving DOF
+};
+
+class HandModel {
+ public:
+  /// \brief Reads a hand file (JSON). Geometry is generated from the primitives it lists.
+  /// \throws std::invalid_argument naming the field on a missing field, a wrong type, a DOF that no
+  /// joint follows, min > max, an unknown material, ...
+  static HandModel load(const std::string& path);
+  /// \brief Same, from the file's text.
+  static HandModel from_json_text(const std::string& text, const std::string& source = "<string>");
+  /// \brief The Barrett hand file shipped with sqgrasp (looked up in the source tree, then the install).
+  static HandModel barrett();
+  /// \brief Where the shipped hand files live (for tests and tools).
+  static std::string default_hands_dir();
+
+  const std::string& name() const { return name_; }
+  const std::vector<DofModel>& dofs() const { return dofs_; }
+  const std::vector<JointModel>& joints() const { return joints_; }
+  const std::vector<BodyModel>& bodies() const { return bodies_; }  ///< body 0 is the palm
+  const std::vector<ChainModel>& chains() const { return chains_; }
+  /// Approach direction in the palm frame (unit; the Barrett: +z, from the palm face centre).
+  const Eigen::Vector3d& approach_direction() const { return approach_; }
+  /// Pairs of bodies (i < j) whose collisions count; all other pairs are ignored.
+  const std::vector<std::pair<int, int>>& self_collision_pairs() const { return self_pairs_; }
+  bool collides(int body_a, int body_b) const;
+
+  int num_dofs() const { return static_cast<int>(dofs_.size()); }
+  int num_joints() const { return static_cast<int>(joints_.size()); }
+  int num_bodies() const { return static_cast<int>(bodies_.size()); }
+
+  /// \brief A state with the given DOF values (clamped to the DOF limits), joints rigidly coupled,
+  /// nothing stopped. \throws std::invalid_argument on a wrong size or non-finite value.
+  HandState initial_state(const Eigen::VectorXd& dof_values) const;
+
+  /// \brief The joint values the state reaches when its DOFs move to `dof_values` in the closing
+  /// direction: a joint not stopped follows ratio * q_dof (clamped to its joint limits); a stopped
+  /// joint keeps its value. Pure: the state is not changed.
+  void joints_for(const HandState& state, const Eigen::VectorXd& dof_values, Eigen::VectorXd& joints) const;
+
+  /// \brief Moves the state's DOFs to `dof_values` (clamped to limits) with joints_for, and records
+  /// breakaway: a joint whose value falls behind ratio * q_dof by more than 1e-5 rad is in breakaway.
+  void advance(HandState& state, const Eigen::VectorXd& dof_values) const;
+
+  /// \brief A body touched something: every joint from that body's joint back to its chain base is
+  /// stopped (GraspIt!'s stopJointsFromLink). The palm stops nothing.
+  void stop_from_body(HandState& state, int body) const;
+
+  /// \brief True when DOF `dof` can still close: some joint it drives is neither stopped nor at its
+  /// limit, and the DOF is below its max.
+  bool dof_can_close(const HandState& state, int dof) const;
+
+  /// \brief World pose of every body (palm first) for a palm pose and joint values.
+  void body_poses(const Eigen::Isometry3d& palm_pose, const Eigen::VectorXd& joints,
+                  std::vector<Eigen::Isometry3d>& poses) const;
+
+ private:
+  std::string name_;
+  std::vector<DofModel> dofs_;
+  std::vector<JointModel> joints_;
+  std::vector<BodyModel> bodies_;
+  std::vector<ChainModel> chains_;
+  Eigen::Vector3d approach_ = Eigen::Vector3d::UnitZ();
+  std::vector<std::pair<int, int>> self_pairs_;
+  std::vector<char> collide_matrix_;  // num_bodies^2
+};
+
+/// \brief Standard DH transform Rz(theta) Tz(d) Tx(a) Rx(alpha).
+Eigen::Isometry3d dh_transform(double theta, double d, double a, double alpha);
+
+}  // namespace sqgrasp
