@@ -46,7 +46,10 @@ struct BodyModel {
   int chain = -1;     ///< -1 for the palm
   int joint = -1;     ///< index into HandModel::joints of the joint this link follows (-1 for the palm)
   Material material = Material::Plastic;
-  TriangleMesh mesh;  ///< in the body frame (for a link: origin at its distal joint, along -x)
+  /// Closed, outward, convex pieces in the body frame (for a link: origin at its distal joint, the
+  /// link along -x). Convex pieces let the tester use exact convex distance queries.
+  std::vector<TriangleMesh> parts;
+  TriangleMesh mesh;  ///< all parts in one mesh (the union the user sees and the collision checks use)
 };
 
 /// \brief A kinematic chain (finger): a base transform in the palm frame and its joints in order.
