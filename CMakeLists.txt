@@ -27,13 +27,14 @@ if(SQGRASP_SANITIZE)
 endif()
 
 # The core library: every implementation file in cpp/src, one concept each.
-file(GLOB SQGRASP_CORE_SOURCES CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/cpp/src/*.cpp)
+file(GLOB_RECURSE SQGRASP_CORE_SOURCES CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/cpp/src/*.cpp)
 add_library(sqgrasp_core STATIC ${SQGRASP_CORE_SOURCES})
 add_library(sqgrasp::core ALIAS sqgrasp_core)
 set_target_properties(sqgrasp_core PROPERTIES EXPORT_NAME core OUTPUT_NAME sqgrasp)
 target_include_directories(sqgrasp_core PUBLIC
   $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}/cpp/include>
   $<INSTALL_INTERFACE:include>)
+target_include_directories(sqgrasp_core PRIVATE ${PROJECT_SOURCE_DIR}/cpp/src)
 target_compile_options(sqgrasp_core PRIVATE -Wall -Wextra)
 target_link_libraries(sqgrasp_core
   PUBLIC Eigen3::Eigen

@@ -1,0 +1,477 @@
+#include "sqgrasp/grasp_tester.hpp"
+
+#include <algorithm>
+#include <atomic>
+#include <chrono>
+#include <cmath>
+#include <limits>
+#include <stdexcept>
+#include <thread>
+
+#include "detail/contact_patch.hpp"
+#include "detail/fcl_geometry.hpp"
+#include "detail/proximity.hpp"
+
+namespace sqgrasp {
+
+const char* status_name(GraspStatus s) {
+  switch (s) {
+    case GraspStatus::Ok: return "ok";
+    case GraspStatus::NoContact: return "no_contact";
+    case GraspStatus::StartInCollision: return "start_in_collision";
+    case GraspStatus::InvalidInput: return "invalid_input";
+    case GraspStatus::StepLimit: return "step_limit";
+  }
+  return "unknown";
+}
+
+Eigen::Isometry3d palm_pose_on_surface(const Eigen::Vector3d& point, const Eigen::Vector3d& normal, double roll,
+                                       double standoff) {
+  const Eigen::Vector3d z = -normal.normalized();
+  Eigen::Vector3d y0 = Eigen::Vector3d::UnitZ() - z.z() * z;
+  if (y0.norm() < 1e-9) y0 = Eigen::Vector3d::UnitX() - z.x() * z;  // at a pole
+  y0.normalize();
+  const Eigen::Vector3d y = std::cos(roll) * y0 + std::sin(roll) * z.cross(y0);
+  Eigen::Matrix3d r;
+  r.col(0) = y.cross(z);
+  r.col(1) = y;
+  r.col(2) = z;
+  Eigen::Isometry3d pose = Eigen::Isometry3d::Identity();
+  pose.linear() = r;
+  pose.translation() = point + standoff * normal.normalized();
+  return pose;
+}
+
+// What the tester precomputes about each hand body.
+struct BodyGeometry {
+  std::shared_ptr<detail::Bvh> bvh;
+  Eigen::Matrix<double, Eigen::Dynamic, 3, Eigen::RowMajor> vertices;  // body frame
+  Faces faces;
+  double radius = 0;  // max vertex distance from the body frame origin
+  // Upper bounds of a vertex's distance from each joint axis up the chain: (joint, radius) pairs.
+  std::vector<std::pair<int, double>> lever;
+};
+
+struct GraspTester::Impl {
+  std::vector<BodyGeometry> bodies;
+  std::vector<std::pair<int, int>> self_pairs;
+  int spread_dof = -1;
+};
+
+GraspTester::GraspTester(std::shared_ptr<const HandModel> hand, std::shared_ptr<const GraspObject> object,
+                         TesterOptions options)
+    : hand_(std::move(hand)), object_(std::move(object)), options_(options), impl_(std::make_unique<Impl>()) {
+  if (!hand_) throw std::invalid_argument("hand must not be null");
+  if (!object_) throw std::invalid_argument("object must not be null");
+  if (!(options_.contact_threshold > 0.0) || !std::isfinite(options_.contact_threshold))
+    throw std::invalid_argument("contact_threshold must be a positive finite distance (mm)");
+  if (!(options_.start_distance >= 0.0) || !std::isfinite(options_.start_distance))
+    throw std::invalid_argument("start_distance must be >= 0 and finite (mm)");
+  if (!(options_.backoff_step > 0.0) || !(options_.max_backoff >= 0.0) || !std::isfinite(options_.max_backoff))
+    throw std::invalid_argument("backoff_step must be > 0 and max_backoff >= 0 (mm)");
+  if (options_.cone_edges < 3) throw std::invalid_argument("cone_edges must be >= 3");
+  if (hand_->num_bodies() > 64) throw std::invalid_argument("hands with more than 64 bodies are not supported");
+
+  const auto& joints = hand_->joints();
+  for (int b = 0; b < hand_->num_bodies(); ++b) {
+    const BodyModel& body = hand_->bodies()[b];
+    BodyGeometry g;
+    g.bvh = detail::make_bvh(body.mesh);
+    g.vertices = body.mesh.vertices;
+    g.faces = body.mesh.faces;
+    for (Eigen::Index i = 0; i < g.vertices.rows(); ++i) g.radius = std::max(g.radius, g.vertices.row(i).norm());
+    if (body.chain >= 0) {
+      // A vertex of a body after joint k, seen from the origin of the frame joint k turns in, is at
+      // a fixed distance rho (the turn is about an axis through that origin). Joints further up add
+      // the constant origin-to-origin offsets sqrt(d^2 + a^2) of the joints in between.
+      const ChainModel& chain = hand_->chains()[body.chain];
+      const int idx = static_cast<int>(std::find(chain.joints.begin(), chain.joints.end(), body.joint) - chain.joints.begin());
+      const JointModel& jk = joints[body.joint];
+      const Eigen::Isometry3d fixed = dh_transform(0.0, jk.d, jk.a, jk.alpha);
+      double rho = 0;
+      for (Eigen::Index i = 0; i < g.vertices.rows(); ++i)
+        rho = std::max(rho, (fixed * Eigen::Vector3d(g.vertices.row(i).transpose())).norm());
+      double lever = rho;
+      for (int m = idx; m >= 0; --m) {
+        g.lever.emplace_back(chain.joints[m], lever);
+        if (m > 0) {
+          const JointModel& jm = joints[chain.joints[m - 1]];
+          lever += std::hypot(jm.d, jm.a);
+        }
+      }
+    }
+    impl_->bodies.push_back(std::move(g));
+  }
+  impl_->self_pairs = hand_->self_collision_pairs();
+  for (int d = 0; d < hand_->num_dofs(); ++d)
+    if (hand_->dofs()[d].name == "spread") impl_->spread_dof = d;
+  mu_.resize(hand_->num_bodies());
+  for (int b = 0; b < hand_->num_bodies(); ++b) mu_[b] = static_friction(hand_->bodies()[b].material, object_->material());
+}
+
+GraspTester::~GraspTester() = default;
+
+namespace {
+
+using Clock = std::chrono::steady_clock;
+double seconds_since(Clock::time_point t0) { return std::chrono::duration<double>(Clock::now() - t0).count(); }
+
+// A distance measured at sweep parameter s with motion bound `bound` (mm per unit of s): until it is
+// measured again, the gap is at least d - bound * (s_now - s).
+struct CachedGap {
+  double d = -1, s = 0, bound = 0;
+  bool valid = false;
+  double lower_bound(double s_now) const { return valid ? d - bound * (s_now - s) : -1.0; }
+};
+
+bool point_in_convex_body(const Eigen::Vector3d& p, const BodyGeometry& g, const Eigen::Isometry3d& pose) {
+  // Only used as a start-state containment test; the body's union of convex parts is tested as one
+  // solid through its winding number, which is exact for any closed mesh.
+  const Eigen::Vector3d q = pose.inverse() * p;
+  if (q.norm() > g.radius) return false;
+  double omega = 0.0;
+  for (Eigen::Index f = 0; f < g.faces.rows(); ++f) {
+    const Eigen::Vector3d a = g.vertices.row(g.faces(f, 0)).transpose() - q;
+    const Eigen::Vector3d b = g.vertices.row(g.faces(f, 1)).transpose() - q;
+    const Eigen::Vector3d c = g.vertices.row(g.faces(f, 2)).transpose() - q;
+    const double la = a.norm(), lb = b.norm(), lc = c.norm();
+    omega += 2.0 * std::atan2(a.dot(b.cross(c)), la * lb * lc + a.dot(b) * lc + b.dot(c) * la + c.dot(a) * lb);
+  }
+  return std::abs(omega) > 2.0 * 3.14159265358979323846;
+}
+
+}  // namespace
+
+// The per-call workspace: everything mutable lives here (Pinocchio's Data).
+struct Workspace {
+  const HandModel& hand;
+  const GraspObject& object;
+  const GraspTester::Impl& impl;
+  const TesterOptions& opt;
+  HandState state;
+  Eigen::Isometry3d palm;
+  std::vector<Eigen::Isometry3d> poses;
+  int queries = 0;
+
+  void update_poses() { hand.body_poses(palm, state.joints, poses); }
+  double object_gap(int b) {
+    ++queries;
+    return detail::distance(*impl.bodies[b].bvh, poses[b], *object.collision().bvh, Eigen::Isometry3d::Identity()).distance;
+  }
+  double pair_gap(int a, int b) {
+    ++queries;
+    return detail::distance(*impl.bodies[a].bvh, poses[a], *impl.bodies[b].bvh, poses[b]).distance;
+  }
+  bool body_collides_with_object(int b) {
+    const auto& col = object.collision();
+    if (detail::overlap(*impl.bodies[b].bvh, poses[b], *col.bvh, Eigen::Isometry3d::Identity())) return true;
+    // No surface crossing: still colliding if one solid lies inside the other.
+    const BodyGeometry& g = impl.bodies[b];
+    const Eigen::Vector3d v = poses[b] * Eigen::Vector3d(g.vertices.row(0).transpose());
+    if ((v - object.center()).norm() <= object.max_radius() && object.contains(v)) return true;
+    const Eigen::Vector3d o = object.mesh().vertices.row(0).transpose();
+    return point_in_convex_body(o, g, poses[b]);
+  }
+};
+
+GraspResult GraspTester::run(const Eigen::Isometry3d& start, double spread) const {
+  const auto t_place = Clock::now();
+  GraspResult result;
+  const HandModel& hand = *hand_;
+  const TesterOptions& opt = options_;
+  const double thr = opt.contact_threshold, target = 0.5 * opt.contact_threshold;
+  const int nb = hand.num_bodies();
+
+  Eigen::VectorXd dofs = Eigen::VectorXd::Zero(hand.num_dofs());
+  if (impl_->spread_dof >= 0) dofs[impl_->spread_dof] = spread;
+  Workspace ws{hand, *object_, *impl_, opt, hand.initial_state(dofs), start, {}, 0};
+  ws.update_poses();
+  const Eigen::Vector3d approach = (start.linear() * hand.approach_direction()).normalized();
+
+  auto finish = [&](GraspStatus status) {
+    result.status = status;
+    result.dofs = ws.state.dofs;
+    result.joints = ws.state.joints;
+    result.breakaway = ws.state.breakaway;
+    result.palm_pose = ws.palm;
+    result.distance_queries = ws.queries;
+    return result;
+  };
+
+  // 1. Place: back off along -approach until the open hand is clear of the object.
+  for (;;) {
+    bool colliding = false;
+    for (int b = 0; b < nb && !colliding; ++b) colliding = ws.body_collides_with_object(b);
+    if (!colliding) break;
+    result.backoff += opt.backoff_step;
+    if (result.backoff > opt.max_backoff + 1e-9) {
+      result.times.place = seconds_since(t_place);
+      return finish(GraspStatus::StartInCollision);
+    }
+    ws.palm.translation() -= opt.backoff_step * approach;
+    ws.update_poses();
+  }
+  result.times.place = seconds_since(t_place);
+
+  // 2. Approach: conservative advancement along the approach; every point of the hand moves exactly
+  // the palm's distance, so a step shorter than the smallest gap can never pass through anything.
+  const auto t_approach = Clock::now();
+  {
+    // Past this travel the object's bounding sphere is behind every point of the hand.
+    double hand_min = std::numeric_limits<double>::infinity();
+    for (int b = 0; b < nb; ++b) {
+      const BodyGeometry& g = impl_->bodies[b];
+      for (Eigen::Index i = 0; i < g.vertices.rows(); ++i)
+        hand_min = std::min(hand_min, (ws.poses[b] * Eigen::Vector3d(g.vertices.row(i).transpose())).dot(approach));
+    }
+    const double max_travel = object_->center().dot(approach) + object_->max_radius() - hand_min + thr;
+    std::vector<CachedGap> gaps(nb);
+    double s = 0.0;
+    bool touched = false;
+    int iter = 0;
+    while (!touched) {
+      if (++iter > opt.max_iterations) {
+        result.times.approach = seconds_since(t_approach);
+        return finish(GraspStatus::StepLimit);
+      }
+      double step = max_travel - s;
+      for (int b = 0; b < nb; ++b) {
+        if (gaps[b].valid && gaps[b].lower_bound(s) - step >= target) continue;
+        const double d = ws.object_gap(b);
+        gaps[b] = {d, s, 1.0, true};
+        if (d < thr) {
+          touched = true;
+          break;
+        }
+        step = std::min(step, d - target);
+      }
+      if (touched) break;
+      if (step <= 0.0) {
+        result.approach_distance = s;
+        result.times.approach = seconds_since(t_approach);
+        return finish(GraspStatus::NoContact);
+      }
+      s += step;
+      ws.palm.translation() = start.translation() - result.backoff * approach + s * approach;
+      ws.update_poses();
+    }
+    result.approach_distance = s;
+  }
+  result.times.approach = seconds_since(t_approach);
+
+  // 3. Close: every finger DOF advances at its velocity along one shared parameter s. A body's
+  // motion per unit s is bounded by the sum over its moving joints of |ratio * velocity| times its
+  // lever about that joint (a chord is shorter than its arc), so conservative advancement applies.
+  const auto t_close = Clock::now();
+  {
+    const auto& dof_models = hand.dofs();
+    const auto& joint_models = hand.joints();
+    const int nd = hand.num_dofs();
+    std::vector<char> done(nd, 0);
+    std::vector<CachedGap> obj_gaps(nb);
+    std::vector<CachedGap> pair_gaps(impl_->self_pairs.size());
+    std::vector<double> bound(nb);
+    double s = 0.0;
+    int iter = 0;
+    for (;;) {
+      if (++iter > opt.max_iterations) {
+        result.close_iterations = iter;
+        result.times.close = seconds_since(t_close);
+        return finish(GraspStatus::StepLimit);
+      }
+      // Which DOFs still close, and how far until the first reaches its limit.
+      double step = std::numeric_limits<double>::infinity();
+      bool any = false;
+      for (int d = 0; d < nd; ++d) {
+        const double v = dof_models[d].close_velocity;
+        if (done[d] || !(v > 0.0) || !hand.dof_can_close(ws.state, d)) {
+          done[d] = 1;
+          continue;
+        }
+        const double room = (dof_models[d].max - ws.state.dofs[d]) / v;
+        if (room <= 1e-12) {
+          done[d] = 1;
+          continue;
+        }
+        any = true;
+        step = std::min(step, room);
+      }
+      if (!any) break;
+      for (int b = 0; b < nb; ++b) {
+        bound[b] = 0.0;
+        for (const auto& [j, lever] : impl_->bodies[b].lever) {
+          const JointModel& jm = joint_models[j];
+          if (ws.state.stopped[j] || done[jm.dof]) continue;
+          bound[b] += std::abs(jm.ratio * dof_models[jm.dof].close_velocity) * lever;
+        }
+      }
+      bool event = false;
+      for (int b = 0; b < nb && !event; ++b) {
+        if (bound[b] <= 0.0) continue;
+        CachedGap& g = obj_gaps[b];
+        if (g.valid && (g.lower_bound(s) - target) / bound[b] >= step) continue;
+        const double d = ws.object_gap(b);
+        g = {d, s, bound[b], true};
+        if (d < thr) {
+          hand.stop_from_body(ws.state, b);
+          event = true;
+        } else {
+          step = std::min(step, (d - target) / bound[b]);
+        }
+      }
+      for (size_t p = 0; p < impl_->self_pairs.size() && !event; ++p) {
+        const auto [a, b] = impl_->self_pairs[p];
+        const double bb = bound[a] + bound[b];
+        if (bb <= 0.0) continue;
+        CachedGap& g = pair_gaps[p];
+        if (g.valid && (g.lower_bound(s) - target) / bb >= step) continue;
+        const double d = ws.pair_gap(a, b);
+        g = {d, s, bb, true};
+        if (d < thr) {
+          // A link touching another link stops both (GraspIt!).
+          hand.stop_from_body(ws.state, a);
+          hand.stop_from_body(ws.state, b);
+          event = true;
+        } else {
+          step = std::min(step, (d - target) / bb);
+        }
+      }
+      if (event) continue;  // the moving set changed: recompute bounds before stepping
+      Eigen::VectorXd next = ws.state.dofs;
+      for (int d = 0; d < nd; ++d)
+        if (!done[d]) next[d] = std::min(dof_models[d].max, next[d] + dof_models[d].close_velocity * step);
+      hand.advance(ws.state, next);
+      s += step;
+      ws.update_poses();
+    }
+    result.close_iterations = iter;
+  }
+  result.times.close = seconds_since(t_close);
+
+  // 4. Contacts: every hand body within the threshold of the object, GraspIt!'s 15 feature tests
+  // per close triangle pair, then merged and reduced to patch corners.
+  const auto t_contacts = Clock::now();
+  result.min_gap = std::numeric_limits<double>::infinity();
+  const auto& col = object_->collision();
+  const auto& ov = object_->mesh().vertices;
+  const auto& of = object_->mesh().faces;
+  std::vector<int> candidates;
+  for (int b = 0; b < nb; ++b) {
+    const double d = ws.object_gap(b);
+    result.min_gap = std::min(result.min_gap, d);
+    if (d >= thr) continue;
+    const BodyGeometry& g = impl_->bodies[b];
+    Eigen::Matrix<double, Eigen::Dynamic, 3, Eigen::RowMajor> wv(g.vertices.rows(), 3);
+    Eigen::AlignedBox3d body_box;
+    for (Eigen::Index i = 0; i < wv.rows(); ++i) {
+      wv.row(i) = (ws.poses[b] * Eigen::Vector3d(g.vertices.row(i).transpose())).transpose();
+      body_box.extend(Eigen::Vector3d(wv.row(i).transpose()));
+    }
+    std::vector<Eigen::AlignedBox3d> tri_boxes(g.faces.rows());
+    for (Eigen::Index t = 0; t < g.faces.rows(); ++t)
+      for (int k = 0; k < 3; ++k) tri_boxes[t].extend(Eigen::Vector3d(wv.row(g.faces(t, k)).transpose()));
+    candidates.clear();
+    Eigen::AlignedBox3d query = body_box;
+    query.min().array() -= thr;
+    query.max().array() += thr;
+    col.tree.query(query, candidates);
+    std::sort(candidates.begin(), candidates.end());
+    std::vector<detail::RawContact> raw;
+    for (int f : candidates) {
+      const Eigen::Vector3d A = ov.row(of(f, 0)), B = ov.row(of(f, 1)), C = ov.row(of(f, 2));
+      const Eigen::Vector3d fn = object_->face_normals().row(f);
+      Eigen::AlignedBox3d fb;
+      fb.extend(A).extend(B).extend(C);
+      fb.min().array() -= thr;
+      fb.max().array() += thr;
+      const Eigen::Vector3d O[3] = {A, B, C};
+      for (Eigen::Index t = 0; t < g.faces.rows(); ++t) {
+        if (!tri_boxes[t].intersects(fb)) continue;
+        const Eigen::Vector3d H[3] = {wv.row(g.faces(t, 0)).transpose(), wv.row(g.faces(t, 1)).transpose(),
+                                      wv.row(g.faces(t, 2)).transpose()};
+        auto keep = [&](const Eigen::Vector3d& on_obj, const Eigen::Vector3d& on_hand) {
+          const double gap = (on_obj - on_hand).norm();
+          if (gap < thr) raw.push_back({on_obj, on_hand, gap, fn});
+        };
+        for (int k = 0; k < 3; ++k) keep(detail::closest_point_on_triangle(H[k], A, B, C), H[k]);
+        for (int k = 0; k < 3; ++k) keep(O[k], detail::closest_point_on_triangle(O[k], H[0], H[1], H[2]));
+        for (int i = 0; i < 3; ++i)
+          for (int k = 0; k < 3; ++k) {
+            Eigen::Vector3d c1, c2;
+            detail::closest_points_segments(O[i], O[(i + 1) % 3], H[k], H[(k + 1) % 3], c1, c2);
+            keep(c1, c2);
+          }
+      }
+    }
+    if (raw.empty()) {
+      // FCL found a gap below the threshold; its nearest pair is then the contact.
+      const auto dr = detail::distance(*g.bvh, ws.poses[b], *col.bvh, Eigen::Isometry3d::Identity());
+      raw.push_back({dr.point_b, dr.point_a, dr.distance, (dr.point_b - object_->center()).normalized()});
+    }
+    for (const auto& pc : detail::reduce_contacts(std::move(raw), opt.merge_distance)) {
+      Contact c;
+      c.position = pc.position;
+      c.normal = pc.normal;
+      c.gap = pc.gap;
+      c.body = b;
+      c.mu = mu_[b];
+      result.contacts.push_back(c);
+    }
+    result.bodies_in_contact |= (std::uint64_t{1} << b);
+  }
+  result.times.contacts = seconds_since(t_contacts);
+
+  // 5. Quality.
+  const auto t_quality = Clock::now();
+  if (opt.compute_quality) {
+    // Filled in by the quality measure (see quality.hpp) once it is linked in.
+  }
+  result.times.quality = seconds_since(t_quality);
+  return finish(GraspStatus::Ok);
+}
+
+GraspResult GraspTester::test(const GraspRequest& r) const {
+  if (!r.point.allFinite()) throw std::invalid_argument("point must be finite");
+  if (!r.normal.allFinite() || r.normal.norm() < 1e-9) throw std::invalid_argument("normal must be finite and non-zero");
+  if (std::abs(r.normal.norm() - 1.0) > 1e-6) throw std::invalid_argument("normal must be a unit vector (|n| within 1e-6 of 1)");
+  if (!std::isfinite(r.roll)) throw std::invalid_argument("roll must be finite");
+  if (!std::isfinite(r.spread)) throw std::invalid_argument("spread must be finite");
+  return run(palm_pose_on_surface(r.point, r.normal, r.roll, options_.start_distance), r.spread);
+}
+
+GraspResult GraspTester::test_pose(const Eigen::Isometry3d& palm_pose, double spread) const {
+  if (!palm_pose.matrix().allFinite()) throw std::invalid_argument("palm_pose must be finite");
+  const Eigen::Matrix3d r = palm_pose.linear();
+  if ((r.transpose() * r - Eigen::Matrix3d::Identity()).norm() > 1e-6 || r.determinant() < 0.0)
+    throw std::invalid_argument("palm_pose must be a rigid transform (orthonormal rotation, det +1)");
+  if (!std::isfinite(spread)) throw std::invalid_argument("spread must be finite");
+  return run(palm_pose, spread);
+}
+
+std::vector<GraspResult> GraspTester::test_many(const std::vector<GraspRequest>& requests, int threads) const {
+  std::vector<GraspResult> out(requests.size());
+  const int n = static_cast<int>(requests.size());
+  int nt = threads > 0 ? threads : static_cast<int>(std::thread::hardware_concurrency());
+  nt = std::max(1, std::min(nt, n));
+  std::atomic<int> next{0};
+  auto work = [&]() {
+    for (int i = next++; i < n; i = next++) {
+      try {
+        out[i] = test(requests[i]);
+      } catch (const std::exception&) {
+        out[i] = GraspResult{};
+        out[i].status = GraspStatus::InvalidInput;
+      }
+    }
+  };
+  if (nt == 1) {
+    work();
+  } else {
+    std::vector<std::thread> pool;
+    for (int t = 0; t < nt; ++t) pool.emplace_back(work);
+    for (auto& th : pool) th.join();
+  }
+  return out;
+}
+
+}  // namespace sqgrasp

@@ -1,0 +1,194 @@
+"""The grasp tester: GraspIt!'s kinematic test of a Barrett-hand grasp on any closed mesh.
+
+Place the palm on the surface (approach = -normal), back off until the open hand is clear, approach
+until the first contact, close the fingers with breakaway until each is stopped, collect the contacts
+and score them with the Ferrari-Canny L1 epsilon. One C++ call per batch; the GIL is released.
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from . import _core
+from ._validate import finite_array, integer, real
+from .mesh import Mesh, as_mesh
+
+STATUS_NAMES: tuple[str, ...] = ("ok", "no_contact", "start_in_collision", "invalid_input", "step_limit")
+"""Status code -> name, as stored in datasets and batch results."""
+
+MATERIALS: tuple[str, ...] = ("frictionless", "glass", "metal", "plastic", "wood", "rubber", "stone")
+
+
+@dataclass(frozen=True)
+class GraspResult:
+    """One grasp's outcome. Contacts lie on the object (object frame, mm) with normals into it."""
+
+    status: str
+    quality: float
+    volume: float
+    contact_positions: NDArray[np.float64]
+    contact_normals: NDArray[np.float64]
+    contact_mu: NDArray[np.float64]
+    contact_bodies: NDArray[np.int32]
+    links_in_contact: tuple[str, ...]
+    dofs: NDArray[np.float64]
+    joints: NDArray[np.float64]
+    breakaway: NDArray[np.bool_]
+    palm_pose: NDArray[np.float64]
+    approach_distance: float
+    backoff: float
+    min_gap: float
+    times: dict[str, float] = field(default_factory=dict)
+    spread: float = 0.0
+
+    @property
+    def ok(self) -> bool:
+        """True when the grasp ran to the end (approach touched, fingers closed)."""
+        return self.status == "ok"
+
+    @property
+    def num_contacts(self) -> int:
+        """Number of contact points."""
+        return len(self.contact_positions)
+
+
+@dataclass(frozen=True)
+class BatchResult:
+    """Results of `GraspTester.test_many` as arrays over the N grasps."""
+
+    status: NDArray[np.int32]
+    quality: NDArray[np.float64]
+    volume: NDArray[np.float64]
+    num_contacts: NDArray[np.int32]
+    bodies_in_contact: NDArray[np.uint64]
+    dofs: NDArray[np.float64]
+    joints: NDArray[np.float64]
+    breakaway: NDArray[np.bool_]
+    palm_pose: NDArray[np.float64]
+    approach_distance: NDArray[np.float64]
+    min_gap: NDArray[np.float64]
+    times: NDArray[np.float64]
+    contacts: dict[str, NDArray[Any]] | None = None
+
+    def __len__(self) -> int:
+        return len(self.status)
+
+    @property
+    def status_names(self) -> list[str]:
+        """Status of each grasp as a name."""
+        return [STATUS_NAMES[s] for s in self.status]
+
+
+class GraspTester:
+    """A grasp tester bound to one hand and one object (collision structures built once).
+
+    Parameters
+    ----------
+    hand : sqgrasp.Hand (e.g. `sqgrasp.barrett_hand()`)
+    mesh : a Mesh, a (vertices, faces) pair, a trimesh.Trimesh or a mesh file path; closed and outward.
+    object_material : one of MATERIALS (the paper: "metal").
+    contact_threshold : mm; bodies closer than this touch (GraspIt!'s 0.2).
+    start_distance : mm the palm starts out along the normal (50, as the GraspIt! reference runs).
+    compute_volume : also compute the wrench-space volume (a full 6-D hull; slower).
+    """
+
+    def __init__(self, hand: Any, mesh: Any, object_material: str = "metal", *, contact_threshold: float = 0.2,
+                 start_distance: float = 50.0, max_backoff: float = 500.0, cone_edges: int = 8,
+                 compute_quality: bool = True, compute_volume: bool = True) -> None:
+        core_hand = getattr(hand, "_core", None)
+        if core_hand is None:
+            raise TypeError(f"hand must be a sqgrasp.Hand (e.g. sqgrasp.barrett_hand()), got {type(hand).__name__}")
+        if not isinstance(object_material, str) or object_material not in MATERIALS:
+            raise ValueError(f"object_material = {object_material!r} is not a material: allowed {', '.join(MATERIALS)}")
+        self.hand = hand
+        self.mesh: Mesh = as_mesh(mesh)
+        report = self.mesh.check()
+        if not report.ok:
+            raise ValueError(f"mesh is not a closed, outward triangle mesh: {report.problem}")
+        opt = _core.TesterOptions()
+        opt.contact_threshold = real("contact_threshold", contact_threshold, low=0.0, low_open=True, high=100.0)
+        opt.start_distance = real("start_distance", start_distance, low=0.0, high=1e5)
+        opt.max_backoff = real("max_backoff", max_backoff, low=0.0, high=1e5)
+        opt.cone_edges = integer("cone_edges", cone_edges, low=3, high=64)
+        opt.compute_quality = bool(compute_quality)
+        opt.compute_volume = bool(compute_volume)
+        self.object_material = object_material
+        self._core = _core.GraspTester(core_hand, self.mesh.vertices, self.mesh.faces, object_material, opt)
+
+    @property
+    def object_center(self) -> NDArray[np.float64]:
+        """The object's centre of gravity (area-weighted surface centroid), mm."""
+        return np.asarray(self._core.object_center)
+
+    @property
+    def object_max_radius(self) -> float:
+        """The torque scale R: largest centre-to-vertex distance, mm."""
+        return float(self._core.object_max_radius)
+
+    def _wrap(self, r: Any, spread: float) -> GraspResult:
+        c = r.contacts
+        names = self.hand.link_names
+        bodies = np.asarray(c["body"], dtype=np.int32)
+        in_contact = tuple(names[b] for b in range(len(names)) if (int(r.bodies_in_contact) >> b) & 1)
+        return GraspResult(
+            status=r.status_name, quality=float(r.quality), volume=float(r.volume),
+            contact_positions=np.asarray(c["position"]), contact_normals=np.asarray(c["normal"]),
+            contact_mu=np.asarray(c["mu"]), contact_bodies=bodies, links_in_contact=in_contact,
+            dofs=np.asarray(r.dofs), joints=np.asarray(r.joints), breakaway=np.asarray(r.breakaway, dtype=bool),
+            palm_pose=np.asarray(r.palm_pose), approach_distance=float(r.approach_distance),
+            backoff=float(r.backoff), min_gap=float(r.min_gap), times=dict(r.times), spread=spread)
+
+    def test(self, point: Any, normal: Any, roll: float, spread: float) -> GraspResult:
+        """Test one grasp at surface `point` with outward unit `normal`, `roll` and `spread` (rad)."""
+        p = finite_array("point", point, shape=(3,))
+        n = finite_array("normal", normal, shape=(3,))
+        norm = float(np.linalg.norm(n))
+        if abs(norm - 1.0) > 1e-6:
+            raise ValueError(f"normal must be a unit vector, got |normal| = {norm:g}")
+        roll = real("roll", roll)
+        spread = real("spread", spread, low=-np.pi, high=np.pi)
+        return self._wrap(self._core.test(p, n, roll, spread), spread)
+
+    def test_pose(self, palm_pose: Any, spread: float) -> GraspResult:
+        """Test a grasp from a palm pose (4x4, object frame, mm): approach along its +z, then close."""
+        pose = finite_array("palm_pose", palm_pose, shape=(4, 4))
+        spread = real("spread", spread, low=-np.pi, high=np.pi)
+        return self._wrap(self._core.test_pose(pose, spread), spread)
+
+    def test_many(self, points: Any, normals: Any, rolls: Any, spreads: Any, *, threads: int | None = None,
+                  contacts: bool = False) -> BatchResult:
+        """Test N grasps in one C++ call on `threads` threads (None: all cores); identical results for
+        any thread count. With `contacts=True` the contact points come back flat, with a `grasp` index."""
+        p = finite_array("points", points, shape=(None, 3))
+        n = finite_array("normals", normals, shape=(len(p), 3))
+        r = finite_array("rolls", rolls, shape=(len(p),))
+        s = finite_array("spreads", spreads, shape=(len(p),))
+        if len(p):
+            norms = np.linalg.norm(n, axis=1)
+            bad = np.abs(norms - 1.0) > 1e-6
+            if np.any(bad):
+                i = int(np.argmax(bad))
+                raise ValueError(f"normals must be unit vectors, got |normals[{i}]| = {norms[i]:g}")
+            if np.any(np.abs(s) > np.pi):
+                i = int(np.argmax(np.abs(s) > np.pi))
+                raise ValueError(f"spreads[{i}] = {s[i]!r} is out of range: allowed -pi <= spread <= pi")
+        t = 0 if threads is None else integer("threads", threads, low=1, high=1024)
+        out = self._core.test_many(p, n, r, s, t, bool(contacts))
+        return BatchResult(
+            status=out["status"], quality=out["quality"], volume=out["volume"], num_contacts=out["num_contacts"],
+            bodies_in_contact=out["bodies_in_contact"], dofs=out["dofs"], joints=out["joints"],
+            breakaway=out["breakaway"], palm_pose=out["palm_pose"], approach_distance=out["approach_distance"],
+            min_gap=out["min_gap"], times=out["times"], contacts=out.get("contacts"))
+
+
+def default_threads() -> int:
+    """Cores available to this process."""
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:  # pragma: no cover - not Linux
+        return os.cpu_count() or 1
