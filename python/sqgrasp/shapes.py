@@ -74,12 +74,33 @@ class Superquadric:
             raise ValueError(f"u must be non-zero, got a zero vector at index {int(np.argmax(zero))}")
         return self._core.ray_points(flat).reshape(d.shape)
 
+    def angles(self, points: Any) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """(eta, omega) of points (..., 3) by inverting eq. (1): each of shape points.shape[:-1], eta in
+        [-pi/2, pi/2], omega in (-pi, pi]. Exact for surface points (surface_point(*angles(p)) == p up to
+        rounding); for other points, the angles of the surface point along the same superquadric
+        "radius" (x, y, z scaled together). omega is 0 on the z axis, where it is undefined."""
+        p = finite_array("points", points)
+        if p.ndim == 0 or p.shape[-1] != 3:
+            raise ValueError(f"points must have shape (..., 3), got {p.shape}")
+        a1, a2, a3 = self.semi_axes
+        e1, e2 = self.e1, self.e2
+        x, y, z = p[..., 0] / a1, p[..., 1] / a2, p[..., 2] / a3
+        omega = np.arctan2(_spow(y, 1.0 / e2), _spow(x, 1.0 / e2))
+        ring = (np.abs(x) ** (2.0 / e2) + np.abs(y) ** (2.0 / e2)) ** (e2 / 2.0)  # |cos eta|^e1
+        eta = np.arctan2(_spow(z, 1.0 / e1), ring ** (1.0 / e1))
+        return np.asarray(eta, dtype=np.float64), np.asarray(omega, dtype=np.float64)
+
     def mesh(self, resolution: int = 25) -> Mesh:
         """The paper's tessellation: a resolution x resolution (eta, omega) grid, poles and seam merged;
         closed and outward (554 vertices, 1,104 triangles at 25)."""
         resolution = integer("resolution", resolution, low=4, high=4096)
         v, f = self._core.mesh(resolution)
         return Mesh(v, f)
+
+
+def _spow(x: NDArray[np.float64], e: float) -> NDArray[np.float64]:
+    """Signed power sign(x)|x|^e."""
+    return np.sign(x) * np.abs(x) ** e
 
 
 def paper_training_set() -> list[tuple[float, float]]:
