@@ -7,6 +7,8 @@ from importlib.metadata import PackageNotFoundError, version
 
 from .mesh import Mesh
 from .shapes import Superquadric, paper_training_set
+from .features import FEATURE_LAYOUT, FEATURE_NAMES, grasp_features, grasp_from_features
+from .sampling import GraspSet, SamplingProtocol, fig3_protocol, noise_protocol, paper_protocol
 
 try:
     __version__ = version("sqgrasp")
@@ -14,3 +16,20 @@ except PackageNotFoundError:  # running from a source tree without an install
     __version__ = "0.0.0"
 
 __all__ = ["Mesh", "Superquadric", "paper_training_set", "__version__"]
+
+# Learning and planning import scikit-learn (about a second), so they load on first use.
+_LAZY = {
+    "GraspQualityModel": "learn", "load_model": "learn", "save_model": "learn", "train_model": "learn",
+    "PlannedGrasp": "plan", "plan_grasp": "plan", "plan_grasps": "plan", "plan_and_test": "plan",
+}
+__all__ += ["FEATURE_LAYOUT", "FEATURE_NAMES", "grasp_features", "grasp_from_features", "GraspSet",
+            "SamplingProtocol", "fig3_protocol", "noise_protocol", "paper_protocol", *_LAZY]
+
+
+def __getattr__(name: str) -> object:
+    module = _LAZY.get(name)
+    if module is None:
+        raise AttributeError(f"module 'sqgrasp' has no attribute {name!r}")
+    import importlib
+
+    return getattr(importlib.import_module(f".{module}", __name__), name)

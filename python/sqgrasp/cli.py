@@ -24,6 +24,68 @@ def _cmd_shapes(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_train(args: argparse.Namespace) -> int:
+    from .learn import GraspQualityModel, format_metrics, read_grasp_table, save_model, train_model
+
+    try:
+        X, y, digest = read_grasp_table(args.data)
+    except FileNotFoundError as exc:
+        raise ValueError(str(exc)) from None
+    model = GraspQualityModel(epsilon=args.epsilon, gamma=args.gamma, C=args.C, scale_features=args.scale)
+    result = train_model(X, y, selection=args.selection, seed=args.seed, n_best=args.n_best, n_test=args.n_test,
+                         test_fraction=args.test_fraction, threshold=args.threshold, model=model, dataset_id=digest)
+    path = save_model(result.model, args.out)
+    print(f"data: {args.data} ({len(y)} grasps, {digest[:19]}...)")
+    print(format_metrics(result))
+    print(f"model: {path}")
+    return 0
+
+
+def _cmd_plan(args: argparse.Namespace) -> int:
+    import json
+
+    import numpy as np
+
+    from .learn import load_model
+    from .plan import plan_and_test, plan_grasps
+
+    try:
+        model = load_model(args.model)
+    except FileNotFoundError as exc:
+        raise ValueError(str(exc)) from None
+    rows = []
+    if args.simulate:
+        try:
+            res = plan_and_test(model, args.e1, args.e2, candidates=args.candidates)
+        except ImportError as exc:
+            raise ValueError(f"--simulate: {exc}") from None
+        chosen = res.grasp
+        for c in res.candidates:
+            rows.append((c.grasp, c.simulated_quality, c.status))
+    else:
+        grasps = plan_grasps(model, args.e1, args.e2, args.candidates)
+        chosen = grasps[0]
+        rows = [(g, None, None) for g in grasps]
+    out = []
+    for g, sim, status in rows:
+        out.append({"eta_deg": float(np.degrees(g.eta)), "omega_deg": float(np.degrees(g.omega)),
+                    "roll_deg": float(np.degrees(g.roll)), "spread_deg": float(np.degrees(g.spread)), "point_mm": g.point.tolist(), "normal": g.normal.tolist(),
+                    "predicted_quality": g.predicted_quality, "simulated_quality": sim,
+                    "status": None if status is None else str(status), "iterations": g.iterations,
+                    "chosen": g is chosen})
+    if args.json:
+        print(json.dumps(out, indent=2))
+        return 0
+    print(f"shape e1={args.e1:g} e2={args.e2:g}: {len(out)} candidate(s)")
+    print(f"{'eta':>7} {'omega':>7} {'roll':>7} {'spread':>7} (deg) {'predicted':>10} {'simulated':>10}  point (mm)")
+    for r in out:
+        sim = "-" if r["simulated_quality"] is None else f"{r['simulated_quality']:.4f}"
+        p = ", ".join(f"{v:.1f}" for v in r["point_mm"])
+        print(f"{r['eta_deg']:7.1f} {r['omega_deg']:7.1f} {r['roll_deg']:7.1f} {r['spread_deg']:7.1f}       "
+              f"{r['predicted_quality']:10.4f} {sim:>10}  ({p}){'  <- chosen' if r['chosen'] else ''}")
+    return 0
+
+
 def build_parser() -> tuple[argparse.ArgumentParser, dict[str, Command]]:
     """The argument parser and the function behind each subcommand."""
     parser = argparse.ArgumentParser(prog="sqgrasp", description=__doc__)
@@ -40,6 +102,32 @@ def build_parser() -> tuple[argparse.ArgumentParser, dict[str, Command]]:
     p.add_argument("--resolution", type=int, default=25, help=argparse.SUPPRESS)
     commands["reproduce"] = lambda a: _cmd_shapes(argparse.Namespace(out=str(Path(a.out) / "meshes"),
                                                                       resolution=a.resolution))
+
+    p = sub.add_parser("train", help="train the grasp quality SVR on a Parquet grasp table and save it")
+    p.add_argument("--data", required=True, help="a Parquet file or a folder of them (columns e1, e2, eta, omega, "
+                   "roll, spread, quality; optional features f0..f8)")
+    p.add_argument("--out", default="model.joblib", help="model file to write (default: model.joblib)")
+    p.add_argument("--selection", choices=("paper", "all", "threshold"), default="paper",
+                   help="paper: best --n-best per shape, --n-test of them for testing (default)")
+    p.add_argument("--n-best", type=int, default=150, help="grasps kept per shape (default 150)")
+    p.add_argument("--n-test", type=int, default=15, help="of those, test grasps per shape (default 15)")
+    p.add_argument("--test-fraction", type=float, default=0.1, help="test share for --selection all/threshold")
+    p.add_argument("--threshold", type=float, default=None, help="quality threshold for --selection threshold")
+    p.add_argument("--seed", type=int, default=0, help="selection seed (default 0)")
+    p.add_argument("--epsilon", type=float, default=0.02, help="SVR epsilon (default 0.02)")
+    p.add_argument("--gamma", type=float, default=0.1, help="RBF gamma, the paper's sigma (default 0.1)")
+    p.add_argument("--C", type=float, default=600.0, help="SVR C (default 600)")
+    p.add_argument("--scale", action="store_true", help="standardise features (the paper did not)")
+    commands["train"] = _cmd_train
+
+    p = sub.add_parser("plan", help="plan a grasp for a shape with a trained model")
+    p.add_argument("model", help="model file written by `sqgrasp train`")
+    p.add_argument("--e1", type=float, required=True, help="shape exponent e1, 0 < e1 <= 2")
+    p.add_argument("--e2", type=float, required=True, help="shape exponent e2, 0 < e2 <= 2")
+    p.add_argument("--candidates", type=int, default=1, help="distinct local maxima to keep (default 1, the paper)")
+    p.add_argument("--simulate", action="store_true", help="re-simulate the candidates with the grasp tester")
+    p.add_argument("--json", action="store_true", help="print JSON instead of a table")
+    commands["plan"] = _cmd_plan
     return parser, commands
 
 
