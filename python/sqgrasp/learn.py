@@ -40,7 +40,8 @@ except ImportError:  # pragma: no cover - older scikit-learn
     _sk_validate_data = None
 
 __all__ = [
-    "GraspQualityModel", "MODEL_FORMAT", "RBFExpansion", "Selection", "TrainingResult", "dataset_hash", "kfold",
+    "GraspQualityModel", "MODEL_FORMAT", "RBFExpansion", "Selection", "TrainingResult", "dataset_hash", "format_metrics",
+    "kfold",
     "load_model", "read_grasp_table", "regression_metrics", "save_model", "select_all", "select_paper",
     "select_threshold", "shape_groups", "spearman", "train_model",
 ]
@@ -570,13 +571,18 @@ def read_grasp_table(path: str | os.PathLike[str], extent: float = 180.0) -> tup
     if np.any(np.isnan(q)):
         raise ValueError(f"dataset {str(p)!r} has {int(np.isnan(q).sum())} unlabelled (NaN quality) row(s)")
     fcols = [f"f{i}" for i in range(len(FEATURE_NAMES))]
-    if all(c in names for c in fcols):
-        X = np.column_stack([col(c) for c in fcols])
-    else:
+    n = table.num_rows
+    X = np.full((n, len(FEATURE_NAMES)), np.nan)
+    if all(c in names for c in fcols):  # stored features, where every f column is there
+        for i, c in enumerate(fcols):
+            X[:, i] = np.asarray(table.column(c).to_numpy(zero_copy_only=False), dtype=np.float64)
+    todo = np.any(np.isnan(X), axis=1)
+    if np.any(todo):
         missing = [c for c in _TABLE_COLUMNS if c not in names]
         if missing:
             raise ValueError(f"dataset {str(p)!r} lacks column(s) {missing} (and the features f0..f8)")
-        X = features_from_angles(*(col(c) for c in _TABLE_COLUMNS), extent=extent)
+        cols = [col(c)[todo] for c in _TABLE_COLUMNS]
+        X[todo] = features_from_angles(*cols, extent=extent)
     X = finite_array("features", X, shape=(None, len(FEATURE_NAMES)))
     return X, finite_array("quality", q), "sha256:" + h.hexdigest()
 
