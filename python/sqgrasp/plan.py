@@ -40,7 +40,7 @@ class PlannedGrasp:
     """A planned grasp on Superquadric(e1, e2): surface point (3,) mm and unit outward normal (3,)
     (approach = -normal), position (eta, omega), roll in [0, 2pi), spread in [0, pi/2], the feature vector
     (9,), the predicted quality f, the seed it started from (index into the support vectors and f there),
-    ascent iterations, whether it converged within the cap, and the planning time (s) of its batch."""
+    ascent iterations, whether it converged within the cap, and the time (s) of the whole plan_grasps call."""
 
     e1: float
     e2: float
@@ -101,6 +101,9 @@ def _conditioned(model: GraspQualityModel | RBFExpansion, e1: float, e2: float) 
         raise TypeError(f"model must be a GraspQualityModel or an RBFExpansion, got {type(model).__name__}")
     if full.n_features != _D:
         raise ValueError(f"model takes {full.n_features} features: the planner needs the {_D} of {FEATURE_NAMES}")
+    if len(full.coef) == 0:
+        raise ValueError("model has no support vectors (f is the constant intercept): nothing to seed the "
+                         "ascent with; train on data whose quality varies by more than epsilon")
     cond = full.condition([e1, e2], SHAPE_SLICE)
     return cond, full.raw_centers[:, GRASP_SLICE]
 

@@ -174,6 +174,9 @@ def test_plan_errors(expansion) -> None:
         plan.plan_grasp("model.joblib", 1.0, 1.0)  # type: ignore[arg-type]
     with pytest.raises(ValueError, match="candidates"):
         plan.plan_grasps(expansion, 1.0, 1.0, candidates=0)
+    flat = GraspQualityModel().fit(np.random.default_rng(0).random((30, 9)), np.full(30, 0.1))
+    with pytest.raises(ValueError, match="no support vectors"):
+        plan.plan_grasp(flat, 1.0, 1.0)
 
 
 @pytest.fixture(scope="module")
