@@ -517,6 +517,10 @@ def load_model(path: str | os.PathLike[str], feature_layout: str | None = FEATUR
     model = payload.get("model")
     if not isinstance(model, GraspQualityModel):
         raise ValueError(f"model file {str(p)!r} holds a {type(model).__name__}, not a GraspQualityModel")
+    layout = payload.get("feature_layout")
+    if layout == FEATURE_LAYOUT and getattr(model, "n_features_in_", None) != len(FEATURE_NAMES):
+        raise ValueError(f"model file {str(p)!r} claims layout {layout!r} but its model takes "
+                         f"{getattr(model, 'n_features_in_', None)} features, not {len(FEATURE_NAMES)}")
     model.training_metadata_ = dict(payload.get("metadata") or {})
     return model
 
