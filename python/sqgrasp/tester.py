@@ -45,6 +45,7 @@ class GraspResult:
     min_gap: float
     times: dict[str, float] = field(default_factory=dict)
     spread: float = 0.0
+    tester: Any = field(default=None, repr=False, compare=False)  # the GraspTester that produced it
 
     @property
     def ok(self) -> bool:
@@ -141,7 +142,7 @@ class GraspTester:
             contact_mu=np.asarray(c["mu"]), contact_bodies=bodies, links_in_contact=in_contact,
             dofs=np.asarray(r.dofs), joints=np.asarray(r.joints), breakaway=np.asarray(r.breakaway, dtype=bool),
             palm_pose=np.asarray(r.palm_pose), approach_distance=float(r.approach_distance),
-            backoff=float(r.backoff), min_gap=float(r.min_gap), times=dict(r.times), spread=spread)
+            backoff=float(r.backoff), min_gap=float(r.min_gap), times=dict(r.times), spread=spread, tester=self)
 
     def test(self, point: Any, normal: Any, roll: float, spread: float) -> GraspResult:
         """Test one grasp at surface `point` with outward unit `normal`, `roll` and `spread` (rad)."""

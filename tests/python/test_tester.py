@@ -1,0 +1,131 @@
+"""GraspTester from Python: batch = loop, threads agree, contacts lie within the threshold of their
+links (checked with an independent numpy distance), no hand edge crosses the object surface."""
+
+from __future__ import annotations
+
+import threading
+
+import numpy as np
+import pytest
+
+import sqgrasp
+from sqgrasp import Superquadric
+from reference_geometry import point_triangle_distance, segments_cross_triangles
+
+
+@pytest.fixture(scope="module")
+def hand():
+    return sqgrasp.barrett_hand()
+
+
+@pytest.fixture(scope="module")
+def sphere_tester(hand):
+    return sqgrasp.GraspTester(hand, Superquadric(1.0, 1.0).mesh(), object_material="metal")
+
+
+def random_grasps(sq: Superquadric, n: int, seed: int):
+    rng = np.random.default_rng(seed)
+    eta = rng.uniform(-1.5, 1.5, n)
+    omega = rng.uniform(-np.pi, np.pi, n)
+    return sq.surface_point(eta, omega), sq.normal(eta, omega), rng.uniform(0, 2 * np.pi, n), rng.uniform(0, np.pi / 2, n)
+
+
+def test_sphere_equator(sphere_tester) -> None:
+    r = sphere_tester.test([90.0, 0.0, 0.0], [1.0, 0.0, 0.0], 0.0, np.deg2rad(60))
+    assert r.ok
+    assert "palm" in r.links_in_contact
+    assert r.num_contacts >= 4
+    assert 0.0 < r.min_gap < 0.2
+
+
+def world_link_triangles(hand, result) -> list[np.ndarray]:
+    poses = hand.link_poses_from_joints(result.joints, result.palm_pose)
+    tris = []
+    for mesh, pose in zip(hand.link_meshes(), poses):
+        v = mesh.vertices @ pose[:3, :3].T + pose[:3, 3]
+        tris.append(v[mesh.faces])
+    return tris
+
+
+@pytest.mark.parametrize("shape", [(1.0, 1.0), (0.3, 0.3), (1.7, 0.3)])
+def test_contacts_within_threshold_and_no_crossing(hand, shape) -> None:
+    sq = Superquadric(*shape)
+    mesh = sq.mesh()
+    tester = sqgrasp.GraspTester(hand, mesh)
+    obj_tris = mesh.vertices[mesh.faces]
+    pts, nrm, roll, spread = random_grasps(sq, 12, seed=3)
+    for i in range(len(pts)):
+        r = tester.test(pts[i], nrm[i], roll[i], spread[i])
+        if not r.ok:
+            continue
+        link_tris = world_link_triangles(hand, r)
+        for p, b in zip(r.contact_positions, r.contact_bodies):
+            d_link = point_triangle_distance(p[None], link_tris[b])[0]
+            d_obj = point_triangle_distance(p[None], obj_tris)[0]
+            assert d_link < 0.2 + 1e-9
+            assert d_obj < 1e-6
+        for tri in link_tris:
+            edges = np.concatenate([tri[:, [0, 1]], tri[:, [1, 2]], tri[:, [2, 0]]])
+            assert not segments_cross_triangles(edges[:, 0], edges[:, 1], obj_tris)
+
+
+def test_batch_equals_loop_and_threads(hand) -> None:
+    sq = Superquadric(1.0, 0.3)
+    tester = sqgrasp.GraspTester(hand, sq.mesh())
+    pts, nrm, roll, spread = random_grasps(sq, 24, seed=5)
+    b1 = tester.test_many(pts, nrm, roll, spread, threads=1)
+    b2 = tester.test_many(pts, nrm, roll, spread, threads=2, contacts=True)
+    for name in ("status", "quality", "num_contacts", "bodies_in_contact", "dofs", "joints", "palm_pose"):
+        np.testing.assert_array_equal(getattr(b1, name), getattr(b2, name), err_msg=name)
+    for i in range(len(pts)):
+        r = tester.test(pts[i], nrm[i], roll[i], spread[i])
+        assert r.quality == b1.quality[i]
+        np.testing.assert_array_equal(r.joints, b1.joints[i])
+        assert r.num_contacts == b1.num_contacts[i]
+        np.testing.assert_array_equal(r.contact_positions, b2.contacts["position"][b2.contacts["grasp"] == i])
+
+
+def test_python_threads_agree(hand) -> None:
+    sq = Superquadric(1.7, 1.0)
+    tester = sqgrasp.GraspTester(hand, sq.mesh())
+    pts, nrm, roll, spread = random_grasps(sq, 16, seed=9)
+    ref = tester.test_many(pts, nrm, roll, spread, threads=1)
+    out: list = [None] * 4
+
+    def work(k: int) -> None:
+        out[k] = tester.test_many(pts, nrm, roll, spread, threads=1)
+
+    ts = [threading.Thread(target=work, args=(k,)) for k in range(4)]
+    for t in ts:
+        t.start()
+    for t in ts:
+        t.join()
+    for o in out:
+        np.testing.assert_array_equal(o.joints, ref.joints)
+        np.testing.assert_array_equal(o.quality, ref.quality)
+
+
+def test_no_contact_when_missing(sphere_tester) -> None:
+    pose = np.eye(4)
+    pose[:3, 3] = [0.0, 300.0, -400.0]  # approach along +z, passing beside the sphere
+    r = sphere_tester.test_pose(pose, 0.0)
+    assert r.status == "no_contact"
+
+
+def test_bad_input(hand, sphere_tester) -> None:
+    with pytest.raises(ValueError, match="normal must be a unit vector"):
+        sphere_tester.test([90, 0, 0], [2, 0, 0], 0.0, 0.0)
+    with pytest.raises(ValueError, match="point must be finite"):
+        sphere_tester.test([np.nan, 0, 0], [1, 0, 0], 0.0, 0.0)
+    with pytest.raises(ValueError, match="normals must have shape"):
+        sphere_tester.test_many(np.zeros((3, 3)), np.zeros((2, 3)), np.zeros(3), np.zeros(3))
+    with pytest.raises(ValueError, match="object_material"):
+        sqgrasp.GraspTester(hand, Superquadric(1.0, 1.0).mesh(), object_material="cheese")
+    v, f = Superquadric(1.0, 1.0).mesh(8).vertices, Superquadric(1.0, 1.0).mesh(8).faces
+    with pytest.raises(ValueError, match="not closed"):
+        sqgrasp.GraspTester(hand, (v, f[:-1]))
+    with pytest.raises(TypeError, match="hand must be"):
+        sqgrasp.GraspTester("barrett", Superquadric(1.0, 1.0).mesh())
+    with pytest.raises(ValueError, match="palm_pose"):
+        sphere_tester.test_pose(np.ones((4, 4)), 0.0)
+    assert sphere_tester.test_many(np.zeros((0, 3)), np.zeros((0, 3)), np.zeros(0), np.zeros(0)).status.shape == (0,)
