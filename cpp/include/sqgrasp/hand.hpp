@@ -88,6 +88,17 @@ class HandModel {
   const std::vector<ChainModel>& chains() const { return chains_; }
   /// Approach direction in the palm frame (unit; the Barrett: +z, from the palm face centre).
   const Eigen::Vector3d& approach_direction() const { return approach_; }
+  /// Where the approach starts, in the palm frame (mm; the Barrett: the palm face centre).
+  const Eigen::Vector3d& approach_point() const { return approach_point_; }
+  /// Where the model was read from (a path, or the `source` given to from_json_text).
+  const std::string& source() const { return source_; }
+  /// Index of the body / DOF with that name, or -1.
+  int body_index(const std::string& name) const;
+  int dof_index(const std::string& name) const;
+  /// Indices into joints() of the joints DOF `dof` drives.
+  const std::vector<int>& dof_joints(int dof) const { return dof_joints_.at(static_cast<size_t>(dof)); }
+  /// Static friction between body `body` and an object of material `object` (friction table, §2).
+  double friction(int body, Material object) const;
   /// Pairs of bodies (i < j) whose collisions count; all other pairs are ignored.
   const std::vector<std::pair<int, int>>& self_collision_pairs() const { return self_pairs_; }
   bool collides(int body_a, int body_b) const;
@@ -117,6 +128,10 @@ class HandModel {
   /// limit, and the DOF is below its max.
   bool dof_can_close(const HandState& state, int dof) const;
 
+  /// \brief Clears every stop flag (the contacts that caused them are gone); breakaway flags stay,
+  /// so a left-behind joint re-engages only once its DOF comes back below it.
+  void clear_stops(HandState& state) const;
+
   /// \brief World pose of every body (palm first) for a palm pose and joint values.
   void body_poses(const Eigen::Isometry3d& palm_pose, const Eigen::VectorXd& joints,
                   std::vector<Eigen::Isometry3d>& poses) const;
@@ -128,6 +143,9 @@ class HandModel {
   std::vector<BodyModel> bodies_;
   std::vector<ChainModel> chains_;
   Eigen::Vector3d approach_ = Eigen::Vector3d::UnitZ();
+  Eigen::Vector3d approach_point_ = Eigen::Vector3d::Zero();
+  std::string source_;
+  std::vector<std::vector<int>> dof_joints_;  // per DOF, the joints it drives
   std::vector<std::pair<int, int>> self_pairs_;
   std::vector<char> collide_matrix_;  // num_bodies^2
 };

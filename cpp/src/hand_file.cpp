@@ -1,0 +1,516 @@
+// Reading hand files (JSON): every field is checked and every error names the field by its path in
+// the file ("chains[1].joints[0].a: expected a number, got \"x\""). Angles are in degrees in the file
+// (fields ending in _deg) and radians in the model; lengths are mm in both.
+#include "sqgrasp/hand.hpp"
+#include "sqgrasp/primitives.hpp"
+
+#include <nlohmann/json.hpp>
+
+#include <algorithm>
+#include <cmath>
+#include <fstream>
+#include <initializer_list>
+#include <limits>
+#include <map>
+#include <set>
+#include <sstream>
+#include <stdexcept>
+#include <sys/stat.h>
+
+namespace sqgrasp {
+
+namespace {
+using json = nlohmann::json;
+constexpr double kDeg = 3.14159265358979323846 / 180.0;
+constexpr double kInf = std::numeric_limits<double>::infinity();
+
+std::string join(const std::string& path, const std::string& key) { return path.empty() ? key : path + "." + key; }
+std::string at(const std::string& path, size_t i) { return path + "[" + std::to_string(i) + "]"; }
+
+// A short rendering of a JSON value for error messages.
+std::string shown(const json& j) {
+  std::string s = j.dump();
+  if (s.size() > 60) s = s.substr(0, 57) + "...";
+  return s;
+}
+
+[[noreturn]] void fail(const std::string& path, const std::string& what) {
+  throw std::invalid_argument(path + ": " + what);
+}
+
+// Keys every object may carry for people (ignored); everything else must be known, so that a typo
+// ("theta_ofset_deg") is an error instead of a silently missing value.
+bool is_note(const std::string& key) { return key == "comment" || key == "description" || (!key.empty() && key[0] == '_'); }
+
+void only_keys(const json& obj, const std::string& path, std::initializer_list<const char*> allowed) {
+  for (auto it = obj.begin(); it != obj.end(); ++it) {
+    if (is_note(it.key())) continue;
+    bool ok = false;
+    for (const char* a : allowed) ok = ok || it.key() == a;
+    if (!ok) {
+      std::string list;
+      for (const char* a : allowed) list += std::string(list.empty() ? "" : ", ") + a;
+      fail(join(path, it.key()), "unknown field: allowed " + list);
+    }
+  }
+}
+
+const json& object(const json& j, const std::string& path) {
+  if (!j.is_object()) fail(path, "expected an object, got " + shown(j));
+  return j;
+}
+
+const json& array(const json& j, const std::string& path) {
+  if (!j.is_array()) fail(path, "expected an array, got " + shown(j));
+  return j;
+}
+
+const json& member(const json& obj, const std::string& path, const char* key) {
+  auto it = obj.find(key);
+  if (it == obj.end()) fail(join(path, key), "missing required field");
+  return *it;
+}
+
+double number(const json& j, const std::string& path) {
+  if (!j.is_number()) fail(path, "expected a number, got " + shown(j));
+  const double v = j.get<double>();
+  if (!std::isfinite(v)) fail(path, "expected a finite number, got " + shown(j));
+  return v;
+}
+
+int integer(const json& j, const std::string& path) {
+  if (!j.is_number_integer() && !(j.is_number() && std::floor(j.get<double>()) == j.get<double>()))
+    fail(path, "expected an integer, got " + shown(j));
+  const double v = j.get<double>();
+  if (std::abs(v) > 1e9) fail(path, "integer " + shown(j) + " is out of range");
+  return static_cast<int>(v);
+}
+
+std::string string(const json& j, const std::string& path) {
+  if (!j.is_string()) fail(path, "expected a string, got " + shown(j));
+  return j.get<std::string>();
+}
+
+template <int N>
+Eigen::Matrix<double, N, 1> vec(const json& j, const std::string& path) {
+  if (!j.is_array() || j.size() != N) fail(path, "expected an array of " + std::to_string(N) + " numbers, got " + shown(j));
+  Eigen::Matrix<double, N, 1> v;
+  for (int i = 0; i < N; ++i) v[i] = number(j[static_cast<size_t>(i)], at(path, static_cast<size_t>(i)));
+  return v;
+}
+
+double number_field(const json& obj, const std::string& path, const char* key) {
+  return number(member(obj, path, key), join(path, key));
+}
+
+// [lo, hi] with lo < hi; null stands for an open end when `open_ok`.
+std::pair<double, double> range(const json& j, const std::string& path, bool open_ok) {
+  if (!j.is_array() || j.size() != 2) fail(path, "expected [lo, hi], got " + shown(j));
+  double r[2];
+  for (size_t i = 0; i < 2; ++i) {
+    if (open_ok && j[i].is_null()) {
+      r[i] = i == 0 ? -kInf : kInf;
+    } else {
+      r[i] = number(j[i], at(path, i));
+    }
+  }
+  if (!(r[0] < r[1])) fail(path, "expected lo < hi, got " + shown(j));
+  return {r[0], r[1]};
+}
+
+int axis_index(const json& j, const std::string& path) {
+  const std::string a = string(j, path);
+  if (a == "x") return 0;
+  if (a == "y") return 1;
+  if (a == "z") return 2;
+  fail(path, "axis \"" + a + "\" is unknown: allowed \"x\", \"y\", \"z\"");
+}
+
+// Rethrows a geometry builder's complaint with the part's path in front.
+template <class F>
+TriangleMesh built(const std::string& path, F&& f) {
+  try {
+    return f();
+  } catch (const std::invalid_argument& e) {
+    fail(path, e.what());
+  }
+}
+
+TriangleMesh parse_part(const json& j, const std::string& path) {
+  object(j, path);
+  const std::string type = string(member(j, path, "type"), join(path, "type"));
+  if (type == "box") {
+    only_keys(j, path, {"type", "min", "max"});
+    const Eigen::Vector3d lo = vec<3>(member(j, path, "min"), join(path, "min"));
+    const Eigen::Vector3d hi = vec<3>(member(j, path, "max"), join(path, "max"));
+    return built(path, [&] { return box_mesh(lo, hi); });
+  }
+  if (type == "prism") {
+    only_keys(j, path, {"type", "axis", "polygon", "range"});
+    const int axis = axis_index(member(j, path, "axis"), join(path, "axis"));
+    const std::string ppath = join(path, "polygon");
+    const json& pj = array(member(j, path, "polygon"), ppath);
+    Polygon2 poly;
+    for (size_t i = 0; i < pj.size(); ++i) poly.push_back(vec<2>(pj[i], at(ppath, i)));
+    const auto r = range(member(j, path, "range"), join(path, "range"), false);
+    return built(ppath, [&] { return prism_mesh(axis, poly, r.first, r.second); });
+  }
+  if (type == "cylinder") {
+    // A regular polygon prism, optionally clipped to a box ("clip": {"y": [-26.5, 26.5]}, null for an
+    // open end): cut cylinders and half-cylinder caps stay single convex pieces.
+    only_keys(j, path, {"type", "axis", "center", "radius", "segments", "range", "clip"});
+    const int axis = axis_index(member(j, path, "axis"), join(path, "axis"));
+    const Eigen::Vector2d center = vec<2>(member(j, path, "center"), join(path, "center"));
+    const double radius = number_field(j, path, "radius");
+    const int segments = integer(member(j, path, "segments"), join(path, "segments"));
+    auto r = range(member(j, path, "range"), join(path, "range"), false);
+    double box[3][2] = {{-kInf, kInf}, {-kInf, kInf}, {-kInf, kInf}};
+    if (j.contains("clip")) {
+      const std::string cpath = join(path, "clip");
+      const json& cj = object(j["clip"], cpath);
+      only_keys(cj, cpath, {"x", "y", "z"});
+      for (int k = 0; k < 3; ++k) {
+        const char key[2] = {"xyz"[k], 0};
+        if (!cj.contains(key)) continue;
+        const auto c = range(cj[key], join(cpath, key), true);
+        box[k][0] = c.first;
+        box[k][1] = c.second;
+      }
+    }
+    r.first = std::max(r.first, box[axis][0]);
+    r.second = std::min(r.second, box[axis][1]);
+    const int iu = (axis + 1) % 3, iv = (axis + 2) % 3;
+    return built(path, [&] {
+      const Polygon2 p = clip_polygon(regular_polygon(center, radius, segments), box[iu][0], box[iu][1], box[iv][0],
+                                      box[iv][1]);
+      if (p.size() < 3) throw std::invalid_argument("clip leaves nothing of the cylinder");
+      return prism_mesh(axis, p, r.first, r.second);
+    });
+  }
+  fail(join(path, "type"), "part type \"" + type + "\" is unknown: allowed \"box\", \"prism\", \"cylinder\"");
+}
+
+std::vector<TriangleMesh> parse_parts(const json& j, const std::string& path) {
+  array(j, path);
+  if (j.empty()) fail(path, "expected at least one part");
+  std::vector<TriangleMesh> parts;
+  for (size_t i = 0; i < j.size(); ++i) parts.push_back(parse_part(j[i], at(path, i)));
+  return parts;
+}
+
+BodyModel parse_body(const json& j, const std::string& path, const std::map<std::string, std::vector<TriangleMesh>>& shapes) {
+  object(j, path);
+  only_keys(j, path, {"name", "material", "shape", "parts"});
+  BodyModel b;
+  b.name = string(member(j, path, "name"), join(path, "name"));
+  if (b.name.empty()) fail(join(path, "name"), "expected a non-empty name");
+  const std::string mpath = join(path, "material");
+  try {
+    b.material = material_from_name(string(member(j, path, "material"), mpath));
+  } catch (const std::invalid_argument& e) {
+    if (std::string(e.what()).rfind(mpath, 0) == 0) throw;
+    fail(mpath, e.what());
+  }
+  const bool has_shape = j.contains("shape"), has_parts = j.contains("parts");
+  if (has_shape == has_parts) fail(path, "expected exactly one of \"shape\" (a name from shapes) and \"parts\"");
+  if (has_shape) {
+    const std::string name = string(j["shape"], join(path, "shape"));
+    auto it = shapes.find(name);
+    if (it == shapes.end()) {
+      std::string list;
+      for (const auto& kv : shapes) list += std::string(list.empty() ? "" : ", ") + "\"" + kv.first + "\"";
+      fail(join(path, "shape"), "shape \"" + name + "\" is not defined in shapes: allowed " + (list.empty() ? "(none)" : list));
+    }
+    b.parts = it->second;
+  } else {
+    b.parts = parse_parts(j["parts"], join(path, "parts"));
+  }
+  b.mesh = concatenate(b.parts);
+  return b;
+}
+
+// A chain's base: steps applied left to right, each multiplied on the right (§1.1).
+Eigen::Isometry3d parse_base(const json& j, const std::string& path) {
+  array(j, path);
+  Eigen::Isometry3d t = Eigen::Isometry3d::Identity();
+  for (size_t i = 0; i < j.size(); ++i) {
+    const std::string spath = at(path, i);
+    const json& s = object(j[i], spath);
+    if (s.contains("translate")) {
+      only_keys(s, spath, {"translate"});
+      t.translate(vec<3>(s["translate"], join(spath, "translate")));
+    } else if (s.contains("rotate_deg")) {
+      only_keys(s, spath, {"rotate_deg", "axis"});
+      const double angle = number(s["rotate_deg"], join(spath, "rotate_deg")) * kDeg;
+      const std::string apath = join(spath, "axis");
+      const json& aj = member(s, spath, "axis");
+      Eigen::Vector3d axis = Eigen::Vector3d::Zero();
+      if (aj.is_string()) {
+        axis[axis_index(aj, apath)] = 1.0;
+      } else {
+        axis = vec<3>(aj, apath);
+        if (!(axis.norm() > 1e-12)) fail(apath, "expected a non-zero axis, got " + shown(aj));
+        axis.normalize();
+      }
+      t.rotate(Eigen::AngleAxisd(angle, axis));
+    } else {
+      fail(spath, "expected {\"translate\": [x, y, z]} or {\"rotate_deg\": angle, \"axis\": \"x\"|\"y\"|\"z\"|[x, y, z]}, got " +
+                      shown(s));
+    }
+  }
+  return t;
+}
+
+std::pair<double, double> limits_deg(const json& obj, const std::string& path) {
+  const double lo = number_field(obj, path, "min_deg"), hi = number_field(obj, path, "max_deg");
+  if (lo > hi) {
+    std::ostringstream s;
+    s << "min_deg = " << lo << " > max_deg = " << hi << ": allowed min_deg <= max_deg";
+    fail(path, s.str());
+  }
+  return {lo * kDeg, hi * kDeg};
+}
+
+bool file_exists(const std::string& p) {
+  struct stat st;
+  return ::stat(p.c_str(), &st) == 0 && S_ISREG(st.st_mode);
+}
+
+bool dir_exists(const std::string& p) {
+  struct stat st;
+  return ::stat(p.c_str(), &st) == 0 && S_ISDIR(st.st_mode);
+}
+}  // namespace
+
+HandModel HandModel::from_json_text(const std::string& text, const std::string& source) {
+  json root;
+  try {
+    root = json::parse(text);
+  } catch (const json::parse_error& e) {
+    throw std::invalid_argument(source + ": invalid JSON: " + e.what());
+  }
+  try {
+    HandModel h;
+    h.source_ = source;
+    object(root, "(file)");
+    only_keys(root, "", {"format", "version", "name", "units", "approach", "dofs", "shapes", "palm", "chains",
+                         "self_collision"});
+    if (root.contains("format") && string(root["format"], "format") != "sqgrasp-hand")
+      fail("format", "expected \"sqgrasp-hand\", got " + shown(root["format"]));
+    if (root.contains("version") && integer(root["version"], "version") != 1)
+      fail("version", "version " + shown(root["version"]) + " is not supported: allowed 1");
+    if (root.contains("units")) {
+      const json& u = object(root["units"], "units");
+      only_keys(u, "units", {"length", "angle"});
+      if (u.contains("length") && string(u["length"], "units.length") != "mm")
+        fail("units.length", "expected \"mm\", got " + shown(u["length"]));
+      if (u.contains("angle") && string(u["angle"], "units.angle") != "deg")
+        fail("units.angle", "expected \"deg\", got " + shown(u["angle"]));
+    }
+    h.name_ = string(member(root, "", "name"), "name");
+
+    if (root.contains("approach")) {
+      const json& a = object(root["approach"], "approach");
+      only_keys(a, "approach", {"point", "direction"});
+      h.approach_point_ = vec<3>(member(a, "approach", "point"), "approach.point");
+      const Eigen::Vector3d dir = vec<3>(member(a, "approach", "direction"), "approach.direction");
+      if (!(dir.norm() > 1e-12)) fail("approach.direction", "expected a non-zero direction, got " + shown(a["direction"]));
+      h.approach_ = dir.normalized();
+    }
+
+    // DOFs.
+    const json& dj = array(member(root, "", "dofs"), "dofs");
+    if (dj.empty()) fail("dofs", "expected at least one DOF");
+    std::vector<std::pair<double, double>> dof_file_limits;
+    for (size_t i = 0; i < dj.size(); ++i) {
+      const std::string p = at("dofs", i);
+      object(dj[i], p);
+      only_keys(dj[i], p, {"name", "type", "min_deg", "max_deg", "close_velocity"});
+      DofModel d;
+      d.name = string(member(dj[i], p, "name"), join(p, "name"));
+      if (d.name.empty()) fail(join(p, "name"), "expected a non-empty name");
+      if (h.dof_index(d.name) >= 0) fail(join(p, "name"), "DOF name \"" + d.name + "\" is used twice");
+      const std::string type = string(member(dj[i], p, "type"), join(p, "type"));
+      if (type == "rigid") {
+        d.type = DofType::Rigid;
+      } else if (type == "breakaway") {
+        d.type = DofType::Breakaway;
+      } else {
+        fail(join(p, "type"), "DOF type \"" + type + "\" is unknown: allowed \"rigid\", \"breakaway\"");
+      }
+      const auto lim = limits_deg(dj[i], p);
+      d.min = lim.first;
+      d.max = lim.second;
+      d.close_velocity = number_field(dj[i], p, "close_velocity");
+      dof_file_limits.push_back(lim);
+      h.dofs_.push_back(d);
+    }
+
+    // Named shapes that several bodies share (the three fingers' links).
+    std::map<std::string, std::vector<TriangleMesh>> shapes;
+    if (root.contains("shapes")) {
+      const json& sj = object(root["shapes"], "shapes");
+      for (auto it = sj.begin(); it != sj.end(); ++it) {
+        if (is_note(it.key())) continue;
+        shapes[it.key()] = parse_parts(it.value(), join("shapes", it.key()));
+      }
+    }
+
+    auto add_body = [&h](BodyModel b, const std::string& path) {
+      if (h.body_index(b.name) >= 0) fail(join(path, "name"), "body name \"" + b.name + "\" is used twice");
+      h.bodies_.push_back(std::move(b));
+      return static_cast<int>(h.bodies_.size()) - 1;
+    };
+    add_body(parse_body(member(root, "", "palm"), "palm", shapes), "palm");
+
+    // Chains.
+    const json& cj = array(member(root, "", "chains"), "chains");
+    if (cj.empty()) fail("chains", "expected at least one chain");
+    for (size_t c = 0; c < cj.size(); ++c) {
+      const std::string cp = at("chains", c);
+      object(cj[c], cp);
+      only_keys(cj[c], cp, {"name", "base", "joints"});
+      ChainModel chain;
+      chain.name = string(member(cj[c], cp, "name"), join(cp, "name"));
+      for (const ChainModel& other : h.chains_)
+        if (other.name == chain.name) fail(join(cp, "name"), "chain name \"" + chain.name + "\" is used twice");
+      chain.base = parse_base(member(cj[c], cp, "base"), join(cp, "base"));
+      const std::string jsp = join(cp, "joints");
+      const json& jj = array(member(cj[c], cp, "joints"), jsp);
+      if (jj.empty()) fail(jsp, "expected at least one joint");
+      for (size_t k = 0; k < jj.size(); ++k) {
+        const std::string jp = at(jsp, k);
+        object(jj[k], jp);
+        only_keys(jj[k], jp, {"dof", "ratio", "theta_offset_deg", "d", "a", "alpha_deg", "min_deg", "max_deg", "link"});
+        JointModel jm;
+        jm.chain = static_cast<int>(c);
+        const std::string dof = string(member(jj[k], jp, "dof"), join(jp, "dof"));
+        jm.dof = h.dof_index(dof);
+        if (jm.dof < 0) {
+          std::string list;
+          for (const DofModel& d : h.dofs_) list += std::string(list.empty() ? "" : ", ") + "\"" + d.name + "\"";
+          fail(join(jp, "dof"), "DOF \"" + dof + "\" is not in dofs: allowed " + list);
+        }
+        jm.ratio = jj[k].contains("ratio") ? number(jj[k]["ratio"], join(jp, "ratio")) : 1.0;
+        if (jm.ratio == 0.0) fail(join(jp, "ratio"), "expected a non-zero coupling ratio, got 0");
+        jm.theta_offset = number_field(jj[k], jp, "theta_offset_deg") * kDeg;
+        jm.d = number_field(jj[k], jp, "d");
+        jm.a = number_field(jj[k], jp, "a");
+        jm.alpha = number_field(jj[k], jp, "alpha_deg") * kDeg;
+        const auto lim = limits_deg(jj[k], jp);
+        jm.min = lim.first;
+        jm.max = lim.second;
+        BodyModel link = parse_body(member(jj[k], jp, "link"), join(jp, "link"), shapes);
+        link.chain = static_cast<int>(c);
+        link.joint = static_cast<int>(h.joints_.size());
+        chain.joints.push_back(link.joint);
+        chain.bodies.push_back(add_body(std::move(link), join(jp, "link")));
+        h.joints_.push_back(jm);
+      }
+      h.chains_.push_back(std::move(chain));
+    }
+
+    // DOF limits: the tightest of the DOF's own range and each joint's range / ratio (§1.2).
+    h.dof_joints_.assign(h.dofs_.size(), {});
+    for (size_t j = 0; j < h.joints_.size(); ++j) h.dof_joints_[h.joints_[j].dof].push_back(static_cast<int>(j));
+    for (size_t d = 0; d < h.dofs_.size(); ++d) {
+      const std::string p = at("dofs", d);
+      if (h.dof_joints_[d].empty()) fail(p, "DOF \"" + h.dofs_[d].name + "\" is driven by no joint: every DOF needs one");
+      DofModel& dm = h.dofs_[d];
+      for (int j : h.dof_joints_[d]) {
+        const JointModel& jm = h.joints_[j];
+        double lo = jm.min / jm.ratio, hi = jm.max / jm.ratio;
+        if (lo > hi) std::swap(lo, hi);
+        dm.min = std::max(dm.min, lo);
+        dm.max = std::min(dm.max, hi);
+      }
+      if (dm.min > dm.max) {
+        std::ostringstream s;
+        s << "DOF \"" << dm.name << "\" has no range left: its own limits [" << dof_file_limits[d].first / kDeg << ", "
+          << dof_file_limits[d].second / kDeg << "] deg and its joints' limits / ratio do not overlap";
+        fail(p, s.str());
+      }
+    }
+
+    // Self-collision: a rule for the defaults, then explicit pairs by body name.
+    const int nb = h.num_bodies();
+    h.collide_matrix_.assign(static_cast<size_t>(nb) * nb, 0);
+    auto set = [&](int a, int b, bool on) {
+      h.collide_matrix_[static_cast<size_t>(a) * nb + b] = on;
+      h.collide_matrix_[static_cast<size_t>(b) * nb + a] = on;
+    };
+    std::string rule = "graspit";
+    const json empty = json::array();
+    const json* enable = &empty;
+    const json* disable = &empty;
+    if (root.contains("self_collision")) {
+      const json& sc = object(root["self_collision"], "self_collision");
+      only_keys(sc, "self_collision", {"rule", "enable", "disable"});
+      if (sc.contains("rule")) rule = string(sc["rule"], "self_collision.rule");
+      if (sc.contains("enable")) enable = &array(sc["enable"], "self_collision.enable");
+      if (sc.contains("disable")) disable = &array(sc["disable"], "self_collision.disable");
+    }
+    if (rule != "graspit" && rule != "all" && rule != "none")
+      fail("self_collision.rule", "rule \"" + rule + "\" is unknown: allowed \"graspit\", \"all\", \"none\"");
+    for (int a = 0; a < nb; ++a) {
+      for (int b = a + 1; b < nb; ++b) {
+        bool on = rule != "none";
+        if (rule == "graspit") {
+          // §1.8: palm vs link 0 of each chain off; links of one chain off; everything else on.
+          const BodyModel &A = h.bodies_[a], &B = h.bodies_[b];
+          if (A.chain < 0 && h.chains_[B.chain].bodies.front() == b) on = false;
+          if (A.chain >= 0 && A.chain == B.chain) on = false;
+        }
+        set(a, b, on);
+      }
+    }
+    std::set<std::pair<int, int>> listed;
+    for (int pass = 0; pass < 2; ++pass) {
+      const json& list = pass == 0 ? *disable : *enable;
+      const std::string lp = pass == 0 ? "self_collision.disable" : "self_collision.enable";
+      for (size_t i = 0; i < list.size(); ++i) {
+        const std::string pp = at(lp, i);
+        if (!list[i].is_array() || list[i].size() != 2) fail(pp, "expected a pair of body names, got " + shown(list[i]));
+        int ids[2];
+        for (size_t k = 0; k < 2; ++k) {
+          const std::string n = string(list[i][k], at(pp, k));
+          ids[k] = h.body_index(n);
+          if (ids[k] < 0) fail(at(pp, k), "body \"" + n + "\" is not a body of this hand");
+        }
+        if (ids[0] == ids[1]) fail(pp, "expected two different bodies, got " + shown(list[i]));
+        const auto key = std::minmax(ids[0], ids[1]);
+        if (!listed.insert(key).second) fail(pp, "pair " + shown(list[i]) + " is listed twice in enable/disable");
+        set(ids[0], ids[1], pass == 1);
+      }
+    }
+    for (int a = 0; a < nb; ++a)
+      for (int b = a + 1; b < nb; ++b)
+        if (h.collide_matrix_[static_cast<size_t>(a) * nb + b]) h.self_pairs_.emplace_back(a, b);
+    return h;
+  } catch (const std::invalid_argument& e) {
+    throw std::invalid_argument(std::string(e.what()) + " (in " + source + ")");
+  } catch (const json::exception& e) {
+    throw std::invalid_argument(source + ": " + e.what());
+  }
+}
+
+HandModel HandModel::load(const std::string& path) {
+  if (!file_exists(path)) throw std::invalid_argument("path = \"" + path + "\" is not a readable file");
+  std::ifstream in(path);
+  if (!in) throw std::invalid_argument("path = \"" + path + "\" cannot be opened");
+  std::stringstream buf;
+  buf << in.rdbuf();
+  return from_json_text(buf.str(), path);
+}
+
+std::string HandModel::default_hands_dir() {
+  // The source tree first, so a developer build always sees the files it is tested with.
+  for (const char* d : {SQGRASP_SOURCE_HANDS_DIR, SQGRASP_INSTALL_HANDS_DIR})
+    if (dir_exists(d)) return d;
+  throw std::runtime_error(std::string("no hand files found: looked in ") + SQGRASP_SOURCE_HANDS_DIR + " and " +
+                           SQGRASP_INSTALL_HANDS_DIR);
+}
+
+HandModel HandModel::barrett() { return load(default_hands_dir() + "/barrett.json"); }
+
+}  // namespace sqgrasp
