@@ -5,6 +5,7 @@ from __future__ import annotations
 
 from importlib.metadata import PackageNotFoundError, version
 
+from .hand import MATERIALS, Hand, barrett_hand, load_hand, static_friction
 from .mesh import Mesh
 from .shapes import Superquadric, paper_training_set
 
@@ -13,4 +14,5 @@ try:
 except PackageNotFoundError:  # running from a source tree without an install
     __version__ = "0.0.0"
 
-__all__ = ["Mesh", "Superquadric", "paper_training_set", "__version__"]
+__all__ = ["Mesh", "Superquadric", "paper_training_set", "__version__",
+           "MATERIALS", "Hand", "barrett_hand", "load_hand", "static_friction"]
