@@ -114,10 +114,15 @@ class HandModel {
   /// \brief The joint values the state reaches when its DOFs move to `dof_values` in the closing
   /// direction: a joint not stopped follows ratio * q_dof (clamped to its joint limits); a stopped
   /// joint keeps its value. Pure: the state is not changed.
+  /// A rigid DOF with any stopped joint does not move at all, and a DOF moving in the opening
+  /// direction with any stopped joint stays too (§3.5); a joint in breakaway stays until the DOF
+  /// comes back more than 1e-5 rad below it, then follows again.
   void joints_for(const HandState& state, const Eigen::VectorXd& dof_values, Eigen::VectorXd& joints) const;
 
   /// \brief Moves the state's DOFs to `dof_values` (clamped to limits) with joints_for, and records
   /// breakaway: a joint whose value falls behind ratio * q_dof by more than 1e-5 rad is in breakaway.
+  /// The DOF value moves only if one of its joints moved (a finished finger keeps the value at which
+  /// it finished).
   void advance(HandState& state, const Eigen::VectorXd& dof_values) const;
 
   /// \brief A body touched something: every joint from that body's joint back to its chain base is
@@ -125,7 +130,8 @@ class HandModel {
   void stop_from_body(HandState& state, int body) const;
 
   /// \brief True when DOF `dof` can still close: some joint it drives is neither stopped nor at its
-  /// limit, and the DOF is below its max.
+  /// limit, and the DOF is below its max. (A joint in breakaway cannot move while its DOF is above
+  /// it, so it does not count; a rigid DOF with any stopped joint cannot close.)
   bool dof_can_close(const HandState& state, int dof) const;
 
   /// \brief Clears every stop flag (the contacts that caused them are gone); breakaway flags stay,
