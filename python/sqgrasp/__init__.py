@@ -5,17 +5,20 @@ from __future__ import annotations
 
 from importlib.metadata import PackageNotFoundError, version
 
+from .hand import MATERIALS, Hand, barrett_hand, load_hand, static_friction
 from .mesh import Mesh
 from .shapes import Superquadric, paper_training_set
 from .features import FEATURE_LAYOUT, FEATURE_NAMES, grasp_features, grasp_from_features
 from .sampling import GraspSet, SamplingProtocol, fig3_protocol, noise_protocol, paper_protocol
+from .tester import STATUS_NAMES, BatchResult, GraspResult, GraspTester
 
 try:
     __version__ = version("sqgrasp")
 except PackageNotFoundError:  # running from a source tree without an install
     __version__ = "0.0.0"
 
-__all__ = ["Mesh", "Superquadric", "paper_training_set", "__version__"]
+__all__ = ["Mesh", "Superquadric", "paper_training_set", "__version__",
+           "MATERIALS", "Hand", "barrett_hand", "load_hand", "static_friction"]
 
 # Learning and planning import scikit-learn (about a second), so they load on first use.
 _LAZY = {
@@ -23,7 +26,8 @@ _LAZY = {
     "PlannedGrasp": "plan", "plan_grasp": "plan", "plan_grasps": "plan", "plan_and_test": "plan",
 }
 __all__ += ["FEATURE_LAYOUT", "FEATURE_NAMES", "grasp_features", "grasp_from_features", "GraspSet",
-            "SamplingProtocol", "fig3_protocol", "noise_protocol", "paper_protocol", *_LAZY]
+            "SamplingProtocol", "fig3_protocol", "noise_protocol", "paper_protocol",
+            "STATUS_NAMES", "BatchResult", "GraspResult", "GraspTester", *_LAZY]
 
 
 def __getattr__(name: str) -> object:
