@@ -52,9 +52,7 @@ void expect_no_penetration(const GraspTester& t, const GraspResult& r, const std
   const HandModel& h = t.hand();
   std::vector<Eigen::Isometry3d> poses;
   h.body_poses(r.palm_pose, r.joints, poses);
-  static std::map<const GraspObject*, std::shared_ptr<Bvh>> object_bvh;
-  auto& ob = object_bvh[&t.object()];
-  if (!ob) ob = bvh_of(t.object().mesh());
+  const auto ob = bvh_of(t.object().mesh());
   for (int b = 0; b < h.num_bodies(); ++b) {
     auto hb = bvh_of(h.bodies()[b].mesh);
     fcl::CollisionRequestd creq;
