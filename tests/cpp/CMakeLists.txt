@@ -15,3 +15,9 @@ foreach(src ${SQGRASP_TEST_SOURCES})
     SQGRASP_TEST_DATA_DIR="${CMAKE_CURRENT_SOURCE_DIR}/data")
   gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60)
 endforeach()
+
+# The fuzz smoke run (issue 10): a plain executable, run by CI under the sanitizer build with 10,000
+# grasps; ctest runs a short version so every build exercises it.
+add_executable(sqgrasp_fuzz_smoke ${PROJECT_SOURCE_DIR}/tests/fuzz/fuzz_smoke.cpp)
+target_link_libraries(sqgrasp_fuzz_smoke PRIVATE sqgrasp_core)
+add_test(NAME FuzzSmoke.Short COMMAND sqgrasp_fuzz_smoke 300 7)
