@@ -6,9 +6,11 @@ namespace py = pybind11;
 
 void expose_mesh(py::module_& m);
 void expose_superquadric(py::module_& m);
+void expose_quality(py::module_& m);
 
 PYBIND11_MODULE(_core, m) {
   m.doc() = "sqgrasp C++ core: superquadrics, the Barrett hand, the grasp tester and grasp quality.";
   expose_mesh(m);
   expose_superquadric(m);
+  expose_quality(m);
 }

@@ -7,10 +7,11 @@ from importlib.metadata import PackageNotFoundError, version
 
 from .mesh import Mesh
 from .shapes import Superquadric, paper_training_set
+from . import quality
 
 try:
     __version__ = version("sqgrasp")
 except PackageNotFoundError:  # running from a source tree without an install
     __version__ = "0.0.0"
 
-__all__ = ["Mesh", "Superquadric", "paper_training_set", "__version__"]
+__all__ = ["Mesh", "Superquadric", "paper_training_set", "quality", "__version__"]
