@@ -6,21 +6,15 @@ namespace py = pybind11;
 
 void expose_mesh(py::module_& m);
 void expose_superquadric(py::module_& m);
-<<<<<<< HEAD
 void expose_hand(py::module_& m);
-void expose_tester(py::module_& m);
-=======
 void expose_quality(py::module_& m);
->>>>>>> quality
+void expose_tester(py::module_& m);
 
 PYBIND11_MODULE(_core, m) {
   m.doc() = "sqgrasp C++ core: superquadrics, the Barrett hand, the grasp tester and grasp quality.";
   expose_mesh(m);
   expose_superquadric(m);
-<<<<<<< HEAD
   expose_hand(m);
-  expose_tester(m);
-=======
   expose_quality(m);
->>>>>>> quality
+  expose_tester(m);
 }
