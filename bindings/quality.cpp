@@ -1,5 +1,5 @@
-// Grasp quality: contact wrenches, the L1 epsilon and volume, and a batch call that times each evaluation
-// inside C++ (Python's overhead would dominate short calls).
+// Grasp quality: contact wrenches, the L1 epsilon and volume (fast and hull), and a batch call that times
+// each evaluation inside C++ (for benchmarks/bench_epsilon.py: Python overhead would dominate 10 us calls).
 #include <pybind11/eigen.h>
 #include <pybind11/numpy.h>
 #include <pybind11/pybind11.h>
@@ -62,6 +62,7 @@ QualityOptions options_for(QualityMethod method, bool compute_volume, int cone_e
 
 void expose_quality(py::module_& m) {
   py::enum_<QualityMethod>(m, "QualityMethod", "How epsilon and the volume are computed.")
+      .value("Fast", QualityMethod::Fast, "expanding polytope (epsilon) / double beneath-beyond hull (volume)")
       .value("Hull", QualityMethod::Hull, "CGAL 6-D triangulation with verified facet planes (the reference)");
 
   py::class_<QualityResult>(m, "QualityResult", "Ferrari-Canny L1 quality of one wrench set.")
@@ -72,6 +73,7 @@ void expose_quality(py::module_& m) {
       .def_readonly("force_closure", &QualityResult::force_closure)
       .def_readonly("rank", &QualityResult::rank)
       .def_readonly("method", &QualityResult::method)
+      .def_readonly("retries", &QualityResult::retries)
       .def("__repr__", [](const QualityResult& r) {
         return "QualityResult(epsilon=" + std::to_string(r.epsilon) + ", volume=" + std::to_string(r.volume) +
                ", force_closure=" + (r.force_closure ? "True" : "False") + ", rank=" + std::to_string(r.rank) +
@@ -104,7 +106,7 @@ void expose_quality(py::module_& m) {
         py::gil_scoped_release release;
         return wrench_space_quality(w, options_for(method, compute_volume, 8));
       },
-      py::arg("wrenches"), py::arg("method") = QualityMethod::Hull, py::arg("compute_volume") = true,
+      py::arg("wrenches"), py::arg("method") = QualityMethod::Fast, py::arg("compute_volume") = true,
       "Epsilon, volume, worst wrench and force closure of the convex hull of (N, 6) wrenches.");
 
   m.def(
@@ -116,7 +118,7 @@ void expose_quality(py::module_& m) {
         return grasp_quality(c, center, torque_scale, options_for(method, compute_volume, cone_edges));
       },
       py::arg("points"), py::arg("normals"), py::arg("friction"), py::arg("center"), py::arg("torque_scale"),
-      py::arg("cone_edges") = 8, py::arg("method") = QualityMethod::Hull, py::arg("compute_volume") = true,
+      py::arg("cone_edges") = 8, py::arg("method") = QualityMethod::Fast, py::arg("compute_volume") = true,
       "The grasp tester's entry point: contact wrenches and their L1 quality.");
 
   m.def(
@@ -130,7 +132,7 @@ void expose_quality(py::module_& m) {
         const py::ssize_t n = static_cast<py::ssize_t>(ws.size());
         DoubleArray eps(n), vol(n), seconds({py::ssize_t(repeats), n});
         py::array_t<bool> fc(n);
-        py::array_t<int> used(n);
+        py::array_t<int> used(n), retries(n);
         {
           // Raw pointers: the arrays are ours and the GIL is released, so no numpy calls below.
           double* e = eps.mutable_data();
@@ -138,19 +140,23 @@ void expose_quality(py::module_& m) {
           double* t = seconds.mutable_data();
           bool* f = fc.mutable_data();
           int* u = used.mutable_data();
+          int* r = retries.mutable_data();
           py::gil_scoped_release release;
           // Thread k takes sets k, k + threads, ...; each has its own workspace (no shared state).
           auto work = [&](int k) {
+            FastQualityWorkspace workspace;
             for (int rep = 0; rep < repeats; ++rep) {
               for (py::ssize_t i = k; i < n; i += threads) {
                 const auto t0 = std::chrono::steady_clock::now();
-                const QualityResult q = wrench_space_quality(ws[i], options_for(method, compute_volume, 8));
+                const QualityResult q = method == QualityMethod::Fast ? fast_quality(ws[i], compute_volume, workspace)
+                                                                       : hull_quality(ws[i]);
                 const auto t1 = std::chrono::steady_clock::now();
                 t[rep * n + i] = std::chrono::duration<double>(t1 - t0).count();
                 e[i] = q.epsilon;
                 v[i] = compute_volume ? q.volume : 0.0;
                 f[i] = q.force_closure;
                 u[i] = static_cast<int>(q.method);
+                r[i] = q.retries;
               }
             }
           };
@@ -165,12 +171,13 @@ void expose_quality(py::module_& m) {
         out["force_closure"] = fc;
         out["seconds"] = seconds;
         out["method"] = used;
+        out["retries"] = retries;
         return out;
       },
-      py::arg("sets"), py::arg("method") = QualityMethod::Hull, py::arg("compute_volume") = false,
+      py::arg("sets"), py::arg("method") = QualityMethod::Fast, py::arg("compute_volume") = false,
       py::arg("repeats") = 1, py::arg("threads") = 1,
       "Quality of many (N_i, 6) wrench sets in one call, GIL released, each evaluation timed in C++ with\n"
       "std::chrono::steady_clock (use threads=1 for timings). Returns a dict of arrays: epsilon, volume,\n"
-      "force_closure, method (the one that produced each value), and seconds\n"
+      "force_closure, method (the one that produced each value: 0 fast, 1 hull), retries, and seconds\n"
       "(repeats x sets).");
 }

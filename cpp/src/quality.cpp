@@ -14,9 +14,11 @@ QualityResult wrench_space_quality(const Wrenches& wrenches, const QualityOption
       if (!options.compute_volume) r.volume = 0.0;
       return r;
     }
+    case QualityMethod::Fast:
+      return fast_quality(wrenches, options.compute_volume);
   }
   throw std::invalid_argument("options.method = " + std::to_string(static_cast<int>(options.method)) +
-                              " is out of range: allowed QualityMethod::Hull (1)");
+                              " is out of range: allowed QualityMethod::Fast (0) or QualityMethod::Hull (1)");
 }
 
 QualityResult grasp_quality(const Contacts& contacts, const Eigen::Vector3d& center, double torque_scale,

@@ -29,7 +29,8 @@ inline void require_finite(const Wrenches& w) {
 }
 
 /// Affine dimension of the wrench set by pivoted Gram-Schmidt: a point further than `tol` from the
-/// affine hull of those picked so far adds a dimension. -1 for no wrenches.
+/// affine hull of those picked so far adds a dimension. -1 for no wrenches. (The fast method runs the
+/// same selection inside its workspace; this copy serves the hull method.)
 inline int numerical_rank(const Wrenches& w, double tol) {
   if (w.rows() == 0) return -1;
   Eigen::Index i0;

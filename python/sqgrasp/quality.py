@@ -6,8 +6,9 @@ contact in GraspIt!'s tangent frame, torques about `center` divided by `torque_s
 max radius R). Epsilon is the distance from the origin to the nearest facet of that hull, 0 when the
 origin is not strictly inside (the paper's convention; GraspIt! reports -1 there).
 
-The method: "hull", CGAL's exact-predicate 6-D triangulation with verified facet planes (1-30 ms).
-Normals point into the object (the direction the finger pushes); any finite,
+Two methods give the same numbers to 1e-9: "fast" (an expanding-polytope search, ~10-100 us; with the
+volume, a double-precision beneath-beyond hull) and "hull" (CGAL's exact-predicate 6-D triangulation,
+the reference, 1-30 ms). Normals point into the object (the direction the finger pushes); any finite,
 non-zero normal is normalised, so only its direction matters.
 """
 
@@ -23,7 +24,7 @@ from ._validate import finite_array, integer, real
 
 __all__ = ["GraspWrenchSpace", "epsilon", "volume", "wrenches"]
 
-_METHODS = {"hull": _core.QualityMethod.Hull}
+_METHODS = {"fast": _core.QualityMethod.Fast, "hull": _core.QualityMethod.Hull}
 
 
 def _contacts(points: Any, normals: Any, friction: Any, center: Any, torque_scale: Any,
@@ -81,16 +82,16 @@ def wrenches(points: Any, normals: Any, friction: Any, center: Any = (0.0, 0.0, 
 class GraspWrenchSpace:
     """The L1 grasp wrench space of a set of contacts (or of given wrenches, see from_wrenches).
 
-    Arguments are those of `wrenches`, plus `method` ("hull"). Epsilon is computed on
+    Arguments are those of `wrenches`, plus `method` ("fast" or "hull"). Epsilon is computed on
     construction; the volume (which needs the whole hull) on first access.
     """
 
     def __init__(self, points: Any, normals: Any, friction: Any, center: Any = (0.0, 0.0, 0.0),
-                 torque_scale: float = 1.0, cone_edges: int = 8, method: str = "hull") -> None:
+                 torque_scale: float = 1.0, cone_edges: int = 8, method: str = "fast") -> None:
         self._init(wrenches(points, normals, friction, center, torque_scale, cone_edges), method)
 
     @classmethod
-    def from_wrenches(cls, wrenches: Any, method: str = "hull") -> "GraspWrenchSpace":
+    def from_wrenches(cls, wrenches: Any, method: str = "fast") -> "GraspWrenchSpace":
         """The hull of arbitrary (M, 6) wrenches (M may be 0)."""
         w = finite_array("wrenches", wrenches, ndim=2)
         if w.shape[1] != 6:
@@ -114,7 +115,7 @@ class GraspWrenchSpace:
 
     @property
     def method(self) -> str:
-        """The method asked for ("hull")."""
+        """The method asked for: "fast" or "hull"."""
         return next(k for k, v in _METHODS.items() if v == self._method)
 
     @property
@@ -156,14 +157,14 @@ class GraspWrenchSpace:
 
 
 def epsilon(points: Any, normals: Any, friction: Any, center: Any = (0.0, 0.0, 0.0), torque_scale: float = 1.0,
-            cone_edges: int = 8, method: str = "hull") -> float:
+            cone_edges: int = 8, method: str = "fast") -> float:
     """Ferrari-Canny L1 epsilon of the contacts (arguments as in `wrenches`); 0 without force closure."""
     w = wrenches(points, normals, friction, center, torque_scale, cone_edges)
     return float(_core.wrench_space_quality(w, _method(method), False).epsilon)
 
 
 def volume(points: Any, normals: Any, friction: Any, center: Any = (0.0, 0.0, 0.0), torque_scale: float = 1.0,
-           cone_edges: int = 8, method: str = "hull") -> float:
+           cone_edges: int = 8, method: str = "fast") -> float:
     """6-D volume of the L1 grasp wrench space (arguments as in `wrenches`)."""
     w = wrenches(points, normals, friction, center, torque_scale, cone_edges)
     return float(_core.wrench_space_quality(w, _method(method), True).volume)

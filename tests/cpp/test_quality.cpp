@@ -1,5 +1,5 @@
 // Grasp quality against hand-derived values (polytopes whose facets are known, a contact set whose hull
-// is a linear image of the cross-polytope) and degenerate sets.
+// is a linear image of the cross-polytope), degenerate sets, and Fast against Hull on random grasps.
 // The wrenches themselves: test_wrench_space.cpp. The comparison with an independent library (qhull)
 // and with GraspIt!'s own numbers: tests/python/test_quality.py.
 #include <gtest/gtest.h>
@@ -19,7 +19,7 @@ using namespace sqgrasp;
 
 namespace {
 constexpr double kPi = 3.14159265358979323846;
-const QualityMethod kMethods[] = {QualityMethod::Hull};
+const QualityMethod kMethods[] = {QualityMethod::Fast, QualityMethod::Hull};
 
 QualityResult quality(const Wrenches& w, QualityMethod m) {
   QualityOptions o;
@@ -166,6 +166,10 @@ TEST(Quality, AnalyticGraspsOnASphere) {
     EXPECT_GT(q3.volume, 0.0);
     EXPECT_TRUE(q3.force_closure);
   }
+  QualityOptions fast, hull;
+  hull.method = QualityMethod::Hull;
+  EXPECT_NEAR(grasp_quality(three, Eigen::Vector3d::Zero(), 1.0, fast).epsilon,
+              grasp_quality(three, Eigen::Vector3d::Zero(), 1.0, hull).epsilon, 1e-9);
 }
 
 TEST(Quality, DegenerateSetsGiveZeroQuietly) {
@@ -198,15 +202,40 @@ TEST(Quality, DegenerateSetsGiveZeroQuietly) {
       EXPECT_LT(q.rank, 6) << name;
     }
   }
-  EXPECT_EQ(quality(Wrenches(0, 6), QualityMethod::Hull).rank, -1);
+  EXPECT_EQ(quality(Wrenches(0, 6), QualityMethod::Fast).rank, -1);
+  EXPECT_EQ(quality(Wrenches::Zero(9, 6), QualityMethod::Fast).rank, 0);
   EXPECT_EQ(quality(Wrenches::Zero(9, 6), QualityMethod::Hull).rank, 0);
+}
+
+TEST(Quality, FastEqualsHullOnRandomGrasps) {
+  std::mt19937 rng(11);
+  int force_closure = 0;
+  for (int trial = 0; trial < 150; ++trial) {
+    double r;
+    const Contacts c = random_grasp(rng, 2 + trial % 7, &r);
+    QualityOptions fast, hull;
+    hull.method = QualityMethod::Hull;
+    const QualityResult f = grasp_quality(c, Eigen::Vector3d::Zero(), r, fast);
+    const QualityResult h = grasp_quality(c, Eigen::Vector3d::Zero(), r, hull);
+    ASSERT_NEAR(f.epsilon, h.epsilon, 1e-9) << trial;
+    ASSERT_NEAR(f.volume, h.volume, 1e-9 * std::max(1.0, h.volume)) << trial;
+    ASSERT_EQ(f.force_closure, h.force_closure) << trial;
+    force_closure += f.force_closure;
+    if (f.force_closure) {
+      const Wrenches w = contact_wrenches(c, Eigen::Vector3d::Zero(), r);
+      EXPECT_NEAR(worst_wrench_gap(w, f), 0.0, 1e-9) << trial;
+      EXPECT_NEAR(worst_wrench_gap(w, h), 0.0, 1e-9) << trial;
+    }
+  }
+  EXPECT_GT(force_closure, 30);  // the sets exercise both outcomes
+  EXPECT_LT(force_closure, 140);
 }
 
 TEST(Quality, ThreadSafe) {
   std::mt19937 rng(5);
   std::vector<Contacts> grasps;
   std::vector<double> radii, serial;
-  for (int i = 0; i < 20; ++i) {
+  for (int i = 0; i < 40; ++i) {
     double r;
     grasps.push_back(random_grasp(rng, 3 + i % 5, &r));
     radii.push_back(r);
@@ -219,11 +248,25 @@ TEST(Quality, ThreadSafe) {
       out[i] = grasp_quality(grasps[i], Eigen::Vector3d::Zero(), radii[i]).epsilon;
     }
   };
-  std::thread t1(work, std::ref(a), 0), t2(work, std::ref(b), 7);
+  std::thread t1(work, std::ref(a), 0), t2(work, std::ref(b), 17);
   t1.join();
   t2.join();
   for (std::size_t i = 0; i < grasps.size(); ++i) {
     EXPECT_EQ(a[i], serial[i]);
     EXPECT_EQ(b[i], serial[i]);
+  }
+}
+
+TEST(Quality, WorkspaceReuseGivesTheSameNumbers) {
+  std::mt19937 rng(8);
+  FastQualityWorkspace ws;
+  for (int i = 0; i < 30; ++i) {
+    double r;
+    const Contacts c = random_grasp(rng, 2 + i % 7, &r);
+    const Wrenches w = contact_wrenches(c, Eigen::Vector3d::Zero(), r);
+    const QualityResult fresh = fast_quality(w, true);
+    const QualityResult reused = fast_quality(w, true, ws);
+    EXPECT_EQ(fresh.epsilon, reused.epsilon);
+    EXPECT_EQ(fresh.volume, reused.volume);
   }
 }

@@ -1,4 +1,4 @@
-"""Grasp quality (sqgrasp.quality): analytic cases, the CGAL hull against scipy's qhull on a thousand
+"""Grasp quality (sqgrasp.quality): analytic cases, both methods against scipy's qhull on thousands of
 grasp-like and adversarial sets and on every GraspIt! oracle grasp, invariances, degenerate sets and
 bad input."""
 
@@ -11,11 +11,12 @@ from quality_sets import KINDS, grasp_set, oracle_grasps, qhull_quality, random_
 from sqgrasp import _core, quality
 from sqgrasp.quality import GraspWrenchSpace
 
-METHODS = ("hull",)
+METHODS = ("fast", "hull")
 
 
 def _batch(sets: list[np.ndarray], method: str, volume: bool, threads: int = 1) -> dict[str, np.ndarray]:
-    return _core.quality_batch(sets, _core.QualityMethod.Hull, volume, threads=threads)
+    m = _core.QualityMethod.Fast if method == "fast" else _core.QualityMethod.Hull
+    return _core.quality_batch(sets, m, volume, threads=threads)
 
 
 # ---------------------------------------------------------------------------------------- analytic
@@ -75,25 +76,37 @@ def test_cross_polytope_and_worst_wrench(method: str) -> None:
 # ------------------------------------------------------------------------------ against scipy/qhull
 
 
-def test_hull_equals_qhull_on_1000_random_and_adversarial_sets() -> None:
-    sets = random_wrench_sets(1000, seed=2024)
+def test_fast_and_hull_equal_qhull_on_5000_random_and_adversarial_sets() -> None:
+    sets = random_wrench_sets(5000, seed=2024)
     kinds = np.array([KINDS[i % len(KINDS)] for i in range(len(sets))])
     ref = np.array([qhull_quality(w) for w in sets])
+    fast = _batch(sets, "fast", volume=False)
+    fast_v = _batch(sets, "fast", volume=True, threads=2)
     hull = _batch(sets, "hull", volume=True, threads=2)  # CGAL: ~20 ms a set
-    err = np.abs(hull["epsilon"] - ref[:, 0])
-    assert err.max() <= 1e-9, f"set {err.argmax()} ({kinds[err.argmax()]}) off by {err.max():.3g}"
+    for name, got in (("fast", fast["epsilon"]), ("fast+volume", fast_v["epsilon"]), ("hull", hull["epsilon"])):
+        err = np.abs(got - ref[:, 0])
+        assert err.max() <= 1e-9, f"{name}: set {err.argmax()} ({kinds[err.argmax()]}) off by {err.max():.3g}"
+    np.testing.assert_array_equal(fast["force_closure"], hull["force_closure"])
+    np.testing.assert_array_equal(fast["epsilon"], fast_v["epsilon"])  # epsilon does not depend on the volume
     # Both outcomes are well represented in every kind (tiny mu: nearly frictionless, rarely closes).
     for k in KINDS:
         rate = hull["force_closure"][kinds == k].mean()
-        assert (0.0 if k == "tiny_mu" else 0.2) <= rate <= 0.95, (k, rate)
-    # Volumes: relative 1e-9 where the hull is a real 6-D body; the adversarial sets include slivers
-    # of volume ~1e-26, which only an absolute bound makes sense for.
+        assert (0.005 if k == "tiny_mu" else 0.2) <= rate <= 0.95, (k, rate)
+    # Volumes: relative 1e-9 where the hull is a real 6-D body. The adversarial sets include slivers
+    # of volume ~1e-26, which only an absolute bound makes sense for; and the fast hull leaves out
+    # wrenches within its tolerance (1e-10 of the scale) of a facet, which moves the volume by up to
+    # tol x area: relative 2e-8 on a thin near-duplicate hull of volume 0.003.
     vq = ref[:, 1]
     real = vq > 1e-6
     rel = np.abs(hull["volume"][real] - vq[real]) / vq[real]
-    assert rel.max() <= 1e-9, f"volume off by {rel.max():.3g} (relative)"
-    assert np.abs(hull["volume"][~real] - vq[~real]).max() <= 1e-9
-    assert (kinds[real] == "random").sum() > 80
+    assert rel.max() <= 1e-9, f"hull volume off by {rel.max():.3g} (relative)"
+    random = real & (kinds == "random")
+    assert random.sum() > 400
+    rel = np.abs(fast_v["volume"][random] - vq[random]) / vq[random]
+    assert rel.max() <= 1e-9, f"fast volume off by {rel.max():.3g} (relative) on a random set"
+    for name, got in (("fast", fast_v["volume"]), ("hull", hull["volume"])):
+        err = np.abs(got - vq) / np.maximum(1.0, vq)
+        assert err.max() <= 1e-9, f"{name} volume off by {err.max():.3g} on set {err.argmax()} ({kinds[err.argmax()]})"
 
 
 def test_every_oracle_grasp_equals_qhull_and_graspit_where_its_qhull_worked() -> None:
@@ -103,10 +116,13 @@ def test_every_oracle_grasp_equals_qhull_and_graspit_where_its_qhull_worked() ->
     for g in grasps:
         w = quality.wrenches(g["points"], g["normals"], g["mu"], torque_scale=g["R"])
         e_ref, v_ref = qhull_quality(w)
+        fast = GraspWrenchSpace.from_wrenches(w, method="fast")
         hull = GraspWrenchSpace.from_wrenches(w, method="hull")
+        assert fast.epsilon == pytest.approx(e_ref, abs=1e-9), g["grasp_id"]
         assert hull.epsilon == pytest.approx(e_ref, abs=1e-9), g["grasp_id"]
+        assert fast.volume == pytest.approx(v_ref, rel=1e-9, abs=1e-12), g["grasp_id"]
         assert hull.volume == pytest.approx(v_ref, rel=1e-9, abs=1e-12), g["grasp_id"]
-        rows.append((g["grasp_id"], hull.epsilon, g["epsilon"], g["epsilon_raw"]))
+        rows.append((g["grasp_id"], fast.epsilon, g["epsilon"], g["epsilon_raw"]))
     ours, theirs, raw = (np.array([r[i] for r in rows]) for i in (1, 2, 3))
     diff = np.abs(ours - theirs)
     # GraspIt!'s qhull runs with joggle and centrum merging (Qx QJ C-0.0001): ~1e-7 noise, a few ~1e-4
@@ -128,7 +144,7 @@ def _random_grasps(count: int, seed: int) -> list[tuple[np.ndarray, np.ndarray, 
 @pytest.mark.parametrize("method", METHODS)
 def test_rigid_and_scale_invariance(method: str) -> None:
     rng = np.random.default_rng(9)
-    count = 25
+    count = 120 if method == "fast" else 25
     closed = 0
     for p, n, mu, r in _random_grasps(count, seed=10):
         e0 = quality.epsilon(p, n, mu, torque_scale=r, method=method)
@@ -146,7 +162,7 @@ def test_rigid_and_scale_invariance(method: str) -> None:
 
 def test_adding_a_contact_never_lowers_epsilon() -> None:
     rng = np.random.default_rng(12)
-    for p, n, mu, r in _random_grasps(40, seed=13):
+    for p, n, mu, r in _random_grasps(150, seed=13):
         e0 = quality.epsilon(p, n, mu, torque_scale=r)
         p2, n2, mu2, _ = grasp_set(rng, "random", contacts=1)
         p2 = p2 / np.linalg.norm(p2) * np.linalg.norm(p, axis=1).mean()  # on the same scale
@@ -203,11 +219,11 @@ def test_wrenches_layout_and_normalised_normals() -> None:
 
 
 def test_batch_matches_single_calls() -> None:
-    sets = random_wrench_sets(10, seed=3, kinds=("random",))
-    out = _batch(sets, "hull", volume=True)
-    assert out["seconds"].shape == (1, 10) and np.all(out["seconds"] > 0)
+    sets = random_wrench_sets(40, seed=3, kinds=("random",))
+    out = _batch(sets, "fast", volume=True)
+    assert out["seconds"].shape == (1, 40) and np.all(out["seconds"] > 0)
     for w, e, v in zip(sets, out["epsilon"], out["volume"]):
-        ws = GraspWrenchSpace.from_wrenches(w, method="hull")
+        ws = GraspWrenchSpace.from_wrenches(w)
         assert ws.epsilon == e and ws.volume == v
 
 

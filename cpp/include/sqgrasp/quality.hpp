@@ -3,9 +3,15 @@
 /// the convex hull of the contact wrenches) and the hull's volume, as GraspIt! defines them
 /// (graspit-facts.md §4.4-4.6), computed exactly on degenerate sets.
 ///
-/// Hull: CGAL's 6-D triangulation of all wrenches with exact predicates; every facet plane is
-/// verified to support the set (floating-point planes of sliver facets are garbage otherwise:
-/// dependencies.md "The 6-D hull"). Equal to qhull to 1e-9 (tests/python/test_quality.py); 1-30 ms.
+/// Two methods give the same numbers (to 1e-9, tested on thousands of sets against each other and
+/// against qhull):
+/// - Hull: CGAL's 6-D triangulation of all wrenches with exact predicates; every facet plane is
+///   verified to support the set (floating-point planes of sliver facets are garbage otherwise:
+///   dependencies.md "The 6-D hull"). The reference; slow (1-30 ms).
+/// - Fast: an expanding-polytope search (EPA) that only builds the facets near the origin
+///   (~10-100 us), or a double-precision beneath-beyond hull when the volume is wanted. Any
+///   numerical anomaly reruns it with a looser tolerance and then falls back to Hull: never a
+///   wrong number.
 ///
 /// Every function is thread-safe and keeps no global state.
 #pragma once
@@ -15,9 +21,12 @@
 
 #include <Eigen/Core>
 
+#include <memory>
+
 namespace sqgrasp {
 
 enum class QualityMethod : int {
+  Fast = 0,  ///< expanding polytope (epsilon) / double beneath-beyond hull (volume), Hull as fallback
   Hull = 1,  ///< CGAL 6-D triangulation with exact predicates and verified facet planes
 };
 
@@ -25,7 +34,7 @@ struct QualityOptions {
   using Method = QualityMethod;
   int cone_edges = 8;          ///< friction pyramid edges per contact (GraspIt!: 8)
   bool compute_volume = true;  ///< the volume needs the whole hull; switch off for epsilon alone
-  Method method = Method::Hull;
+  Method method = Method::Fast;
 };
 
 struct QualityResult {
@@ -33,21 +42,26 @@ struct QualityResult {
   /// wrenches; 0 when the origin is outside the hull or the wrenches do not span 6-D. Values at or
   /// below force_closure_tolerance() mean the origin sits on the boundary within rounding.
   double epsilon = 0.0;
-  /// 6-D volume of the hull (0 when it is lower-dimensional or not computed).
+  /// 6-D volume of the hull (0 when it is lower-dimensional or not computed). Fast's double hull
+  /// leaves out wrenches within 1e-10 of the scale of a facet, so it may differ from Hull's by that
+  /// times the surface area (relative 1e-9 on ordinary grasp sets, more on thin slivers).
   double volume = 0.0;
   /// Outward unit normal of the nearest facet: the disturbance direction the grasp resists least
   /// (it resists epsilon of it). Zero unless force_closure.
   Wrench worst_wrench = Wrench::Zero();
-  /// The verified hull facets (those whose planes support the set).
+  /// Facets of the polytope the method built: the verified hull facets (Hull, or Fast with the
+  /// volume), or the expanding polytope's facets when it stopped (Fast, epsilon only).
   int num_facets = 0;
   /// epsilon > force_closure_tolerance(scale): the origin is strictly inside the hull.
   bool force_closure = false;
   /// Affine dimension of the wrench set (-1 when empty), numerical: wrenches within 1e-10 of the
-  /// set's scale of a flat count as on it (rounding makes any 7 wrenches span 6-D exactly). Epsilon
-  /// still comes from CGAL's exact hull (<= 1e-10 * scale there).
+  /// set's scale of a flat count as on it (rounding makes any 7 wrenches span 6-D exactly). Fast
+  /// returns epsilon 0 below 6; Hull takes epsilon from CGAL's exact hull (<= 1e-10 * scale there).
   int rank = -1;
-  /// The method that produced these numbers.
-  QualityMethod method = QualityMethod::Hull;
+  /// The method that produced these numbers (Hull when Fast fell back for epsilon or the volume).
+  QualityMethod method = QualityMethod::Fast;
+  /// Times Fast reran with a looser tolerance (0 normally; 2 means it fell back to Hull).
+  int retries = 0;
 };
 
 /// \brief The force-closure threshold for a wrench set of the given scale (the largest wrench
@@ -60,7 +74,31 @@ double force_closure_tolerance(double scale);
 /// \throws std::invalid_argument when a wrench is not finite.
 QualityResult hull_quality(const Wrenches& wrenches);
 
-/// \brief The quality of given wrenches as `options` ask (cone_edges is ignored here).
+/// \brief Reusable scratch memory for fast_quality (one per thread; optional).
+class FastQualityWorkspace {
+ public:
+  FastQualityWorkspace();
+  ~FastQualityWorkspace();
+  FastQualityWorkspace(FastQualityWorkspace&&) noexcept;
+  FastQualityWorkspace& operator=(FastQualityWorkspace&&) noexcept;
+  FastQualityWorkspace(const FastQualityWorkspace&) = delete;
+  FastQualityWorkspace& operator=(const FastQualityWorkspace&) = delete;
+
+  struct Impl;
+  Impl& impl() { return *impl_; }
+
+ private:
+  std::unique_ptr<Impl> impl_;
+};
+
+/// \brief Epsilon by the expanding-polytope search; with `compute_volume` the whole hull is built
+/// (beneath-beyond in double, every facet verified to support the set) and gives the volume too.
+/// Falls back to hull_quality() when the fast path meets an anomaly twice.
+/// \throws std::invalid_argument when a wrench is not finite.
+QualityResult fast_quality(const Wrenches& wrenches, bool compute_volume = false);
+QualityResult fast_quality(const Wrenches& wrenches, bool compute_volume, FastQualityWorkspace& workspace);
+
+/// \brief hull_quality or fast_quality as `options` ask (cone_edges is ignored here).
 QualityResult wrench_space_quality(const Wrenches& wrenches, const QualityOptions& options = {});
 
 /// \brief The grasp tester's entry point: contact wrenches (contact_wrenches) and their quality.

@@ -1,0 +1,525 @@
+// Fast exact epsilon: an expanding-polytope search (EPA) in 6-D, and the same machinery run to the end
+// (beneath-beyond, quickhull's farthest-point order) when the whole hull is wanted for the volume.
+//
+// Why it is exact: every polytope vertex is a wrench, so the polytope P lies inside the hull H. The
+// facet F nearest the origin is popped; when no wrench lies more than `tol` beyond F's plane, that
+// plane supports H, so eps(H) <= d(F) + tol, and eps(H) >= eps(P) >= d(F) because every facet plane
+// passes through its facet's vertices (checked) and F is the nearest. While the origin is still outside
+// P, the same loop either swallows it or finds a supporting plane with the origin beyond it, which
+// certifies "not force closure". Measured traps (dependencies.md "Fast epsilon"): tolerances below
+// 1e-10 of the scale break on near-duplicate wrenches; each contact's pyramid wrenches are coplanar,
+// which a positive visibility tolerance handles.
+#include "quality_detail.hpp"
+
+#include <Eigen/LU>
+
+#include <algorithm>
+#include <array>
+#include <cstdint>
+#include <functional>
+#include <limits>
+#include <utility>
+#include <vector>
+
+namespace sqgrasp {
+
+using detail::Vec6;
+
+struct FastQualityWorkspace::Impl {
+  struct Facet {
+    Vec6 n;                 // outward unit normal
+    double d;               // n . x = d on the plane: the origin's signed distance (> 0: inner side)
+    std::array<int, 6> v;   // wrench indices, increasing
+    std::array<int, 6> nb;  // nb[s]: the facet across the ridge opposite v[s]
+    int mark;               // visibility stamp of the current point insertion
+    bool alive;
+  };
+  std::vector<Facet> facets;
+  std::vector<std::pair<double, int>> heap;  // (d, facet), min-heap, lazy deletion
+  std::vector<int> stack, visible;
+  struct Ridge {
+    int visible;  // the visible facet on the horizon
+    int slot;     // the slot of the outer facet that points at it
+    int apex;     // the new point's slot in the new facet (its neighbour there is the outer facet)
+    Facet facet;  // the new facet over this ridge
+  };
+  std::vector<Ridge> horizon;
+  std::vector<char> in_polytope;
+  Eigen::Matrix<double, Eigen::Dynamic, 6> wc;        // column-major copy: support queries are one GEMV
+  Eigen::Matrix<double, Eigen::Dynamic, 6> residual;  // Gram-Schmidt scratch
+  Eigen::VectorXd heights;
+  // Open-addressing table matching the new facets' shared ridges (keyed by their 4 old vertices).
+  std::vector<std::uint64_t> keys;
+  std::vector<int> key_facet, key_slot, key_stamp;
+  int stamp = 0;
+  Vec6 interior;
+};
+
+FastQualityWorkspace::FastQualityWorkspace() : impl_(std::make_unique<Impl>()) {}
+FastQualityWorkspace::~FastQualityWorkspace() = default;
+FastQualityWorkspace::FastQualityWorkspace(FastQualityWorkspace&&) noexcept = default;
+FastQualityWorkspace& FastQualityWorkspace::operator=(FastQualityWorkspace&&) noexcept = default;
+
+namespace {
+
+using Impl = FastQualityWorkspace::Impl;
+using Facet = Impl::Facet;
+using Ridge = Impl::Ridge;
+// Largest |sum of area * normal| / area a finished hull may have (valid hulls: ~1e-16..1e-13; folds
+// measured here: 1e-10 and up, with volume errors of 1e-7..5 %).
+constexpr double kBalanceTol = 1e-11;
+
+enum class Outcome { Done, Flat, Anomaly };
+
+struct Run {
+  Outcome outcome = Outcome::Anomaly;
+  int rank = -1;
+  double epsilon = 0.0;  // signed: < 0 when the origin is outside
+  Vec6 normal = Vec6::Zero();
+  int facets = 0;
+  double volume = 0.0;
+  const char* why = "";  // what went wrong, for an anomaly
+  double balance = 0.0;  // |sum of area * normal| / total area of the whole hull (0 when closed)
+};
+
+class Polytope {
+ public:
+  Polytope(Impl& ws, const Wrenches& w, double scale, double tol)
+      : ws_(ws), w_(w), n_(static_cast<int>(w.rows())), tol_(tol), rank_tol_(1e-10 * scale),
+        // A plane through its facet's vertices is what the lower bound needs; the cheap normal update
+        // is kept when its vertex residuals are this small, else the facet gets a QR of its own.
+        res_tol_(1e-12 * scale) {}
+
+  Run run(bool full) {
+    Run r;
+    if (!initial_simplex(r, full)) return r.outcome == Outcome::Flat ? r : anomaly(r, why_);
+    if (full) {
+      while (!ws_.stack.empty()) {
+        const int f = ws_.stack.back();
+        ws_.stack.pop_back();
+        if (!ws_.facets[f].alive) continue;
+        int ip;
+        const double h = support(ws_.facets[f].n, ip);
+        if (h - ws_.facets[f].d <= tol_) continue;  // final: the plane supports every wrench
+        // A vertex beyond its own polytope's facet: a reflex ridge left by rounding. The volume only
+        // needs every wrench inside, so the farthest wrench that is not a vertex yet decides.
+        if (ws_.in_polytope[ip] && support_outside(ip) - ws_.facets[f].d <= tol_) continue;
+        if (!add_point(ip, f, /*full=*/true)) return anomaly(r, why_);
+      }
+      finish_full(r);
+      return r;
+    }
+    auto& heap = ws_.heap;
+    while (!heap.empty()) {
+      std::pop_heap(heap.begin(), heap.end(), std::greater<>());
+      const int f = heap.back().second;
+      heap.pop_back();
+      if (!ws_.facets[f].alive) continue;
+      int ip;
+      const Facet& fc = ws_.facets[f];
+      const double h = support(fc.n, ip);
+      if (h - fc.d <= tol_) {
+        r.outcome = Outcome::Done;
+        r.epsilon = fc.d;
+        r.normal = fc.n;
+        r.facets = alive_;
+        return r;
+      }
+      // A polytope vertex beyond a facet by more than tol: a reflex ridge left by rounding. This facet
+      // cannot certify epsilon; the farthest wrench that is not a vertex yet can still expand it.
+      if (ws_.in_polytope[ip] && support_outside(ip) - fc.d <= tol_) {
+        return anomaly(r, "a polytope vertex lies beyond the nearest facet");
+      }
+      if (!add_point(ip, f, /*full=*/false)) return anomaly(r, why_);
+    }
+    return anomaly(r, "no facet left");
+  }
+
+ private:
+  Vec6 pt(int i) const { return w_.row(i).transpose(); }
+
+  double support(const Vec6& dir, int& arg) {
+    ws_.heights.noalias() = ws_.wc * dir;
+    Eigen::Index i;
+    const double h = ws_.heights.maxCoeff(&i);
+    arg = static_cast<int>(i);
+    return h;
+  }
+
+  // After support(): the largest height among wrenches that are not polytope vertices (ip: its index).
+  double support_outside(int& ip) const {
+    double best = -std::numeric_limits<double>::infinity();
+    for (int i = 0; i < n_; ++i) {
+      if (!ws_.in_polytope[i] && ws_.heights[i] > best) {
+        best = ws_.heights[i];
+        ip = i;
+      }
+    }
+    return best;
+  }
+
+  // Max-volume simplex by pivoted Gram-Schmidt; a residual below rank_tol_ means the set is flat.
+  bool initial_simplex(Run& r, bool full) {
+    ws_.wc = w_;
+    ws_.heights.resize(n_);
+    const Eigen::Matrix<double, 1, 6> mean = ws_.wc.colwise().mean();
+    Eigen::Index i0;
+    (ws_.wc.rowwise() - mean).rowwise().squaredNorm().maxCoeff(&i0);
+    ws_.residual = ws_.wc.rowwise() - ws_.wc.row(i0);
+    std::array<int, 7> s;
+    s[0] = static_cast<int>(i0);
+    for (int k = 1; k <= 6; ++k) {
+      Eigen::Index j;
+      const double best = ws_.residual.rowwise().squaredNorm().maxCoeff(&j);
+      if (!(std::sqrt(best) > rank_tol_)) {
+        r.outcome = Outcome::Flat;
+        r.rank = k - 1;
+        return false;
+      }
+      const Eigen::Matrix<double, 1, 6> q = ws_.residual.row(j) / std::sqrt(best);
+      ws_.heights.noalias() = ws_.residual * q.transpose();
+      ws_.residual.noalias() -= ws_.heights * q;
+      s[k] = static_cast<int>(j);
+    }
+    r.rank = 6;
+    // Every facet keeps its vertices in increasing order: the new facets' ridge keys then need no sort.
+    std::sort(s.begin(), s.end());
+
+    ws_.interior.setZero();
+    for (int k = 0; k < 7; ++k) ws_.interior += pt(s[k]);
+    ws_.interior /= 7.0;
+    ws_.facets.clear();
+    ws_.heap.clear();
+    if (ws_.stamp > (1 << 29)) {  // stamps only need to differ between insertions: restart them
+      ws_.stamp = 0;
+      std::fill(ws_.key_stamp.begin(), ws_.key_stamp.end(), 0);
+    }
+    ws_.stack.clear();
+    ws_.in_polytope.assign(static_cast<std::size_t>(n_), 0);
+    for (int k = 0; k < 7; ++k) ws_.in_polytope[s[k]] = 1;
+    // Facet a is opposite simplex vertex a; in it, the slot holding vertex b borders facet b.
+    for (int a = 0; a < 7; ++a) {
+      Facet f;
+      int m = 0;
+      for (int b = 0; b < 7; ++b) {
+        if (b == a) continue;
+        f.v[m] = s[b];
+        f.nb[m] = b;
+        ++m;
+      }
+      if (!plane_by_qr(f)) return fail("flat initial facet");
+      f.mark = 0;
+      f.alive = true;
+      push(f, full);
+    }
+    alive_ = 7;
+    return true;
+  }
+
+  // QR plane through the facet's vertices, oriented away from the interior point.
+  bool plane_by_qr(Facet& f) const {
+    std::array<Vec6, 6> p;
+    for (int k = 0; k < 6; ++k) p[k] = pt(f.v[k]);
+    const double cond = detail::hyperplane_through(p, f.n, f.d);
+    // The new facets' apexes stand >= tol above their ridges, so a flatter facet means broken input.
+    if (!(cond > 1e-13)) return fail("flat facet");
+    const double side = f.n.dot(ws_.interior) - f.d;
+    if (side == 0.0) return fail("a facet through the interior point");
+    if (side > 0.0) {
+      f.n = -f.n;
+      f.d = -f.d;
+    }
+    return true;
+  }
+
+  // The pending facets: a min-heap by distance for epsilon, a stack (any order) for the whole hull.
+  void push(const Facet& f, bool full) {
+    ws_.facets.push_back(f);
+    const int id = static_cast<int>(ws_.facets.size()) - 1;
+    if (full) {
+      ws_.stack.push_back(id);
+    } else {
+      ws_.heap.emplace_back(f.d, id);
+      std::push_heap(ws_.heap.begin(), ws_.heap.end(), std::greater<>());
+    }
+  }
+
+  // The facet over ridge (f, s) coned to p, with its plane. The new normal is orthogonal to the ridge,
+  // so it lies in the plane of the two old normals sharing the ridge: a 2x2 problem instead of a QR
+  // (which was 60 % of the time). Its vertex residuals decide whether that is accurate enough.
+  bool cone_facet(int f, int s, int ip, const Vec6& p, Facet& nf, int& apex) const {
+    const auto& F = ws_.facets;
+    const int g = F[f].nb[s];
+    // The ridge is f's vertices but v[s], still increasing; p goes where it keeps them so.
+    int m = 0;
+    apex = -1;
+    for (int k = 0; k < 6; ++k) {
+      if (k == s) continue;
+      if (apex < 0 && ip < F[f].v[k]) apex = m++;
+      nf.v[m++] = F[f].v[k];
+    }
+    if (apex < 0) apex = 5;
+    nf.v[apex] = ip;
+    nf.nb[apex] = g;
+    nf.mark = 0;
+    nf.alive = true;
+    const int r0 = nf.v[apex == 0 ? 1 : 0];
+    const Vec6 a = p - pt(r0);
+    const double alpha = F[f].n.dot(a);  // > tol: p is beyond f
+    const double beta = F[g].n.dot(a);   // <= tol: p is not (far) beyond g
+    nf.n = alpha * F[g].n - beta * F[f].n;
+    const double len = nf.n.norm();
+    bool ok = len > 1e-6 * (std::abs(alpha) + std::abs(beta));
+    if (ok) {
+      nf.n /= len;
+      nf.d = nf.n.dot(p);
+      for (int k = 0; k < 6 && ok; ++k) ok = k == apex || std::abs(nf.n.dot(pt(nf.v[k])) - nf.d) <= res_tol_;
+      ok = ok && nf.n.dot(ws_.interior) < nf.d;
+    }
+    return ok || plane_by_qr(nf);
+  }
+
+  // Adds wrench ip, which lies beyond facet f0: removes the visible facets and cones the horizon.
+  bool add_point(int ip, int f0, bool full) {
+    auto& F = ws_.facets;
+    const Vec6 p = pt(ip);
+    ws_.stamp += 2;
+    const int vis = ws_.stamp, invis = ws_.stamp + 1;
+    ws_.horizon.clear();
+    std::vector<int>& visible = ws_.visible;  // also the breadth-first queue
+    visible.clear();
+    visible.push_back(f0);
+    F[f0].mark = vis;
+    // Breadth-first over the visible facets from f0 (the visible region of a convex polytope is
+    // connected). A facet counts as visible when p is more than tol beyond its plane, and also when
+    // coning its ridge to p would leave it reflex: its far vertex more than tol above the new facet.
+    // Without the second test, points within tol of a neighbour's plane leave reflex ridges whose
+    // error grows with every insertion (3e-10, 4e-9, ... then a broken surface) on near-coplanar sets.
+    for (std::size_t q = 0; q < visible.size(); ++q) {
+      const int f = visible[q];
+      for (int s = 0; s < 6; ++s) {
+        const int g = F[f].nb[s];
+        if (F[g].mark == vis) continue;
+        if (F[g].mark != invis) {
+          if (F[g].n.dot(p) - F[g].d > tol_) {
+            F[g].mark = vis;
+            visible.push_back(g);
+            continue;
+          }
+          F[g].mark = invis;
+        }
+        Facet nf;
+        int apex;
+        if (!cone_facet(f, s, ip, p, nf, apex)) return false;
+        int t = 0;
+        while (t < 6 && F[g].nb[t] != f) ++t;
+        if (t == 6) return fail("adjacency not symmetric");
+        if (nf.n.dot(pt(F[g].v[t])) - nf.d > tol_) {
+          F[g].mark = vis;
+          visible.push_back(g);
+          continue;
+        }
+        ws_.horizon.push_back({f, t, apex, nf});
+      }
+    }
+
+    // Cone every horizon ridge to p; ridges whose outer facet turned visible later are interior now.
+    const int first_new = static_cast<int>(F.size());
+    int h = 0;
+    F.reserve(F.size() + ws_.horizon.size());  // no reallocation below: F[f] stays valid
+    for (const Ridge& r : ws_.horizon) {
+      const int g = r.facet.nb[r.apex];
+      if (F[g].mark == vis) continue;
+      F[g].nb[r.slot] = first_new + h;  // g's slot that pointed at the visible facet
+      F.push_back(r.facet);
+      ++h;
+    }
+
+    // Link the new facets to each other: the ridge opposite v[k] (k >= 1) is p plus four old
+    // vertices, shared by exactly two new facets.
+    const int entries = 5 * h;
+    int bits = 4;
+    while ((1 << bits) < 2 * entries) ++bits;
+    const std::size_t size = std::size_t(1) << bits;
+    if (ws_.keys.size() < size) {
+      ws_.keys.resize(size);
+      ws_.key_facet.resize(size);
+      ws_.key_slot.resize(size);
+      ws_.key_stamp.assign(size, 0);
+    }
+    const std::uint64_t mask = size - 1;
+    int links = 0;
+    int e = 0;
+    for (const Ridge& rd : ws_.horizon) {
+      if (F[rd.facet.nb[rd.apex]].mark == vis) continue;  // skipped above
+      const int nf = first_new + e++;
+      const auto& v = F[nf].v;
+      // The 3-faces shared with the other new facets: the ridge's five old vertices less one. They
+      // are in increasing order already, so packing them in order gives an exact key.
+      for (int k = 0; k < 6; ++k) {
+        if (k == rd.apex) continue;
+        std::uint64_t key = 0;
+        for (int j = 0; j < 6; ++j) {
+          if (j != k && j != rd.apex) key = (key << 16) | std::uint64_t(v[j]);
+        }
+        std::uint64_t slot = ((key * 0x9E3779B97F4A7C15ull) >> (64 - bits)) & mask;
+        while (true) {
+          if (ws_.key_stamp[slot] != vis) {
+            ws_.key_stamp[slot] = vis;
+            ws_.keys[slot] = key;
+            ws_.key_facet[slot] = nf;
+            ws_.key_slot[slot] = k;
+            break;
+          }
+          if (ws_.keys[slot] == key) {
+            const int other = ws_.key_facet[slot];
+            if (other < 0) return fail("a third facet on one ridge");
+            F[nf].nb[k] = other;
+            F[other].nb[ws_.key_slot[slot]] = nf;
+            ws_.key_facet[slot] = -1;
+            ++links;
+            break;
+          }
+          slot = (slot + 1) & mask;
+        }
+      }
+    }
+    if (2 * links != entries) return fail("the horizon is not a closed 4-manifold");
+
+    for (int f : ws_.visible) F[f].alive = false;
+    alive_ += h - static_cast<int>(ws_.visible.size());
+    ws_.in_polytope[ip] = 1;
+    for (int e = 0; e < h; ++e) {
+      const int id = first_new + e;
+      if (full) {
+        ws_.stack.push_back(id);
+      } else {
+        ws_.heap.emplace_back(F[id].d, id);
+        std::push_heap(ws_.heap.begin(), ws_.heap.end(), std::greater<>());
+      }
+    }
+    return true;
+  }
+
+  // Epsilon and volume of the finished hull. The volume adds the cones from the interior point over
+  // every facet. Every facet supports the set and the surface is closed, but where many wrenches are
+  // coplanar within tol it can still fold (two facets covering one patch), which would count that patch
+  // twice. A closed, coherently oriented surface has sum(area * outward normal) = 0 (Minkowski), a fold
+  // does not: that imbalance is the check.
+  void finish_full(Run& r) {
+    double nearest = std::numeric_limits<double>::infinity();
+    double volume = 0.0, area = 0.0;
+    Vec6 balance = Vec6::Zero();
+    int count = 0;
+    for (const Facet& f : ws_.facets) {
+      if (!f.alive) continue;
+      ++count;
+      if (f.d < nearest) {
+        nearest = f.d;
+        r.normal = f.n;
+      }
+      Eigen::Matrix<double, 6, 6> e;
+      for (int k = 0; k < 6; ++k) e.col(k) = pt(f.v[k]) - ws_.interior;
+      const double cone = std::abs(e.determinant()) / 720.0;
+      const double a = 6.0 * cone / (f.d - f.n.dot(ws_.interior));  // cone = height * area / 6
+      volume += cone;
+      area += a;
+      balance += a * f.n;
+    }
+    r.balance = balance.norm() / area;
+    if (!(r.balance <= kBalanceTol)) {
+      anomaly(r, "the hull surface folds (sum of area * normal is not 0)");
+      return;
+    }
+    r.outcome = Outcome::Done;
+    r.epsilon = nearest;
+    r.facets = count;
+    r.volume = volume;
+  }
+
+  bool fail(const char* why) const {
+    why_ = why;
+    return false;
+  }
+  Run& anomaly(Run& r, const char* why) const {
+    r.outcome = Outcome::Anomaly;
+    r.why = why;
+    return r;
+  }
+
+  Impl& ws_;
+  const Wrenches& w_;
+  const int n_;
+  const double tol_, rank_tol_, res_tol_;
+  int alive_ = 0;
+  mutable const char* why_ = "";
+};
+
+}  // namespace
+
+namespace {
+// One method run with a rerun at a looser tolerance after an anomaly (the tolerance bounds the error,
+// so it stays well below 1e-9 for wrench sets of scale ~1-3: 1e-10 and 3e-10 of the scale).
+Run run_with_retry(Impl& ws, const Wrenches& w, double scale, bool full, int& retries) {
+  Run r;
+  for (const double rel : {1e-10, 3e-10}) {
+    Polytope poly(ws, w, scale, rel * scale);
+    r = poly.run(full);
+    if (r.outcome != Outcome::Anomaly) return r;
+    ++retries;
+  }
+  return r;
+}
+}  // namespace
+
+QualityResult fast_quality(const Wrenches& w, bool compute_volume, FastQualityWorkspace& workspace) {
+  detail::require_finite(w);
+  QualityResult out;
+  out.method = QualityMethod::Fast;
+  if (w.rows() == 0) return out;
+  const double scale = detail::wrench_scale(w);
+  if (!(scale > 0.0)) {
+    out.rank = 0;  // every wrench is zero
+    return out;
+  }
+  if (w.rows() > 65535) return hull_quality(w);  // beyond the 16-bit ridge keys
+
+  // Epsilon from the expanding polytope even when the whole hull is built: its stopping facet is
+  // certified to support the set, and epsilon then does not depend on compute_volume.
+  const Run e = run_with_retry(workspace.impl(), w, scale, /*full=*/false, out.retries);
+  if (e.outcome == Outcome::Anomaly) {
+    // Still broken: the exact reference decides. Never a wrong number.
+    QualityResult exact = hull_quality(w);
+    exact.retries = out.retries;
+    if (!compute_volume) exact.volume = 0.0;
+    return exact;
+  }
+  out.rank = e.rank;
+  if (e.outcome == Outcome::Flat) return out;
+  out.epsilon = std::max(0.0, e.epsilon);
+  out.num_facets = e.facets;
+  out.force_closure = out.epsilon > force_closure_tolerance(scale);
+  if (out.force_closure) out.worst_wrench = e.normal;
+  if (!compute_volume) return out;
+
+  int retries = 0;
+  const Run v = run_with_retry(workspace.impl(), w, scale, /*full=*/true, retries);
+  out.retries += retries;
+  if (v.outcome == Outcome::Done) {
+    out.volume = v.volume;
+    out.num_facets = v.facets;
+  } else {
+    const QualityResult exact = hull_quality(w);  // the volume from the exact reference
+    out.volume = exact.volume;
+    out.num_facets = exact.num_facets;
+    out.method = QualityMethod::Hull;
+  }
+  return out;
+}
+
+QualityResult fast_quality(const Wrenches& w, bool compute_volume) {
+  FastQualityWorkspace ws;
+  return fast_quality(w, compute_volume, ws);
+}
+
+}  // namespace sqgrasp
