@@ -1,0 +1,373 @@
+"""Grasp datasets on disk: a folder of Parquet chunks and a manifest, written crash-safely, read back in
+canonical order.
+
+Layout of a dataset folder::
+
+    manifest.json            the configuration (everything needed to reproduce the data) and the chunk ids
+    chunks/<chunk id>.parquet  the rows of one chunk (one shape x one start position)
+    chunks/<chunk id>.json     its sidecar: row count, byte size and SHA-256 of the Parquet file
+
+Every file is written to a temporary name in the same folder, fsynced and renamed into place
+(os.replace), and the sidecar is written only after its Parquet file is in place, so a chunk counts as
+finished exactly when its sidecar exists and matches its file. A chunk whose sidecar is missing, unreadable
+or does not match (a file truncated or changed after the fact) is not finished: `load_dataset` refuses it
+and `sqgrasp.generate` writes it again. Stray `*.tmp` files are left-overs of interrupted writes and are
+never read.
+
+Rows (one per grasp, `COLUMNS` in order; angles in radians, lengths in mm, times in seconds):
+chunk_id, chunk_index, grasp_index; the shape e1, e2; the grasp parameters eta, omega (eq. (1)'s latitude
+and longitude of the start position), roll, spread; the start point px, py, pz and its outward normal
+nx, ny, nz; the Table I features f0..f8 (e1, e2, Ux, Uy, Uz, cos roll, sin roll, cos spread, sin spread);
+quality (the Ferrari-Canny L1 epsilon, 0 when the grasp is not force-closure or did not run to the end)
+and volume; status (the tester's code) and status_name; num_contacts, bodies_in_contact (a bit per hand
+link, bit i = link i) and links_in_contact (those links' names joined by ';'); the final DOF values
+dof_<name> (one column per hand DOF, named in manifest["config"]["hand"]["dof_names"]); joints and
+breakaway (fixed-size lists, one value per joint); palm_pose (the final palm pose, a fixed-size list of 16,
+the 4x4 matrix row by row); approach_distance, min_gap; and the stage times time_place, time_approach,
+time_close, time_contacts, time_quality.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import secrets
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Iterable, Sequence
+
+import numpy as np
+import pyarrow as pa
+import pyarrow.parquet as pq
+
+__all__ = ["CHUNK_DIR", "FEATURE_COLUMNS", "FORMAT", "MANIFEST", "STAGES", "ChunkState", "chunk_states",
+           "config_differences", "load_dataset", "protocol_from_manifest", "read_manifest"]
+
+FORMAT = "sqgrasp.dataset.v1"
+"""Identifier of this on-disk layout, stored in every manifest and sidecar."""
+MANIFEST = "manifest.json"
+CHUNK_DIR = "chunks"
+FEATURE_COLUMNS: tuple[str, ...] = tuple(f"f{i}" for i in range(9))
+"""The feature columns, in Table I order (see sqgrasp.features.FEATURE_NAMES)."""
+STAGES: tuple[str, ...] = ("place", "approach", "close", "contacts", "quality")
+"""The tester's stages, in the order of BatchResult.times' columns (columns time_<stage>)."""
+_TMP_SUFFIX = ".tmp"
+
+
+# ---------------------------------------------------------------------------------------------- files
+
+def _fsync_dir(path: Path) -> None:
+    try:
+        fd = os.open(path, os.O_RDONLY)
+    except OSError:  # pragma: no cover - platforms without directory fds
+        return
+    try:
+        os.fsync(fd)
+    except OSError:  # pragma: no cover
+        pass
+    finally:
+        os.close(fd)
+
+
+def write_atomic(path: Path, data: bytes, sync_dir: bool = True) -> None:
+    """Write `data` to `path` through a temporary file in the same folder: write, fsync, os.replace, and
+    (with sync_dir) fsync the folder. A reader (or a crash) sees either the old file, no file, or the whole
+    new one."""
+    path = Path(path)
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.{secrets.token_hex(4)}{_TMP_SUFFIX}")
+    try:
+        with open(tmp, "wb") as f:
+            f.write(data)
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        try:
+            tmp.unlink()
+        except OSError:
+            pass
+        raise
+    if sync_dir:
+        _fsync_dir(path.parent)
+
+
+def _json_bytes(obj: Any) -> bytes:
+    return (json.dumps(obj, indent=1, sort_keys=False, allow_nan=False) + "\n").encode("utf-8")
+
+
+def canonical_json(obj: Any) -> str:
+    """Compact, key-sorted JSON (floats as repr, so they round-trip exactly); the text digests are taken of."""
+    return json.dumps(obj, sort_keys=True, separators=(",", ":"), allow_nan=False)
+
+
+def digest(obj: Any) -> str:
+    """SHA-256 (hex) of canonical_json(obj)."""
+    return hashlib.sha256(canonical_json(obj).encode("utf-8")).hexdigest()
+
+
+def file_sha256(path: str | os.PathLike[str]) -> str:
+    """SHA-256 (hex) of a file's bytes."""
+    h = hashlib.sha256()
+    with open(path, "rb") as f:
+        for block in iter(lambda: f.read(1 << 20), b""):
+            h.update(block)
+    return h.hexdigest()
+
+
+def chunk_paths(root: str | os.PathLike[str], chunk_id: str) -> tuple[Path, Path]:
+    """(Parquet file, sidecar) of a chunk."""
+    d = Path(root) / CHUNK_DIR
+    return d / f"{chunk_id}.parquet", d / f"{chunk_id}.json"
+
+
+def remove_stray_temporaries(root: str | os.PathLike[str]) -> int:
+    """Delete left-over temporary files of interrupted writes; returns how many. Only call this while no
+    other writer works in the folder (sqgrasp.generate holds the folder's lock)."""
+    n = 0
+    for d in (Path(root), Path(root) / CHUNK_DIR):
+        if d.is_dir():
+            for p in d.glob(f".*{_TMP_SUFFIX}"):
+                try:
+                    p.unlink()
+                    n += 1
+                except OSError:
+                    pass
+    return n
+
+
+def write_chunk(root: str | os.PathLike[str], chunk_id: str, table: pa.Table, config_sha256: str) -> dict[str, Any]:
+    """Write a chunk's rows: the Parquet file first (atomically), then its sidecar (atomically); returns the
+    sidecar's content."""
+    sink = pa.BufferOutputStream()
+    pq.write_table(table, sink, compression="zstd")
+    data = sink.getvalue().to_pybytes()
+    path, side = chunk_paths(root, chunk_id)
+    side.unlink(missing_ok=True)  # from here on the chunk is unfinished until the new sidecar lands
+    write_atomic(path, data, sync_dir=False)  # the folder is synced once, after the sidecar's rename
+    info = {"format": FORMAT, "id": chunk_id, "rows": table.num_rows, "bytes": len(data),
+            "sha256": hashlib.sha256(data).hexdigest(), "config_sha256": config_sha256}
+    write_atomic(side, _json_bytes(info))
+    return info
+
+
+@dataclass(frozen=True)
+class ChunkState:
+    """Whether a chunk's files are complete: `done`, or why not (`problem`: missing, no sidecar, a size or
+    checksum mismatch, ...)."""
+
+    id: str
+    done: bool
+    problem: str = ""
+
+
+def _chunk_state(root: Path, chunk_id: str, rows: int | None, config_sha256: str | None, verify: bool) -> ChunkState:
+    path, side = chunk_paths(root, chunk_id)
+    if not side.exists():
+        return ChunkState(chunk_id, False, "no Parquet file" if not path.exists() else "no sidecar (write interrupted)")
+    try:
+        info = json.loads(side.read_text(encoding="utf-8"))
+        want_rows, want_bytes, want_sha = int(info["rows"]), int(info["bytes"]), str(info["sha256"])
+        if info.get("id") != chunk_id:
+            return ChunkState(chunk_id, False, f"sidecar names chunk {info.get('id')!r}")
+    except (OSError, ValueError, KeyError, TypeError) as exc:
+        return ChunkState(chunk_id, False, f"unreadable sidecar ({exc})")
+    if config_sha256 is not None and info.get("config_sha256") != config_sha256:
+        return ChunkState(chunk_id, False, "sidecar written for another configuration")
+    if rows is not None and want_rows != rows:
+        return ChunkState(chunk_id, False, f"{want_rows} rows recorded, {rows} expected")
+    try:
+        size = path.stat().st_size
+    except OSError:
+        return ChunkState(chunk_id, False, "no Parquet file")
+    if size != want_bytes:
+        return ChunkState(chunk_id, False, f"Parquet file has {size} bytes, sidecar says {want_bytes} (truncated?)")
+    if verify and file_sha256(path) != want_sha:
+        return ChunkState(chunk_id, False, "Parquet file's SHA-256 does not match its sidecar (corrupt)")
+    return ChunkState(chunk_id, True)
+
+
+def chunk_states(root: str | os.PathLike[str], manifest: dict[str, Any] | None = None,
+                 verify: bool = True) -> list[ChunkState]:
+    """The state of every chunk of the dataset at `root`, in canonical order. With verify=True each file's
+    SHA-256 is checked against its sidecar (otherwise only its size)."""
+    root = Path(root)
+    manifest = read_manifest(root) if manifest is None else manifest
+    rows = int(manifest["rows_per_chunk"])
+    sha = str(manifest["config_sha256"])
+    return [_chunk_state(root, cid, rows, sha, verify) for cid in manifest["chunks"]]
+
+
+# ------------------------------------------------------------------------------------------ manifest
+
+def read_manifest(path: str | os.PathLike[str]) -> dict[str, Any]:
+    """The manifest of the dataset folder `path` (a dict; see sqgrasp.generate for its fields)."""
+    root = Path(path)
+    if not isinstance(path, (str, os.PathLike)):
+        raise TypeError(f"path must be a str or os.PathLike, got {type(path).__name__}")
+    mf = root / MANIFEST
+    if not root.is_dir():
+        raise ValueError(f"path = {str(root)!r} is not a dataset folder: no such directory")
+    if not mf.is_file():
+        raise ValueError(f"path = {str(root)!r} is not a dataset folder: it has no {MANIFEST}")
+    try:
+        manifest = json.loads(mf.read_text(encoding="utf-8"))
+    except ValueError as exc:
+        raise ValueError(f"{mf} is not valid JSON: {exc}") from None
+    if not isinstance(manifest, dict) or manifest.get("format") != FORMAT:
+        got = manifest.get("format") if isinstance(manifest, dict) else None
+        raise ValueError(f"{mf} is not a sqgrasp dataset manifest: format {got!r}, expected {FORMAT!r}")
+    for key in ("config", "chunks", "rows_per_chunk", "config_sha256"):
+        if key not in manifest:
+            raise ValueError(f"{mf} lacks the field {key!r}")
+    return manifest
+
+
+def config_differences(existing: Any, requested: Any, prefix: str = "") -> list[str]:
+    """Dotted paths where two JSON-like configurations differ, each with both values, e.g.
+    `seed: existing 0, requested 1`."""
+    out: list[str] = []
+    if isinstance(existing, dict) and isinstance(requested, dict):
+        for key in list(existing) + [k for k in requested if k not in existing]:
+            name = f"{prefix}.{key}" if prefix else str(key)
+            if key not in requested:
+                out.append(f"{name}: existing {_short(existing[key])}, requested (absent)")
+            elif key not in existing:
+                out.append(f"{name}: existing (absent), requested {_short(requested[key])}")
+            else:
+                out.extend(config_differences(existing[key], requested[key], name))
+    elif existing != requested:
+        out.append(f"{prefix or '(root)'}: existing {_short(existing)}, requested {_short(requested)}")
+    return out
+
+
+def _short(value: Any, limit: int = 80) -> str:
+    text = json.dumps(value)
+    return text if len(text) <= limit else text[: limit - 3] + "..."
+
+
+def protocol_from_manifest(manifest: dict[str, Any]) -> Any:
+    """The SamplingProtocol a dataset was generated with (a manifest dict or a dataset folder path)."""
+    from .sampling import SamplingProtocol
+
+    if not isinstance(manifest, dict):
+        manifest = read_manifest(manifest)
+    cfg = manifest["config"]
+    p = cfg["protocol"]
+    return SamplingProtocol(p["name"], tuple(tuple(s) for s in p["shapes"]), np.asarray(p["positions"], dtype=np.float64),
+                            p["n_per_position"], tuple(p["roll_range"]), tuple(p["spread_range"]), cfg["seed"],
+                            p["extent"])
+
+
+# ----------------------------------------------------------------------------------------------- rows
+
+def _fixed_list(values: np.ndarray, width: int, type_: pa.DataType) -> pa.Array:
+    flat = pa.array(np.ascontiguousarray(values).reshape(-1), type=type_)
+    return pa.FixedSizeListArray.from_arrays(flat, width)
+
+
+def dof_columns(dof_names: Sequence[str], num_dofs: int) -> list[str]:
+    """Column names of the final DOF values: dof_<name>, or dof<i> when names are missing or clash."""
+    names = [f"dof_{''.join(ch if ch.isalnum() or ch == '_' else '_' for ch in str(n))}" for n in dof_names]
+    if len(names) != num_dofs or len(set(names)) != len(names):
+        names = [f"dof{i}" for i in range(num_dofs)]
+    return names
+
+
+def rows_table(grasps: Any, result: Any, *, link_names: Sequence[str], dof_names: Sequence[str],
+               status_names: Sequence[str]) -> pa.Table:
+    """The rows of one batch: a GraspSet and the tester's BatchResult for it, as an Arrow table with the
+    columns listed in this module's docstring."""
+    n = len(grasps)
+    feats = grasps.features() if n else np.zeros((0, 9))
+    status = np.asarray(result.status, dtype=np.int32)
+    bodies = np.asarray(result.bodies_in_contact, dtype=np.uint64)
+    link_cache: dict[int, str] = {}
+
+    def links(mask: int) -> str:
+        if mask not in link_cache:
+            link_cache[mask] = ";".join(name for b, name in enumerate(link_names) if (mask >> b) & 1)
+        return link_cache[mask]
+
+    dofs = np.asarray(result.dofs, dtype=np.float64).reshape(n, -1)
+    joints = np.asarray(result.joints, dtype=np.float64).reshape(n, -1)
+    breakaway = np.asarray(result.breakaway, dtype=bool).reshape(n, -1)
+    pose = np.asarray(result.palm_pose, dtype=np.float64).reshape(n, 16)
+    times = np.asarray(result.times, dtype=np.float64).reshape(n, len(STAGES))
+    cols: dict[str, Any] = {
+        "chunk_id": pa.array(grasps.chunk_id.astype(str).tolist(), type=pa.string()),
+        "chunk_index": pa.array(grasps.chunk_index, type=pa.int32()),
+        "grasp_index": pa.array(np.arange(n), type=pa.int32()),
+        "e1": grasps.e1, "e2": grasps.e2, "eta": grasps.eta, "omega": grasps.omega,
+        "roll": grasps.roll, "spread": grasps.spread,
+        "px": grasps.points[:, 0], "py": grasps.points[:, 1], "pz": grasps.points[:, 2],
+        "nx": grasps.normals[:, 0], "ny": grasps.normals[:, 1], "nz": grasps.normals[:, 2],
+    }
+    for i, name in enumerate(FEATURE_COLUMNS):
+        cols[name] = feats[:, i]
+    cols["quality"] = np.asarray(result.quality, dtype=np.float64)
+    cols["volume"] = np.asarray(result.volume, dtype=np.float64)
+    cols["status"] = pa.array(status, type=pa.int32())
+    cols["status_name"] = pa.array([status_names[s] if 0 <= s < len(status_names) else f"status_{s}"
+                                    for s in status.tolist()], type=pa.string())
+    cols["num_contacts"] = pa.array(np.asarray(result.num_contacts, dtype=np.int32), type=pa.int32())
+    cols["bodies_in_contact"] = pa.array(bodies, type=pa.uint64())
+    cols["links_in_contact"] = pa.array([links(int(m)) for m in bodies.tolist()], type=pa.string())
+    for i, name in enumerate(dof_columns(dof_names, dofs.shape[1])):
+        cols[name] = dofs[:, i]
+    cols["joints"] = _fixed_list(joints, joints.shape[1], pa.float64())
+    cols["breakaway"] = _fixed_list(breakaway, breakaway.shape[1], pa.bool_())
+    cols["palm_pose"] = _fixed_list(pose, 16, pa.float64())
+    cols["approach_distance"] = np.asarray(result.approach_distance, dtype=np.float64)
+    cols["min_gap"] = np.asarray(result.min_gap, dtype=np.float64)
+    for i, stage in enumerate(STAGES):
+        cols[f"time_{stage}"] = times[:, i]
+    return pa.table({k: (v if isinstance(v, pa.Array) else pa.array(v, type=pa.float64())) for k, v in cols.items()})
+
+
+# ------------------------------------------------------------------------------------------- reading
+
+def load_dataset(path: str | os.PathLike[str], *, as_pandas: bool = False, allow_partial: bool = False,
+                 columns: Iterable[str] | None = None, verify: bool = True) -> Any:
+    """Read a dataset folder written by `sqgrasp.generate` into one table, chunks in canonical order
+    (the protocol's: shape-major, then position; grasps within a chunk in sampling order).
+
+    Parameters
+    ----------
+    path : the dataset folder (holding manifest.json).
+    as_pandas : return a pandas.DataFrame instead of a pyarrow.Table.
+    allow_partial : read the finished chunks of an unfinished dataset; otherwise an unfinished or damaged
+        chunk raises ValueError naming it.
+    columns : read only these columns (names as in this module's docstring).
+    verify : check each chunk file's SHA-256 against its sidecar (otherwise only its size).
+
+    The manifest is attached to the table's schema metadata under b"sqgrasp.manifest" (Arrow only). With
+    allow_partial and no chunk finished the table has no columns.
+    """
+    root = Path(path) if isinstance(path, (str, os.PathLike)) else path
+    manifest = read_manifest(root)
+    cols = None if columns is None else list(columns)
+    if cols is not None:
+        for c in cols:
+            if not isinstance(c, str):
+                raise TypeError(f"columns must be column names (str), got {type(c).__name__} {c!r}")
+    states = chunk_states(root, manifest, verify=verify)
+    bad = [s for s in states if not s.done]
+    if bad and not allow_partial:
+        listed = "; ".join(f"{s.id} ({s.problem})" for s in bad[:5]) + ("; ..." if len(bad) > 5 else "")
+        raise ValueError(f"dataset {str(root)!r} is incomplete: {len(bad)} of {len(states)} chunks are not finished "
+                         f"[{listed}]; rerun the same `sqgrasp generate` command to finish it, or pass "
+                         f"allow_partial=True to read the finished chunks")
+    tables = []
+    for s in states:
+        if s.done:
+            t = pq.read_table(chunk_paths(root, s.id)[0], columns=cols)
+            tables.append(t.replace_schema_metadata(None))
+    if tables:
+        table = pa.concat_tables(tables)
+    else:  # allow_partial and nothing finished yet
+        table = pa.table({})
+    table = table.replace_schema_metadata({b"sqgrasp.manifest": canonical_json(manifest).encode("utf-8")})
+    if as_pandas:
+        return table.to_pandas()
+    return table

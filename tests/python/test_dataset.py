@@ -1,0 +1,406 @@
+"""Dataset generation end to end: process pool, executors and a real dask LocalCluster give the same rows;
+kill -9 and resume; damaged chunks regenerated; configurations never mixed; the manifest's counts;
+canonical order; bad input refused before any work; failures retried, then reported."""
+
+from __future__ import annotations
+
+import concurrent.futures as cf
+import fcntl
+import json
+import math
+import os
+import random
+import signal
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+
+pytest.importorskip("sqgrasp.tester", reason="needs the grasp tester (sqgrasp.tester)")
+pytest.importorskip("sqgrasp.hand", reason="needs the hand model (sqgrasp.hand)")
+
+import pyarrow as pa  # noqa: E402
+
+import sqgrasp  # noqa: E402
+from sqgrasp import dataset as ds  # noqa: E402
+from sqgrasp import generate as gen  # noqa: E402
+from sqgrasp.sampling import grid_protocol, paper_protocol  # noqa: E402
+
+RES = 12  # coarse meshes: the tests check the plumbing, not the physics
+SMALL = grid_protocol([(1.0, 1.0), (0.5, 1.5)], etas=[0.0, 0.6], omegas=[0.4], n_per_position=5, seed=7, name="small")
+REPO = Path(__file__).resolve().parents[2]
+
+
+def _same_rows(a: pa.Table, b: pa.Table) -> None:
+    """Row for row equality of every column but the measured stage times (NaN equal to NaN)."""
+    names = [n for n in a.column_names if not n.startswith("time_")]
+    assert names == [n for n in b.column_names if not n.startswith("time_")]
+    assert a.num_rows == b.num_rows
+    for n in names:
+        ca, cb = a.column(n).combine_chunks(), b.column(n).combine_chunks()
+        if pa.types.is_fixed_size_list(ca.type):
+            ca, cb = ca.flatten(), cb.flatten()
+        if pa.types.is_floating(ca.type):
+            np.testing.assert_array_equal(ca.to_numpy(), cb.to_numpy(), err_msg=n)
+        else:
+            assert ca.to_pylist() == cb.to_pylist(), n
+
+
+@pytest.fixture(scope="module")
+def reference(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, pa.Table, Any]:
+    """SMALL generated in this process (workers=0): the rows every other run must reproduce."""
+    out = tmp_path_factory.mktemp("ref") / "small"
+    summary = sqgrasp.generate(SMALL, out, workers=0, progress=False, resolution=RES)
+    return out, sqgrasp.load_dataset(out), summary
+
+
+def test_reference_dataset_layout_and_manifest(reference: tuple[Path, pa.Table, Any]) -> None:
+    out, table, summary = reference
+    m = ds.read_manifest(out)
+    cfg = m["config"]
+    assert m["chunks"] == [c.id for c in SMALL.chunks()] and m["n_grasps"] == 20 == table.num_rows
+    assert cfg["protocol"]["name"] == "small" and cfg["seed"] == 7 and cfg["protocol"]["n_per_position"] == 5
+    assert cfg["protocol"]["shapes"] == [[1.0, 1.0], [0.5, 1.5]] and cfg["protocol"]["positions"] == [[0.0, 0.4], [0.6, 0.4]]
+    assert cfg["mesh"]["resolution"] == RES and cfg["object_material"] == "metal" and cfg["contact_threshold"] == 0.2
+    assert cfg["hand"]["file"] == "barrett.json" and len(cfg["hand"]["sha256"]) == 64
+    assert cfg["tester_options"]["compute_volume"] is True and cfg["sqgrasp_version"] == sqgrasp.__version__
+    for cid in m["chunks"]:
+        side = json.loads((out / "chunks" / f"{cid}.json").read_text())
+        assert side["rows"] == 5 and side["sha256"] == ds.file_sha256(out / "chunks" / f"{cid}.parquet")
+    assert not list(out.rglob("*.tmp"))
+    # the protocol can be rebuilt from the manifest alone
+    assert ds.protocol_from_manifest(m).sample().equals(SMALL.sample())
+    # rows: grasp parameters, features, results
+    g = SMALL.sample()
+    np.testing.assert_array_equal(table.column("roll").to_numpy(), g.roll)
+    np.testing.assert_array_equal(np.column_stack([table.column(f).to_numpy() for f in ds.FEATURE_COLUMNS]), g.features())
+    assert table.column("chunk_id").to_pylist() == g.chunk_id.tolist()
+    from sqgrasp.tester import STATUS_NAMES
+
+    status = table.column("status").to_numpy()
+    assert table.column("status_name").to_pylist() == [STATUS_NAMES[s] for s in status]
+    names = cfg["hand"]["link_names"]
+    for mask, links in zip(table.column("bodies_in_contact").to_pylist(), table.column("links_in_contact").to_pylist()):
+        assert links == ";".join(n for i, n in enumerate(names) if mask >> i & 1)
+    assert table.schema.field("bodies_in_contact").type == pa.uint64()
+    assert table.schema.field("palm_pose").type.list_size == 16
+    assert [f"dof_{n}" for n in cfg["hand"]["dof_names"]] == [c for c in table.column_names if c.startswith("dof_")]
+    assert {f"time_{s}" for s in ds.STAGES} <= set(table.column_names)
+    assert np.all(table.column("quality").to_numpy() >= 0.0)
+    # the summary
+    assert summary.n_grasps == 20 and summary.grasps_run == 20 and summary.chunks_skipped == 0
+    assert set(summary.mean_quality) == set(SMALL.shapes)
+    q = table.column("quality").to_numpy()
+    assert summary.zero_quality == int(np.sum(q == 0))
+    assert summary.mean_quality[(1.0, 1.0)] == pytest.approx(q[:10].mean())
+    text = str(summary)
+    assert "grasps/s" in text and "zero quality" in text and "(0.5, 1.5)" in text
+
+
+def test_process_pool_any_workers_and_executors_give_the_same_rows(reference: tuple[Path, pa.Table, Any],
+                                                                    tmp_path: Path) -> None:
+    _, ref, _ = reference
+    for workers in (1, 2):
+        s = sqgrasp.generate(SMALL, tmp_path / f"w{workers}", workers=workers, progress=False, resolution=RES)
+        assert "process pool" in s.executor
+        _same_rows(sqgrasp.load_dataset(tmp_path / f"w{workers}"), ref)
+
+    class Shuffled(cf.ThreadPoolExecutor):
+        """Finishes chunks in a random order."""
+
+        def submit(self, fn: Any, /, *args: Any, **kwargs: Any) -> cf.Future:
+            delay = random.Random(args[0].id).uniform(0.0, 0.05)
+            return super().submit(lambda: (time.sleep(delay), fn(*args, **kwargs))[1])
+
+    with Shuffled(max_workers=4) as ex:
+        sqgrasp.generate(SMALL, tmp_path / "shuffled", executor=ex, progress=False, resolution=RES)
+    t = sqgrasp.load_dataset(tmp_path / "shuffled")
+    _same_rows(t, ref)
+    # canonical order whatever the completion order: chunk by chunk, grasps in sampling order
+    assert t.column("chunk_index").to_pylist() == sorted(t.column("chunk_index").to_pylist())
+    assert t.column("grasp_index").to_pylist() == list(range(5)) * 4
+
+
+def test_dask_local_cluster_gives_the_same_rows(reference: tuple[Path, pa.Table, Any], tmp_path: Path) -> None:
+    distributed = pytest.importorskip("distributed")
+    _, ref, _ = reference
+    with distributed.LocalCluster(n_workers=2, processes=True, threads_per_worker=1, dashboard_address=None,
+                                  host="127.0.0.1") as cluster:
+        address = cluster.scheduler_address
+        assert address.startswith("tcp://127.0.0.1:")
+        s = sqgrasp.generate(SMALL, tmp_path / "dask", scheduler=address, progress=False, resolution=RES)
+        assert "dask" in s.executor and s.grasps_run == 20
+        _same_rows(sqgrasp.load_dataset(tmp_path / "dask"), ref)
+        with distributed.Client(cluster) as client:  # a Client passed in is used, not closed
+            sqgrasp.generate(SMALL, tmp_path / "client", executor=client, progress=False, resolution=RES)
+            assert client.status == "running"
+        _same_rows(sqgrasp.load_dataset(tmp_path / "client"), ref)
+
+
+def test_paper_protocol_counts_through_the_manifest() -> None:
+    m = gen.build_manifest(paper_protocol(seed=0), gen.tester_config())
+    p = m["config"]["protocol"]
+    assert len(p["positions"]) == 16 and m["rows_per_chunk"] == 100 == p["n_per_position"]
+    assert sum(1 for eta, _ in p["positions"] if math.isclose(eta, math.pi / 2)) == 1  # the pole, once
+    assert len(p["shapes"]) == 9 and m["n_chunks"] == 144 and m["n_grasps"] == 14_400
+    per_shape = {tuple(s): 0 for s in p["shapes"]}
+    for cid in m["chunks"]:
+        per_shape[tuple(p["shapes"][int(cid.split("-s")[1][:2])])] += m["rows_per_chunk"]
+    assert set(per_shape.values()) == {1600}
+    assert m["chunks"][0] == "paper-s00-p000" and m["chunks"][-1] == "paper-s08-p015"
+    assert m["config"]["mesh"]["resolution"] == 25 and m["config"]["seed"] == 0
+
+
+def test_damaged_chunks_are_detected_and_regenerated(reference: tuple[Path, pa.Table, Any], tmp_path: Path) -> None:
+    _, ref, _ = reference
+    out = tmp_path / "d"
+    sqgrasp.generate(SMALL, out, workers=0, progress=False, resolution=RES)
+    ids = [c.id for c in SMALL.chunks()]
+    path = lambda i: out / "chunks" / f"{ids[i]}.parquet"  # noqa: E731
+    data = path(0).read_bytes()
+    path(0).write_bytes(data[: len(data) // 2])                       # truncated
+    data = bytearray(path(1).read_bytes())
+    data[len(data) // 3] ^= 0xFF
+    path(1).write_bytes(bytes(data))                                   # same size, corrupt
+    (out / "chunks" / f"{ids[2]}.json").unlink()                      # sidecar lost (killed before it landed)
+    (out / "chunks" / f".{ids[3]}.parquet.123.abcd.tmp").write_bytes(b"half a file")  # a stray temporary
+    with pytest.raises(ValueError, match=r"incomplete: 3 of 4 chunks") as err:
+        sqgrasp.load_dataset(out)
+    assert "truncated" in str(err.value) and "corrupt" in str(err.value) and "no sidecar" in str(err.value)
+    part = sqgrasp.load_dataset(out, allow_partial=True)
+    assert part.column("chunk_id").to_pylist() == [ids[3]] * 5
+    s = sqgrasp.generate(SMALL, out, workers=0, progress=False, resolution=RES)
+    assert (s.chunks_run, s.chunks_skipped, s.grasps_run) == (3, 1, 15)
+    assert not list(out.rglob("*.tmp"))
+    _same_rows(sqgrasp.load_dataset(out), ref)
+    again = sqgrasp.generate(SMALL, out, workers=0, progress=False, resolution=RES)
+    assert (again.chunks_run, again.chunks_skipped) == (0, 4)
+
+
+def test_a_different_configuration_is_refused_never_mixed(reference: tuple[Path, pa.Table, Any]) -> None:
+    out, ref, _ = reference
+    before = {p.name: p.stat().st_mtime_ns for p in (out / "chunks").iterdir()}
+    cases = [({"seed": 8}, "seed"), ({"resolution": RES + 1}, "mesh.resolution"),
+             ({"object_material": "wood"}, "object_material"), ({"contact_threshold": 0.3}, "contact_threshold"),
+             ({"tester_options": {"compute_volume": False}}, "tester_options.compute_volume")]
+    for change, name in cases:
+        kw = {"resolution": RES, **change}
+        with pytest.raises(ValueError, match="different configuration") as err:
+            sqgrasp.generate(SMALL, out, workers=0, progress=False, **kw)
+        assert name in str(err.value).split("different configuration")[1].split(";")[0]
+    other = grid_protocol([(1.0, 1.0), (0.5, 1.5)], etas=[0.0, 0.6], omegas=[0.4], n_per_position=6, seed=7, name="small")
+    with pytest.raises(ValueError, match=r"protocol\.n_per_position: existing 5, requested 6"):
+        sqgrasp.generate(other, out, workers=0, progress=False, resolution=RES)
+    assert {p.name: p.stat().st_mtime_ns for p in (out / "chunks").iterdir()} == before
+    _same_rows(sqgrasp.load_dataset(out), ref)
+
+
+def test_kill_9_mid_run_then_resume_gives_exactly_the_uninterrupted_rows(tmp_path: Path) -> None:
+    args = ["--protocol", "paper", "--shapes", "1,1", "0.5,1.5", "--n-per-position", "8", "--seed", "3",
+            "--resolution", str(RES), "--workers", "2", "--quiet"]
+    out = tmp_path / "killed"
+    cmd = [sys.executable, "-m", "sqgrasp", "generate", "--out", str(out)] + args
+    env = dict(os.environ, PYTHONUNBUFFERED="1")
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, env=env, start_new_session=True)
+    deadline = time.monotonic() + 60
+    while time.monotonic() < deadline and proc.poll() is None:
+        if len(list((out / "chunks").glob("*.json"))) >= 3 if (out / "chunks").is_dir() else False:
+            break
+        time.sleep(0.005)
+    assert proc.poll() is None, f"the run ended before it could be killed: {proc.stderr.read().decode()[-2000:]}"
+    psutil = pytest.importorskip("psutil")
+    workers = psutil.Process(proc.pid).children(recursive=True)
+    os.kill(proc.pid, signal.SIGKILL)  # the driver, at a random moment
+    proc.wait()
+    gone, alive = psutil.wait_procs(workers, timeout=10)  # its pool workers notice and exit
+    if alive:
+        os.killpg(proc.pid, signal.SIGKILL)  # clean up before failing
+    assert not alive, f"pool workers outlived their killed parent: {alive}"
+    finished = len(list((out / "chunks").glob("*.json")))
+    assert 3 <= finished < 32
+    with pytest.raises(ValueError, match="incomplete"):
+        sqgrasp.load_dataset(out)
+    done = subprocess.run(cmd, capture_output=True, text=True, env=env, timeout=300)
+    assert done.returncode == 0, done.stderr
+    assert "already done" in done.stdout and "grasps/s" in done.stdout
+    assert not list(out.rglob("*.tmp"))
+    resumed = sqgrasp.load_dataset(out)
+    whole = tmp_path / "whole"
+    protocol = gen.make_protocol("paper", seed=3, shapes=[(1.0, 1.0), (0.5, 1.5)], n_per_position=8)
+    sqgrasp.generate(protocol, whole, workers=0, progress=False, resolution=RES)
+    assert resumed.num_rows == 256
+    _same_rows(resumed, sqgrasp.load_dataset(whole))
+    assert ds.read_manifest(out)["config"] == ds.read_manifest(whole)["config"]
+
+
+class _Flaky(cf.ThreadPoolExecutor):
+    """Raises inside the task for the chunks in `bad` (the first `times` attempts of each)."""
+
+    def __init__(self, bad: set[str], times: int) -> None:
+        super().__init__(max_workers=2)
+        self.bad, self.times, self.calls = bad, times, {}
+        self.lock = threading.Lock()
+
+    def submit(self, fn: Any, /, *args: Any, **kwargs: Any) -> cf.Future:
+        cid = args[0].id
+        with self.lock:
+            self.calls[cid] = self.calls.get(cid, 0) + 1
+            fail = cid in self.bad and self.calls[cid] <= self.times
+
+        def task() -> Any:
+            if fail:
+                raise RuntimeError(f"worker lost chunk {cid}")
+            return fn(*args, **kwargs)
+
+        return super().submit(task)
+
+
+def test_a_failing_chunk_is_retried_once_then_reported(reference: tuple[Path, pa.Table, Any], tmp_path: Path) -> None:
+    _, ref, _ = reference
+    ids = [c.id for c in SMALL.chunks()]
+    with _Flaky({ids[1]}, times=1) as ex:  # fails once: the retry saves it
+        s = sqgrasp.generate(SMALL, tmp_path / "once", executor=ex, progress=False, resolution=RES)
+        assert ex.calls[ids[1]] == 2 and s.grasps_run == 20
+    _same_rows(sqgrasp.load_dataset(tmp_path / "once"), ref)
+    out = tmp_path / "always"
+    with _Flaky({ids[1], ids[2]}, times=99) as ex:
+        with pytest.raises(gen.GenerationError, match=r"2 of 4 chunks failed") as err:
+            sqgrasp.generate(SMALL, out, executor=ex, progress=False, resolution=RES)
+        assert ex.calls[ids[1]] == 2 and ex.calls[ids[0]] == 1
+    assert set(err.value.failed) == {ids[1], ids[2]} and "worker lost chunk" in str(err.value)
+    assert ids[1] in str(err.value) and ids[2] in str(err.value)
+    assert sqgrasp.load_dataset(out, allow_partial=True).num_rows == 10  # finished chunks kept
+    s = sqgrasp.generate(SMALL, out, workers=0, progress=False, resolution=RES)
+    assert s.chunks_run == 2
+    _same_rows(sqgrasp.load_dataset(out), ref)
+
+
+def test_a_grasp_the_core_raises_for_is_recorded_not_fatal() -> None:
+    chunk = SMALL.chunks()[0]
+    config = gen.tester_config(resolution=RES)
+    real = gen._tester(chunk, config)
+    grasps = chunk.sample()
+
+    class Picky:
+        hand = real.hand
+
+        def test_many(self, points: Any, normals: Any, rolls: Any, spreads: Any, **kw: Any) -> Any:
+            if np.any(rolls == grasps.roll[2]):
+                raise RuntimeError("core failure")
+            return real.test_many(points, normals, rolls, spreads, **kw)
+
+    result, errors = gen._test_batch(Picky(), grasps)
+    whole = real.test_many(grasps.points, grasps.normals, grasps.roll, grasps.spread, threads=1)
+    from sqgrasp.tester import STATUS_NAMES
+
+    assert errors == 1 and STATUS_NAMES[result.status[2]] == "invalid_input" and result.quality[2] == 0.0
+    keep = [0, 1, 3, 4]
+    np.testing.assert_array_equal(result.status[keep], whole.status[keep])
+    np.testing.assert_array_equal(result.quality[keep], whole.quality[keep])
+
+    class Broken(Picky):
+        def test_many(self, *a: Any, **kw: Any) -> Any:
+            raise RuntimeError("all broken")
+
+    with pytest.raises(RuntimeError, match="all broken"):  # nothing works: the chunk fails (and is retried)
+        gen._test_batch(Broken(), grasps)
+
+
+def test_run_chunk_directly_matches_the_dataset(reference: tuple[Path, pa.Table, Any]) -> None:
+    _, ref, _ = reference
+    chunk = SMALL.chunks()[3]
+    t = gen.run_chunk(chunk, gen.tester_config(resolution=RES))
+    assert t.num_rows == 5 and set(t.column("chunk_id").to_pylist()) == {chunk.id}
+    _same_rows(t, ref.slice(15, 5).replace_schema_metadata(None))
+    with pytest.raises(TypeError, match="ChunkSpec"):
+        gen.run_chunk("small-s00-p000")
+
+
+def test_bad_input_is_refused_before_any_work(tmp_path: Path) -> None:
+    out = tmp_path / "never"
+    bad: list[tuple[dict[str, Any], type, str]] = [
+        ({"protocol": "papper"}, ValueError, r"protocol = 'papper' is not a protocol: allowed paper, fig3, noise"),
+        ({"protocol": 3}, TypeError, "protocol must be"),
+        ({"resolution": 2}, ValueError, r"resolution = 2 is out of range"),
+        ({"workers": -1}, ValueError, r"workers = -1 is out of range"),
+        ({"seed": -2}, ValueError, r"seed = -2 is out of range"),
+        ({"object_material": "cheese"}, ValueError, "not a material"),
+        ({"contact_threshold": 0.0}, ValueError, "contact_threshold"),
+        ({"tester_options": {"speed": 2}}, ValueError, r"tester_options\['speed'\] is not a GraspTester option"),
+        ({"executor": cf.ThreadPoolExecutor(1), "scheduler": "tcp://127.0.0.1:1"}, ValueError, "not both"),
+        ({"hand": str(tmp_path / "nohand.json")}, ValueError, "neither 'barrett' nor an existing hand file"),
+        ({"retries": -1}, ValueError, "retries"),
+    ]
+    for change, exc, msg in bad:
+        kw = {"protocol": SMALL, "progress": False, "resolution": RES, **change}
+        with pytest.raises(exc, match=msg):
+            sqgrasp.generate(kw.pop("protocol"), out, **kw)
+        assert not out.exists()
+    with pytest.raises(ValueError, match=r"shapes\[0\] e1 = 2.5 is out of range"):
+        gen.make_protocol("paper", shapes=[(2.5, 1.0)])
+    with pytest.raises(ValueError, match="n_per_position = 0 is out of range"):
+        gen.make_protocol("fig3", n_per_position=0)
+    with pytest.raises(ValueError, match="exactly one shape"):
+        gen.make_protocol("noise", shapes=[(1.0, 1.0), (0.5, 0.5)])
+    afile = tmp_path / "a_file"
+    afile.write_text("x")
+    for target, msg in ((afile, "it is a file"), (afile / "sub", "not writable")):
+        with pytest.raises(ValueError, match=msg):
+            sqgrasp.generate(SMALL, target, workers=0, progress=False, resolution=RES)
+    foreign = tmp_path / "foreign"
+    foreign.mkdir()
+    (foreign / "notes.txt").write_text("mine")
+    with pytest.raises(ValueError, match="not empty and holds no sqgrasp dataset"):
+        sqgrasp.generate(SMALL, foreign, workers=0, progress=False, resolution=RES)
+    dask = pytest.importorskip("dask")
+    with dask.config.set({"distributed.comm.timeouts.connect": "1s"}):
+        with pytest.raises(ConnectionError, match="could not connect to the dask scheduler at tcp://127.0.0.1:9"):
+            sqgrasp.generate(SMALL, tmp_path / "nodask", scheduler="tcp://127.0.0.1:9", progress=False, resolution=RES)
+    assert not (tmp_path / "nodask").exists()
+    with pytest.raises(ValueError, match="not a dataset folder"):
+        sqgrasp.load_dataset(tmp_path)
+
+
+def test_a_folder_being_written_is_refused(tmp_path: Path) -> None:
+    out = tmp_path / "busy"
+    out.mkdir()
+    fd = os.open(out / ".lock", os.O_RDWR | os.O_CREAT)
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX)
+        with pytest.raises(ValueError, match="being written by another sqgrasp generate run"):
+            sqgrasp.generate(SMALL, out, workers=0, progress=False, resolution=RES)
+    finally:
+        os.close(fd)
+
+
+def test_cli_generate_prints_a_summary_and_reports_errors(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    from sqgrasp.cli import main
+
+    out = tmp_path / "cli"
+    rc = main(["generate", "--protocol", "noise", "--out", str(out), "--workers", "0", "--resolution", str(RES),
+               "--quiet", "--seed", "1"])
+    cap = capsys.readouterr()
+    assert rc == 0 and cap.err == ""
+    assert "160 grasps" in cap.out and "zero quality" in cap.out and "grasps/s" in cap.out and "(1, 1)" in cap.out
+    t = sqgrasp.load_dataset(out, as_pandas=True)
+    assert len(t) == 160 and np.allclose(t["spread"], math.pi / 3) and list(t["chunk_index"]) == list(range(160))
+    for argv, msg in ((["--shapes", "1,x"], "is not a shape"), (["--shapes", "3,1"], "out of range"),
+                      (["--protocol", "nope"], "invalid choice"), (["--n-per-position", "0"], "out of range")):
+        with pytest.raises(SystemExit) if "invalid" in msg or "not a shape" in msg else _no_exit():
+            rc = main(["generate", "--out", str(tmp_path / "x"), "--quiet", "--workers", "0"] + argv)
+            assert rc == 2
+        assert msg in capsys.readouterr().err
+    assert not (tmp_path / "x").exists()
+
+
+class _no_exit:
+    def __enter__(self) -> None:
+        return None
+
+    def __exit__(self, *exc: Any) -> bool:
+        return False
