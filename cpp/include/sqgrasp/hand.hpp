@@ -88,6 +88,17 @@ class HandModel {
   const std::vector<ChainModel>& chains() const { return chains_; }
   /// Approach direction in the palm frame (unit; the Barrett: +z, from the palm face centre).
   const Eigen::Vector3d& approach_direction() const { return approach_; }
+  /// Where the approach starts, in the palm frame (mm; the Barrett: the palm face centre).
+  const Eigen::Vector3d& approach_point() const { return approach_point_; }
+  /// Where the model was read from (a path, or the `source` given to from_json_text).
+  const std::string& source() const { return source_; }
+  /// Index of the body / DOF with that name, or -1.
+  int body_index(const std::string& name) const;
+  int dof_index(const std::string& name) const;
+  /// Indices into joints() of the joints DOF `dof` drives.
+  const std::vector<int>& dof_joints(int dof) const { return dof_joints_.at(static_cast<size_t>(dof)); }
+  /// Static friction between body `body` and an object of material `object` (friction table, §2).
+  double friction(int body, Material object) const;
   /// Pairs of bodies (i < j) whose collisions count; all other pairs are ignored.
   const std::vector<std::pair<int, int>>& self_collision_pairs() const { return self_pairs_; }
   bool collides(int body_a, int body_b) const;
@@ -103,10 +114,15 @@ class HandModel {
   /// \brief The joint values the state reaches when its DOFs move to `dof_values` in the closing
   /// direction: a joint not stopped follows ratio * q_dof (clamped to its joint limits); a stopped
   /// joint keeps its value. Pure: the state is not changed.
+  /// A rigid DOF with any stopped joint does not move at all, and a DOF moving in the opening
+  /// direction with any stopped joint stays too (§3.5); a joint in breakaway stays until the DOF
+  /// comes back more than 1e-5 rad below it, then follows again.
   void joints_for(const HandState& state, const Eigen::VectorXd& dof_values, Eigen::VectorXd& joints) const;
 
   /// \brief Moves the state's DOFs to `dof_values` (clamped to limits) with joints_for, and records
   /// breakaway: a joint whose value falls behind ratio * q_dof by more than 1e-5 rad is in breakaway.
+  /// The DOF value moves only if one of its joints moved (a finished finger keeps the value at which
+  /// it finished).
   void advance(HandState& state, const Eigen::VectorXd& dof_values) const;
 
   /// \brief A body touched something: every joint from that body's joint back to its chain base is
@@ -114,8 +130,13 @@ class HandModel {
   void stop_from_body(HandState& state, int body) const;
 
   /// \brief True when DOF `dof` can still close: some joint it drives is neither stopped nor at its
-  /// limit, and the DOF is below its max.
+  /// limit, and the DOF is below its max. (A joint in breakaway cannot move while its DOF is above
+  /// it, so it does not count; a rigid DOF with any stopped joint cannot close.)
   bool dof_can_close(const HandState& state, int dof) const;
+
+  /// \brief Clears every stop flag (the contacts that caused them are gone); breakaway flags stay,
+  /// so a left-behind joint re-engages only once its DOF comes back below it.
+  void clear_stops(HandState& state) const;
 
   /// \brief World pose of every body (palm first) for a palm pose and joint values.
   void body_poses(const Eigen::Isometry3d& palm_pose, const Eigen::VectorXd& joints,
@@ -128,6 +149,9 @@ class HandModel {
   std::vector<BodyModel> bodies_;
   std::vector<ChainModel> chains_;
   Eigen::Vector3d approach_ = Eigen::Vector3d::UnitZ();
+  Eigen::Vector3d approach_point_ = Eigen::Vector3d::Zero();
+  std::string source_;
+  std::vector<std::vector<int>> dof_joints_;  // per DOF, the joints it drives
   std::vector<std::pair<int, int>> self_pairs_;
   std::vector<char> collide_matrix_;  // num_bodies^2
 };
