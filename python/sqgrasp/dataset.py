@@ -92,8 +92,20 @@ def write_atomic(path: Path, data: bytes, sync_dir: bool = True) -> None:
         _fsync_dir(path.parent)
 
 
+def _json_text(obj: Any, indent: int = 0) -> str:
+    """JSON with one key per line, but lists of numbers (and of lists of numbers) on one line."""
+    pad, inner = " " * indent, " " * (indent + 1)
+    flat = lambda v: isinstance(v, (int, float, bool)) or v is None  # noqa: E731
+    if isinstance(obj, dict) and obj:
+        items = [f"{inner}{json.dumps(str(k))}: {_json_text(v, indent + 1)}" for k, v in obj.items()]
+        return "{\n" + ",\n".join(items) + "\n" + pad + "}"
+    if isinstance(obj, list) and obj and not all(flat(v) or (isinstance(v, list) and all(map(flat, v))) for v in obj):
+        return "[\n" + ",\n".join(inner + _json_text(v, indent + 1) for v in obj) + "\n" + pad + "]"
+    return json.dumps(obj, allow_nan=False, separators=(", ", ": "))
+
+
 def _json_bytes(obj: Any) -> bytes:
-    return (json.dumps(obj, indent=1, sort_keys=False, allow_nan=False) + "\n").encode("utf-8")
+    return (_json_text(obj) + "\n").encode("utf-8")
 
 
 def canonical_json(obj: Any) -> str:
