@@ -214,9 +214,9 @@ def chunk_states(root: str | os.PathLike[str], manifest: dict[str, Any] | None =
 
 def read_manifest(path: str | os.PathLike[str]) -> dict[str, Any]:
     """The manifest of the dataset folder `path` (a dict; see sqgrasp.generate for its fields)."""
-    root = Path(path)
     if not isinstance(path, (str, os.PathLike)):
         raise TypeError(f"path must be a str or os.PathLike, got {type(path).__name__}")
+    root = Path(path)
     mf = root / MANIFEST
     if not root.is_dir():
         raise ValueError(f"path = {str(root)!r} is not a dataset folder: no such directory")
@@ -356,8 +356,8 @@ def load_dataset(path: str | os.PathLike[str], *, as_pandas: bool = False, allow
     The manifest is attached to the table's schema metadata under b"sqgrasp.manifest" (Arrow only). With
     allow_partial and no chunk finished the table has no columns.
     """
-    root = Path(path) if isinstance(path, (str, os.PathLike)) else path
-    manifest = read_manifest(root)
+    manifest = read_manifest(path)
+    root = Path(path)
     cols = None if columns is None else list(columns)
     if cols is not None:
         for c in cols:
@@ -373,8 +373,13 @@ def load_dataset(path: str | os.PathLike[str], *, as_pandas: bool = False, allow
     tables = []
     for s in states:
         if s.done:
-            t = pq.read_table(chunk_paths(root, s.id)[0], columns=cols)
-            tables.append(t.replace_schema_metadata(None))
+            file = chunk_paths(root, s.id)[0]
+            if cols is not None and not tables:  # checked against the first chunk (all share one schema)
+                names = pq.read_schema(file).names
+                unknown = [c for c in cols if c not in names]
+                if unknown:
+                    raise ValueError(f"columns {unknown} are not in dataset {str(root)!r}: allowed {', '.join(names)}")
+            tables.append(pq.read_table(file, columns=cols).replace_schema_metadata(None))
     if tables:
         table = pa.concat_tables(tables)
     else:  # allow_partial and nothing finished yet

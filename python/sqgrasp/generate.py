@@ -733,6 +733,9 @@ def generate(protocol: Any, out: str | os.PathLike[str], *, workers: int | None 
 
     Every argument is checked, the hand loaded and the folder prepared before any grasp is tested. If a
     chunk fails in every attempt, the run still does all the others, then raises GenerationError.
+
+    The local pool starts its workers with 'spawn', so a script that calls generate needs the usual
+    `if __name__ == "__main__":` guard.
     """
     t_start = time.perf_counter()
     proto = _as_protocol(protocol, seed)

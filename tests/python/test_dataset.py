@@ -366,6 +366,19 @@ def test_bad_input_is_refused_before_any_work(tmp_path: Path) -> None:
         sqgrasp.load_dataset(tmp_path)
 
 
+def test_load_dataset_columns_and_pandas(reference: tuple[Path, pa.Table, Any]) -> None:
+    out, ref, _ = reference
+    t = sqgrasp.load_dataset(out, columns=["chunk_id", "quality"])
+    assert t.column_names == ["chunk_id", "quality"] and t.num_rows == 20
+    assert json.loads(t.schema.metadata[b"sqgrasp.manifest"])["chunks"] == [c.id for c in SMALL.chunks()]
+    df = sqgrasp.load_dataset(out, as_pandas=True)
+    assert list(df.columns) == ref.column_names and len(df) == 20 and df["palm_pose"].iloc[0].shape == (16,)
+    with pytest.raises(ValueError, match=r"columns \['nope'\] are not in dataset"):
+        sqgrasp.load_dataset(out, columns=["quality", "nope"])
+    with pytest.raises(TypeError, match="path must be"):
+        sqgrasp.load_dataset(3)
+
+
 def test_a_folder_being_written_is_refused(tmp_path: Path) -> None:
     out = tmp_path / "busy"
     out.mkdir()
