@@ -7,6 +7,7 @@ namespace py = pybind11;
 void expose_mesh(py::module_& m);
 void expose_superquadric(py::module_& m);
 void expose_hand(py::module_& m);
+void expose_quality(py::module_& m);
 void expose_tester(py::module_& m);
 
 PYBIND11_MODULE(_core, m) {
@@ -14,5 +15,6 @@ PYBIND11_MODULE(_core, m) {
   expose_mesh(m);
   expose_superquadric(m);
   expose_hand(m);
+  expose_quality(m);
   expose_tester(m);
 }

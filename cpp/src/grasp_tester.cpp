@@ -11,6 +11,7 @@
 #include "detail/contact_patch.hpp"
 #include "detail/fcl_geometry.hpp"
 #include "detail/proximity.hpp"
+#include "sqgrasp/quality.hpp"
 
 namespace sqgrasp {
 
@@ -424,7 +425,12 @@ GraspResult GraspTester::run(const Eigen::Isometry3d& start, double spread) cons
   // 5. Quality.
   const auto t_quality = Clock::now();
   if (opt.compute_quality) {
-    // Filled in by the quality measure (see quality.hpp) once it is linked in.
+    QualityOptions q;
+    q.cone_edges = opt.cone_edges;
+    q.compute_volume = opt.compute_volume;
+    const QualityResult qr = grasp_quality(result.contacts, object_->center(), object_->max_radius(), q);
+    result.quality = qr.epsilon;
+    result.volume = qr.volume;
   }
   result.times.quality = seconds_since(t_quality);
   return finish(GraspStatus::Ok);

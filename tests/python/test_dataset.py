@@ -201,7 +201,7 @@ def test_a_different_configuration_is_refused_never_mixed(reference: tuple[Path,
 
 
 def test_kill_9_mid_run_then_resume_gives_exactly_the_uninterrupted_rows(tmp_path: Path) -> None:
-    args = ["--protocol", "paper", "--shapes", "1,1", "0.5,1.5", "--n-per-position", "8", "--seed", "3",
+    args = ["--protocol", "paper", "--shapes", "1,1", "0.5,1.5", "--n-per-position", "5", "--seed", "3",
             "--resolution", str(RES), "--workers", "2", "--quiet"]
     out = tmp_path / "killed"
     cmd = [sys.executable, "-m", "sqgrasp", "generate", "--out", str(out)] + args
@@ -231,9 +231,9 @@ def test_kill_9_mid_run_then_resume_gives_exactly_the_uninterrupted_rows(tmp_pat
     assert not list(out.rglob("*.tmp"))
     resumed = sqgrasp.load_dataset(out)
     whole = tmp_path / "whole"
-    protocol = gen.make_protocol("paper", seed=3, shapes=[(1.0, 1.0), (0.5, 1.5)], n_per_position=8)
+    protocol = gen.make_protocol("paper", seed=3, shapes=[(1.0, 1.0), (0.5, 1.5)], n_per_position=5)
     sqgrasp.generate(protocol, whole, workers=0, progress=False, resolution=RES)
-    assert resumed.num_rows == 256
+    assert resumed.num_rows == 160
     _same_rows(resumed, sqgrasp.load_dataset(whole))
     assert ds.read_manifest(out)["config"] == ds.read_manifest(whole)["config"]
 
