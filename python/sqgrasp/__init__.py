@@ -12,6 +12,8 @@ from .features import FEATURE_LAYOUT, FEATURE_NAMES, grasp_features, grasp_from_
 from .sampling import GraspSet, SamplingProtocol, fig3_protocol, noise_protocol, paper_protocol
 from .tester import STATUS_NAMES, BatchResult, GraspResult, GraspTester
 from . import quality
+from . import generate  # a callable module: sqgrasp.generate(protocol, out, ...) runs generate.generate
+from .dataset import load_dataset
 
 try:
     __version__ = version("sqgrasp")
@@ -28,7 +30,7 @@ _LAZY = {
 }
 __all__ += ["FEATURE_LAYOUT", "FEATURE_NAMES", "grasp_features", "grasp_from_features", "GraspSet",
             "SamplingProtocol", "fig3_protocol", "noise_protocol", "paper_protocol",
-            "STATUS_NAMES", "BatchResult", "GraspResult", "GraspTester", *_LAZY]
+            "STATUS_NAMES", "BatchResult", "GraspResult", "GraspTester", "generate", "load_dataset", *_LAZY]
 
 
 def __getattr__(name: str) -> object:
