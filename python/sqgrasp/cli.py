@@ -115,6 +115,18 @@ def _cmd_plan(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_reproduce(args: argparse.Namespace) -> int:
+    from .reproduce import reproduce, table_rows
+
+    results = reproduce(args.out, quick=args.quick, workers=args.workers, seed=args.seed, progress=not args.quiet)
+    rows = table_rows(results)
+    w = max(len(r[0]) for r in rows)
+    print(f"\n{'':{w}}  {'sqgrasp':<40}  paper")
+    for a, b, c in rows:
+        print(f"{a:{w}}  {b:<40}  {c}")
+    return 0
+
+
 def build_parser() -> tuple[argparse.ArgumentParser, dict[str, Command]]:
     """The argument parser and the function behind each subcommand."""
     parser = argparse.ArgumentParser(prog="sqgrasp", description=__doc__)
@@ -144,11 +156,14 @@ def build_parser() -> tuple[argparse.ArgumentParser, dict[str, Command]]:
     p.add_argument("--quiet", action="store_true", help="no progress bar (the summary is still printed)")
     commands["generate"] = _cmd_generate
 
-    p = sub.add_parser("reproduce", help="run the paper's pipeline and write a report")
+    p = sub.add_parser("reproduce", help="run the paper's whole pipeline and write a report (index.html, figures, "
+                       "results.json); finished work is reused on a rerun")
     p.add_argument("--out", default="report", help="report folder (default: report)")
-    p.add_argument("--resolution", type=int, default=25, help=argparse.SUPPRESS)
-    commands["reproduce"] = lambda a: _cmd_shapes(argparse.Namespace(out=str(Path(a.out) / "meshes"),
-                                                                      resolution=a.resolution))
+    p.add_argument("--quick", action="store_true", help="a reduced configuration in well under a minute")
+    p.add_argument("--workers", type=int, default=None, help="worker processes (default: every core)")
+    p.add_argument("--seed", type=int, default=0, help="sampling and selection seed (default 0)")
+    p.add_argument("--quiet", action="store_true", help="no progress bars")
+    commands["reproduce"] = _cmd_reproduce
 
     p = sub.add_parser("train", help="train the grasp quality SVR on a Parquet grasp table and save it")
     p.add_argument("--data", required=True, help="a Parquet file or a folder of them (columns e1, e2, eta, omega, "
