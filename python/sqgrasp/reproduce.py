@@ -238,7 +238,7 @@ def reproduce(out: str | Path = "report", *, quick: bool = False, workers: int |
                                    f"{res.predicted_quality:.3f}, simulated {sim.quality:.3f}")
                 pictures[f"fig{8 + k}"] = name
         entry["time_s"] = done()
-        planned[f"{a:g},{b:g}"] = entry
+        planned[f"{a:.1f},{b:.1f}"] = entry
     results["planned"] = planned
 
     done = _stage("figures and report", log)
