@@ -22,6 +22,7 @@ GraspObject::GraspObject(TriangleMesh mesh, Material material) : mesh_(std::move
   collision_ = std::make_unique<Collision>();
   collision_->bvh = detail::make_bvh(mesh_);
   collision_->tree = detail::AabbTree(mesh_);
+  collision_->distance_tree = detail::TriangleBvh(mesh_);
 }
 
 GraspObject::~GraspObject() = default;

@@ -10,6 +10,8 @@
 
 #include "detail/contact_patch.hpp"
 #include "detail/fcl_geometry.hpp"
+#include "detail/gjk.hpp"
+#include "detail/mesh_distance.hpp"
 #include "detail/proximity.hpp"
 
 namespace sqgrasp {
@@ -47,6 +49,7 @@ struct BodyGeometry {
   std::shared_ptr<detail::Bvh> bvh;
   Eigen::Matrix<double, Eigen::Dynamic, 3, Eigen::RowMajor> vertices;  // body frame
   Faces faces;
+  std::vector<detail::ConvexPart> parts;  // the body's convex parts (exact distance queries)
   double radius = 0;  // max vertex distance from the body frame origin
   // Upper bounds of a vertex's distance from each joint axis up the chain: (joint, radius) pairs.
   std::vector<std::pair<int, double>> lever;
@@ -79,6 +82,8 @@ GraspTester::GraspTester(std::shared_ptr<const HandModel> hand, std::shared_ptr<
     g.bvh = detail::make_bvh(body.mesh);
     g.vertices = body.mesh.vertices;
     g.faces = body.mesh.faces;
+    for (const TriangleMesh& part : body.parts) g.parts.emplace_back(part);
+    if (g.parts.empty()) throw std::invalid_argument("hand body " + body.name + " has no convex parts");
     for (Eigen::Index i = 0; i < g.vertices.rows(); ++i) g.radius = std::max(g.radius, g.vertices.row(i).norm());
     if (body.chain >= 0) {
       // A vertex of a body after joint k, seen from the origin of the frame joint k turns in, is at
@@ -153,14 +158,87 @@ struct Workspace {
   std::vector<Eigen::Isometry3d> poses;
   int queries = 0;
 
-  void update_poses() { hand.body_poses(palm, state.joints, poses); }
+  // Exact distance queries: each body's parts posed at the current configuration (recomputed when
+  // a body is queried after the poses changed) and where the last query of each part ended.
+  int version = 0;
+  std::vector<int> posed_version{};
+  std::vector<std::vector<detail::PosedPart>> posed{};
+  std::vector<std::vector<detail::PartWarmStart>> warm{};
+  std::vector<std::vector<int>> part_order{};      // per body: parts, the last closest first
+  std::vector<std::vector<std::pair<int, int>>> pair_warm{};  // per self pair and part pair: vertex pair
+
+  void init_fast() {
+    const size_t nb = impl.bodies.size();
+    posed_version.assign(nb, -1);
+    posed.resize(nb);
+    warm.resize(nb);
+    part_order.resize(nb);
+    for (size_t b = 0; b < nb; ++b) {
+      const size_t np = impl.bodies[b].parts.size();
+      posed[b].resize(np);
+      warm[b].assign(np, {});
+      part_order[b].resize(np);
+      for (size_t p = 0; p < np; ++p) part_order[b][p] = static_cast<int>(p);
+    }
+    pair_warm.resize(impl.self_pairs.size());
+    for (size_t k = 0; k < impl.self_pairs.size(); ++k) {
+      const auto [a, b] = impl.self_pairs[k];
+      pair_warm[k].assign(impl.bodies[a].parts.size() * impl.bodies[b].parts.size(), {0, 0});
+    }
+  }
+  void update_poses() {
+    hand.body_poses(palm, state.joints, poses);
+    ++version;
+  }
+  const std::vector<detail::PosedPart>& posed_parts(int b) {
+    if (posed_version[b] != version) {
+      const auto& parts = impl.bodies[b].parts;
+      for (size_t p = 0; p < parts.size(); ++p) posed[b][p].set(parts[p], poses[b]);
+      posed_version[b] = version;
+    }
+    return posed[b];
+  }
+  // Body b against the object: the smallest distance over its parts, 0 when one overlaps.
+  detail::MeshHit fast_object_hit(int b) {
+    const auto& pp = posed_parts(b);
+    const auto& tree = object.collision().distance_tree;
+    detail::MeshHit hit;
+    auto& order = part_order[b];
+    int closest = -1;
+    for (size_t k = 0; k < order.size(); ++k) {
+      const int p = order[k];
+      if (tree.nearest(pp[p], warm[b][p], hit)) closest = static_cast<int>(k);
+      if (hit.overlap) break;
+    }
+    if (closest > 0) std::rotate(order.begin(), order.begin() + closest, order.begin() + closest + 1);
+    return hit;
+  }
   double object_gap(int b) {
     ++queries;
-    return detail::distance(*impl.bodies[b].bvh, poses[b], *object.collision().bvh, Eigen::Isometry3d::Identity()).distance;
+    if (opt.reference_distances)
+      return detail::distance(*impl.bodies[b].bvh, poses[b], *object.collision().bvh, Eigen::Isometry3d::Identity()).distance;
+    const detail::MeshHit hit = fast_object_hit(b);
+    return hit.overlap ? 0.0 : hit.distance;
   }
-  double pair_gap(int a, int b) {
+  double pair_gap(int k) {
     ++queries;
-    return detail::distance(*impl.bodies[a].bvh, poses[a], *impl.bodies[b].bvh, poses[b]).distance;
+    const auto [a, b] = impl.self_pairs[k];
+    if (opt.reference_distances)
+      return detail::distance(*impl.bodies[a].bvh, poses[a], *impl.bodies[b].bvh, poses[b]).distance;
+    const auto& pa = posed_parts(a);
+    const auto& pb = posed_parts(b);
+    double best = std::numeric_limits<double>::infinity();
+    for (size_t i = 0; i < pa.size(); ++i)
+      for (size_t j = 0; j < pb.size(); ++j) {
+        if ((pa[i].center - pb[j].center).norm() - pa[i].radius - pb[j].radius >= best) continue;
+        auto& w = pair_warm[k][i * pb.size() + j];
+        const detail::GjkResult r = detail::gjk_distance(pa[i].points(), pb[j].points(), w.first, w.second, best);
+        if (r.cut) continue;
+        w = {r.ia, r.ib};
+        if (r.overlap) return 0.0;
+        best = std::min(best, r.distance);
+      }
+    return best;
   }
   bool body_collides_with_object(int b) {
     const auto& col = object.collision();
@@ -185,6 +263,7 @@ GraspResult GraspTester::run(const Eigen::Isometry3d& start, double spread) cons
   Eigen::VectorXd dofs = Eigen::VectorXd::Zero(hand.num_dofs());
   if (impl_->spread_dof >= 0) dofs[impl_->spread_dof] = spread;
   Workspace ws{hand, *object_, *impl_, opt, hand.initial_state(dofs), start, {}, 0};
+  ws.init_fast();
   ws.update_poses();
   const Eigen::Vector3d approach = (start.linear() * hand.approach_direction()).normalized();
 
@@ -325,7 +404,7 @@ GraspResult GraspTester::run(const Eigen::Isometry3d& start, double spread) cons
         if (bb <= 0.0) continue;
         CachedGap& g = pair_gaps[p];
         if (g.valid && (g.lower_bound(s) - target) / bb >= step) continue;
-        const double d = ws.pair_gap(a, b);
+        const double d = ws.pair_gap(static_cast<int>(p));
         g = {d, s, bb, true};
         if (d < thr) {
           // A link touching another link stops both (GraspIt!).
@@ -357,7 +436,15 @@ GraspResult GraspTester::run(const Eigen::Isometry3d& start, double spread) cons
   const auto& of = object_->mesh().faces;
   std::vector<int> candidates;
   for (int b = 0; b < nb; ++b) {
-    const double d = ws.object_gap(b);
+    detail::MeshHit hit;
+    if (opt.reference_distances) {
+      hit.distance = ws.object_gap(b);
+    } else {
+      ++ws.queries;
+      hit = ws.fast_object_hit(b);
+      if (hit.overlap) hit.distance = 0.0;
+    }
+    const double d = hit.distance;
     result.min_gap = std::min(result.min_gap, d);
     if (d >= thr) continue;
     const BodyGeometry& g = impl_->bodies[b];
@@ -404,9 +491,13 @@ GraspResult GraspTester::run(const Eigen::Isometry3d& start, double spread) cons
       }
     }
     if (raw.empty()) {
-      // FCL found a gap below the threshold; its nearest pair is then the contact.
-      const auto dr = detail::distance(*g.bvh, ws.poses[b], *col.bvh, Eigen::Isometry3d::Identity());
-      raw.push_back({dr.point_b, dr.point_a, dr.distance, (dr.point_b - object_->center()).normalized()});
+      // A gap below the threshold but no feature pair found; the nearest pair is then the contact.
+      if (opt.reference_distances) {
+        const auto dr = detail::distance(*g.bvh, ws.poses[b], *col.bvh, Eigen::Isometry3d::Identity());
+        hit.on_part = dr.point_a;
+        hit.on_mesh = dr.point_b;
+      }
+      raw.push_back({hit.on_mesh, hit.on_part, d, (hit.on_mesh - object_->center()).normalized()});
     }
     for (const auto& pc : detail::reduce_contacts(std::move(raw), opt.merge_distance)) {
       Contact c;

@@ -96,11 +96,14 @@ class GraspTester:
     contact_threshold : mm; bodies closer than this touch (GraspIt!'s 0.2).
     start_distance : mm the palm starts out along the normal (50, as the GraspIt! reference runs).
     compute_volume : also compute the wrench-space volume (a full 6-D hull; slower).
+    reference_distances : measure gaps with FCL's mesh distance (the original, slower path) instead of
+        the exact convex-part queries; the results agree (benchmarks and equivalence tests use it).
     """
 
     def __init__(self, hand: Any, mesh: Any, object_material: str = "metal", *, contact_threshold: float = 0.2,
                  start_distance: float = 50.0, max_backoff: float = 500.0, cone_edges: int = 8,
-                 compute_quality: bool = True, compute_volume: bool = True) -> None:
+                 compute_quality: bool = True, compute_volume: bool = True,
+                 reference_distances: bool = False) -> None:
         core_hand = getattr(hand, "_core", None)
         if core_hand is None:
             raise TypeError(f"hand must be a sqgrasp.Hand (e.g. sqgrasp.barrett_hand()), got {type(hand).__name__}")
@@ -118,6 +121,7 @@ class GraspTester:
         opt.cone_edges = integer("cone_edges", cone_edges, low=3, high=64)
         opt.compute_quality = bool(compute_quality)
         opt.compute_volume = bool(compute_volume)
+        opt.reference_distances = bool(reference_distances)
         self.object_material = object_material
         self._core = _core.GraspTester(core_hand, self.mesh.vertices, self.mesh.faces, object_material, opt)
 

@@ -9,6 +9,7 @@
 #include <memory>
 
 #include "detail/aabb_tree.hpp"
+#include "detail/mesh_distance.hpp"
 #include "sqgrasp/grasp_object.hpp"
 #include "sqgrasp/mesh.hpp"
 
@@ -30,7 +31,8 @@ bool overlap(const Bvh& a, const Eigen::Isometry3d& pose_a, const Bvh& b, const 
 
 namespace sqgrasp {
 struct GraspObject::Collision {
-  std::shared_ptr<detail::Bvh> bvh;
-  detail::AabbTree tree;
+  std::shared_ptr<detail::Bvh> bvh;  ///< FCL (start-state overlap; the reference distance path)
+  detail::AabbTree tree;              ///< triangles near a box (contact generation)
+  detail::TriangleBvh distance_tree;  ///< exact convex-part distance queries
 };
 }  // namespace sqgrasp

@@ -1,0 +1,248 @@
+#include "detail/mesh_distance.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <numeric>
+
+namespace sqgrasp::detail {
+
+ConvexPart::ConvexPart(const TriangleMesh& mesh) {
+  const Eigen::Index n = mesh.vertices.rows();
+  x.resize(n);
+  y.resize(n);
+  z.resize(n);
+  Eigen::AlignedBox3d box;
+  for (Eigen::Index i = 0; i < n; ++i) {
+    x[i] = mesh.vertices(i, 0);
+    y[i] = mesh.vertices(i, 1);
+    z[i] = mesh.vertices(i, 2);
+    box.extend(Eigen::Vector3d(mesh.vertices.row(i).transpose()));
+  }
+  center = n > 0 ? Eigen::Vector3d(box.center()) : Eigen::Vector3d::Zero();
+  for (Eigen::Index i = 0; i < n; ++i) radius = std::max(radius, (Eigen::Vector3d(mesh.vertices.row(i).transpose()) - center).norm());
+}
+
+void PosedPart::set(const ConvexPart& part, const Eigen::Isometry3d& pose) {
+  const int n = part.size();
+  x.resize(n);
+  y.resize(n);
+  z.resize(n);
+  const Eigen::Matrix3d R = pose.linear();
+  const Eigen::Vector3d t = pose.translation();
+  lo.setConstant(std::numeric_limits<double>::infinity());
+  hi.setConstant(-std::numeric_limits<double>::infinity());
+  for (int i = 0; i < n; ++i) {
+    const double px = part.x[i], py = part.y[i], pz = part.z[i];
+    const double wx = R(0, 0) * px + R(0, 1) * py + R(0, 2) * pz + t.x();
+    const double wy = R(1, 0) * px + R(1, 1) * py + R(1, 2) * pz + t.y();
+    const double wz = R(2, 0) * px + R(2, 1) * py + R(2, 2) * pz + t.z();
+    x[i] = wx;
+    y[i] = wy;
+    z[i] = wz;
+    lo.x() = std::min(lo.x(), wx);
+    lo.y() = std::min(lo.y(), wy);
+    lo.z() = std::min(lo.z(), wz);
+    hi.x() = std::max(hi.x(), wx);
+    hi.y() = std::max(hi.y(), wy);
+    hi.z() = std::max(hi.z(), wz);
+  }
+  center = pose * part.center;
+  radius = part.radius;
+}
+
+TriangleBvh::TriangleBvh(const TriangleMesh& mesh, int leaf_size) {
+  const int n = static_cast<int>(mesh.faces.rows());
+  std::vector<Tri> tris(n);
+  std::vector<Eigen::Vector3d> centers(n);
+  for (int f = 0; f < n; ++f) {
+    Tri& t = tris[f];
+    for (int k = 0; k < 3; ++k) {
+      const auto v = mesh.vertices.row(mesh.faces(f, k));
+      t.x[k] = v(0);
+      t.y[k] = v(1);
+      t.z[k] = v(2);
+    }
+    t.face = f;
+    centers[f] = Eigen::Vector3d(t.x[0] + t.x[1] + t.x[2], t.y[0] + t.y[1] + t.y[2], t.z[0] + t.z[1] + t.z[2]) / 3.0;
+  }
+  std::vector<int> order(n);
+  std::iota(order.begin(), order.end(), 0);
+  if (n == 0) return;
+  nodes_.reserve(2 * static_cast<size_t>(n));
+  nodes_.emplace_back();
+  build(0, n, order, centers, tris, std::max(1, leaf_size));
+  tris_.resize(n);
+  for (int i = 0; i < n; ++i) tris_[i] = tris[order[i]];
+}
+
+void TriangleBvh::build(int begin, int end, std::vector<int>& order, const std::vector<Eigen::Vector3d>& centers,
+                       const std::vector<Tri>& tris, int leaf_size) {
+  // Iterative over an explicit work list: node id and its triangle range.
+  struct Work {
+    int id, begin, end;
+  };
+  std::vector<Work> work{{0, begin, end}};
+  while (!work.empty()) {
+    const Work w = work.back();
+    work.pop_back();
+    Eigen::AlignedBox3d box, cbox;
+    for (int i = w.begin; i < w.end; ++i) {
+      const Tri& t = tris[order[i]];
+      for (int k = 0; k < 3; ++k) box.extend(Eigen::Vector3d(t.x[k], t.y[k], t.z[k]));
+      cbox.extend(centers[order[i]]);
+    }
+    Node& node = nodes_[w.id];
+    const Eigen::Vector3d c = box.center(), h = 0.5 * box.sizes();
+    for (int k = 0; k < 3; ++k) {
+      node.c[k] = c[k];
+      node.h[k] = h[k];
+    }
+    if (w.end - w.begin <= leaf_size) {
+      node.first = w.begin;
+      node.count = w.end - w.begin;
+      continue;
+    }
+    int axis;
+    cbox.sizes().maxCoeff(&axis);
+    const int mid = (w.begin + w.end) / 2;
+    std::nth_element(order.begin() + w.begin, order.begin() + mid, order.begin() + w.end,
+                     [&](int a, int b) { return centers[a][axis] < centers[b][axis]; });
+    const int left = static_cast<int>(nodes_.size());
+    nodes_[w.id].first = left;
+    nodes_[w.id].count = 0;
+    nodes_.emplace_back();
+    nodes_.emplace_back();
+    work.push_back({left + 1, mid, w.end});
+    work.push_back({left, w.begin, mid});
+  }
+}
+
+size_t TriangleBvh::memory_bytes() const { return nodes_.capacity() * sizeof(Node) + tris_.capacity() * sizeof(Tri); }
+
+bool TriangleBvh::nearest(const PosedPart& part, PartWarmStart& warm, MeshHit& hit, DistanceStats* stats) const {
+  const int n = static_cast<int>(tris_.size());
+  if (n == 0 || part.x.empty()) return false;
+  const PointSet ps = part.points();
+  bool improved = false;
+  auto tri_points = [&](int i) {
+    const Tri& t = tris_[i];
+    return PointSet{t.x, t.y, t.z, 3};
+  };
+
+  // The separating direction of the best pair seen for this part (from the part to the mesh), and
+  // the part's support value along it: every point of the mesh beyond u.x = hp + best is too far.
+  Eigen::Vector3d u = Eigen::Vector3d::Zero(), au = Eigen::Vector3d::Zero();
+  double hp = 0.0;
+  int ui = warm.part_vertex < ps.n ? warm.part_vertex : 0;
+  bool slab = false;
+  auto set_slab = [&](const GjkResult& r) {
+    const Eigen::Vector3d d = r.pb - r.pa;
+    const double dn = d.norm();
+    if (r.overlap || !(dn > 0.0)) return;
+    u = d / dn;
+    au = u.cwiseAbs();
+    ui = ps.support(u);
+    hp = u.dot(ps.point(ui));
+    slab = true;
+  };
+  auto record = [&](const GjkResult& r, int i) {
+    hit.distance = r.distance;
+    hit.on_part = r.pa;
+    hit.on_mesh = r.pb;
+    hit.face = tris_[i].face;
+    hit.overlap = r.overlap;
+    warm.triangle = i;
+    warm.part_vertex = r.ia;
+    improved = true;
+  };
+  auto count_gjk = [&](const GjkResult& r) {
+    if (stats) {
+      ++stats->gjk_calls;
+      stats->gjk_iterations += r.iterations;
+    }
+  };
+
+  int checked = -1;
+  if (warm.triangle >= 0 && warm.triangle < n) {
+    checked = warm.triangle;
+    const GjkResult r = gjk_distance(ps, tri_points(checked), ui, 0);
+    count_gjk(r);
+    if (r.distance < hit.distance) {
+      record(r, checked);
+      if (r.overlap) return true;
+    }
+    set_slab(r);
+  }
+
+  auto node_lb = [&](const Node& nd) {
+    double g2 = 0.0;
+    for (int k = 0; k < 3; ++k) {
+      const double d = std::max(nd.c[k] - nd.h[k] - part.hi[k], part.lo[k] - nd.c[k] - nd.h[k]);
+      if (d > 0.0) g2 += d * d;
+    }
+    double lb = g2 > 0.0 ? std::sqrt(g2) : 0.0;
+    if (slab) {
+      const double s = u.x() * nd.c[0] + u.y() * nd.c[1] + u.z() * nd.c[2] -
+                       (au.x() * nd.h[0] + au.y() * nd.h[1] + au.z() * nd.h[2]) - hp;
+      lb = std::max(lb, s);
+    }
+    return lb;
+  };
+
+  struct Item {
+    int node;
+    double lb;
+  };
+  Item stack[256];
+  int top = 0;
+  stack[top++] = {0, node_lb(nodes_[0])};
+  while (top > 0) {
+    const Item item = stack[--top];
+    if (item.lb >= hit.distance) continue;
+    const Node& nd = nodes_[item.node];
+    if (stats) ++stats->nodes;
+    if (nd.count > 0) {
+      for (int i = nd.first; i < nd.first + nd.count; ++i) {
+        if (i == checked) continue;
+        const Tri& t = tris_[i];
+        int tv = 0;
+        if (slab) {
+          const double m0 = u.x() * t.x[0] + u.y() * t.y[0] + u.z() * t.z[0];
+          const double m1 = u.x() * t.x[1] + u.y() * t.y[1] + u.z() * t.z[1];
+          const double m2 = u.x() * t.x[2] + u.y() * t.y[2] + u.z() * t.z[2];
+          double m = m0;
+          if (m1 < m) {
+            m = m1;
+            tv = 1;
+          }
+          if (m2 < m) {
+            m = m2;
+            tv = 2;
+          }
+          if (m - hp >= hit.distance) continue;
+        }
+        if (stats) ++stats->triangles;
+        const GjkResult r = gjk_distance(ps, tri_points(i), ui, tv, hit.distance);
+        count_gjk(r);
+        if (r.cut || !(r.distance < hit.distance)) continue;
+        record(r, i);
+        if (r.overlap) return true;
+        set_slab(r);
+      }
+      continue;
+    }
+    const int l = nd.first, r = nd.first + 1;
+    const double ll = node_lb(nodes_[l]), lr = node_lb(nodes_[r]);
+    // Nearer child on top of the stack, so it is searched first.
+    const bool left_first = ll <= lr;
+    const Item near = left_first ? Item{l, ll} : Item{r, lr};
+    const Item far = left_first ? Item{r, lr} : Item{l, ll};
+    // The tree is balanced (median splits), so its depth is at most log2(n) + 1 <= 32 and the stack,
+    // which holds at most one entry per level plus one, cannot overflow.
+    if (far.lb < hit.distance) stack[top++] = far;
+    if (near.lb < hit.distance) stack[top++] = near;
+  }
+  return improved;
+}
+
+}  // namespace sqgrasp::detail

@@ -1,0 +1,86 @@
+// Exact distance between a convex polytope (a part of a hand body) and a closed triangle mesh (the
+// object): branch and bound over a box tree of the mesh's triangles, with GJK (detail/gjk.hpp) between
+// the polytope and one triangle at the leaves. Node lower bounds: the distance between the node's box
+// and the polytope's box, and the gap between their projections on the current best separating
+// direction. The tree is immutable after construction; all query state lives in the caller's objects.
+#pragma once
+
+#include <Eigen/Core>
+#include <Eigen/Geometry>
+
+#include <limits>
+#include <vector>
+
+#include "detail/gjk.hpp"
+#include "sqgrasp/mesh.hpp"
+
+namespace sqgrasp::detail {
+
+/// A convex polytope in its own (body) frame: its vertices and where its faces sit in the body's mesh.
+struct ConvexPart {
+  std::vector<double> x, y, z;
+  Eigen::Vector3d center = Eigen::Vector3d::Zero();  ///< bounding sphere
+  double radius = 0.0;
+  explicit ConvexPart(const TriangleMesh& mesh);
+  ConvexPart() = default;
+  int size() const { return static_cast<int>(x.size()); }
+};
+
+/// A part at a pose: world vertices, their box and the bounding sphere's centre.
+struct PosedPart {
+  std::vector<double> x, y, z;
+  Eigen::Vector3d lo, hi, center;
+  double radius = 0.0;
+  void set(const ConvexPart& part, const Eigen::Isometry3d& pose);
+  PointSet points() const { return {x.data(), y.data(), z.data(), static_cast<int>(x.size())}; }
+};
+
+/// Query statistics (for benchmarks and tests).
+struct DistanceStats {
+  long nodes = 0, triangles = 0, gjk_calls = 0, gjk_iterations = 0;
+};
+
+/// Where the last query of this part ended, to start the next one there.
+struct PartWarmStart {
+  int triangle = -1;    ///< position in the tree's triangle order (-1: none yet)
+  int part_vertex = 0;  ///< a vertex of the part in the last closest simplex
+};
+
+/// The closest pair found so far (world frame).
+struct MeshHit {
+  double distance = std::numeric_limits<double>::infinity();
+  Eigen::Vector3d on_part = Eigen::Vector3d::Zero(), on_mesh = Eigen::Vector3d::Zero();
+  int face = -1;        ///< mesh face index
+  bool overlap = false;
+};
+
+class TriangleBvh {
+ public:
+  TriangleBvh() = default;
+  explicit TriangleBvh(const TriangleMesh& mesh, int leaf_size = 2);
+
+  /// Lowers `hit` to the distance between the posed part and the mesh if that is smaller than
+  /// hit.distance (true when it did). Exact: the true minimum over the mesh's triangles of the
+  /// convex-polytope-to-triangle distance (0 with overlap set when the part's solid meets a triangle).
+  bool nearest(const PosedPart& part, PartWarmStart& warm, MeshHit& hit, DistanceStats* stats = nullptr) const;
+
+  int num_triangles() const { return static_cast<int>(tris_.size()); }
+  size_t memory_bytes() const;
+
+ private:
+  struct Node {
+    double c[3], h[3];  // box centre and half sizes
+    int first = 0;      // leaf: first triangle; inner: left child (the right one follows it)
+    int count = 0;      // leaf: number of triangles; inner: 0
+  };
+  struct Tri {
+    double x[3], y[3], z[3];
+    int face;
+  };
+  void build(int begin, int end, std::vector<int>& order, const std::vector<Eigen::Vector3d>& centers,
+            const std::vector<Tri>& tris, int leaf_size);
+  std::vector<Node> nodes_;
+  std::vector<Tri> tris_;  // in leaf order
+};
+
+}  // namespace sqgrasp::detail
