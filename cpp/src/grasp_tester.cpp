@@ -49,6 +49,7 @@ struct BodyGeometry {
   std::shared_ptr<detail::Bvh> bvh;
   Eigen::Matrix<double, Eigen::Dynamic, 3, Eigen::RowMajor> vertices;  // body frame
   Faces faces;
+  Eigen::Matrix<double, Eigen::Dynamic, 3, Eigen::RowMajor> face_normals;  // body frame, unit (0 if degenerate)
   std::vector<detail::ConvexPart> parts;  // the body's convex parts (exact distance queries)
   double radius = 0;  // max vertex distance from the body frame origin
   // Upper bounds of a vertex's distance from each joint axis up the chain: (joint, radius) pairs.
@@ -83,6 +84,13 @@ GraspTester::GraspTester(std::shared_ptr<const HandModel> hand, std::shared_ptr<
     g.vertices = body.mesh.vertices;
     g.faces = body.mesh.faces;
     for (const TriangleMesh& part : body.parts) g.parts.emplace_back(part);
+    g.face_normals.setZero(g.faces.rows(), 3);
+    for (Eigen::Index f = 0; f < g.faces.rows(); ++f) {
+      const Eigen::Vector3d a = g.vertices.row(g.faces(f, 0)), b = g.vertices.row(g.faces(f, 1)),
+                            c = g.vertices.row(g.faces(f, 2));
+      const Eigen::Vector3d n = (b - a).cross(c - a);
+      if (n.norm() > 0.0) g.face_normals.row(f) = n.normalized().transpose();
+    }
     if (g.parts.empty()) throw std::invalid_argument("hand body " + body.name + " has no convex parts");
     for (Eigen::Index i = 0; i < g.vertices.rows(); ++i) g.radius = std::max(g.radius, g.vertices.row(i).norm());
     if (body.chain >= 0) {
@@ -119,6 +127,9 @@ GraspTester::~GraspTester() = default;
 namespace {
 
 using Clock = std::chrono::steady_clock;
+// mm added to the contact threshold before a triangle pair is skipped as too far apart (rounding of
+// the 15 feature tests is about 1e-13 mm at object sizes up to a metre).
+constexpr double kSkipMargin = 1e-7;
 double seconds_since(Clock::time_point t0) { return std::chrono::duration<double>(Clock::now() - t0).count(); }
 
 // A distance measured at sweep parameter s with motion bound `bound` (mm per unit of s): until it is
@@ -472,10 +483,25 @@ GraspResult GraspTester::run(const Eigen::Isometry3d& start, double spread) cons
       fb.min().array() -= thr;
       fb.max().array() += thr;
       const Eigen::Vector3d O[3] = {A, B, C};
+      const double f_off = fn.dot(A);
       for (Eigen::Index t = 0; t < g.faces.rows(); ++t) {
         if (!tri_boxes[t].intersects(fb)) continue;
         const Eigen::Vector3d H[3] = {wv.row(g.faces(t, 0)).transpose(), wv.row(g.faces(t, 1)).transpose(),
                                       wv.row(g.faces(t, 2)).transpose()};
+        if (!opt.reference_distances) {
+          // Lossless skips: a triangle lying entirely beyond thr on one side of the other's plane has
+          // every point farther than thr from the other, so none of its 15 feature pairs is kept.
+          // `reach` adds a margin far above rounding, so only pairs that are surely apart are skipped.
+          const double reach = thr + kSkipMargin;
+          const double s0 = fn.dot(H[0]) - f_off, s1 = fn.dot(H[1]) - f_off, s2 = fn.dot(H[2]) - f_off;
+          if (std::min({s0, s1, s2}) > reach || std::max({s0, s1, s2}) < -reach) continue;
+          const Eigen::Vector3d hn = ws.poses[b].linear() * Eigen::Vector3d(g.face_normals.row(t).transpose());
+          if (hn.squaredNorm() > 0.5) {
+            const double h_off = hn.dot(H[0]);
+            const double o0 = hn.dot(A) - h_off, o1 = hn.dot(B) - h_off, o2 = hn.dot(C) - h_off;
+            if (std::min({o0, o1, o2}) > reach || std::max({o0, o1, o2}) < -reach) continue;
+          }
+        }
         auto keep = [&](const Eigen::Vector3d& on_obj, const Eigen::Vector3d& on_hand) {
           const double gap = (on_obj - on_hand).norm();
           if (gap < thr) raw.push_back({on_obj, on_hand, gap, fn});
