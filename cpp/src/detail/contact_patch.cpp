@@ -9,13 +9,17 @@
 namespace sqgrasp::detail {
 
 namespace {
+// A value on a 1e-9 mm grid (for orderings that must not depend on rounding noise).
+double grid(double v) { return std::nearbyint(v * 1e9); }
+
 // Andrew's monotone chain; points whose turn is within `tol` (mm^2) of straight are dropped, so a
 // collinear set collapses to its two end points.
 std::vector<int> hull_2d(const std::vector<Eigen::Vector2d>& pts, double tol) {
   std::vector<int> idx(pts.size());
   for (size_t i = 0; i < idx.size(); ++i) idx[i] = static_cast<int>(i);
   std::sort(idx.begin(), idx.end(), [&](int a, int b) {
-    return std::tie(pts[a].x(), pts[a].y()) < std::tie(pts[b].x(), pts[b].y());
+    const double ax = grid(pts[a].x()), ay = grid(pts[a].y()), bx = grid(pts[b].x()), by = grid(pts[b].y());
+    return std::tie(ax, ay, pts[a].x(), pts[a].y()) < std::tie(bx, by, pts[b].x(), pts[b].y());
   });
   if (idx.size() < 3) return idx;
   auto cross = [&](int o, int a, int b) {
@@ -38,10 +42,15 @@ std::vector<int> hull_2d(const std::vector<Eigen::Vector2d>& pts, double tol) {
 }  // namespace
 
 std::vector<PatchContact> reduce_contacts(std::vector<RawContact> raw, double merge_distance) {
-  // Deterministic order: smallest gap first, ties by position.
+  // Deterministic order: smallest gap first, ties by position. Gaps and coordinates are compared on
+  // a 1e-9 mm grid first, so values equal up to rounding (a face resting on a face gives many feature
+  // pairs with the same gap) are ordered by position, not by their last bits: which of them survives
+  // the merge must not depend on rounding noise in the pose.
   std::sort(raw.begin(), raw.end(), [](const RawContact& a, const RawContact& b) {
-    return std::tie(a.gap, a.on_object.x(), a.on_object.y(), a.on_object.z()) <
-           std::tie(b.gap, b.on_object.x(), b.on_object.y(), b.on_object.z());
+    const double qa[4] = {grid(a.gap), grid(a.on_object.x()), grid(a.on_object.y()), grid(a.on_object.z())};
+    const double qb[4] = {grid(b.gap), grid(b.on_object.x()), grid(b.on_object.y()), grid(b.on_object.z())};
+    return std::tie(qa[0], qa[1], qa[2], qa[3], a.gap, a.on_object.x(), a.on_object.y(), a.on_object.z()) <
+           std::tie(qb[0], qb[1], qb[2], qb[3], b.gap, b.on_object.x(), b.on_object.y(), b.on_object.z());
   });
   const double r2 = merge_distance * merge_distance;
   std::vector<PatchContact> kept;
