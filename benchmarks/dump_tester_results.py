@@ -6,7 +6,10 @@ plus 150 grasps on the rounded diamond (1.0, 0.2), 150 on (0.2, 1.0), and 150 on
 sphere, all at mesh resolution 25: 2,853 grasps. The requests are stored with the results, so the check
 does not depend on the sampling code.
 
-    .venv/bin/python benchmarks/dump_tester_results.py tests/python/data/tester_baseline.npz
+    .venv/bin/python benchmarks/dump_tester_results.py --reference tests/python/data/tester_baseline.npz
+
+(The first version of the file was written by the FCL-only tester before the exact distance queries
+existed; it is now written by that same FCL path, kept as TesterOptions.reference_distances.)
 """
 
 from __future__ import annotations
@@ -89,9 +92,11 @@ def run(threads: int = 1, **tester_kwargs):
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("out", help="the .npz file to write")
+    ap.add_argument("--reference", action="store_true",
+                    help="measure gaps with FCL (TesterOptions.reference_distances), the original path")
     args = ap.parse_args()
     t0 = time.perf_counter()
-    res = run()
+    res = run(reference_distances=True) if args.reference else run()
     np.savez_compressed(args.out, **res)
     print(f"{len(res['status'])} grasps, {len(res['contact_grasp'])} contacts -> {args.out} "
           f"({time.perf_counter() - t0:.1f} s)")
