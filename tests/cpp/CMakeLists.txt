@@ -9,6 +9,8 @@ foreach(src ${SQGRASP_TEST_SOURCES})
   get_filename_component(name ${src} NAME_WE)
   add_executable(${name} ${src})
   target_link_libraries(${name} PRIVATE sqgrasp_core fcl GTest::gtest_main)
+  # Tests may reach the core's internals (detail/) to check them against references.
+  target_include_directories(${name} PRIVATE ${PROJECT_SOURCE_DIR}/cpp/src)
   target_compile_definitions(${name} PRIVATE
     SQGRASP_SHARED_DIR="${PROJECT_SOURCE_DIR}/../shared"
     SQGRASP_HANDS_DIR="${PROJECT_SOURCE_DIR}/python/sqgrasp/data/hands"
