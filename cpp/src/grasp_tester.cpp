@@ -51,12 +51,16 @@ struct BodyGeometry {
   Faces faces;
   Eigen::Matrix<double, Eigen::Dynamic, 3, Eigen::RowMajor> face_normals;  // body frame, unit (0 if degenerate)
   std::vector<detail::ConvexPart> parts;  // the body's convex parts (exact distance queries)
+  std::vector<int> face_part;             // part of each face of the merged mesh
   double radius = 0;  // max vertex distance from the body frame origin
   // Upper bounds of a vertex's distance from each joint axis up the chain: (joint, radius) pairs.
   std::vector<std::pair<int, double>> lever;
 };
 
 struct GraspTester::Impl {
+  // The exact convex-part queries are used unless the options ask for FCL or a body's mesh is not its
+  // parts laid end to end (what hand files give; anything else is measured with FCL on the mesh).
+  bool exact = true;
   std::vector<BodyGeometry> bodies;
   std::vector<std::pair<int, int>> self_pairs;
   int spread_dof = -1;
@@ -92,6 +96,24 @@ GraspTester::GraspTester(std::shared_ptr<const HandModel> hand, std::shared_ptr<
       if (n.norm() > 0.0) g.face_normals.row(f) = n.normalized().transpose();
     }
     if (g.parts.empty()) throw std::invalid_argument("hand body " + body.name + " has no convex parts");
+    {
+      // The merged mesh must be the parts one after the other for the per-part contact search.
+      Eigen::Index nf = 0, nv = 0;
+      bool match = body.parts.size() <= 64;
+      for (size_t p = 0; p < body.parts.size() && match; ++p) {
+        const TriangleMesh& part = body.parts[p];
+        if (nf + part.faces.rows() > g.faces.rows() || nv + part.vertices.rows() > g.vertices.rows()) {
+          match = false;
+          break;
+        }
+        match = (g.vertices.middleRows(nv, part.vertices.rows()).array() == part.vertices.array()).all() &&
+                (g.faces.middleRows(nf, part.faces.rows()).array() == part.faces.array() + static_cast<int>(nv)).all();
+        for (Eigen::Index f = 0; f < part.faces.rows(); ++f) g.face_part.push_back(static_cast<int>(p));
+        nf += part.faces.rows();
+        nv += part.vertices.rows();
+      }
+      if (!match || nf != g.faces.rows() || nv != g.vertices.rows()) impl_->exact = false;
+    }
     for (Eigen::Index i = 0; i < g.vertices.rows(); ++i) g.radius = std::max(g.radius, g.vertices.row(i).norm());
     if (body.chain >= 0) {
       // A vertex of a body after joint k, seen from the origin of the frame joint k turns in, is at
@@ -115,6 +137,7 @@ GraspTester::GraspTester(std::shared_ptr<const HandModel> hand, std::shared_ptr<
     }
     impl_->bodies.push_back(std::move(g));
   }
+  if (options_.reference_distances) impl_->exact = false;
   impl_->self_pairs = hand_->self_collision_pairs();
   for (int d = 0; d < hand_->num_dofs(); ++d)
     if (hand_->dofs()[d].name == "spread") impl_->spread_dof = d;
@@ -226,7 +249,7 @@ struct Workspace {
   }
   double object_gap(int b) {
     ++queries;
-    if (opt.reference_distances)
+    if (!impl.exact)
       return detail::distance(*impl.bodies[b].bvh, poses[b], *object.collision().bvh, Eigen::Isometry3d::Identity()).distance;
     const detail::MeshHit hit = fast_object_hit(b);
     return hit.overlap ? 0.0 : hit.distance;
@@ -234,7 +257,7 @@ struct Workspace {
   double pair_gap(int k) {
     ++queries;
     const auto [a, b] = impl.self_pairs[k];
-    if (opt.reference_distances)
+    if (!impl.exact)
       return detail::distance(*impl.bodies[a].bvh, poses[a], *impl.bodies[b].bvh, poses[b]).distance;
     const auto& pa = posed_parts(a);
     const auto& pb = posed_parts(b);
@@ -448,7 +471,7 @@ GraspResult GraspTester::run(const Eigen::Isometry3d& start, double spread) cons
   std::vector<int> candidates;
   for (int b = 0; b < nb; ++b) {
     detail::MeshHit hit;
-    if (opt.reference_distances) {
+    if (!impl_->exact) {
       hit.distance = ws.object_gap(b);
     } else {
       ++ws.queries;
@@ -469,13 +492,37 @@ GraspResult GraspTester::run(const Eigen::Isometry3d& start, double spread) cons
     for (Eigen::Index t = 0; t < g.faces.rows(); ++t)
       for (int k = 0; k < 3; ++k) tri_boxes[t].extend(Eigen::Vector3d(wv.row(g.faces(t, k)).transpose()));
     candidates.clear();
-    Eigen::AlignedBox3d query = body_box;
-    query.min().array() -= thr;
-    query.max().array() += thr;
-    col.tree.query(query, candidates);
-    std::sort(candidates.begin(), candidates.end());
+    std::vector<std::uint64_t> part_mask;  // exact path: which parts each candidate face is close to
+    if (impl_->exact) {
+      // Faces closer than the threshold to some part (lossless: a face farther than that from a part
+      // is farther from each of its triangles), each with the parts it is close to.
+      const auto& pp = ws.posed_parts(b);
+      std::vector<std::pair<int, int>> face_parts;
+      for (size_t p = 0; p < pp.size(); ++p) {
+        const size_t first = candidates.size();
+        col.distance_tree.within(pp[p], thr + kSkipMargin, candidates, &hit);
+        for (size_t i = first; i < candidates.size(); ++i) face_parts.emplace_back(candidates[i], static_cast<int>(p));
+      }
+      std::sort(face_parts.begin(), face_parts.end());
+      candidates.clear();
+      for (const auto& [f, p] : face_parts) {
+        if (candidates.empty() || candidates.back() != f) {
+          candidates.push_back(f);
+          part_mask.push_back(0);
+        }
+        part_mask.back() |= std::uint64_t{1} << p;
+      }
+    } else {
+      Eigen::AlignedBox3d query = body_box;
+      query.min().array() -= thr;
+      query.max().array() += thr;
+      col.tree.query(query, candidates);
+      std::sort(candidates.begin(), candidates.end());
+    }
     std::vector<detail::RawContact> raw;
-    for (int f : candidates) {
+    for (size_t ci = 0; ci < candidates.size(); ++ci) {
+      const int f = candidates[ci];
+      const std::uint64_t mask = impl_->exact ? part_mask[ci] : ~std::uint64_t{0};
       const Eigen::Vector3d A = ov.row(of(f, 0)), B = ov.row(of(f, 1)), C = ov.row(of(f, 2));
       const Eigen::Vector3d fn = object_->face_normals().row(f);
       Eigen::AlignedBox3d fb;
@@ -485,10 +532,11 @@ GraspResult GraspTester::run(const Eigen::Isometry3d& start, double spread) cons
       const Eigen::Vector3d O[3] = {A, B, C};
       const double f_off = fn.dot(A);
       for (Eigen::Index t = 0; t < g.faces.rows(); ++t) {
+        if (impl_->exact && !((mask >> g.face_part[t]) & 1)) continue;
         if (!tri_boxes[t].intersects(fb)) continue;
         const Eigen::Vector3d H[3] = {wv.row(g.faces(t, 0)).transpose(), wv.row(g.faces(t, 1)).transpose(),
                                       wv.row(g.faces(t, 2)).transpose()};
-        if (!opt.reference_distances) {
+        if (impl_->exact) {
           // Lossless skips: a triangle lying entirely beyond thr on one side of the other's plane has
           // every point farther than thr from the other, so none of its 15 feature pairs is kept.
           // `reach` adds a margin far above rounding, so only pairs that are surely apart are skipped.
@@ -518,7 +566,7 @@ GraspResult GraspTester::run(const Eigen::Isometry3d& start, double spread) cons
     }
     if (raw.empty()) {
       // A gap below the threshold but no feature pair found; the nearest pair is then the contact.
-      if (opt.reference_distances) {
+      if (!impl_->exact) {
         const auto dr = detail::distance(*g.bvh, ws.poses[b], *col.bvh, Eigen::Isometry3d::Identity());
         hit.on_part = dr.point_a;
         hit.on_mesh = dr.point_b;

@@ -20,6 +20,10 @@ ConvexPart::ConvexPart(const TriangleMesh& mesh) {
   }
   center = n > 0 ? Eigen::Vector3d(box.center()) : Eigen::Vector3d::Zero();
   for (Eigen::Index i = 0; i < n; ++i) radius = std::max(radius, (Eigen::Vector3d(mesh.vertices.row(i).transpose()) - center).norm());
+  if (n > 0) {
+    box_center = box.center();
+    box_half = 0.5 * box.sizes();
+  }
 }
 
 void PosedPart::set(const ConvexPart& part, const Eigen::Isometry3d& pose) {
@@ -48,7 +52,34 @@ void PosedPart::set(const ConvexPart& part, const Eigen::Isometry3d& pose) {
   }
   center = pose * part.center;
   radius = part.radius;
+  axes = R;
+  obb_center = pose * part.box_center;
+  obb_half = part.box_half;
 }
+
+namespace {
+
+// Lower bounds on the distance from a posed part to anything inside a box (centre c, half sizes h):
+// the distance between the box and the part's world box, and the distance between the box and the
+// part's own (oriented) box, both with gaps measured along three orthogonal axes.
+inline double box_lower_bound(const double* c, const double* h, const PosedPart& part) {
+  double g2 = 0.0;
+  for (int k = 0; k < 3; ++k) {
+    const double d = std::max(c[k] - h[k] - part.hi[k], part.lo[k] - c[k] - h[k]);
+    if (d > 0.0) g2 += d * d;
+  }
+  double o2 = 0.0;
+  for (int k = 0; k < 3; ++k) {
+    const double ax = part.axes(0, k), ay = part.axes(1, k), az = part.axes(2, k);
+    const double proj = ax * (c[0] - part.obb_center.x()) + ay * (c[1] - part.obb_center.y()) + az * (c[2] - part.obb_center.z());
+    const double ext = std::abs(ax) * h[0] + std::abs(ay) * h[1] + std::abs(az) * h[2] + part.obb_half[k];
+    const double d = std::abs(proj) - ext;
+    if (d > 0.0) o2 += d * d;
+  }
+  return std::sqrt(std::max(g2, o2));
+}
+
+}  // namespace
 
 TriangleBvh::TriangleBvh(const TriangleMesh& mesh, int leaf_size) {
   const int n = static_cast<int>(mesh.faces.rows());
@@ -175,12 +206,7 @@ bool TriangleBvh::nearest(const PosedPart& part, PartWarmStart& warm, MeshHit& h
   }
 
   auto node_lb = [&](const Node& nd) {
-    double g2 = 0.0;
-    for (int k = 0; k < 3; ++k) {
-      const double d = std::max(nd.c[k] - nd.h[k] - part.hi[k], part.lo[k] - nd.c[k] - nd.h[k]);
-      if (d > 0.0) g2 += d * d;
-    }
-    double lb = g2 > 0.0 ? std::sqrt(g2) : 0.0;
+    double lb = box_lower_bound(nd.c, nd.h, part);
     if (slab) {
       const double s = u.x() * nd.c[0] + u.y() * nd.c[1] + u.z() * nd.c[2] -
                        (au.x() * nd.h[0] + au.y() * nd.h[1] + au.z() * nd.h[2]) - hp;
@@ -243,6 +269,64 @@ bool TriangleBvh::nearest(const PosedPart& part, PartWarmStart& warm, MeshHit& h
     if (near.lb < hit.distance) stack[top++] = near;
   }
   return improved;
+}
+
+void TriangleBvh::within(const PosedPart& part, double reach, std::vector<int>& faces, const MeshHit* hint) const {
+  if (tris_.empty() || part.x.empty()) return;
+  const PointSet ps = part.points();
+  Eigen::Vector3d u = Eigen::Vector3d::Zero(), au = Eigen::Vector3d::Zero();
+  double hp = 0.0;
+  int ui = 0;
+  bool slab = false;
+  if (hint && !hint->overlap && hint->distance > 0.0 && std::isfinite(hint->distance)) {
+    u = (hint->on_mesh - hint->on_part) / hint->distance;
+    au = u.cwiseAbs();
+    ui = ps.support(u);
+    hp = u.dot(ps.point(ui));
+    slab = true;
+  }
+  auto node_lb = [&](const Node& nd) {
+    double lb = box_lower_bound(nd.c, nd.h, part);
+    if (slab) {
+      const double s = u.x() * nd.c[0] + u.y() * nd.c[1] + u.z() * nd.c[2] -
+                       (au.x() * nd.h[0] + au.y() * nd.h[1] + au.z() * nd.h[2]) - hp;
+      lb = std::max(lb, s);
+    }
+    return lb;
+  };
+  int stack[256];
+  int top = 0;
+  if (node_lb(nodes_[0]) < reach) stack[top++] = 0;
+  while (top > 0) {
+    const Node& nd = nodes_[stack[--top]];
+    if (nd.count > 0) {
+      for (int i = nd.first; i < nd.first + nd.count; ++i) {
+        const Tri& t = tris_[i];
+        int tv = 0;
+        if (slab) {
+          const double m0 = u.x() * t.x[0] + u.y() * t.y[0] + u.z() * t.z[0];
+          const double m1 = u.x() * t.x[1] + u.y() * t.y[1] + u.z() * t.z[1];
+          const double m2 = u.x() * t.x[2] + u.y() * t.y[2] + u.z() * t.z[2];
+          double m = m0;
+          if (m1 < m) {
+            m = m1;
+            tv = 1;
+          }
+          if (m2 < m) {
+            m = m2;
+            tv = 2;
+          }
+          if (m - hp >= reach) continue;
+        }
+        const GjkResult r = gjk_distance(ps, PointSet{t.x, t.y, t.z, 3}, ui, tv, reach);
+        if (!r.cut && r.distance < reach) faces.push_back(t.face);
+      }
+      continue;
+    }
+    // Depth is at most log2(n) + 1, so the stack (one entry per level plus one) cannot overflow.
+    if (node_lb(nodes_[nd.first + 1]) < reach) stack[top++] = nd.first + 1;
+    if (node_lb(nodes_[nd.first]) < reach) stack[top++] = nd.first;
+  }
 }
 
 }  // namespace sqgrasp::detail

@@ -21,16 +21,20 @@ struct ConvexPart {
   std::vector<double> x, y, z;
   Eigen::Vector3d center = Eigen::Vector3d::Zero();  ///< bounding sphere
   double radius = 0.0;
+  Eigen::Vector3d box_center = Eigen::Vector3d::Zero(), box_half = Eigen::Vector3d::Zero();  ///< own-frame box
   explicit ConvexPart(const TriangleMesh& mesh);
   ConvexPart() = default;
   int size() const { return static_cast<int>(x.size()); }
 };
 
-/// A part at a pose: world vertices, their box and the bounding sphere's centre.
+/// A part at a pose: world vertices, their box, the bounding sphere's centre and the part's own box
+/// (an oriented box in the world: centre, axes as the columns of `axes`, half sizes).
 struct PosedPart {
   std::vector<double> x, y, z;
   Eigen::Vector3d lo, hi, center;
   double radius = 0.0;
+  Eigen::Matrix3d axes = Eigen::Matrix3d::Identity();
+  Eigen::Vector3d obb_center = Eigen::Vector3d::Zero(), obb_half = Eigen::Vector3d::Zero();
   void set(const ConvexPart& part, const Eigen::Isometry3d& pose);
   PointSet points() const { return {x.data(), y.data(), z.data(), static_cast<int>(x.size())}; }
 };
@@ -63,6 +67,11 @@ class TriangleBvh {
   /// hit.distance (true when it did). Exact: the true minimum over the mesh's triangles of the
   /// convex-polytope-to-triangle distance (0 with overlap set when the part's solid meets a triangle).
   bool nearest(const PosedPart& part, PartWarmStart& warm, MeshHit& hit, DistanceStats* stats = nullptr) const;
+
+  /// Appends to `faces` every mesh face closer than `reach` to the posed part (the part's solid), each
+  /// once, in no particular order. `hint` (optional) is a pair near the part's closest one, its
+  /// separating direction tightens the node bounds.
+  void within(const PosedPart& part, double reach, std::vector<int>& faces, const MeshHit* hint = nullptr) const;
 
   int num_triangles() const { return static_cast<int>(tris_.size()); }
   size_t memory_bytes() const;
