@@ -60,7 +60,7 @@ Sub s1d(const V3* w, int i0, int i1) {
 // the origin's projection in place of each vertex, in the coordinate plane where the triangle's
 // projected area is largest (signed volumes). Inside: the projection; otherwise the best of the
 // edges the projection lies beyond.
-Sub s2d(const V3* w, int i0, int i1, int i2) {
+Sub s2d(const V3* w, int i0, int i1, int i2, bool newest_only) {
   const V3& a = w[i0];
   const V3& b = w[i1];
   const V3& c = w[i2];
@@ -91,9 +91,12 @@ Sub s2d(const V3* w, int i0, int i1, int i2) {
       s.vv = s.v.squaredNorm();
       return s;
     }
+    // Only the edges with the newest point (i2): a closest point on the old edge would be no closer
+    // than the last iterate, and the caller then stops with the old simplex.
     if (!s0) keep_best(best, s1d(w, i1, i2));
     if (!s1) keep_best(best, s1d(w, i0, i2));
-    if (!s2) keep_best(best, s1d(w, i0, i1));
+    if (!s2 && !newest_only) keep_best(best, s1d(w, i0, i1));
+    if (best.n == 0) best = single(w, i2);
     return best;
   }
   // Degenerate (collinear or repeated points): the best edge.
@@ -128,10 +131,11 @@ Sub s3d(const V3* w) {
     return s;
   }
   Sub best;
-  if (!s0) keep_best(best, s2d(w, 1, 2, 3));
-  if (!s1) keep_best(best, s2d(w, 0, 2, 3));
-  if (!s2) keep_best(best, s2d(w, 0, 1, 3));
-  if (!s3) keep_best(best, s2d(w, 0, 1, 2));
+  // Only the faces with the newest point w[3] (see s2d); inside them, only its edges too.
+  if (!s0) keep_best(best, s2d(w, 1, 2, 3, true));
+  if (!s1) keep_best(best, s2d(w, 0, 2, 3, true));
+  if (!s2) keep_best(best, s2d(w, 0, 1, 3, true));
+  if (best.n == 0) best = single(w, 3);
   return best;
 }
 
@@ -178,7 +182,7 @@ GjkResult gjk_distance(const PointSet& a, const PointSet& b, int ia0, int ib0, d
     ib[n] = sb;
     ++n;
     wmax2 = std::max(wmax2, p.squaredNorm());
-    const Sub s = n == 2 ? s1d(w, 0, 1) : n == 3 ? s2d(w, 0, 1, 2) : s3d(w);
+    const Sub s = n == 2 ? s1d(w, 0, 1) : n == 3 ? s2d(w, 0, 1, 2, true) : s3d(w);
     if (s.n == 4) {
       for (int k = 0; k < 4; ++k) lam[k] = s.lam[k];
       v.setZero();

@@ -94,6 +94,10 @@ TriangleBvh::TriangleBvh(const TriangleMesh& mesh, int leaf_size) {
       t.z[k] = v(2);
     }
     t.face = f;
+    Eigen::Vector3d n = (Eigen::Vector3d(t.x[1], t.y[1], t.z[1]) - Eigen::Vector3d(t.x[0], t.y[0], t.z[0]))
+                            .cross(Eigen::Vector3d(t.x[2], t.y[2], t.z[2]) - Eigen::Vector3d(t.x[0], t.y[0], t.z[0]));
+    if (n.norm() > 0.0) n.normalize();
+    for (int k = 0; k < 3; ++k) t.n[k] = n[k];
     centers[f] = Eigen::Vector3d(t.x[0] + t.x[1] + t.x[2], t.y[0] + t.y[1] + t.y[2], t.z[0] + t.z[1] + t.z[2]) / 3.0;
   }
   std::vector<int> order(n);
@@ -149,6 +153,28 @@ void TriangleBvh::build(int begin, int end, std::vector<int>& order, const std::
 }
 
 size_t TriangleBvh::memory_bytes() const { return nodes_.capacity() * sizeof(Node) + tris_.capacity() * sizeof(Tri); }
+
+// A lower bound on the distance from a posed part to a triangle: the gaps between the triangle's and
+// the part's oriented box's projections on the box's three axes (combined, as they are orthogonal),
+// and the gap between the box and the triangle's plane.
+double TriangleBvh::triangle_lower_bound(const Tri& t, const PosedPart& part) {
+  double g2 = 0.0;
+  double rn = 0.0;
+  for (int k = 0; k < 3; ++k) {
+    const double ax = part.axes(0, k), ay = part.axes(1, k), az = part.axes(2, k);
+    const double c = ax * part.obb_center.x() + ay * part.obb_center.y() + az * part.obb_center.z();
+    const double p0 = ax * t.x[0] + ay * t.y[0] + az * t.z[0];
+    const double p1 = ax * t.x[1] + ay * t.y[1] + az * t.z[1];
+    const double p2 = ax * t.x[2] + ay * t.y[2] + az * t.z[2];
+    const double e = part.obb_half[k];
+    const double d = std::max(std::min({p0, p1, p2}) - (c + e), (c - e) - std::max({p0, p1, p2}));
+    if (d > 0.0) g2 += d * d;
+    rn += std::abs(ax * t.n[0] + ay * t.n[1] + az * t.n[2]) * e;
+  }
+  const double s = t.n[0] * (part.obb_center.x() - t.x[0]) + t.n[1] * (part.obb_center.y() - t.y[0]) +
+                   t.n[2] * (part.obb_center.z() - t.z[0]);
+  return std::max(std::sqrt(g2), std::abs(s) - rn);
+}
 
 bool TriangleBvh::nearest(const PosedPart& part, PartWarmStart& warm, MeshHit& hit, DistanceStats* stats) const {
   const int n = static_cast<int>(tris_.size());
@@ -247,6 +273,7 @@ bool TriangleBvh::nearest(const PosedPart& part, PartWarmStart& warm, MeshHit& h
           }
           if (m - hp >= hit.distance) continue;
         }
+        if (triangle_lower_bound(t, part) >= hit.distance) continue;
         if (stats) ++stats->triangles;
         const GjkResult r = gjk_distance(ps, tri_points(i), ui, tv, hit.distance);
         count_gjk(r);

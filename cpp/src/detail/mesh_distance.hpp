@@ -61,7 +61,7 @@ struct MeshHit {
 class TriangleBvh {
  public:
   TriangleBvh() = default;
-  explicit TriangleBvh(const TriangleMesh& mesh, int leaf_size = 2);
+  explicit TriangleBvh(const TriangleMesh& mesh, int leaf_size = 8);
 
   /// Lowers `hit` to the distance between the posed part and the mesh if that is smaller than
   /// hit.distance (true when it did). Exact: the true minimum over the mesh's triangles of the
@@ -84,8 +84,10 @@ class TriangleBvh {
   };
   struct Tri {
     double x[3], y[3], z[3];
+    double n[3];  // unit normal (0 if degenerate)
     int face;
   };
+  static double triangle_lower_bound(const Tri& t, const PosedPart& part);
   void build(int begin, int end, std::vector<int>& order, const std::vector<Eigen::Vector3d>& centers,
             const std::vector<Tri>& tris, int leaf_size);
   std::vector<Node> nodes_;
