@@ -62,12 +62,13 @@ namespace {
 // Lower bounds on the distance from a posed part to anything inside a box (centre c, half sizes h):
 // the distance between the box and the part's world box, and the distance between the box and the
 // part's own (oriented) box, both with gaps measured along three orthogonal axes.
-inline double box_lower_bound(const double* c, const double* h, const PosedPart& part) {
+inline double box_lower_bound(const double* c, const double* h, const PosedPart& part, double enough) {
   double g2 = 0.0;
   for (int k = 0; k < 3; ++k) {
     const double d = std::max(c[k] - h[k] - part.hi[k], part.lo[k] - c[k] - h[k]);
     if (d > 0.0) g2 += d * d;
   }
+  if (g2 >= enough * enough) return std::sqrt(g2);  // already prunes: skip the oriented box
   double o2 = 0.0;
   for (int k = 0; k < 3; ++k) {
     const double ax = part.axes(0, k), ay = part.axes(1, k), az = part.axes(2, k);
@@ -231,14 +232,15 @@ bool TriangleBvh::nearest(const PosedPart& part, PartWarmStart& warm, MeshHit& h
     set_slab(r);
   }
 
-  auto node_lb = [&](const Node& nd) {
-    double lb = box_lower_bound(nd.c, nd.h, part);
+  // A lower bound of the node, computed only as far as needed to reach `enough` (which prunes it).
+  auto node_lb = [&](const Node& nd, double enough) {
+    double s = -std::numeric_limits<double>::infinity();
     if (slab) {
-      const double s = u.x() * nd.c[0] + u.y() * nd.c[1] + u.z() * nd.c[2] -
-                       (au.x() * nd.h[0] + au.y() * nd.h[1] + au.z() * nd.h[2]) - hp;
-      lb = std::max(lb, s);
+      s = u.x() * nd.c[0] + u.y() * nd.c[1] + u.z() * nd.c[2] -
+          (au.x() * nd.h[0] + au.y() * nd.h[1] + au.z() * nd.h[2]) - hp;
+      if (s >= enough) return s;
     }
-    return lb;
+    return std::max(s, box_lower_bound(nd.c, nd.h, part, enough));
   };
 
   struct Item {
@@ -247,7 +249,7 @@ bool TriangleBvh::nearest(const PosedPart& part, PartWarmStart& warm, MeshHit& h
   };
   Item stack[256];
   int top = 0;
-  stack[top++] = {0, node_lb(nodes_[0])};
+  stack[top++] = {0, node_lb(nodes_[0], hit.distance)};
   while (top > 0) {
     const Item item = stack[--top];
     if (item.lb >= hit.distance) continue;
@@ -285,7 +287,7 @@ bool TriangleBvh::nearest(const PosedPart& part, PartWarmStart& warm, MeshHit& h
       continue;
     }
     const int l = nd.first, r = nd.first + 1;
-    const double ll = node_lb(nodes_[l]), lr = node_lb(nodes_[r]);
+    const double ll = node_lb(nodes_[l], hit.distance), lr = node_lb(nodes_[r], hit.distance);
     // Nearer child on top of the stack, so it is searched first.
     const bool left_first = ll <= lr;
     const Item near = left_first ? Item{l, ll} : Item{r, lr};
@@ -312,18 +314,19 @@ void TriangleBvh::within(const PosedPart& part, double reach, std::vector<int>& 
     hp = u.dot(ps.point(ui));
     slab = true;
   }
-  auto node_lb = [&](const Node& nd) {
-    double lb = box_lower_bound(nd.c, nd.h, part);
+  // A lower bound of the node, computed only as far as needed to reach `enough` (which prunes it).
+  auto node_lb = [&](const Node& nd, double enough) {
+    double s = -std::numeric_limits<double>::infinity();
     if (slab) {
-      const double s = u.x() * nd.c[0] + u.y() * nd.c[1] + u.z() * nd.c[2] -
-                       (au.x() * nd.h[0] + au.y() * nd.h[1] + au.z() * nd.h[2]) - hp;
-      lb = std::max(lb, s);
+      s = u.x() * nd.c[0] + u.y() * nd.c[1] + u.z() * nd.c[2] -
+          (au.x() * nd.h[0] + au.y() * nd.h[1] + au.z() * nd.h[2]) - hp;
+      if (s >= enough) return s;
     }
-    return lb;
+    return std::max(s, box_lower_bound(nd.c, nd.h, part, enough));
   };
   int stack[256];
   int top = 0;
-  if (node_lb(nodes_[0]) < reach) stack[top++] = 0;
+  if (node_lb(nodes_[0], reach) < reach) stack[top++] = 0;
   while (top > 0) {
     const Node& nd = nodes_[stack[--top]];
     if (nd.count > 0) {
@@ -351,8 +354,8 @@ void TriangleBvh::within(const PosedPart& part, double reach, std::vector<int>& 
       continue;
     }
     // Depth is at most log2(n) + 1, so the stack (one entry per level plus one) cannot overflow.
-    if (node_lb(nodes_[nd.first + 1]) < reach) stack[top++] = nd.first + 1;
-    if (node_lb(nodes_[nd.first]) < reach) stack[top++] = nd.first;
+    if (node_lb(nodes_[nd.first + 1], reach) < reach) stack[top++] = nd.first + 1;
+    if (node_lb(nodes_[nd.first], reach) < reach) stack[top++] = nd.first;
   }
 }
 
