@@ -10,6 +10,8 @@
 
 #include "detail/contact_patch.hpp"
 #include "detail/fcl_geometry.hpp"
+#include "detail/gjk.hpp"
+#include "detail/mesh_distance.hpp"
 #include "detail/proximity.hpp"
 #include "sqgrasp/quality.hpp"
 
@@ -48,12 +50,18 @@ struct BodyGeometry {
   std::shared_ptr<detail::Bvh> bvh;
   Eigen::Matrix<double, Eigen::Dynamic, 3, Eigen::RowMajor> vertices;  // body frame
   Faces faces;
+  Eigen::Matrix<double, Eigen::Dynamic, 3, Eigen::RowMajor> face_normals;  // body frame, unit (0 if degenerate)
+  std::vector<detail::ConvexPart> parts;  // the body's convex parts (exact distance queries)
+  std::vector<int> face_part;             // part of each face of the merged mesh
   double radius = 0;  // max vertex distance from the body frame origin
   // Upper bounds of a vertex's distance from each joint axis up the chain: (joint, radius) pairs.
   std::vector<std::pair<int, double>> lever;
 };
 
 struct GraspTester::Impl {
+  // The exact convex-part queries are used unless the options ask for FCL or a body's mesh is not its
+  // parts laid end to end (what hand files give; anything else is measured with FCL on the mesh).
+  bool exact = true;
   std::vector<BodyGeometry> bodies;
   std::vector<std::pair<int, int>> self_pairs;
   int spread_dof = -1;
@@ -80,6 +88,33 @@ GraspTester::GraspTester(std::shared_ptr<const HandModel> hand, std::shared_ptr<
     g.bvh = detail::make_bvh(body.mesh);
     g.vertices = body.mesh.vertices;
     g.faces = body.mesh.faces;
+    for (const TriangleMesh& part : body.parts) g.parts.emplace_back(part);
+    g.face_normals.setZero(g.faces.rows(), 3);
+    for (Eigen::Index f = 0; f < g.faces.rows(); ++f) {
+      const Eigen::Vector3d a = g.vertices.row(g.faces(f, 0)), b = g.vertices.row(g.faces(f, 1)),
+                            c = g.vertices.row(g.faces(f, 2));
+      const Eigen::Vector3d n = (b - a).cross(c - a);
+      if (n.norm() > 0.0) g.face_normals.row(f) = n.normalized().transpose();
+    }
+    if (g.parts.empty()) throw std::invalid_argument("hand body " + body.name + " has no convex parts");
+    {
+      // The merged mesh must be the parts one after the other for the per-part contact search.
+      Eigen::Index nf = 0, nv = 0;
+      bool match = body.parts.size() <= 64;
+      for (size_t p = 0; p < body.parts.size() && match; ++p) {
+        const TriangleMesh& part = body.parts[p];
+        if (nf + part.faces.rows() > g.faces.rows() || nv + part.vertices.rows() > g.vertices.rows()) {
+          match = false;
+          break;
+        }
+        match = (g.vertices.middleRows(nv, part.vertices.rows()).array() == part.vertices.array()).all() &&
+                (g.faces.middleRows(nf, part.faces.rows()).array() == part.faces.array() + static_cast<int>(nv)).all();
+        for (Eigen::Index f = 0; f < part.faces.rows(); ++f) g.face_part.push_back(static_cast<int>(p));
+        nf += part.faces.rows();
+        nv += part.vertices.rows();
+      }
+      if (!match || nf != g.faces.rows() || nv != g.vertices.rows()) impl_->exact = false;
+    }
     for (Eigen::Index i = 0; i < g.vertices.rows(); ++i) g.radius = std::max(g.radius, g.vertices.row(i).norm());
     if (body.chain >= 0) {
       // A vertex of a body after joint k, seen from the origin of the frame joint k turns in, is at
@@ -103,6 +138,7 @@ GraspTester::GraspTester(std::shared_ptr<const HandModel> hand, std::shared_ptr<
     }
     impl_->bodies.push_back(std::move(g));
   }
+  if (options_.reference_distances) impl_->exact = false;
   impl_->self_pairs = hand_->self_collision_pairs();
   for (int d = 0; d < hand_->num_dofs(); ++d)
     if (hand_->dofs()[d].name == "spread") impl_->spread_dof = d;
@@ -115,6 +151,9 @@ GraspTester::~GraspTester() = default;
 namespace {
 
 using Clock = std::chrono::steady_clock;
+// mm added to the contact threshold before a triangle pair is skipped as too far apart (rounding of
+// the 15 feature tests is about 1e-13 mm at object sizes up to a metre).
+constexpr double kSkipMargin = 1e-7;
 double seconds_since(Clock::time_point t0) { return std::chrono::duration<double>(Clock::now() - t0).count(); }
 
 // A distance measured at sweep parameter s with motion bound `bound` (mm per unit of s): until it is
@@ -154,14 +193,87 @@ struct Workspace {
   std::vector<Eigen::Isometry3d> poses;
   int queries = 0;
 
-  void update_poses() { hand.body_poses(palm, state.joints, poses); }
+  // Exact distance queries: each body's parts posed at the current configuration (recomputed when
+  // a body is queried after the poses changed) and where the last query of each part ended.
+  int version = 0;
+  std::vector<int> posed_version{};
+  std::vector<std::vector<detail::PosedPart>> posed{};
+  std::vector<std::vector<detail::PartWarmStart>> warm{};
+  std::vector<std::vector<int>> part_order{};      // per body: parts, the last closest first
+  std::vector<std::vector<std::pair<int, int>>> pair_warm{};  // per self pair and part pair: vertex pair
+
+  void init_fast() {
+    const size_t nb = impl.bodies.size();
+    posed_version.assign(nb, -1);
+    posed.resize(nb);
+    warm.resize(nb);
+    part_order.resize(nb);
+    for (size_t b = 0; b < nb; ++b) {
+      const size_t np = impl.bodies[b].parts.size();
+      posed[b].resize(np);
+      warm[b].assign(np, {});
+      part_order[b].resize(np);
+      for (size_t p = 0; p < np; ++p) part_order[b][p] = static_cast<int>(p);
+    }
+    pair_warm.resize(impl.self_pairs.size());
+    for (size_t k = 0; k < impl.self_pairs.size(); ++k) {
+      const auto [a, b] = impl.self_pairs[k];
+      pair_warm[k].assign(impl.bodies[a].parts.size() * impl.bodies[b].parts.size(), {0, 0});
+    }
+  }
+  void update_poses() {
+    hand.body_poses(palm, state.joints, poses);
+    ++version;
+  }
+  const std::vector<detail::PosedPart>& posed_parts(int b) {
+    if (posed_version[b] != version) {
+      const auto& parts = impl.bodies[b].parts;
+      for (size_t p = 0; p < parts.size(); ++p) posed[b][p].set(parts[p], poses[b]);
+      posed_version[b] = version;
+    }
+    return posed[b];
+  }
+  // Body b against the object: the smallest distance over its parts, 0 when one overlaps.
+  detail::MeshHit fast_object_hit(int b) {
+    const auto& pp = posed_parts(b);
+    const auto& tree = object.collision().distance_tree;
+    detail::MeshHit hit;
+    auto& order = part_order[b];
+    int closest = -1;
+    for (size_t k = 0; k < order.size(); ++k) {
+      const int p = order[k];
+      if (tree.nearest(pp[p], warm[b][p], hit)) closest = static_cast<int>(k);
+      if (hit.overlap) break;
+    }
+    if (closest > 0) std::rotate(order.begin(), order.begin() + closest, order.begin() + closest + 1);
+    return hit;
+  }
   double object_gap(int b) {
     ++queries;
-    return detail::distance(*impl.bodies[b].bvh, poses[b], *object.collision().bvh, Eigen::Isometry3d::Identity()).distance;
+    if (!impl.exact)
+      return detail::distance(*impl.bodies[b].bvh, poses[b], *object.collision().bvh, Eigen::Isometry3d::Identity()).distance;
+    const detail::MeshHit hit = fast_object_hit(b);
+    return hit.overlap ? 0.0 : hit.distance;
   }
-  double pair_gap(int a, int b) {
+  double pair_gap(int k) {
     ++queries;
-    return detail::distance(*impl.bodies[a].bvh, poses[a], *impl.bodies[b].bvh, poses[b]).distance;
+    const auto [a, b] = impl.self_pairs[k];
+    if (!impl.exact)
+      return detail::distance(*impl.bodies[a].bvh, poses[a], *impl.bodies[b].bvh, poses[b]).distance;
+    const auto& pa = posed_parts(a);
+    const auto& pb = posed_parts(b);
+    double best = std::numeric_limits<double>::infinity();
+    for (size_t i = 0; i < pa.size(); ++i)
+      for (size_t j = 0; j < pb.size(); ++j) {
+        if ((pa[i].center - pb[j].center).norm() - pa[i].radius - pb[j].radius >= best) continue;
+        auto& w = pair_warm[k][i * pb.size() + j];
+        const detail::GjkResult r = detail::gjk_distance(pa[i].points(), pb[j].points(), w.first, w.second, best);
+        if (r.cut) continue;
+        w = {r.ia, r.ib};
+        if (r.overlap) return 0.0;
+        best = std::min(best, r.distance);
+      }
+    return best;
   }
   bool body_collides_with_object(int b) {
     const auto& col = object.collision();
@@ -186,6 +298,7 @@ GraspResult GraspTester::run(const Eigen::Isometry3d& start, double spread) cons
   Eigen::VectorXd dofs = Eigen::VectorXd::Zero(hand.num_dofs());
   if (impl_->spread_dof >= 0) dofs[impl_->spread_dof] = spread;
   Workspace ws{hand, *object_, *impl_, opt, hand.initial_state(dofs), start, {}, 0};
+  ws.init_fast();
   ws.update_poses();
   const Eigen::Vector3d approach = (start.linear() * hand.approach_direction()).normalized();
 
@@ -326,7 +439,7 @@ GraspResult GraspTester::run(const Eigen::Isometry3d& start, double spread) cons
         if (bb <= 0.0) continue;
         CachedGap& g = pair_gaps[p];
         if (g.valid && (g.lower_bound(s) - target) / bb >= step) continue;
-        const double d = ws.pair_gap(a, b);
+        const double d = ws.pair_gap(static_cast<int>(p));
         g = {d, s, bb, true};
         if (d < thr) {
           // A link touching another link stops both (GraspIt!).
@@ -358,7 +471,15 @@ GraspResult GraspTester::run(const Eigen::Isometry3d& start, double spread) cons
   const auto& of = object_->mesh().faces;
   std::vector<int> candidates;
   for (int b = 0; b < nb; ++b) {
-    const double d = ws.object_gap(b);
+    detail::MeshHit hit;
+    if (!impl_->exact) {
+      hit.distance = ws.object_gap(b);
+    } else {
+      ++ws.queries;
+      hit = ws.fast_object_hit(b);
+      if (hit.overlap) hit.distance = 0.0;
+    }
+    const double d = hit.distance;
     result.min_gap = std::min(result.min_gap, d);
     if (d >= thr) continue;
     const BodyGeometry& g = impl_->bodies[b];
@@ -372,13 +493,37 @@ GraspResult GraspTester::run(const Eigen::Isometry3d& start, double spread) cons
     for (Eigen::Index t = 0; t < g.faces.rows(); ++t)
       for (int k = 0; k < 3; ++k) tri_boxes[t].extend(Eigen::Vector3d(wv.row(g.faces(t, k)).transpose()));
     candidates.clear();
-    Eigen::AlignedBox3d query = body_box;
-    query.min().array() -= thr;
-    query.max().array() += thr;
-    col.tree.query(query, candidates);
-    std::sort(candidates.begin(), candidates.end());
+    std::vector<std::uint64_t> part_mask;  // exact path: which parts each candidate face is close to
+    if (impl_->exact) {
+      // Faces closer than the threshold to some part (lossless: a face farther than that from a part
+      // is farther from each of its triangles), each with the parts it is close to.
+      const auto& pp = ws.posed_parts(b);
+      std::vector<std::pair<int, int>> face_parts;
+      for (size_t p = 0; p < pp.size(); ++p) {
+        const size_t first = candidates.size();
+        col.distance_tree.within(pp[p], thr + kSkipMargin, candidates, &hit);
+        for (size_t i = first; i < candidates.size(); ++i) face_parts.emplace_back(candidates[i], static_cast<int>(p));
+      }
+      std::sort(face_parts.begin(), face_parts.end());
+      candidates.clear();
+      for (const auto& [f, p] : face_parts) {
+        if (candidates.empty() || candidates.back() != f) {
+          candidates.push_back(f);
+          part_mask.push_back(0);
+        }
+        part_mask.back() |= std::uint64_t{1} << p;
+      }
+    } else {
+      Eigen::AlignedBox3d query = body_box;
+      query.min().array() -= thr;
+      query.max().array() += thr;
+      col.tree.query(query, candidates);
+      std::sort(candidates.begin(), candidates.end());
+    }
     std::vector<detail::RawContact> raw;
-    for (int f : candidates) {
+    for (size_t ci = 0; ci < candidates.size(); ++ci) {
+      const int f = candidates[ci];
+      const std::uint64_t mask = impl_->exact ? part_mask[ci] : ~std::uint64_t{0};
       const Eigen::Vector3d A = ov.row(of(f, 0)), B = ov.row(of(f, 1)), C = ov.row(of(f, 2));
       const Eigen::Vector3d fn = object_->face_normals().row(f);
       Eigen::AlignedBox3d fb;
@@ -386,10 +531,26 @@ GraspResult GraspTester::run(const Eigen::Isometry3d& start, double spread) cons
       fb.min().array() -= thr;
       fb.max().array() += thr;
       const Eigen::Vector3d O[3] = {A, B, C};
+      const double f_off = fn.dot(A);
       for (Eigen::Index t = 0; t < g.faces.rows(); ++t) {
+        if (impl_->exact && !((mask >> g.face_part[t]) & 1)) continue;
         if (!tri_boxes[t].intersects(fb)) continue;
         const Eigen::Vector3d H[3] = {wv.row(g.faces(t, 0)).transpose(), wv.row(g.faces(t, 1)).transpose(),
                                       wv.row(g.faces(t, 2)).transpose()};
+        if (impl_->exact) {
+          // Lossless skips: a triangle lying entirely beyond thr on one side of the other's plane has
+          // every point farther than thr from the other, so none of its 15 feature pairs is kept.
+          // `reach` adds a margin far above rounding, so only pairs that are surely apart are skipped.
+          const double reach = thr + kSkipMargin;
+          const double s0 = fn.dot(H[0]) - f_off, s1 = fn.dot(H[1]) - f_off, s2 = fn.dot(H[2]) - f_off;
+          if (std::min({s0, s1, s2}) > reach || std::max({s0, s1, s2}) < -reach) continue;
+          const Eigen::Vector3d hn = ws.poses[b].linear() * Eigen::Vector3d(g.face_normals.row(t).transpose());
+          if (hn.squaredNorm() > 0.5) {
+            const double h_off = hn.dot(H[0]);
+            const double o0 = hn.dot(A) - h_off, o1 = hn.dot(B) - h_off, o2 = hn.dot(C) - h_off;
+            if (std::min({o0, o1, o2}) > reach || std::max({o0, o1, o2}) < -reach) continue;
+          }
+        }
         auto keep = [&](const Eigen::Vector3d& on_obj, const Eigen::Vector3d& on_hand) {
           const double gap = (on_obj - on_hand).norm();
           if (gap < thr) raw.push_back({on_obj, on_hand, gap, fn});
@@ -405,9 +566,13 @@ GraspResult GraspTester::run(const Eigen::Isometry3d& start, double spread) cons
       }
     }
     if (raw.empty()) {
-      // FCL found a gap below the threshold; its nearest pair is then the contact.
-      const auto dr = detail::distance(*g.bvh, ws.poses[b], *col.bvh, Eigen::Isometry3d::Identity());
-      raw.push_back({dr.point_b, dr.point_a, dr.distance, (dr.point_b - object_->center()).normalized()});
+      // A gap below the threshold but no feature pair found; the nearest pair is then the contact.
+      if (!impl_->exact) {
+        const auto dr = detail::distance(*g.bvh, ws.poses[b], *col.bvh, Eigen::Isometry3d::Identity());
+        hit.on_part = dr.point_a;
+        hit.on_mesh = dr.point_b;
+      }
+      raw.push_back({hit.on_mesh, hit.on_part, d, (hit.on_mesh - object_->center()).normalized()});
     }
     for (const auto& pc : detail::reduce_contacts(std::move(raw), opt.merge_distance)) {
       Contact c;
