@@ -156,6 +156,9 @@ using Clock = std::chrono::steady_clock;
 constexpr double kSkipMargin = 1e-7;
 double seconds_since(Clock::time_point t0) { return std::chrono::duration<double>(Clock::now() - t0).count(); }
 
+// GraspIt!'s autoGrasp step (0.01 rad of DOF): the longest step a body sliding along the object takes.
+constexpr double kSlideStep = 0.01;
+
 // A distance measured at sweep parameter s with motion bound `bound` (mm per unit of s): until it is
 // measured again, the gap is at least d - bound * (s_now - s).
 struct CachedGap {
@@ -249,11 +252,46 @@ struct Workspace {
     return hit;
   }
   double object_gap(int b) {
+    Eigen::Vector3d on_hand, on_object;
+    return object_gap(b, on_hand, on_object);
+  }
+  // Also the witness points: the closest point of the body and of the object (world frame).
+  double object_gap(int b, Eigen::Vector3d& on_hand, Eigen::Vector3d& on_object) {
     ++queries;
-    if (!impl.exact)
-      return detail::distance(*impl.bodies[b].bvh, poses[b], *object.collision().bvh, Eigen::Isometry3d::Identity()).distance;
+    if (!impl.exact) {
+      const auto r = detail::distance(*impl.bodies[b].bvh, poses[b], *object.collision().bvh, Eigen::Isometry3d::Identity());
+      on_hand = r.point_a;
+      on_object = r.point_b;
+      return r.distance;
+    }
     const detail::MeshHit hit = fast_object_hit(b);
+    on_hand = hit.on_part;
+    on_object = hit.on_mesh;
     return hit.overlap ? 0.0 : hit.distance;
+  }
+  // GraspIt!'s Contact::preventsMotion for a closing body: does the closing motion of the body's
+  // point `on_hand` push into the object (a positive component along the separation direction)?
+  // A contact the link slides along or moves away from does not stop its joints.
+  bool closing_pushes_into(int b, const Eigen::Vector3d& on_hand, const Eigen::Vector3d& on_object,
+                           const std::vector<char>& done) const {
+    const Eigen::Vector3d sep = on_object - on_hand;
+    const double len = sep.norm();
+    if (!(len > 1e-9)) return true;  // no direction to judge by: be safe and stop
+    const BodyModel& body = hand.bodies()[b];
+    const ChainModel& chain = hand.chains()[body.chain];
+    Eigen::Vector3d v = Eigen::Vector3d::Zero();
+    for (size_t m = 0; m < chain.joints.size(); ++m) {
+      const int j = chain.joints[m];
+      const JointModel& jm = hand.joints()[j];
+      if (!state.stopped[j] && !done[jm.dof]) {
+        // Joint m turns about the z axis of the frame before it: the chain base, or link m-1.
+        const Eigen::Isometry3d frame = m == 0 ? Eigen::Isometry3d(palm * chain.base) : poses[chain.bodies[m - 1]];
+        const double rate = jm.ratio * hand.dofs()[jm.dof].close_velocity;
+        v += rate * frame.linear().col(2).cross(on_hand - frame.translation());
+      }
+      if (j == body.joint) break;
+    }
+    return v.dot(sep / len) > 1e-9 * std::max(1.0, v.norm());
   }
   double pair_gap(int k) {
     ++queries;
@@ -385,6 +423,7 @@ GraspResult GraspTester::run(const Eigen::Isometry3d& start, double spread) cons
     std::vector<CachedGap> obj_gaps(nb);
     std::vector<CachedGap> pair_gaps(impl_->self_pairs.size());
     std::vector<double> bound(nb);
+    std::vector<char> sliding(nb, 0);
     double s = 0.0;
     int iter = 0;
     for (;;) {
@@ -420,15 +459,24 @@ GraspResult GraspTester::run(const Eigen::Isometry3d& start, double spread) cons
         }
       }
       bool event = false;
+      std::fill(sliding.begin(), sliding.end(), 0);
       for (int b = 0; b < nb && !event; ++b) {
         if (bound[b] <= 0.0) continue;
         CachedGap& g = obj_gaps[b];
         if (g.valid && (g.lower_bound(s) - target) / bound[b] >= step) continue;
-        const double d = ws.object_gap(b);
+        Eigen::Vector3d on_hand, on_object;
+        const double d = ws.object_gap(b, on_hand, on_object);
         g = {d, s, bound[b], true};
         if (d < thr) {
-          hand.stop_from_body(ws.state, b);
-          event = true;
+          if (ws.closing_pushes_into(b, on_hand, on_object, done)) {
+            hand.stop_from_body(ws.state, b);
+            event = true;
+          } else {
+            // Touching but moving along or away: keep going, in steps no longer than GraspIt!'s
+            // autoGrasp step, each checked for overlap below.
+            sliding[b] = 1;
+            step = std::min(step, std::max(0.5 * d / bound[b], kSlideStep));
+          }
         } else {
           step = std::min(step, (d - target) / bound[b]);
         }
@@ -451,12 +499,31 @@ GraspResult GraspTester::run(const Eigen::Isometry3d& start, double spread) cons
         }
       }
       if (event) continue;  // the moving set changed: recompute bounds before stepping
-      Eigen::VectorXd next = ws.state.dofs;
-      for (int d = 0; d < nd; ++d)
-        if (!done[d]) next[d] = std::min(dof_models[d].max, next[d] + dof_models[d].close_velocity * step);
-      hand.advance(ws.state, next);
+      const bool any_sliding = std::find(sliding.begin(), sliding.end(), 1) != sliding.end();
+      const HandState before = any_sliding ? ws.state : HandState{};
+      for (int halvings = 0;; ++halvings) {
+        Eigen::VectorXd next = ws.state.dofs;
+        for (int d = 0; d < nd; ++d)
+          if (!done[d]) next[d] = std::min(dof_models[d].max, next[d] + dof_models[d].close_velocity * step);
+        hand.advance(ws.state, next);
+        ws.update_poses();
+        if (!any_sliding) break;
+        // A sliding body's step is not covered by its distance bound: check it did not run into the
+        // object; if it did, halve the step; a body that cannot move at all is stopped.
+        int overlapping = -1;
+        for (int b = 0; b < nb && overlapping < 0; ++b)
+          if (sliding[b] && !(ws.object_gap(b) > 0.0)) overlapping = b;
+        if (overlapping < 0) break;
+        ws.state = before;
+        ws.update_poses();
+        step *= 0.5;
+        if (halvings >= 30) {
+          hand.stop_from_body(ws.state, overlapping);
+          step = 0.0;
+          break;
+        }
+      }
       s += step;
-      ws.update_poses();
     }
     result.close_iterations = iter;
   }
