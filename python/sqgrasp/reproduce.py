@@ -227,7 +227,7 @@ def reproduce(out: str | Path = "report", *, quick: bool = False, workers: int |
             res = plan_and_test(trained.model, a, b, candidates=candidates, tester_factory=lambda *_: tester)
             g = res.grasp
             entry[label] = {"predicted": float(res.predicted_quality), "simulated": float(res.simulated_quality),
-                            "plan_time_s": float(res.timings.get("plan", float("nan"))),
+                            "plan_time_s": float(res.timings["plan_s"]),
                             "eta": g.eta, "omega": g.omega, "roll": g.roll, "spread": g.spread,
                             "n_candidates": len(res.candidates)}
             if label == "paper":
