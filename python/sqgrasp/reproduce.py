@@ -230,12 +230,12 @@ def reproduce(out: str | Path = "report", *, quick: bool = False, workers: int |
                             "plan_time_s": float(res.timings["plan_s"]),
                             "eta": g.eta, "omega": g.omega, "roll": g.roll, "spread": g.spread,
                             "n_candidates": len(res.candidates)}
-            if label == "paper":
+            if label == "candidates":  # the picture shows the grasp sqgrasp would execute
                 sim = tester.test(g.point, g.normal, g.roll, g.spread)
                 name = f"fig{8 + k}_plan_{a:g}_{b:g}.png"
                 render_grasp(sim, root / name, width=520, height=420,
-                             title=f"({a:g}, {b:g}){' novel' if (a, b) in NOVEL else ''}: predicted "
-                                   f"{res.predicted_quality:.3f}, simulated {sim.quality:.3f}")
+                             title=f"({a:g}, {b:g}){' novel' if (a, b) in NOVEL else ''}: best of {len(res.candidates)} "
+                                   f"planned, predicted {res.predicted_quality:.3f}, simulated {sim.quality:.3f}")
                 pictures[f"fig{8 + k}"] = name
         entry["time_s"] = done()
         planned[f"{a:.1f},{b:.1f}"] = entry
@@ -305,6 +305,6 @@ img{{max-width:520px;border:1px solid #eee}}figcaption{{font-size:13px;max-width
 <h2>Data (§III, §V)</h2>{img('fig3', 'Fig. 3: mean quality of the grasps at each of the 16 x 9 positions, sphere and rounded diamond (e1 = 1, e2 = 0.2)')}
 {img('fig4', 'Fig. 4: quality histogram of the training dataset')}{img('fig7', 'Fig. 7: qualities of fixed-spread grasps on the polygonal sphere (simulator noise)')}
 <h2>Learning (§IV)</h2>{img('fig5', 'Fig. 5: training grasps, simulated (blue) and predicted (red)')}{img('fig6', 'Fig. 6: test grasps, simulated (blue) and predicted (red)')}
-<h2>Planned grasps (Figs. 8-10)</h2>{img('fig8', 'Fig. 8: planned grasp of (1.0, 0.3), seen in training')}{img('fig9', 'Fig. 9: planned grasp of the novel (0.6, 0.5)')}{img('fig10', 'Fig. 10: planned grasp of the novel (1.3, 0.2)')}
+<h2>Planned grasps (Figs. 8-10)</h2><p>Each picture shows the best simulated of the planner's distinct local maxima (the paper's single ascent is in the table).</p>{img('fig8', 'Fig. 8: planned grasp of (1.0, 0.3), seen in training')}{img('fig9', 'Fig. 9: planned grasp of the novel (0.6, 0.5)')}{img('fig10', 'Fig. 10: planned grasp of the novel (1.3, 0.2)')}
 <p>Every number is in <a href="results.json">results.json</a>.</p></body></html>"""
     (root / "index.html").write_text(body, encoding="utf-8")

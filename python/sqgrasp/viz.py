@@ -77,7 +77,7 @@ def _draw(meshes: list[tuple[Mesh, Sequence[float]]], path: str | os.PathLike[st
     ax.set_axis_off()
     if title:
         ax.set_title(title, fontsize=9)
-    fig.subplots_adjust(0, 0, 1, 1)
+    fig.subplots_adjust(0, 0, 1, 0.93 if title else 1)
     out = Path(path)
     out.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(out, dpi=dpi, facecolor="white")
