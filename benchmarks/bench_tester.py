@@ -47,15 +47,16 @@ def by_shape(gs, stride: int = 1):
 
 def run_set(hand, gs, groups, resolution: int = 25, threads: int = 1, meshes=None, **kw):
     """Test every group with its own tester; per-grasp stage times (N, 5) s, wall time s, and counts."""
-    times, wall, queries, iters, status = [], 0.0, [], [], []
+    times, wall, cpu, queries, iters, status = [], 0.0, 0.0, [], [], []
     for e1, e2, idx in groups:
         mesh = meshes[(e1, e2)] if meshes else Superquadric(e1, e2).mesh(resolution)
         t = sqgrasp.GraspTester(hand, mesh, **kw)
         p, n = np.ascontiguousarray(gs.points[idx]), np.ascontiguousarray(gs.normals[idx])
         r, s = np.ascontiguousarray(gs.roll[idx]), np.ascontiguousarray(gs.spread[idx])
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         out = t._core.test_many(p, n, r, s, threads, False)
         wall += time.perf_counter() - t0
+        cpu += time.process_time() - c0
         times.append(np.asarray(out["times"]))
         queries.append(np.asarray(out["distance_queries"]))
         iters.append(np.asarray(out["close_iterations"]))
@@ -64,6 +65,7 @@ def run_set(hand, gs, groups, resolution: int = 25, threads: int = 1, meshes=Non
     return {
         "grasps": int(len(times)),
         "wall_s": wall,
+        "cpu_s": cpu,
         "grasps_per_s": len(times) / wall,
         "median_ms": {k: float(1e3 * np.median(times[:, i])) for i, k in enumerate(STAGES)},
         "median_total_ms": float(1e3 * np.median(times.sum(axis=1))),
@@ -144,30 +146,38 @@ def main() -> None:
     res["threads"] = {}
     for nt in (1, 2):
         r = run_set(hand, gs, tgroups, meshes=meshes, threads=nt, compute_quality=False)
-        res["threads"][str(nt)] = {"grasps": r["grasps"], "wall_s": r["wall_s"], "grasps_per_s": r["grasps_per_s"]}
-        print(f"threads {nt}: {r['grasps']} grasps in {r['wall_s']:.2f} s, {r['grasps_per_s']:.0f} grasps/s")
+        res["threads"][str(nt)] = {"grasps": r["grasps"], "wall_s": r["wall_s"], "cpu_s": r["cpu_s"],
+                                   "grasps_per_s": r["grasps_per_s"]}
+        print(f"threads {nt}: {r['grasps']} grasps in {r['wall_s']:.2f} s wall, {r['cpu_s']:.2f} s CPU, "
+              f"{r['grasps_per_s']:.0f} grasps/s")
+    load = os.getloadavg()[0]
+    res["threads"]["load_average"] = load
     print(f"  2 threads / 1 thread: {res['threads']['2']['grasps_per_s'] / res['threads']['1']['grasps_per_s']:.2f}x "
-          f"(2 cores, shared with other work)")
+          f"wall; CPU per grasp x{res['threads']['2']['cpu_s'] / res['threads']['1']['cpu_s']:.2f} "
+          f"({os.cpu_count()} cores, load average {load:.1f} from other work)")
 
     # 3. Mesh resolution: both paths on a subset of every shape, and memory per tester.
     print()
-    print(f"{'resolution':<12} {'triangles':>9} {'exact ms':>9} {'FCL ms':>8} {'ratio':>6} {'exact MB':>9} {'FCL MB':>8}")
+    print(f"{'resolution':<11} {'triangles':>9} {'exact: approach':>15} {'close':>6} {'contacts':>8} {'total':>6}   "
+          f"{'FCL: total':>10} {'ratio':>6} {'MB/tester':>9}")
     res["resolution"] = {}
     rgroups_fast = by_shape(gs, 8 if not args.quick else 32)
     rgroups_fcl = by_shape(gs, fcl_stride * 2)
-    base_fast = None
     for resolution in (25, 50, 100):
         tris = len(Superquadric(1.0, 1.0).mesh(resolution).faces)
         fast = run_set(hand, gs, rgroups_fast, resolution=resolution, compute_quality=False)
         fcl = run_set(hand, gs, rgroups_fcl, resolution=resolution, compute_quality=False, reference_distances=True)
-        mem_fast = memory_per_tester(hand, resolution, False)
-        mem_fcl = memory_per_tester(hand, resolution, True)
-        base_fast = base_fast or fast["median_total_ms"]
-        res["resolution"][str(resolution)] = {"triangles": tris, "fast": fast, "fcl": fcl,
-                                              "rss_per_tester_bytes": mem_fast}
-        print(f"{resolution:<12} {tris:>9} {fast['median_total_ms']:>9.3f} {fcl['median_total_ms']:>8.3f} "
-              f"{fcl['median_total_ms'] / fast['median_total_ms']:>6.1f} {mem_fast / 2**20:>9.2f} {mem_fcl / 2**20:>8.2f}")
-    print("  (memory: RSS growth per tester built, both paths build the same structures; exact ms: median grasp)")
+        mem = memory_per_tester(hand, resolution, False)
+        res["resolution"][str(resolution)] = {"triangles": tris, "fast": fast, "fcl": fcl, "rss_per_tester_bytes": mem}
+        m = fast["median_ms"]
+        print(f"{resolution:<11} {tris:>9} {m['approach']:>15.3f} {m['close']:>6.3f} {m['contacts']:>8.3f} "
+              f"{fast['median_total_ms']:>6.3f}   {fcl['median_total_ms']:>10.3f} "
+              f"{fcl['median_total_ms'] / fast['median_total_ms']:>6.1f} {mem / 2**20:>9.2f}")
+    r25, r100 = res["resolution"]["25"], res["resolution"]["100"]
+    print(f"  25 -> 100: triangles x{r100['triangles'] / r25['triangles']:.1f}, exact median grasp "
+          f"x{r100['fast']['median_total_ms'] / r25['fast']['median_total_ms']:.1f}, FCL "
+          f"x{r100['fcl']['median_total_ms'] / r25['fcl']['median_total_ms']:.1f}; memory: RSS growth per tester "
+          f"built (FCL BVH, box tree and the exact-distance tree; medians in ms)")
 
     out = pathlib.Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
