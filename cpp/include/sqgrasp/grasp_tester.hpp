@@ -40,9 +40,10 @@ struct TesterOptions {
   bool compute_quality = true;      ///< epsilon (and volume, below) from the final contacts
   bool compute_volume = true;       ///< the hull volume (costly: a full 6-D hull)
   int max_iterations = 20000;       ///< cap per sweep (approach, close)
-  /// Measure gaps with FCL's mesh-mesh distance (the original path, about 50x slower) instead of the
-  /// exact convex-part queries (GJK on each convex part of a body against a box tree of the object's
-  /// triangles). Both give the same distances to rounding; kept as the reference and for benchmarks.
+  /// Run the original path: gaps from FCL's mesh-mesh distance and contact candidates from the body's
+  /// box (about 25x slower), instead of the exact convex-part queries (GJK on each convex part of a
+  /// body against a box tree of the object's triangles) and the per-part contact search. Both give the
+  /// same results to rounding; kept as the reference and for benchmarks.
   bool reference_distances = false;
 };
 
