@@ -11,7 +11,7 @@ from .shapes import Superquadric, paper_training_set
 from .features import FEATURE_LAYOUT, FEATURE_NAMES, grasp_features, grasp_from_features
 from .sampling import GraspSet, SamplingProtocol, fig3_protocol, noise_protocol, paper_protocol
 from .tester import STATUS_NAMES, BatchResult, GraspResult, GraspTester
-from . import quality
+from . import quality, viz
 from . import generate  # a callable module: sqgrasp.generate(protocol, out, ...) runs generate.generate
 from .dataset import load_dataset
 
