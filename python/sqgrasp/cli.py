@@ -127,6 +127,33 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_show(args: argparse.Namespace) -> int:
+    import json
+    import math
+
+    from .hand import barrett_hand
+    from .shapes import Superquadric
+    from .tester import GraspTester
+    from .viz import export_scene, render_grasp
+
+    e1, e2 = args.shape
+    sq = Superquadric(e1, e2)
+    eta, omega = math.radians(args.eta), math.radians(args.omega)
+    tester = GraspTester(barrett_hand(), sq.mesh(args.resolution), object_material=args.material)
+    r = tester.test(sq.surface_point(eta, omega), sq.normal(eta, omega), math.radians(args.roll),
+                    math.radians(args.spread))
+    title = f"({e1:g}, {e2:g}) eta {args.eta:g} omega {args.omega:g} roll {args.roll:g} spread {args.spread:g} deg: " \
+            f"{r.status}, epsilon {r.quality:.3f}"
+    out = render_grasp(r, args.out, width=args.width, height=args.height, title=title)
+    if args.scene:
+        export_scene(r, args.scene)
+    print(json.dumps({"status": r.status, "quality": r.quality, "volume": r.volume,
+                      "links_in_contact": list(r.links_in_contact), "num_contacts": r.num_contacts,
+                      "dofs_deg": [round(math.degrees(d), 3) for d in r.dofs], "picture": str(out),
+                      "scene": args.scene}, indent=1))
+    return 0
+
+
 def build_parser() -> tuple[argparse.ArgumentParser, dict[str, Command]]:
     """The argument parser and the function behind each subcommand."""
     parser = argparse.ArgumentParser(prog="sqgrasp", description=__doc__)
@@ -164,6 +191,20 @@ def build_parser() -> tuple[argparse.ArgumentParser, dict[str, Command]]:
     p.add_argument("--seed", type=int, default=0, help="sampling and selection seed (default 0)")
     p.add_argument("--quiet", action="store_true", help="no progress bars")
     commands["reproduce"] = _cmd_reproduce
+
+    p = sub.add_parser("show", help="test one grasp on a superquadric and write its picture and numbers")
+    p.add_argument("--shape", type=float, nargs=2, required=True, metavar=("E1", "E2"))
+    p.add_argument("--eta", type=float, default=0.0, help="latitude, deg (default 0)")
+    p.add_argument("--omega", type=float, default=0.0, help="longitude, deg (default 0)")
+    p.add_argument("--roll", type=float, default=0.0, help="roll about the approach, deg (default 0)")
+    p.add_argument("--spread", type=float, default=60.0, help="finger spread, deg (default 60)")
+    p.add_argument("--material", default="metal", help="object material (default metal)")
+    p.add_argument("--resolution", type=int, default=25, help="mesh resolution (default 25)")
+    p.add_argument("--out", default="grasp.png", help="picture to write (default grasp.png)")
+    p.add_argument("--scene", default=None, help="also export the scene (.glb or .ply)")
+    p.add_argument("--width", type=int, default=640)
+    p.add_argument("--height", type=int, default=480)
+    commands["show"] = _cmd_show
 
     p = sub.add_parser("train", help="train the grasp quality SVR on a Parquet grasp table and save it")
     p.add_argument("--data", required=True, help="a Parquet file or a folder of them (columns e1, e2, eta, omega, "

@@ -82,3 +82,17 @@ def test_export_scene_round_trip(tmp_path, grasp, ext) -> None:
     hand = grasp.tester.hand
     n_vertices = len(grasp.tester.mesh.vertices) + sum(len(m.vertices) for m in hand.link_meshes())
     assert len(loaded.vertices) == n_vertices
+
+
+def test_cli_show(tmp_path, capsys) -> None:
+    import json
+
+    from sqgrasp.cli import main
+
+    out = tmp_path / "g.png"
+    assert main(["show", "--shape", "1.0", "0.3", "--eta", "20", "--omega", "30", "--roll", "40", "--spread", "60",
+                 "--out", str(out), "--scene", str(tmp_path / "s.ply"), "--width", "200", "--height", "150"]) == 0
+    info = json.loads(capsys.readouterr().out)
+    assert info["status"] == "ok" and 0.0 <= info["quality"] < 1.5
+    assert out.stat().st_size > 1000 and (tmp_path / "s.ply").stat().st_size > 1000
+    assert main(["show", "--shape", "3.0", "0.3", "--out", str(out)]) == 2  # e1 out of range: a clear error
