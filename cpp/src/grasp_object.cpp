@@ -28,19 +28,7 @@ GraspObject::GraspObject(TriangleMesh mesh, Material material) : mesh_(std::move
 GraspObject::~GraspObject() = default;
 
 bool GraspObject::contains(const Eigen::Vector3d& p) const {
-  // Generalised winding number: the solid angle of every face seen from p (Van Oosterom-Strackee),
-  // summed; 1 inside, 0 outside, for any closed mesh.
-  double omega = 0.0;
-  for (Eigen::Index f = 0; f < mesh_.faces.rows(); ++f) {
-    const Eigen::Vector3d a = mesh_.vertices.row(mesh_.faces(f, 0)).transpose() - p;
-    const Eigen::Vector3d b = mesh_.vertices.row(mesh_.faces(f, 1)).transpose() - p;
-    const Eigen::Vector3d c = mesh_.vertices.row(mesh_.faces(f, 2)).transpose() - p;
-    const double la = a.norm(), lb = b.norm(), lc = c.norm();
-    const double num = a.dot(b.cross(c));
-    const double den = la * lb * lc + a.dot(b) * lc + b.dot(c) * la + c.dot(a) * lb;
-    omega += 2.0 * std::atan2(num, den);
-  }
-  return std::abs(omega) > 2.0 * 3.14159265358979323846;  // |winding| > 1/2
+  return std::abs(winding_number(mesh_.vertices, mesh_.faces, p)) > 0.5;
 }
 
 }  // namespace sqgrasp

@@ -167,20 +167,12 @@ struct CachedGap {
   double lower_bound(double s_now) const { return valid ? d - bound * (s_now - s) : -1.0; }
 };
 
-bool point_in_convex_body(const Eigen::Vector3d& p, const BodyGeometry& g, const Eigen::Isometry3d& pose) {
+bool point_in_body(const Eigen::Vector3d& p, const BodyGeometry& g, const Eigen::Isometry3d& pose) {
   // Only used as a start-state containment test; the body's union of convex parts is tested as one
   // solid through its winding number, which is exact for any closed mesh.
   const Eigen::Vector3d q = pose.inverse() * p;
   if (q.norm() > g.radius) return false;
-  double omega = 0.0;
-  for (Eigen::Index f = 0; f < g.faces.rows(); ++f) {
-    const Eigen::Vector3d a = g.vertices.row(g.faces(f, 0)).transpose() - q;
-    const Eigen::Vector3d b = g.vertices.row(g.faces(f, 1)).transpose() - q;
-    const Eigen::Vector3d c = g.vertices.row(g.faces(f, 2)).transpose() - q;
-    const double la = a.norm(), lb = b.norm(), lc = c.norm();
-    omega += 2.0 * std::atan2(a.dot(b.cross(c)), la * lb * lc + a.dot(b) * lc + b.dot(c) * la + c.dot(a) * lb);
-  }
-  return std::abs(omega) > 2.0 * 3.14159265358979323846;
+  return std::abs(winding_number(g.vertices, g.faces, q)) > 0.5;
 }
 
 }  // namespace
@@ -321,7 +313,7 @@ struct Workspace {
     const Eigen::Vector3d v = poses[b] * Eigen::Vector3d(g.vertices.row(0).transpose());
     if ((v - object.center()).norm() <= object.max_radius() && object.contains(v)) return true;
     const Eigen::Vector3d o = object.mesh().vertices.row(0).transpose();
-    return point_in_convex_body(o, g, poses[b]);
+    return point_in_body(o, g, poses[b]);
   }
 };
 

@@ -44,6 +44,18 @@ Eigen::Vector3d surface_centroid(const TriangleMesh& m) {
   return area > 0.0 ? Eigen::Vector3d(sum / area) : Eigen::Vector3d::Zero();
 }
 
+double winding_number(const Vertices& v, const Faces& f, const Eigen::Vector3d& p) {
+  double omega = 0.0;
+  for (Eigen::Index i = 0; i < f.rows(); ++i) {
+    const Eigen::Vector3d a = v.row(f(i, 0)).transpose() - p;
+    const Eigen::Vector3d b = v.row(f(i, 1)).transpose() - p;
+    const Eigen::Vector3d c = v.row(f(i, 2)).transpose() - p;
+    const double la = a.norm(), lb = b.norm(), lc = c.norm();
+    omega += 2.0 * std::atan2(a.dot(b.cross(c)), la * lb * lc + a.dot(b) * lc + b.dot(c) * la + c.dot(a) * lb);
+  }
+  return omega / (4.0 * 3.14159265358979323846);
+}
+
 double max_radius(const TriangleMesh& m, const Eigen::Vector3d& center) {
   double r2 = 0.0;
   for (Eigen::Index i = 0; i < m.vertices.rows(); ++i)

@@ -54,3 +54,11 @@ TEST(Mesh, DetectsOpenFlippedAndDegenerate) {
 
   EXPECT_FALSE(check_mesh(TriangleMesh{}).ok());
 }
+
+TEST(Mesh, WindingNumberIsOneInsideZeroOutside) {
+  const TriangleMesh c = cube(2.0);
+  EXPECT_NEAR(winding_number(c.vertices, c.faces, Eigen::Vector3d(1.0, 1.0, 1.0)), 1.0, 1e-12);
+  EXPECT_NEAR(winding_number(c.vertices, c.faces, Eigen::Vector3d(0.1, 1.9, 0.5)), 1.0, 1e-12);
+  EXPECT_NEAR(winding_number(c.vertices, c.faces, Eigen::Vector3d(3.0, 1.0, 1.0)), 0.0, 1e-12);
+  EXPECT_NEAR(winding_number(c.vertices, c.faces, Eigen::Vector3d(-50.0, 7.0, 2.0)), 0.0, 1e-12);
+}

@@ -44,6 +44,10 @@ double signed_volume(const TriangleMesh& mesh);
 /// \brief Area-weighted centroid of the surface (GraspIt!'s default centre of gravity).
 Eigen::Vector3d surface_centroid(const TriangleMesh& mesh);
 
+/// \brief Generalised winding number of a closed mesh around `point` (the summed solid angles of its
+/// faces over 4 pi, Van Oosterom-Strackee): 1 inside, 0 outside, for any closed mesh.
+double winding_number(const Vertices& vertices, const Faces& faces, const Eigen::Vector3d& point);
+
 /// \brief Largest distance from `center` to a vertex (GraspIt!'s torque scale "maxRadius").
 double max_radius(const TriangleMesh& mesh, const Eigen::Vector3d& center);
 
