@@ -82,6 +82,24 @@ inline double box_lower_bound(const double* c, const double* h, const PosedPart&
 
 }  // namespace
 
+// The triangle's lowest vertex along u (its index in `tv`): the slab bound of the separating direction.
+inline double lowest_along(const Eigen::Vector3d& u, const double* x, const double* y, const double* z, int& tv) {
+  const double m0 = u.x() * x[0] + u.y() * y[0] + u.z() * z[0];
+  const double m1 = u.x() * x[1] + u.y() * y[1] + u.z() * z[1];
+  const double m2 = u.x() * x[2] + u.y() * y[2] + u.z() * z[2];
+  double m = m0;
+  tv = 0;
+  if (m1 < m) {
+    m = m1;
+    tv = 1;
+  }
+  if (m2 < m) {
+    m = m2;
+    tv = 2;
+  }
+  return m;
+}
+
 TriangleBvh::TriangleBvh(const TriangleMesh& mesh, int leaf_size) {
   const int n = static_cast<int>(mesh.faces.rows());
   std::vector<Tri> tris(n);
@@ -261,18 +279,7 @@ bool TriangleBvh::nearest(const PosedPart& part, PartWarmStart& warm, MeshHit& h
         const Tri& t = tris_[i];
         int tv = 0;
         if (slab) {
-          const double m0 = u.x() * t.x[0] + u.y() * t.y[0] + u.z() * t.z[0];
-          const double m1 = u.x() * t.x[1] + u.y() * t.y[1] + u.z() * t.z[1];
-          const double m2 = u.x() * t.x[2] + u.y() * t.y[2] + u.z() * t.z[2];
-          double m = m0;
-          if (m1 < m) {
-            m = m1;
-            tv = 1;
-          }
-          if (m2 < m) {
-            m = m2;
-            tv = 2;
-          }
+          const double m = lowest_along(u, t.x, t.y, t.z, tv);
           if (m - hp >= hit.distance) continue;
         }
         if (triangle_lower_bound(t, part) >= hit.distance) continue;
@@ -334,18 +341,7 @@ void TriangleBvh::within(const PosedPart& part, double reach, std::vector<int>& 
         const Tri& t = tris_[i];
         int tv = 0;
         if (slab) {
-          const double m0 = u.x() * t.x[0] + u.y() * t.y[0] + u.z() * t.z[0];
-          const double m1 = u.x() * t.x[1] + u.y() * t.y[1] + u.z() * t.z[1];
-          const double m2 = u.x() * t.x[2] + u.y() * t.y[2] + u.z() * t.z[2];
-          double m = m0;
-          if (m1 < m) {
-            m = m1;
-            tv = 1;
-          }
-          if (m2 < m) {
-            m = m2;
-            tv = 2;
-          }
+          const double m = lowest_along(u, t.x, t.y, t.z, tv);
           if (m - hp >= reach) continue;
         }
         const GjkResult r = gjk_distance(ps, PointSet{t.x, t.y, t.z, 3}, ui, tv, reach);
