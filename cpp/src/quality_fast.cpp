@@ -11,8 +11,6 @@
 // which a positive visibility tolerance handles.
 #include "quality_detail.hpp"
 
-#include <Eigen/LU>
-
 #include <algorithm>
 #include <array>
 #include <cstdint>
@@ -33,10 +31,17 @@ struct FastQualityWorkspace::Impl {
     std::array<int, 6> nb;  // nb[s]: the facet across the ridge opposite v[s]
     int mark;               // visibility stamp of the current point insertion
     bool alive;
+    // Whole hull only (quickhull's outside sets): the wrenches first found beyond this facet, as a
+    // list threaded through Impl::next_outside, and the farthest of them.
+    int outside = -1;
+    int farthest = -1;
+    double farthest_h = 0.0;
   };
   std::vector<Facet> facets;
-  std::vector<std::pair<double, int>> heap;  // (d, facet), min-heap, lazy deletion
-  std::vector<int> stack, visible;
+  // Epsilon: (d, facet), a min-heap; whole hull: (farthest outside height, facet), a max-heap. Both
+  // delete lazily (a dead facet is skipped when popped).
+  std::vector<std::pair<double, int>> heap;
+  std::vector<int> visible;
   struct Ridge {
     int visible;  // the visible facet on the horizon
     int slot;     // the slot of the outer facet that points at it
@@ -45,12 +50,17 @@ struct FastQualityWorkspace::Impl {
   };
   std::vector<Ridge> horizon;
   std::vector<char> in_polytope;
+  std::vector<int> next_outside;  // per wrench: the next wrench in its facet's outside set
   Eigen::Matrix<double, Eigen::Dynamic, 6> wc;        // column-major copy: support queries are one GEMV
   Eigen::Matrix<double, Eigen::Dynamic, 6> residual;  // Gram-Schmidt scratch
   Eigen::VectorXd heights;
-  // Open-addressing table matching the new facets' shared ridges (keyed by their 4 old vertices).
-  std::vector<std::uint64_t> keys;
-  std::vector<int> key_facet, key_slot, key_stamp;
+  // Open-addressing table matching the new facets' shared ridges (keyed by their 4 old vertices);
+  // one entry per slot, so a probe touches one cache line.
+  struct RidgeKey {
+    std::uint64_t key;
+    int facet, slot, stamp;
+  };
+  std::vector<RidgeKey> keys;
   int stamp = 0;
   Vec6 interior;
 };
@@ -70,6 +80,34 @@ using Ridge = Impl::Ridge;
 constexpr double kBalanceTol = 1e-11;
 
 enum class Outcome { Done, Flat, Anomaly };
+
+// |det| of the 6x6 matrix whose rows are a[0..5], by Gaussian elimination with partial pivoting (the
+// same arithmetic as Eigen's PartialPivLU, without its dynamic-block loops: that was ~17 % of the
+// whole-hull time at one determinant per facet).
+double abs_det6(double (&a)[6][6]) {
+  double det = 1.0;
+  for (int k = 0; k < 6; ++k) {
+    int piv = k;
+    double best = std::abs(a[k][k]);
+    for (int i = k + 1; i < 6; ++i) {
+      if (std::abs(a[i][k]) > best) {
+        best = std::abs(a[i][k]);
+        piv = i;
+      }
+    }
+    if (best == 0.0) return 0.0;
+    if (piv != k) {
+      for (int j = k; j < 6; ++j) std::swap(a[k][j], a[piv][j]);
+    }
+    const double inv = 1.0 / a[k][k];
+    det *= a[k][k];
+    for (int i = k + 1; i < 6; ++i) {
+      const double f = a[i][k] * inv;
+      for (int j = k + 1; j < 6; ++j) a[i][j] -= f * a[k][j];
+    }
+  }
+  return std::abs(det);
+}
 
 struct Run {
   Outcome outcome = Outcome::Anomaly;
@@ -94,17 +132,22 @@ class Polytope {
     Run r;
     if (!initial_simplex(r, full)) return r.outcome == Outcome::Flat ? r : anomaly(r, why_);
     if (full) {
-      while (!ws_.stack.empty()) {
-        const int f = ws_.stack.back();
-        ws_.stack.pop_back();
+      // Quickhull: every wrench not yet inside waits in the outside set of one facet it lies beyond
+      // (by > tol); a facet whose set is empty is final. Scanning only those sets, instead of every
+      // wrench against every popped facet, was ~20 % of the whole-hull time.
+      const int simplex_facets = static_cast<int>(ws_.facets.size());
+      for (int i = 0; i < n_; ++i) {
+        if (!ws_.in_polytope[i]) assign_outside(i, 0, simplex_facets);
+      }
+      // The facet with the farthest outside wrench goes first: that order made ~10 % fewer facets
+      // than last-in-first-out on the paper's grasps.
+      for (int f = 0; f < simplex_facets; ++f) push_outside(f);
+      while (!ws_.heap.empty()) {
+        std::pop_heap(ws_.heap.begin(), ws_.heap.end());
+        const int f = ws_.heap.back().second;
+        ws_.heap.pop_back();
         if (!ws_.facets[f].alive) continue;
-        int ip;
-        const double h = support(ws_.facets[f].n, ip);
-        if (h - ws_.facets[f].d <= tol_) continue;  // final: the plane supports every wrench
-        // A vertex beyond its own polytope's facet: a reflex ridge left by rounding. The volume only
-        // needs every wrench inside, so the farthest wrench that is not a vertex yet decides.
-        if (ws_.in_polytope[ip] && support_outside(ip) - ws_.facets[f].d <= tol_) continue;
-        if (!add_point(ip, f, /*full=*/true)) return anomaly(r, why_);
+        if (!add_point(ws_.facets[f].farthest, f, /*full=*/true)) return anomaly(r, why_);
       }
       finish_full(r);
       return r;
@@ -144,6 +187,26 @@ class Polytope {
     const double h = ws_.heights.maxCoeff(&i);
     arg = static_cast<int>(i);
     return h;
+  }
+
+  // Puts wrench i in the outside set of the first facet in [lo, hi) it lies beyond by more than tol;
+  // a wrench beyond none of them is inside the hull for good (quickhull's argument: a point outside
+  // the new hull that was beyond a removed facet lies beyond one of the new facets coned over it).
+  void assign_outside(int i, int lo, int hi) {
+    const Vec6 x = pt(i);
+    for (int f = lo; f < hi; ++f) {
+      Facet& fc = ws_.facets[f];
+      const double h = fc.n.dot(x) - fc.d;
+      if (h > tol_) {
+        ws_.next_outside[i] = fc.outside;
+        fc.outside = i;
+        if (h > fc.farthest_h) {
+          fc.farthest_h = h;
+          fc.farthest = i;
+        }
+        return;
+      }
+    }
   }
 
   // After support(): the largest height among wrenches that are not polytope vertices (ip: its index).
@@ -192,10 +255,10 @@ class Polytope {
     ws_.heap.clear();
     if (ws_.stamp > (1 << 29)) {  // stamps only need to differ between insertions: restart them
       ws_.stamp = 0;
-      std::fill(ws_.key_stamp.begin(), ws_.key_stamp.end(), 0);
+      for (auto& k : ws_.keys) k.stamp = 0;
     }
-    ws_.stack.clear();
     ws_.in_polytope.assign(static_cast<std::size_t>(n_), 0);
+    if (full) ws_.next_outside.assign(static_cast<std::size_t>(n_), -1);
     for (int k = 0; k < 7; ++k) ws_.in_polytope[s[k]] = 1;
     // Facet a is opposite simplex vertex a; in it, the slot holding vertex b borders facet b.
     for (int a = 0; a < 7; ++a) {
@@ -232,16 +295,19 @@ class Polytope {
     return true;
   }
 
-  // The pending facets: a min-heap by distance for epsilon, a stack (any order) for the whole hull.
+  // The pending facets: a min-heap by distance for epsilon; the whole hull queues the facets that
+  // have an outside set once the sets are filled (push_outside).
   void push(const Facet& f, bool full) {
     ws_.facets.push_back(f);
-    const int id = static_cast<int>(ws_.facets.size()) - 1;
-    if (full) {
-      ws_.stack.push_back(id);
-    } else {
-      ws_.heap.emplace_back(f.d, id);
-      std::push_heap(ws_.heap.begin(), ws_.heap.end(), std::greater<>());
-    }
+    if (full) return;
+    ws_.heap.emplace_back(f.d, static_cast<int>(ws_.facets.size()) - 1);
+    std::push_heap(ws_.heap.begin(), ws_.heap.end(), std::greater<>());
+  }
+  // Whole hull: a max-heap by the height of the facet's farthest outside wrench.
+  void push_outside(int f) {
+    if (ws_.facets[f].outside < 0) return;  // final
+    ws_.heap.emplace_back(ws_.facets[f].farthest_h, f);
+    std::push_heap(ws_.heap.begin(), ws_.heap.end());
   }
 
   // The facet over ridge (f, s) coned to p, with its plane. The new normal is orthogonal to the ridge,
@@ -263,6 +329,9 @@ class Polytope {
     nf.nb[apex] = g;
     nf.mark = 0;
     nf.alive = true;
+    nf.outside = -1;
+    nf.farthest = -1;
+    nf.farthest_h = 0.0;
     const int r0 = nf.v[apex == 0 ? 1 : 0];
     const Vec6 a = p - pt(r0);
     const double alpha = F[f].n.dot(a);  // > tol: p is beyond f
@@ -341,12 +410,7 @@ class Polytope {
     int bits = 4;
     while ((1 << bits) < 2 * entries) ++bits;
     const std::size_t size = std::size_t(1) << bits;
-    if (ws_.keys.size() < size) {
-      ws_.keys.resize(size);
-      ws_.key_facet.resize(size);
-      ws_.key_slot.resize(size);
-      ws_.key_stamp.assign(size, 0);
-    }
+    if (ws_.keys.size() < size) ws_.keys.resize(size, Impl::RidgeKey{0, 0, 0, 0});
     const std::uint64_t mask = size - 1;
     int links = 0;
     int e = 0;
@@ -354,29 +418,34 @@ class Polytope {
       if (F[rd.facet.nb[rd.apex]].mark == vis) continue;  // skipped above
       const int nf = first_new + e++;
       const auto& v = F[nf].v;
-      // The 3-faces shared with the other new facets: the ridge's five old vertices less one. They
-      // are in increasing order already, so packing them in order gives an exact key.
-      for (int k = 0; k < 6; ++k) {
-        if (k == rd.apex) continue;
-        std::uint64_t key = 0;
-        for (int j = 0; j < 6; ++j) {
-          if (j != k && j != rd.apex) key = (key << 16) | std::uint64_t(v[j]);
-        }
+      // The 3-faces shared with the other new facets: the ridge's five old vertices r less one. They
+      // are in increasing order already, so packing them in order gives an exact key: the packed
+      // prefix r[0..k-1] above the packed suffix r[k+1..4].
+      std::uint64_t r[5];
+      for (int j = 0, m = 0; j < 6; ++j) {
+        if (j != rd.apex) r[m++] = std::uint64_t(v[j]);
+      }
+      std::uint64_t suffix[5];
+      suffix[4] = 0;
+      for (int k = 3; k >= 0; --k) suffix[k] = (r[k + 1] << (16 * (3 - k))) | suffix[k + 1];
+      std::uint64_t prefix = 0;
+      for (int k = 0; k < 5; ++k) {
+        const std::uint64_t key = k == 0 ? suffix[0] : (prefix << (16 * (4 - k))) | suffix[k];
+        prefix = (prefix << 16) | r[k];
+        const int vslot = k < rd.apex ? k : k + 1;  // the slot of r[k] in v
         std::uint64_t slot = ((key * 0x9E3779B97F4A7C15ull) >> (64 - bits)) & mask;
         while (true) {
-          if (ws_.key_stamp[slot] != vis) {
-            ws_.key_stamp[slot] = vis;
-            ws_.keys[slot] = key;
-            ws_.key_facet[slot] = nf;
-            ws_.key_slot[slot] = k;
+          Impl::RidgeKey& entry = ws_.keys[slot];
+          if (entry.stamp != vis) {
+            entry = {key, nf, vslot, vis};
             break;
           }
-          if (ws_.keys[slot] == key) {
-            const int other = ws_.key_facet[slot];
+          if (entry.key == key) {
+            const int other = entry.facet;
             if (other < 0) return fail("a third facet on one ridge");
-            F[nf].nb[k] = other;
-            F[other].nb[ws_.key_slot[slot]] = nf;
-            ws_.key_facet[slot] = -1;
+            F[nf].nb[vslot] = other;
+            F[other].nb[entry.slot] = nf;
+            entry.facet = -1;
             ++links;
             break;
           }
@@ -389,10 +458,19 @@ class Polytope {
     for (int f : ws_.visible) F[f].alive = false;
     alive_ += h - static_cast<int>(ws_.visible.size());
     ws_.in_polytope[ip] = 1;
+    if (full) {
+      for (int f : ws_.visible) {
+        for (int q = F[f].outside; q >= 0;) {
+          const int next = ws_.next_outside[q];
+          if (q != ip) assign_outside(q, first_new, first_new + h);
+          q = next;
+        }
+      }
+    }
     for (int e = 0; e < h; ++e) {
       const int id = first_new + e;
       if (full) {
-        ws_.stack.push_back(id);
+        push_outside(id);
       } else {
         ws_.heap.emplace_back(F[id].d, id);
         std::push_heap(ws_.heap.begin(), ws_.heap.end(), std::greater<>());
@@ -418,9 +496,11 @@ class Polytope {
         nearest = f.d;
         r.normal = f.n;
       }
-      Eigen::Matrix<double, 6, 6> e;
-      for (int k = 0; k < 6; ++k) e.col(k) = pt(f.v[k]) - ws_.interior;
-      const double cone = std::abs(e.determinant()) / 720.0;
+      double e[6][6];
+      for (int k = 0; k < 6; ++k) {
+        for (int j = 0; j < 6; ++j) e[k][j] = w_(f.v[k], j) - ws_.interior[j];
+      }
+      const double cone = abs_det6(e) / 720.0;
       const double a = 6.0 * cone / (f.d - f.n.dot(ws_.interior));  // cone = height * area / 6
       volume += cone;
       area += a;
