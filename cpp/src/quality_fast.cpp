@@ -1,5 +1,6 @@
 // Fast exact epsilon: an expanding-polytope search (EPA) in 6-D, and the same machinery run to the end
-// (beneath-beyond, quickhull's farthest-point order) when the whole hull is wanted for the volume.
+// (quickhull: outside sets, farthest point first) from the polytope it left, when the whole hull is
+// wanted for the volume.
 //
 // Why it is exact: every polytope vertex is a wrench, so the polytope P lies inside the hull H. The
 // facet F nearest the origin is popped; when no wrench lies more than `tol` beyond F's plane, that
@@ -46,11 +47,12 @@ struct FastQualityWorkspace::Impl {
     int visible;  // the visible facet on the horizon
     int slot;     // the slot of the outer facet that points at it
     int apex;     // the new point's slot in the new facet (its neighbour there is the outer facet)
-    Facet facet;  // the new facet over this ridge
+    int facet;    // the new facet over this ridge (built in place at the end of the facet list)
   };
   std::vector<Ridge> horizon;
   std::vector<char> in_polytope;
   std::vector<int> next_outside;  // per wrench: the next wrench in its facet's outside set
+  std::vector<int> candidates;    // the live facets a whole-hull run starts from
   Eigen::Matrix<double, Eigen::Dynamic, 6> wc;        // column-major copy: support queries are one GEMV
   Eigen::Matrix<double, Eigen::Dynamic, 6> residual;  // Gram-Schmidt scratch
   Eigen::VectorXd heights;
@@ -81,15 +83,17 @@ constexpr double kBalanceTol = 1e-11;
 
 enum class Outcome { Done, Flat, Anomaly };
 
-// |det| of the 6x6 matrix whose rows are a[0..5], by Gaussian elimination with partial pivoting (the
-// same arithmetic as Eigen's PartialPivLU, without its dynamic-block loops: that was ~17 % of the
-// whole-hull time at one determinant per facet).
-double abs_det6(double (&a)[6][6]) {
+// |det| of the 5x5 matrix a[0..4][0..4] (a sixth column is scratch), by Gaussian elimination with partial pivoting (the
+// same arithmetic as Eigen's PartialPivLU, without its dynamic-block loops: one 6x6 LU per facet
+// was ~17 % of the whole-hull time).
+double abs_det5(double (&a)[5][6]) {
   double det = 1.0;
-  for (int k = 0; k < 6; ++k) {
+#pragma GCC unroll 5
+  for (int k = 0; k < 5; ++k) {
     int piv = k;
     double best = std::abs(a[k][k]);
-    for (int i = k + 1; i < 6; ++i) {
+#pragma GCC unroll 4
+    for (int i = k + 1; i < 5; ++i) {
       if (std::abs(a[i][k]) > best) {
         best = std::abs(a[i][k]);
         piv = i;
@@ -97,13 +101,16 @@ double abs_det6(double (&a)[6][6]) {
     }
     if (best == 0.0) return 0.0;
     if (piv != k) {
-      for (int j = k; j < 6; ++j) std::swap(a[k][j], a[piv][j]);
+#pragma GCC unroll 5
+      for (int j = k; j < 5; ++j) std::swap(a[k][j], a[piv][j]);
     }
     const double inv = 1.0 / a[k][k];
     det *= a[k][k];
-    for (int i = k + 1; i < 6; ++i) {
+#pragma GCC unroll 4
+    for (int i = k + 1; i < 5; ++i) {
       const double f = a[i][k] * inv;
-      for (int j = k + 1; j < 6; ++j) a[i][j] -= f * a[k][j];
+#pragma GCC unroll 4
+      for (int j = k + 1; j < 5; ++j) a[i][j] -= f * a[k][j];
     }
   }
   return std::abs(det);
@@ -118,6 +125,7 @@ struct Run {
   double volume = 0.0;
   const char* why = "";  // what went wrong, for an anomaly
   double balance = 0.0;  // |sum of area * normal| / total area of the whole hull (0 when closed)
+  double tol = 0.0;      // the visibility tolerance the run used
 };
 
 class Polytope {
@@ -128,29 +136,16 @@ class Polytope {
         // is kept when its vertex residuals are this small, else the facet gets a QR of its own.
         res_tol_(1e-12 * scale) {}
 
+  // Epsilon by the expanding polytope or, with `full`, the whole hull from the initial simplex.
   Run run(bool full) {
     Run r;
+    r.tol = tol_;
     if (!initial_simplex(r, full)) return r.outcome == Outcome::Flat ? r : anomaly(r, why_);
     if (full) {
-      // Quickhull: every wrench not yet inside waits in the outside set of one facet it lies beyond
-      // (by > tol); a facet whose set is empty is final. Scanning only those sets, instead of every
-      // wrench against every popped facet, was ~20 % of the whole-hull time.
       const int simplex_facets = static_cast<int>(ws_.facets.size());
-      for (int i = 0; i < n_; ++i) {
-        if (!ws_.in_polytope[i]) assign_outside(i, 0, simplex_facets);
-      }
-      // The facet with the farthest outside wrench goes first: that order made ~10 % fewer facets
-      // than last-in-first-out on the paper's grasps.
-      for (int f = 0; f < simplex_facets; ++f) push_outside(f);
-      while (!ws_.heap.empty()) {
-        std::pop_heap(ws_.heap.begin(), ws_.heap.end());
-        const int f = ws_.heap.back().second;
-        ws_.heap.pop_back();
-        if (!ws_.facets[f].alive) continue;
-        if (!add_point(ws_.facets[f].farthest, f, /*full=*/true)) return anomaly(r, why_);
-      }
-      finish_full(r);
-      return r;
+      ws_.candidates.resize(static_cast<std::size_t>(simplex_facets));
+      for (int f = 0; f < simplex_facets; ++f) ws_.candidates[f] = f;
+      return complete_from_candidates(r);
     }
     auto& heap = ws_.heap;
     while (!heap.empty()) {
@@ -178,7 +173,51 @@ class Polytope {
     return anomaly(r, "no facet left");
   }
 
+  // The whole hull, continued from the polytope an epsilon run (at this tolerance) left in the
+  // workspace: its vertices are hull vertices already, so that run's work is not redone, and epsilon
+  // stays the epsilon run's whether or not the volume is asked for.
+  Run complete() {
+    Run r;
+    r.tol = tol_;
+    r.rank = 6;
+    ws_.candidates.clear();
+    for (int f = 0; f < static_cast<int>(ws_.facets.size()); ++f) {
+      Facet& fc = ws_.facets[f];
+      if (!fc.alive) continue;
+      fc.outside = fc.farthest = -1;
+      fc.farthest_h = 0.0;
+      ws_.candidates.push_back(f);
+    }
+    alive_ = static_cast<int>(ws_.candidates.size());
+    return complete_from_candidates(r);
+  }
+
  private:
+  // Quickhull from the current polytope, whose live facets are ws_.candidates: every wrench not yet
+  // inside waits in the outside set of one facet it lies beyond (by > tol); a facet whose set is
+  // empty is final. Scanning only those sets, instead of every wrench against every popped facet, was
+  // ~20 % of the whole-hull time.
+  Run& complete_from_candidates(Run& r) {
+    ws_.next_outside.assign(static_cast<std::size_t>(n_), -1);
+    ws_.heap.clear();
+    const auto& c = ws_.candidates;
+    for (int i = 0; i < n_; ++i) {
+      if (!ws_.in_polytope[i]) assign_outside(i, static_cast<int>(c.size()), [&](int k) { return c[k]; });
+    }
+    // The facet with the farthest outside wrench goes first: that order made ~10 % fewer facets
+    // than last-in-first-out on the paper's grasps.
+    for (int f : c) push_outside(f);
+    while (!ws_.heap.empty()) {
+      std::pop_heap(ws_.heap.begin(), ws_.heap.end());
+      const int f = ws_.heap.back().second;
+      ws_.heap.pop_back();
+      if (!ws_.facets[f].alive) continue;
+      if (!add_point(ws_.facets[f].farthest, f, /*full=*/true)) return anomaly(r, why_);
+    }
+    finish_full(r);
+    return r;
+  }
+
   Vec6 pt(int i) const { return w_.row(i).transpose(); }
 
   double support(const Vec6& dir, int& arg) {
@@ -189,13 +228,15 @@ class Polytope {
     return h;
   }
 
-  // Puts wrench i in the outside set of the first facet in [lo, hi) it lies beyond by more than tol;
-  // a wrench beyond none of them is inside the hull for good (quickhull's argument: a point outside
-  // the new hull that was beyond a removed facet lies beyond one of the new facets coned over it).
-  void assign_outside(int i, int lo, int hi) {
+  // Puts wrench i in the outside set of the first facet facet_id(0..count-1) it lies beyond by more
+  // than tol; a wrench beyond none of them is inside the hull for good (quickhull's argument: a point
+  // outside the new hull that was beyond a removed facet lies beyond one of the new facets coned over
+  // it).
+  template <class FacetId>
+  void assign_outside(int i, int count, FacetId facet_id) {
     const Vec6 x = pt(i);
-    for (int f = lo; f < hi; ++f) {
-      Facet& fc = ws_.facets[f];
+    for (int k = 0; k < count; ++k) {
+      Facet& fc = ws_.facets[facet_id(k)];
       const double h = fc.n.dot(x) - fc.d;
       if (h > tol_) {
         ws_.next_outside[i] = fc.outside;
@@ -258,7 +299,6 @@ class Polytope {
       for (auto& k : ws_.keys) k.stamp = 0;
     }
     ws_.in_polytope.assign(static_cast<std::size_t>(n_), 0);
-    if (full) ws_.next_outside.assign(static_cast<std::size_t>(n_), -1);
     for (int k = 0; k < 7; ++k) ws_.in_polytope[s[k]] = 1;
     // Facet a is opposite simplex vertex a; in it, the slot holding vertex b borders facet b.
     for (int a = 0; a < 7; ++a) {
@@ -355,6 +395,7 @@ class Polytope {
     ws_.stamp += 2;
     const int vis = ws_.stamp, invis = ws_.stamp + 1;
     ws_.horizon.clear();
+    const int first_new = static_cast<int>(F.size());
     std::vector<int>& visible = ws_.visible;  // also the breadth-first queue
     visible.clear();
     visible.push_back(f0);
@@ -377,32 +418,38 @@ class Polytope {
           }
           F[g].mark = invis;
         }
-        Facet nf;
+        // Built where it will stay (no copies); only indices are held across the push.
+        F.emplace_back();
+        Facet& nf = F.back();
         int apex;
         if (!cone_facet(f, s, ip, p, nf, apex)) return false;
         int t = 0;
         while (t < 6 && F[g].nb[t] != f) ++t;
         if (t == 6) return fail("adjacency not symmetric");
         if (nf.n.dot(pt(F[g].v[t])) - nf.d > tol_) {
+          F.pop_back();
           F[g].mark = vis;
           visible.push_back(g);
           continue;
         }
-        ws_.horizon.push_back({f, t, apex, nf});
+        ws_.horizon.push_back({f, t, apex, static_cast<int>(F.size()) - 1});
       }
     }
 
-    // Cone every horizon ridge to p; ridges whose outer facet turned visible later are interior now.
-    const int first_new = static_cast<int>(F.size());
+    // Keep the new facets whose outer facet stayed invisible (the others cover ridges that are
+    // interior now), packed from first_new on, and point the outer facets at them.
     int h = 0;
-    F.reserve(F.size() + ws_.horizon.size());  // no reallocation below: F[f] stays valid
-    for (const Ridge& r : ws_.horizon) {
-      const int g = r.facet.nb[r.apex];
+    for (Ridge& r : ws_.horizon) {
+      const int g = F[r.facet].nb[r.apex];
       if (F[g].mark == vis) continue;
-      F[g].nb[r.slot] = first_new + h;  // g's slot that pointed at the visible facet
-      F.push_back(r.facet);
-      ++h;
+      const int id = first_new + h;
+      if (r.facet != id) F[id] = F[r.facet];
+      r.facet = id;
+      F[g].nb[r.slot] = id;  // g's slot that pointed at the visible facet
+      ws_.horizon[h++] = r;
     }
+    F.resize(static_cast<std::size_t>(first_new + h));
+    ws_.horizon.resize(static_cast<std::size_t>(h));
 
     // Link the new facets to each other: the ridge opposite v[k] (k >= 1) is p plus four old
     // vertices, shared by exactly two new facets.
@@ -413,22 +460,21 @@ class Polytope {
     if (ws_.keys.size() < size) ws_.keys.resize(size, Impl::RidgeKey{0, 0, 0, 0});
     const std::uint64_t mask = size - 1;
     int links = 0;
-    int e = 0;
     for (const Ridge& rd : ws_.horizon) {
-      if (F[rd.facet.nb[rd.apex]].mark == vis) continue;  // skipped above
-      const int nf = first_new + e++;
+      const int nf = rd.facet;
       const auto& v = F[nf].v;
       // The 3-faces shared with the other new facets: the ridge's five old vertices r less one. They
       // are in increasing order already, so packing them in order gives an exact key: the packed
       // prefix r[0..k-1] above the packed suffix r[k+1..4].
       std::uint64_t r[5];
-      for (int j = 0, m = 0; j < 6; ++j) {
-        if (j != rd.apex) r[m++] = std::uint64_t(v[j]);
-      }
+#pragma GCC unroll 5
+      for (int j = 0; j < 5; ++j) r[j] = std::uint64_t(v[j < rd.apex ? j : j + 1]);
       std::uint64_t suffix[5];
       suffix[4] = 0;
+#pragma GCC unroll 4
       for (int k = 3; k >= 0; --k) suffix[k] = (r[k + 1] << (16 * (3 - k))) | suffix[k + 1];
       std::uint64_t prefix = 0;
+#pragma GCC unroll 5
       for (int k = 0; k < 5; ++k) {
         const std::uint64_t key = k == 0 ? suffix[0] : (prefix << (16 * (4 - k))) | suffix[k];
         prefix = (prefix << 16) | r[k];
@@ -462,7 +508,7 @@ class Polytope {
       for (int f : ws_.visible) {
         for (int q = F[f].outside; q >= 0;) {
           const int next = ws_.next_outside[q];
-          if (q != ip) assign_outside(q, first_new, first_new + h);
+          if (q != ip) assign_outside(q, h, [first_new](int k) { return first_new + k; });
           q = next;
         }
       }
@@ -496,12 +542,18 @@ class Polytope {
         nearest = f.d;
         r.normal = f.n;
       }
-      double e[6][6];
-      for (int k = 0; k < 6; ++k) {
-        for (int j = 0; j < 6; ++j) e[k][j] = w_(f.v[k], j) - ws_.interior[j];
+      // The facet's 5-area from its edges projected along the normal's largest axis c: the
+      // projection scales 5-volumes by |n_c| >= 1/sqrt(6), so a 5x5 determinant replaces the cone's
+      // 6x6 one (cone = height * area / 6).
+      Eigen::Index c;
+      f.n.cwiseAbs().maxCoeff(&c);
+      double e[5][6];
+      for (int k = 0; k < 5; ++k) {
+        for (int j = 0; j < 6; ++j) e[k][j] = w_(f.v[k + 1], j) - w_(f.v[0], j);
+        e[k][c] = e[k][5];  // a column swap leaves |det| as it is
       }
-      const double cone = abs_det6(e) / 720.0;
-      const double a = 6.0 * cone / (f.d - f.n.dot(ws_.interior));  // cone = height * area / 6
+      const double a = abs_det5(e) / (120.0 * std::abs(f.n[c]));
+      const double cone = a * (f.d - f.n.dot(ws_.interior)) / 6.0;
       volume += cone;
       area += a;
       balance += a * f.n;
@@ -509,6 +561,13 @@ class Polytope {
     r.balance = balance.norm() / area;
     if (!(r.balance <= kBalanceTol)) {
       anomaly(r, "the hull surface folds (sum of area * normal is not 0)");
+      return;
+    }
+    // Epsilon's upper bound needs the nearest plane to support every wrench; the outside sets imply
+    // it, and one support query proves it.
+    int arg;
+    if (!(support(r.normal, arg) - nearest <= tol_)) {
+      anomaly(r, "a wrench lies beyond the nearest facet");
       return;
     }
     r.outcome = Outcome::Done;
@@ -582,14 +641,18 @@ QualityResult fast_quality(const Wrenches& w, bool compute_volume, FastQualityWo
   if (out.force_closure) out.worst_wrench = e.normal;
   if (!compute_volume) return out;
 
-  int retries = 0;
-  const Run v = run_with_retry(workspace.impl(), w, scale, /*full=*/true, retries);
-  out.retries += retries;
+  // The volume: the whole hull, grown on from the expanding polytope; after an anomaly, from scratch
+  // (with its own retry), then from the exact reference.
+  Run v = Polytope(workspace.impl(), w, scale, e.tol).complete();
+  if (v.outcome == Outcome::Anomaly) {
+    ++out.retries;
+    v = run_with_retry(workspace.impl(), w, scale, /*full=*/true, out.retries);
+  }
   if (v.outcome == Outcome::Done) {
     out.volume = v.volume;
     out.num_facets = v.facets;
   } else {
-    const QualityResult exact = hull_quality(w);  // the volume from the exact reference
+    const QualityResult exact = hull_quality(w);
     out.volume = exact.volume;
     out.num_facets = exact.num_facets;
     out.method = QualityMethod::Hull;
@@ -598,8 +661,8 @@ QualityResult fast_quality(const Wrenches& w, bool compute_volume, FastQualityWo
 }
 
 QualityResult fast_quality(const Wrenches& w, bool compute_volume) {
-  FastQualityWorkspace ws;
-  return fast_quality(w, compute_volume, ws);
+  thread_local FastQualityWorkspace workspace;
+  return fast_quality(w, compute_volume, workspace);
 }
 
 }  // namespace sqgrasp
