@@ -194,20 +194,18 @@ GjkResult gjk_distance(const PointSet& a, const PointSet& b, int ia0, int ib0, d
       --n;
       break;
     }
-    V3 w2[4];
-    int ia2[4], ib2[4];
+    // Compact in place: the sub-simplex lists its points in input order (idx[k] >= k, increasing),
+    // so copying forward never overwrites a point still to be read (and needs no variable-length copy).
     for (int k = 0; k < s.n; ++k) {
-      w2[k] = w[s.idx[k]];
-      ia2[k] = ia[s.idx[k]];
-      ib2[k] = ib[s.idx[k]];
+      const int j = s.idx[k];
+      if (j != k) {
+        w[k] = w[j];
+        ia[k] = ia[j];
+        ib[k] = ib[j];
+      }
       lam[k] = s.lam[k];
     }
     n = s.n;
-    for (int k = 0; k < n; ++k) {
-      w[k] = w2[k];
-      ia[k] = ia2[k];
-      ib[k] = ib2[k];
-    }
     v = s.v;
     vv = s.vv;
   }

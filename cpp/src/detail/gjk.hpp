@@ -11,6 +11,10 @@
 
 #include <limits>
 
+#if defined(__SSE2__)
+#include <emmintrin.h>
+#endif
+
 namespace sqgrasp::detail {
 
 /// A convex polytope as a vertex list in structure-of-arrays form (a view; the arrays are not owned).
@@ -22,9 +26,12 @@ struct PointSet {
   Eigen::Vector3d point(int i) const { return {x[i], y[i], z[i]}; }
   /// Index of the vertex farthest along d (the first on ties).
   int support(const Eigen::Vector3d& d) const {
-    int best = 0;
+    int best = 0, i = 1;
     double bv = x[0] * d.x() + y[0] * d.y() + z[0] * d.z();
-    for (int i = 1; i < n; ++i) {
+#if defined(__SSE2__)
+    if (n >= 8) i = support_lanes(d, best, bv);
+#endif
+    for (; i < n; ++i) {
       const double v = x[i] * d.x() + y[i] * d.y() + z[i] * d.z();
       if (v > bv) {
         bv = v;
@@ -33,6 +40,52 @@ struct PointSet {
     }
     return best;
   }
+
+ private:
+#if defined(__SSE2__)
+  // The scalar loop is one long chain of compares; four independent lanes (two SSE2 pairs) cut it
+  // to a quarter. Each product is the scalar one's (x dx + y dy) + z dz, so the values are bit for
+  // bit the same, and a lane keeps its first maximum, then the lanes' smallest index among equal
+  // maxima wins: the same vertex as the scalar loop. Covers the first multiple of 4 vertices; returns
+  // where the scalar loop goes on.
+  int support_lanes(const Eigen::Vector3d& d, int& best, double& bv) const {
+    const __m128d dx = _mm_set1_pd(d.x()), dy = _mm_set1_pd(d.y()), dz = _mm_set1_pd(d.z());
+    auto dot = [&](int i) {
+      return _mm_add_pd(_mm_add_pd(_mm_mul_pd(_mm_loadu_pd(x + i), dx), _mm_mul_pd(_mm_loadu_pd(y + i), dy)),
+                        _mm_mul_pd(_mm_loadu_pd(z + i), dz));
+    };
+    auto pick = [](__m128d take, __m128d a, __m128d b) { return _mm_or_pd(_mm_and_pd(take, a), _mm_andnot_pd(take, b)); };
+    __m128d b0 = dot(0), b1 = dot(2);
+    __m128d i0 = _mm_set_pd(1.0, 0.0), i1 = _mm_set_pd(3.0, 2.0);  // indices, exact as doubles
+    __m128d c0 = i0, c1 = i1;
+    const __m128d four = _mm_set1_pd(4.0);
+    const int end = n & ~3;
+    for (int i = 4; i < end; i += 4) {
+      c0 = _mm_add_pd(c0, four);
+      c1 = _mm_add_pd(c1, four);
+      const __m128d v0 = dot(i), v1 = dot(i + 2);
+      const __m128d g0 = _mm_cmpgt_pd(v0, b0), g1 = _mm_cmpgt_pd(v1, b1);
+      b0 = pick(g0, v0, b0);
+      b1 = pick(g1, v1, b1);
+      i0 = pick(g0, c0, i0);
+      i1 = pick(g1, c1, i1);
+    }
+    double lv[4], li[4];
+    _mm_storeu_pd(lv, b0);
+    _mm_storeu_pd(lv + 2, b1);
+    _mm_storeu_pd(li, i0);
+    _mm_storeu_pd(li + 2, i1);
+    bv = lv[0];
+    double bi = li[0];
+    for (int k = 1; k < 4; ++k)
+      if (lv[k] > bv || (lv[k] == bv && li[k] < bi)) {
+        bv = lv[k];
+        bi = li[k];
+      }
+    best = static_cast<int>(bi);
+    return end;
+  }
+#endif
 };
 
 struct GjkResult {
