@@ -4,6 +4,7 @@
 #include <atomic>
 #include <chrono>
 #include <cmath>
+#include <cstring>
 #include <limits>
 #include <stdexcept>
 #include <thread>
@@ -192,6 +193,7 @@ struct Workspace {
   // a body is queried after the poses changed) and where the last query of each part ended.
   int version = 0;
   std::vector<int> posed_version{};
+  std::vector<Eigen::Isometry3d> posed_pose{};  // the pose each body's parts were last posed at
   std::vector<std::vector<detail::PosedPart>> posed{};
   std::vector<std::vector<detail::PartWarmStart>> warm{};
   std::vector<std::vector<int>> part_order{};      // per body: parts, the last closest first
@@ -200,6 +202,7 @@ struct Workspace {
   void init_fast() {
     const size_t nb = impl.bodies.size();
     posed_version.assign(nb, -1);
+    posed_pose.resize(nb);
     posed.resize(nb);
     warm.resize(nb);
     part_order.resize(nb);
@@ -222,8 +225,13 @@ struct Workspace {
   }
   const std::vector<detail::PosedPart>& posed_parts(int b) {
     if (posed_version[b] != version) {
-      const auto& parts = impl.bodies[b].parts;
-      for (size_t p = 0; p < parts.size(); ++p) posed[b][p].set(parts[p], poses[b]);
+      // A body whose chain did not move (the palm while closing, a stopped finger) gets a pose that
+      // is bit for bit the one before, and so would its posed parts: only a changed pose is reposed.
+      if (posed_version[b] < 0 || std::memcmp(posed_pose[b].data(), poses[b].data(), sizeof(double) * 16) != 0) {
+        const auto& parts = impl.bodies[b].parts;
+        for (size_t p = 0; p < parts.size(); ++p) posed[b][p].set(parts[p], poses[b]);
+        posed_pose[b] = poses[b];
+      }
       posed_version[b] = version;
     }
     return posed[b];

@@ -55,6 +55,12 @@ void PosedPart::set(const ConvexPart& part, const Eigen::Isometry3d& pose) {
   axes = R;
   obb_center = pose * part.box_center;
   obb_half = part.box_half;
+  for (int k = 0; k < 3; ++k) {
+    const double ax = axes(0, k), ay = axes(1, k), az = axes(2, k);
+    const double c = ax * obb_center.x() + ay * obb_center.y() + az * obb_center.z();
+    obb_lo[k] = c - obb_half[k];
+    obb_hi[k] = c + obb_half[k];
+  }
 }
 
 namespace {
@@ -173,26 +179,30 @@ void TriangleBvh::build(int begin, int end, std::vector<int>& order, const std::
 
 size_t TriangleBvh::memory_bytes() const { return nodes_.capacity() * sizeof(Node) + tris_.capacity() * sizeof(Tri); }
 
-// A lower bound on the distance from a posed part to a triangle: the gaps between the triangle's and
-// the part's oriented box's projections on the box's three axes (combined, as they are orthogonal),
-// and the gap between the box and the triangle's plane.
-double TriangleBvh::triangle_lower_bound(const Tri& t, const PosedPart& part) {
-  double g2 = 0.0;
+// Whether a lower bound on the distance from a posed part to a triangle reaches `bound`: the gaps
+// between the triangle's and the part's oriented box's projections on the box's three axes (combined,
+// as they are orthogonal), or the gap between the box and the triangle's plane. The plane gap needs
+// 3 products per axis, the projections 9, so it is tried first; either one reaching the bound is the
+// same decision as their maximum reaching it.
+bool TriangleBvh::triangle_beyond(const Tri& t, const PosedPart& part, double bound) {
   double rn = 0.0;
   for (int k = 0; k < 3; ++k) {
     const double ax = part.axes(0, k), ay = part.axes(1, k), az = part.axes(2, k);
-    const double c = ax * part.obb_center.x() + ay * part.obb_center.y() + az * part.obb_center.z();
-    const double p0 = ax * t.x[0] + ay * t.y[0] + az * t.z[0];
-    const double p1 = ax * t.x[1] + ay * t.y[1] + az * t.z[1];
-    const double p2 = ax * t.x[2] + ay * t.y[2] + az * t.z[2];
-    const double e = part.obb_half[k];
-    const double d = std::max(std::min({p0, p1, p2}) - (c + e), (c - e) - std::max({p0, p1, p2}));
-    if (d > 0.0) g2 += d * d;
-    rn += std::abs(ax * t.n[0] + ay * t.n[1] + az * t.n[2]) * e;
+    rn += std::abs(ax * t.n[0] + ay * t.n[1] + az * t.n[2]) * part.obb_half[k];
   }
   const double s = t.n[0] * (part.obb_center.x() - t.x[0]) + t.n[1] * (part.obb_center.y() - t.y[0]) +
                    t.n[2] * (part.obb_center.z() - t.z[0]);
-  return std::max(std::sqrt(g2), std::abs(s) - rn);
+  if (std::abs(s) - rn >= bound) return true;
+  double g2 = 0.0;
+  for (int k = 0; k < 3; ++k) {
+    const double ax = part.axes(0, k), ay = part.axes(1, k), az = part.axes(2, k);
+    const double p0 = ax * t.x[0] + ay * t.y[0] + az * t.z[0];
+    const double p1 = ax * t.x[1] + ay * t.y[1] + az * t.z[1];
+    const double p2 = ax * t.x[2] + ay * t.y[2] + az * t.z[2];
+    const double d = std::max(std::min({p0, p1, p2}) - part.obb_hi[k], part.obb_lo[k] - std::max({p0, p1, p2}));
+    if (d > 0.0) g2 += d * d;
+  }
+  return std::sqrt(g2) >= bound;
 }
 
 bool TriangleBvh::nearest(const PosedPart& part, PartWarmStart& warm, MeshHit& hit, DistanceStats* stats) const {
@@ -282,7 +292,7 @@ bool TriangleBvh::nearest(const PosedPart& part, PartWarmStart& warm, MeshHit& h
           const double m = lowest_along(u, t.x, t.y, t.z, tv);
           if (m - hp >= hit.distance) continue;
         }
-        if (triangle_lower_bound(t, part) >= hit.distance) continue;
+        if (triangle_beyond(t, part, hit.distance)) continue;
         if (stats) ++stats->triangles;
         const GjkResult r = gjk_distance(ps, tri_points(i), ui, tv, hit.distance);
         count_gjk(r);

@@ -35,6 +35,8 @@ struct PosedPart {
   double radius = 0.0;
   Eigen::Matrix3d axes = Eigen::Matrix3d::Identity();
   Eigen::Vector3d obb_center = Eigen::Vector3d::Zero(), obb_half = Eigen::Vector3d::Zero();
+  /// The own box's extent along each of its axes (centre projection -/+ half size), for the triangle bounds.
+  double obb_lo[3] = {0, 0, 0}, obb_hi[3] = {0, 0, 0};
   void set(const ConvexPart& part, const Eigen::Isometry3d& pose);
   PointSet points() const { return {x.data(), y.data(), z.data(), static_cast<int>(x.size())}; }
 };
@@ -87,7 +89,7 @@ class TriangleBvh {
     double n[3];  // unit normal (0 if degenerate)
     int face;
   };
-  static double triangle_lower_bound(const Tri& t, const PosedPart& part);
+  static bool triangle_beyond(const Tri& t, const PosedPart& part, double bound);
   void build(int begin, int end, std::vector<int>& order, const std::vector<Eigen::Vector3d>& centers,
             const std::vector<Tri>& tris, int leaf_size);
   std::vector<Node> nodes_;
