@@ -171,6 +171,7 @@ GjkResult gjk_distance(const PointSet& a, const PointSet& b, int ia0, int ib0, d
     if (vw > 0.0 && vw * vw >= cut2 * vv) {  // the plane normal to v through p separates by >= cutoff
       r.cut = true;
       r.distance = vw / std::sqrt(vv);
+      r.v = v;
       return r;
     }
     if (vv - vw <= kRelative * vv) break;
@@ -218,6 +219,7 @@ GjkResult gjk_distance(const PointSet& a, const PointSet& b, int ia0, int ib0, d
   r.ia = ia[n - 1];
   r.ib = ib[n - 1];
   r.distance = r.overlap ? 0.0 : std::sqrt(vv);
+  r.v = v;
   return r;
 }
 

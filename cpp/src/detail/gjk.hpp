@@ -40,6 +40,28 @@ struct PointSet {
     }
     return best;
   }
+  /// The smallest d . p over the points (not bit-tied to support(): only used for bounds with slack).
+  double min_along(const Eigen::Vector3d& d) const {
+    int i = 0;
+    double m = std::numeric_limits<double>::infinity();
+#if defined(__SSE2__)
+    if (n >= 4) {
+      const __m128d dx = _mm_set1_pd(d.x()), dy = _mm_set1_pd(d.y()), dz = _mm_set1_pd(d.z());
+      __m128d m0 = _mm_set1_pd(m), m1 = m0;
+      for (; i + 4 <= n; i += 4) {
+        m0 = _mm_min_pd(m0, _mm_add_pd(_mm_add_pd(_mm_mul_pd(_mm_loadu_pd(x + i), dx), _mm_mul_pd(_mm_loadu_pd(y + i), dy)),
+                                       _mm_mul_pd(_mm_loadu_pd(z + i), dz)));
+        m1 = _mm_min_pd(m1, _mm_add_pd(_mm_add_pd(_mm_mul_pd(_mm_loadu_pd(x + i + 2), dx), _mm_mul_pd(_mm_loadu_pd(y + i + 2), dy)),
+                                       _mm_mul_pd(_mm_loadu_pd(z + i + 2), dz)));
+      }
+      double l[2];
+      _mm_storeu_pd(l, _mm_min_pd(m0, m1));
+      m = std::min(l[0], l[1]);
+    }
+#endif
+    for (; i < n; ++i) m = std::min(m, x[i] * d.x() + y[i] * d.y() + z[i] * d.z());
+    return m;
+  }
 
  private:
 #if defined(__SSE2__)
@@ -95,6 +117,8 @@ struct GjkResult {
   bool overlap = false;   ///< the polytopes intersect (or touch within rounding)
   bool cut = false;       ///< stopped early: the distance is proven to be >= the cutoff given
   int iterations = 0;
+  /// The last search direction (from B toward A; on a cut the separating one), zero when none.
+  Eigen::Vector3d v = Eigen::Vector3d::Zero();
 };
 
 /// Distance between conv(A) and conv(B), starting from the vertex pair (ia0, ib0). When `cutoff` is

@@ -65,6 +65,9 @@ void PosedPart::set(const ConvexPart& part, const Eigen::Isometry3d& pose) {
 
 namespace {
 
+// mm: how far a projection gap must exceed the best distance before a triangle is skipped unasked.
+constexpr double kAxisSlack = 1e-9;
+
 // Lower bounds on the distance from a posed part to anything inside a box (centre c, half sizes h):
 // the distance between the box and the part's world box, and the distance between the box and the
 // part's own (oriented) box, both with gaps measured along three orthogonal axes.
@@ -248,11 +251,59 @@ bool TriangleBvh::nearest(const PosedPart& part, PartWarmStart& warm, MeshHit& h
     }
   };
 
+  // Lossless skips before GJK: the gap between a triangle's and the part's projections on any unit
+  // direction is a lower bound of their distance. A triangle whose gap on a known direction exceeds
+  // the best by more than rounding can account for (1e-9 mm, plus 1e-14 of the coordinates'
+  // magnitude, against errors near 1e-16 of it) is farther than the best; GJK's distance is never
+  // below the true one by more than rounding either, so GJK on it would end cut or without
+  // improving, and skipping it changes nothing (the same hits, in the same order). Directions tried: those the last few GJK runs of this query ended on
+  // (nearby triangles; the part's lowest projection on each is kept, so a test is 3 products), and
+  // the one this triangle's own GJK ended on in an earlier query of the part.
+  double scale = 0.0;
+  for (int k = 0; k < 3; ++k)
+    scale = std::max({scale, std::abs(part.lo[k]), std::abs(part.hi[k]), std::abs(nodes_[0].c[k]) + nodes_[0].h[k]});
+  const double slack = kAxisSlack + 1e-14 * scale;
+  struct Recent {
+    Eigen::Vector3d a;
+    double part_min;
+  };
+  constexpr int kRecent = 4;
+  Recent recent[kRecent];
+  int num_recent = 0, next_recent = 0;
+  auto remember_axis = [&](int i, const GjkResult& r) {
+    const double len = r.v.norm();
+    if (!(len > 0.0) || !std::isfinite(len)) return;
+    const Eigen::Vector3d a = r.v / len;
+    auto& e = warm.axes[i % PartWarmStart::kAxes];
+    e.triangle = i;
+    e.x = a.x();
+    e.y = a.y();
+    e.z = a.z();
+    recent[next_recent] = {a, ps.min_along(a)};
+    next_recent = (next_recent + 1) % kRecent;
+    num_recent = std::min(num_recent + 1, kRecent);
+  };
+  auto tri_max_along = [](const Eigen::Vector3d& a, const Tri& t) {
+    return std::max({a.x() * t.x[0] + a.y() * t.y[0] + a.z() * t.z[0], a.x() * t.x[1] + a.y() * t.y[1] + a.z() * t.z[1],
+                     a.x() * t.x[2] + a.y() * t.y[2] + a.z() * t.z[2]});
+  };
+  auto known_farther = [&](int i) {
+    const Tri& t = tris_[i];
+    const double need = hit.distance + slack;
+    for (int k = 0; k < num_recent; ++k)
+      if (recent[k].part_min - tri_max_along(recent[k].a, t) >= need) return true;
+    const auto& e = warm.axes[i % PartWarmStart::kAxes];
+    if (e.triangle != i) return false;
+    const Eigen::Vector3d a(e.x, e.y, e.z);
+    return ps.min_along(a) - tri_max_along(a, t) >= need;
+  };
+
   int checked = -1;
   if (warm.triangle >= 0 && warm.triangle < n) {
     checked = warm.triangle;
     const GjkResult r = gjk_distance(ps, tri_points(checked), ui, 0);
     count_gjk(r);
+    remember_axis(checked, r);
     if (r.distance < hit.distance) {
       record(r, checked);
       if (r.overlap) return true;
@@ -293,9 +344,11 @@ bool TriangleBvh::nearest(const PosedPart& part, PartWarmStart& warm, MeshHit& h
           if (m - hp >= hit.distance) continue;
         }
         if (triangle_beyond(t, part, hit.distance)) continue;
+        if (known_farther(i)) continue;
         if (stats) ++stats->triangles;
         const GjkResult r = gjk_distance(ps, tri_points(i), ui, tv, hit.distance);
         count_gjk(r);
+        remember_axis(i, r);
         if (r.cut || !(r.distance < hit.distance)) continue;
         record(r, i);
         if (r.overlap) return true;
