@@ -109,6 +109,50 @@ inline double lowest_along(const Eigen::Vector3d& u, const double* x, const doub
   return m;
 }
 
+// The triangle's highest projection on a.
+inline double highest_along(const Eigen::Vector3d& a, const double* x, const double* y, const double* z) {
+  return std::max({a.x() * x[0] + a.y() * y[0] + a.z() * z[0], a.x() * x[1] + a.y() * y[1] + a.z() * z[1],
+                   a.x() * x[2] + a.y() * y[2] + a.z() * z[2]});
+}
+
+namespace {
+
+// The directions the last few GJK runs of a query ended on, each with the part's lowest projection on
+// it: a triangle's projection gap on one is a lower bound of its distance to the part, 3 products.
+struct RecentAxes {
+  static constexpr int kSize = 4;
+  Eigen::Vector3d a[kSize];
+  double part_min[kSize];
+  int count = 0, next = 0;
+  // Keeps the direction of r (from the triangle toward the part), if it has one; returns it unit.
+  bool add(const GjkResult& r, const PointSet& part, Eigen::Vector3d& unit) {
+    const double len = r.v.norm();
+    if (!(len > 0.0) || !std::isfinite(len)) return false;
+    unit = r.v / len;
+    a[next] = unit;
+    part_min[next] = part.min_along(unit);
+    next = (next + 1) % kSize;
+    count = std::min(count + 1, kSize);
+    return true;
+  }
+  bool beyond(const double* x, const double* y, const double* z, double need) const {
+    for (int k = 0; k < count; ++k)
+      if (part_min[k] - highest_along(a[k], x, y, z) >= need) return true;
+    return false;
+  }
+};
+
+}  // namespace
+
+// What a projection gap must exceed the bound by before a triangle is skipped: 1e-9 mm plus 1e-14 of
+// the coordinates' magnitude, against rounding errors near 1e-16 of it (in the gap and in GJK).
+double TriangleBvh::axis_slack(const PosedPart& part) const {
+  double scale = 0.0;
+  for (int k = 0; k < 3; ++k)
+    scale = std::max({scale, std::abs(part.lo[k]), std::abs(part.hi[k]), std::abs(nodes_[0].c[k]) + nodes_[0].h[k]});
+  return kAxisSlack + 1e-14 * scale;
+}
+
 TriangleBvh::TriangleBvh(const TriangleMesh& mesh, int leaf_size) {
   const int n = static_cast<int>(mesh.faces.rows());
   std::vector<Tri> tris(n);
@@ -253,49 +297,30 @@ bool TriangleBvh::nearest(const PosedPart& part, PartWarmStart& warm, MeshHit& h
 
   // Lossless skips before GJK: the gap between a triangle's and the part's projections on any unit
   // direction is a lower bound of their distance. A triangle whose gap on a known direction exceeds
-  // the best by more than rounding can account for (1e-9 mm, plus 1e-14 of the coordinates'
-  // magnitude, against errors near 1e-16 of it) is farther than the best; GJK's distance is never
-  // below the true one by more than rounding either, so GJK on it would end cut or without
-  // improving, and skipping it changes nothing (the same hits, in the same order). Directions tried: those the last few GJK runs of this query ended on
-  // (nearby triangles; the part's lowest projection on each is kept, so a test is 3 products), and
-  // the one this triangle's own GJK ended on in an earlier query of the part.
-  double scale = 0.0;
-  for (int k = 0; k < 3; ++k)
-    scale = std::max({scale, std::abs(part.lo[k]), std::abs(part.hi[k]), std::abs(nodes_[0].c[k]) + nodes_[0].h[k]});
-  const double slack = kAxisSlack + 1e-14 * scale;
-  struct Recent {
-    Eigen::Vector3d a;
-    double part_min;
-  };
-  constexpr int kRecent = 4;
-  Recent recent[kRecent];
-  int num_recent = 0, next_recent = 0;
+  // the best by more than rounding can account for (axis_slack) is farther than the best; GJK's
+  // distance is never below the true one by more than rounding either, so GJK on it would end cut or
+  // without improving, and skipping it changes nothing (the same hits, in the same order). Directions
+  // tried: those the last few GJK runs of this query ended on (nearby triangles), and the one this
+  // triangle's own GJK ended on in an earlier query of the part.
+  const double slack = axis_slack(part);
+  RecentAxes recent;
   auto remember_axis = [&](int i, const GjkResult& r) {
-    const double len = r.v.norm();
-    if (!(len > 0.0) || !std::isfinite(len)) return;
-    const Eigen::Vector3d a = r.v / len;
+    Eigen::Vector3d a;
+    if (!recent.add(r, ps, a)) return;
     auto& e = warm.axes[i % PartWarmStart::kAxes];
     e.triangle = i;
     e.x = a.x();
     e.y = a.y();
     e.z = a.z();
-    recent[next_recent] = {a, ps.min_along(a)};
-    next_recent = (next_recent + 1) % kRecent;
-    num_recent = std::min(num_recent + 1, kRecent);
-  };
-  auto tri_max_along = [](const Eigen::Vector3d& a, const Tri& t) {
-    return std::max({a.x() * t.x[0] + a.y() * t.y[0] + a.z() * t.z[0], a.x() * t.x[1] + a.y() * t.y[1] + a.z() * t.z[1],
-                     a.x() * t.x[2] + a.y() * t.y[2] + a.z() * t.z[2]});
   };
   auto known_farther = [&](int i) {
     const Tri& t = tris_[i];
     const double need = hit.distance + slack;
-    for (int k = 0; k < num_recent; ++k)
-      if (recent[k].part_min - tri_max_along(recent[k].a, t) >= need) return true;
+    if (recent.beyond(t.x, t.y, t.z, need)) return true;
     const auto& e = warm.axes[i % PartWarmStart::kAxes];
     if (e.triangle != i) return false;
     const Eigen::Vector3d a(e.x, e.y, e.z);
-    return ps.min_along(a) - tri_max_along(a, t) >= need;
+    return ps.min_along(a) - highest_along(a, t.x, t.y, t.z) >= need;
   };
 
   int checked = -1;
@@ -394,6 +419,8 @@ void TriangleBvh::within(const PosedPart& part, double reach, std::vector<int>& 
     }
     return std::max(s, box_lower_bound(nd.c, nd.h, part, enough));
   };
+  const double slack = axis_slack(part);
+  RecentAxes recent;
   int stack[256];
   int top = 0;
   if (node_lb(nodes_[0], reach) < reach) stack[top++] = 0;
@@ -407,8 +434,13 @@ void TriangleBvh::within(const PosedPart& part, double reach, std::vector<int>& 
           const double m = lowest_along(u, t.x, t.y, t.z, tv);
           if (m - hp >= reach) continue;
         }
+        // As in nearest(): a triangle the direction of a recent GJK run proves beyond reach (with
+        // slack far above rounding) would end cut or at >= reach, so it is skipped unasked.
+        if (recent.beyond(t.x, t.y, t.z, reach + slack)) continue;
         const GjkResult r = gjk_distance(ps, PointSet{t.x, t.y, t.z, 3}, ui, tv, reach);
         if (!r.cut && r.distance < reach) faces.push_back(t.face);
+        Eigen::Vector3d a;
+        recent.add(r, ps, a);
       }
       continue;
     }

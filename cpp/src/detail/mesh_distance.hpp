@@ -100,6 +100,7 @@ class TriangleBvh {
     int face;
   };
   static bool triangle_beyond(const Tri& t, const PosedPart& part, double bound);
+  double axis_slack(const PosedPart& part) const;
   void build(int begin, int end, std::vector<int>& order, const std::vector<Eigen::Vector3d>& centers,
             const std::vector<Tri>& tris, int leaf_size);
   std::vector<Node> nodes_;
