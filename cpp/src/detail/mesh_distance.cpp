@@ -55,9 +55,18 @@ void PosedPart::set(const ConvexPart& part, const Eigen::Isometry3d& pose) {
   axes = R;
   obb_center = pose * part.box_center;
   obb_half = part.box_half;
+  for (int k = 0; k < 3; ++k) {
+    const double ax = axes(0, k), ay = axes(1, k), az = axes(2, k);
+    const double c = ax * obb_center.x() + ay * obb_center.y() + az * obb_center.z();
+    obb_lo[k] = c - obb_half[k];
+    obb_hi[k] = c + obb_half[k];
+  }
 }
 
 namespace {
+
+// mm: how far a projection gap must exceed the best distance before a triangle is skipped unasked.
+constexpr double kAxisSlack = 1e-9;
 
 // Lower bounds on the distance from a posed part to anything inside a box (centre c, half sizes h):
 // the distance between the box and the part's world box, and the distance between the box and the
@@ -98,6 +107,50 @@ inline double lowest_along(const Eigen::Vector3d& u, const double* x, const doub
     tv = 2;
   }
   return m;
+}
+
+// The triangle's highest projection on a.
+inline double highest_along(const Eigen::Vector3d& a, const double* x, const double* y, const double* z) {
+  return std::max({a.x() * x[0] + a.y() * y[0] + a.z() * z[0], a.x() * x[1] + a.y() * y[1] + a.z() * z[1],
+                   a.x() * x[2] + a.y() * y[2] + a.z() * z[2]});
+}
+
+namespace {
+
+// The directions the last few GJK runs of a query ended on, each with the part's lowest projection on
+// it: a triangle's projection gap on one is a lower bound of its distance to the part, 3 products.
+struct RecentAxes {
+  static constexpr int kSize = 4;
+  Eigen::Vector3d a[kSize];
+  double part_min[kSize];
+  int count = 0, next = 0;
+  // Keeps the direction of r (from the triangle toward the part), if it has one; returns it unit.
+  bool add(const GjkResult& r, const PointSet& part, Eigen::Vector3d& unit) {
+    const double len = r.v.norm();
+    if (!(len > 0.0) || !std::isfinite(len)) return false;
+    unit = r.v / len;
+    a[next] = unit;
+    part_min[next] = part.min_along(unit);
+    next = (next + 1) % kSize;
+    count = std::min(count + 1, kSize);
+    return true;
+  }
+  bool beyond(const double* x, const double* y, const double* z, double need) const {
+    for (int k = 0; k < count; ++k)
+      if (part_min[k] - highest_along(a[k], x, y, z) >= need) return true;
+    return false;
+  }
+};
+
+}  // namespace
+
+// What a projection gap must exceed the bound by before a triangle is skipped: 1e-9 mm plus 1e-14 of
+// the coordinates' magnitude, against rounding errors near 1e-16 of it (in the gap and in GJK).
+double TriangleBvh::axis_slack(const PosedPart& part) const {
+  double scale = 0.0;
+  for (int k = 0; k < 3; ++k)
+    scale = std::max({scale, std::abs(part.lo[k]), std::abs(part.hi[k]), std::abs(nodes_[0].c[k]) + nodes_[0].h[k]});
+  return kAxisSlack + 1e-14 * scale;
 }
 
 TriangleBvh::TriangleBvh(const TriangleMesh& mesh, int leaf_size) {
@@ -173,26 +226,30 @@ void TriangleBvh::build(int begin, int end, std::vector<int>& order, const std::
 
 size_t TriangleBvh::memory_bytes() const { return nodes_.capacity() * sizeof(Node) + tris_.capacity() * sizeof(Tri); }
 
-// A lower bound on the distance from a posed part to a triangle: the gaps between the triangle's and
-// the part's oriented box's projections on the box's three axes (combined, as they are orthogonal),
-// and the gap between the box and the triangle's plane.
-double TriangleBvh::triangle_lower_bound(const Tri& t, const PosedPart& part) {
-  double g2 = 0.0;
+// Whether a lower bound on the distance from a posed part to a triangle reaches `bound`: the gaps
+// between the triangle's and the part's oriented box's projections on the box's three axes (combined,
+// as they are orthogonal), or the gap between the box and the triangle's plane. The plane gap needs
+// 3 products per axis, the projections 9, so it is tried first; either one reaching the bound is the
+// same decision as their maximum reaching it.
+bool TriangleBvh::triangle_beyond(const Tri& t, const PosedPart& part, double bound) {
   double rn = 0.0;
   for (int k = 0; k < 3; ++k) {
     const double ax = part.axes(0, k), ay = part.axes(1, k), az = part.axes(2, k);
-    const double c = ax * part.obb_center.x() + ay * part.obb_center.y() + az * part.obb_center.z();
-    const double p0 = ax * t.x[0] + ay * t.y[0] + az * t.z[0];
-    const double p1 = ax * t.x[1] + ay * t.y[1] + az * t.z[1];
-    const double p2 = ax * t.x[2] + ay * t.y[2] + az * t.z[2];
-    const double e = part.obb_half[k];
-    const double d = std::max(std::min({p0, p1, p2}) - (c + e), (c - e) - std::max({p0, p1, p2}));
-    if (d > 0.0) g2 += d * d;
-    rn += std::abs(ax * t.n[0] + ay * t.n[1] + az * t.n[2]) * e;
+    rn += std::abs(ax * t.n[0] + ay * t.n[1] + az * t.n[2]) * part.obb_half[k];
   }
   const double s = t.n[0] * (part.obb_center.x() - t.x[0]) + t.n[1] * (part.obb_center.y() - t.y[0]) +
                    t.n[2] * (part.obb_center.z() - t.z[0]);
-  return std::max(std::sqrt(g2), std::abs(s) - rn);
+  if (std::abs(s) - rn >= bound) return true;
+  double g2 = 0.0;
+  for (int k = 0; k < 3; ++k) {
+    const double ax = part.axes(0, k), ay = part.axes(1, k), az = part.axes(2, k);
+    const double p0 = ax * t.x[0] + ay * t.y[0] + az * t.z[0];
+    const double p1 = ax * t.x[1] + ay * t.y[1] + az * t.z[1];
+    const double p2 = ax * t.x[2] + ay * t.y[2] + az * t.z[2];
+    const double d = std::max(std::min({p0, p1, p2}) - part.obb_hi[k], part.obb_lo[k] - std::max({p0, p1, p2}));
+    if (d > 0.0) g2 += d * d;
+  }
+  return std::sqrt(g2) >= bound;
 }
 
 bool TriangleBvh::nearest(const PosedPart& part, PartWarmStart& warm, MeshHit& hit, DistanceStats* stats) const {
@@ -238,11 +295,40 @@ bool TriangleBvh::nearest(const PosedPart& part, PartWarmStart& warm, MeshHit& h
     }
   };
 
+  // Lossless skips before GJK: the gap between a triangle's and the part's projections on any unit
+  // direction is a lower bound of their distance. A triangle whose gap on a known direction exceeds
+  // the best by more than rounding can account for (axis_slack) is farther than the best; GJK's
+  // distance is never below the true one by more than rounding either, so GJK on it would end cut or
+  // without improving, and skipping it changes nothing (the same hits, in the same order). Directions
+  // tried: those the last few GJK runs of this query ended on (nearby triangles), and the one this
+  // triangle's own GJK ended on in an earlier query of the part.
+  const double slack = axis_slack(part);
+  RecentAxes recent;
+  auto remember_axis = [&](int i, const GjkResult& r) {
+    Eigen::Vector3d a;
+    if (!recent.add(r, ps, a)) return;
+    auto& e = warm.axes[i % PartWarmStart::kAxes];
+    e.triangle = i;
+    e.x = a.x();
+    e.y = a.y();
+    e.z = a.z();
+  };
+  auto known_farther = [&](int i) {
+    const Tri& t = tris_[i];
+    const double need = hit.distance + slack;
+    if (recent.beyond(t.x, t.y, t.z, need)) return true;
+    const auto& e = warm.axes[i % PartWarmStart::kAxes];
+    if (e.triangle != i) return false;
+    const Eigen::Vector3d a(e.x, e.y, e.z);
+    return ps.min_along(a) - highest_along(a, t.x, t.y, t.z) >= need;
+  };
+
   int checked = -1;
   if (warm.triangle >= 0 && warm.triangle < n) {
     checked = warm.triangle;
     const GjkResult r = gjk_distance(ps, tri_points(checked), ui, 0);
     count_gjk(r);
+    remember_axis(checked, r);
     if (r.distance < hit.distance) {
       record(r, checked);
       if (r.overlap) return true;
@@ -282,10 +368,12 @@ bool TriangleBvh::nearest(const PosedPart& part, PartWarmStart& warm, MeshHit& h
           const double m = lowest_along(u, t.x, t.y, t.z, tv);
           if (m - hp >= hit.distance) continue;
         }
-        if (triangle_lower_bound(t, part) >= hit.distance) continue;
+        if (triangle_beyond(t, part, hit.distance)) continue;
+        if (known_farther(i)) continue;
         if (stats) ++stats->triangles;
         const GjkResult r = gjk_distance(ps, tri_points(i), ui, tv, hit.distance);
         count_gjk(r);
+        remember_axis(i, r);
         if (r.cut || !(r.distance < hit.distance)) continue;
         record(r, i);
         if (r.overlap) return true;
@@ -331,6 +419,8 @@ void TriangleBvh::within(const PosedPart& part, double reach, std::vector<int>& 
     }
     return std::max(s, box_lower_bound(nd.c, nd.h, part, enough));
   };
+  const double slack = axis_slack(part);
+  RecentAxes recent;
   int stack[256];
   int top = 0;
   if (node_lb(nodes_[0], reach) < reach) stack[top++] = 0;
@@ -344,8 +434,13 @@ void TriangleBvh::within(const PosedPart& part, double reach, std::vector<int>& 
           const double m = lowest_along(u, t.x, t.y, t.z, tv);
           if (m - hp >= reach) continue;
         }
+        // As in nearest(): a triangle the direction of a recent GJK run proves beyond reach (with
+        // slack far above rounding) would end cut or at >= reach, so it is skipped unasked.
+        if (recent.beyond(t.x, t.y, t.z, reach + slack)) continue;
         const GjkResult r = gjk_distance(ps, PointSet{t.x, t.y, t.z, 3}, ui, tv, reach);
         if (!r.cut && r.distance < reach) faces.push_back(t.face);
+        Eigen::Vector3d a;
+        recent.add(r, ps, a);
       }
       continue;
     }

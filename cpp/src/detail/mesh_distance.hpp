@@ -35,6 +35,8 @@ struct PosedPart {
   double radius = 0.0;
   Eigen::Matrix3d axes = Eigen::Matrix3d::Identity();
   Eigen::Vector3d obb_center = Eigen::Vector3d::Zero(), obb_half = Eigen::Vector3d::Zero();
+  /// The own box's extent along each of its axes (centre projection -/+ half size), for the triangle bounds.
+  double obb_lo[3] = {0, 0, 0}, obb_hi[3] = {0, 0, 0};
   void set(const ConvexPart& part, const Eigen::Isometry3d& pose);
   PointSet points() const { return {x.data(), y.data(), z.data(), static_cast<int>(x.size())}; }
 };
@@ -48,6 +50,16 @@ struct DistanceStats {
 struct PartWarmStart {
   int triangle = -1;    ///< position in the tree's triangle order (-1: none yet)
   int part_vertex = 0;  ///< a vertex of the part in the last closest simplex
+  /// Unit directions (from the triangle toward the part) that GJK ended on for triangles of earlier
+  /// queries, direct-mapped by position in the triangle order. The gap between the triangle's and the
+  /// part's projections on any unit direction is a lower bound of their distance, so an entry only
+  /// saves work: a stale or overwritten one costs a failed test, never a different answer.
+  struct Axis {
+    int triangle = -1;
+    double x = 0, y = 0, z = 0;
+  };
+  static constexpr int kAxes = 32;
+  Axis axes[kAxes];
 };
 
 /// The closest pair found so far (world frame).
@@ -87,7 +99,8 @@ class TriangleBvh {
     double n[3];  // unit normal (0 if degenerate)
     int face;
   };
-  static double triangle_lower_bound(const Tri& t, const PosedPart& part);
+  static bool triangle_beyond(const Tri& t, const PosedPart& part, double bound);
+  double axis_slack(const PosedPart& part) const;
   void build(int begin, int end, std::vector<int>& order, const std::vector<Eigen::Vector3d>& centers,
             const std::vector<Tri>& tris, int leaf_size);
   std::vector<Node> nodes_;
