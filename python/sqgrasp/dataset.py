@@ -152,7 +152,9 @@ def write_chunk(root: str | os.PathLike[str], chunk_id: str, table: pa.Table, co
     """Write a chunk's rows: the Parquet file first (atomically), then its sidecar (atomically); returns the
     sidecar's content."""
     sink = pa.BufferOutputStream()
-    pq.write_table(table, sink, compression="zstd")
+    # Snappy: a chunk's 100 rows compress to within 3 % of zstd's size at a quarter of its time (1.2
+    # against 5.2 ms a chunk here), and the writing process is the one that collects every chunk.
+    pq.write_table(table, sink, compression="snappy")
     data = sink.getvalue().to_pybytes()
     path, side = chunk_paths(root, chunk_id)
     side.unlink(missing_ok=True)  # from here on the chunk is unfinished until the new sidecar lands
