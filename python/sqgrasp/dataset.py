@@ -381,7 +381,10 @@ def load_dataset(path: str | os.PathLike[str], *, as_pandas: bool = False, allow
                 unknown = [c for c in cols if c not in names]
                 if unknown:
                     raise ValueError(f"columns {unknown} are not in dataset {str(root)!r}: allowed {', '.join(names)}")
-            tables.append(pq.read_table(file, columns=cols).replace_schema_metadata(None))
+            # ParquetFile reads one file directly; read_table goes through pyarrow.dataset (and its pandas
+            # import), which took 4x as long on a 144-chunk dataset.
+            with pq.ParquetFile(file) as pf:
+                tables.append(pf.read(columns=cols).replace_schema_metadata(None))
     if tables:
         table = pa.concat_tables(tables)
     else:  # allow_partial and nothing finished yet
