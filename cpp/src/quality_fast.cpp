@@ -37,6 +37,7 @@ struct FastQualityWorkspace::Impl {
     int outside = -1;
     int farthest = -1;
     double farthest_h = 0.0;
+    double area = 0.0;  // the facet's 5-volume
   };
   std::vector<Facet> facets;
   // Epsilon: (d, facet), a min-heap; whole hull: (farthest outside height, facet), a max-heap. Both
@@ -132,6 +133,10 @@ class Polytope {
  public:
   Polytope(Impl& ws, const Wrenches& w, double scale, double tol)
       : ws_(ws), w_(w), n_(static_cast<int>(w.rows())), tol_(tol), rank_tol_(1e-10 * scale),
+        // Areas are carried from facet to facet by a ratio of two heights when both are at least this
+        // (measured: volumes within 2e-14 of the vertex-computed ones on the paper's grasps), else
+        // computed from the vertices.
+        carry_height_(1e-3 * scale),
         // A plane through its facet's vertices is what the lower bound needs; the cheap normal update
         // is kept when its vertex residuals are this small, else the facet gets a QR of its own.
         res_tol_(1e-12 * scale) {}
@@ -311,12 +316,26 @@ class Polytope {
         ++m;
       }
       if (!plane_by_qr(f)) return fail("flat initial facet");
+      f.area = facet_area(f);
       f.mark = 0;
       f.alive = true;
       push(f, full);
     }
     alive_ = 7;
     return true;
+  }
+
+  // The facet's 5-volume from its edges projected along the normal's largest axis c: the projection
+  // scales 5-volumes by |n_c| >= 1/sqrt(6), so a 5x5 determinant does.
+  double facet_area(const Facet& f) const {
+    Eigen::Index c;
+    f.n.cwiseAbs().maxCoeff(&c);
+    double e[5][6];
+    for (int k = 0; k < 5; ++k) {
+      for (int j = 0; j < 6; ++j) e[k][j] = w_(f.v[k + 1], j) - w_(f.v[0], j);
+      e[k][c] = e[k][5];  // a column swap leaves |det| as it is
+    }
+    return abs_det5(e) / (120.0 * std::abs(f.n[c]));
   }
 
   // QR plane through the facet's vertices, oriented away from the interior point.
@@ -353,7 +372,8 @@ class Polytope {
   // The facet over ridge (f, s) coned to p, with its plane. The new normal is orthogonal to the ridge,
   // so it lies in the plane of the two old normals sharing the ridge: a 2x2 problem instead of a QR
   // (which was 60 % of the time). Its vertex residuals decide whether that is accurate enough.
-  bool cone_facet(int f, int s, int ip, const Vec6& p, Facet& nf, int& apex) const {
+  // p_depth: p's distance below the outer facet's plane, or -1 when the plane needed its own QR.
+  bool cone_facet(int f, int s, int ip, const Vec6& p, Facet& nf, int& apex, double& p_depth) const {
     const auto& F = ws_.facets;
     const int g = F[f].nb[s];
     // The ridge is f's vertices but v[s], still increasing; p goes where it keeps them so.
@@ -385,6 +405,7 @@ class Polytope {
       for (int k = 0; k < 6 && ok; ++k) ok = k == apex || std::abs(nf.n.dot(pt(nf.v[k])) - nf.d) <= res_tol_;
       ok = ok && nf.n.dot(ws_.interior) < nf.d;
     }
+    p_depth = ok ? -beta : -1.0;
     return ok || plane_by_qr(nf);
   }
 
@@ -422,16 +443,24 @@ class Polytope {
         F.emplace_back();
         Facet& nf = F.back();
         int apex;
-        if (!cone_facet(f, s, ip, p, nf, apex)) return false;
+        double p_depth;
+        if (!cone_facet(f, s, ip, p, nf, apex, p_depth)) return false;
         int t = 0;
         while (t < 6 && F[g].nb[t] != f) ++t;
         if (t == 6) return fail("adjacency not symmetric");
-        if (nf.n.dot(pt(F[g].v[t])) - nf.d > tol_) {
+        const double q_depth = nf.d - nf.n.dot(pt(F[g].v[t]));  // g's far vertex q below the new plane
+        if (-q_depth > tol_) {
           F.pop_back();
           F[g].mark = vis;
           visible.push_back(g);
           continue;
         }
+        // The new facet and g share the ridge: both areas are the ridge's 4-volume times a height over
+        // it / 5, and those heights are p's depth below g and q's below the new facet, each divided by
+        // the sine of the angle between the two normals. So the ratio of the depths carries g's area
+        // over, where both are well above rounding.
+        nf.area = p_depth >= carry_height_ && q_depth >= carry_height_ ? F[g].area * (p_depth / q_depth)
+                                                                        : facet_area(nf);
         ws_.horizon.push_back({f, t, apex, static_cast<int>(F.size()) - 1});
       }
     }
@@ -542,18 +571,8 @@ class Polytope {
         nearest = f.d;
         r.normal = f.n;
       }
-      // The facet's 5-area from its edges projected along the normal's largest axis c: the
-      // projection scales 5-volumes by |n_c| >= 1/sqrt(6), so a 5x5 determinant replaces the cone's
-      // 6x6 one (cone = height * area / 6).
-      Eigen::Index c;
-      f.n.cwiseAbs().maxCoeff(&c);
-      double e[5][6];
-      for (int k = 0; k < 5; ++k) {
-        for (int j = 0; j < 6; ++j) e[k][j] = w_(f.v[k + 1], j) - w_(f.v[0], j);
-        e[k][c] = e[k][5];  // a column swap leaves |det| as it is
-      }
-      const double a = abs_det5(e) / (120.0 * std::abs(f.n[c]));
-      const double cone = a * (f.d - f.n.dot(ws_.interior)) / 6.0;
+      const double a = f.area;
+      const double cone = a * (f.d - f.n.dot(ws_.interior)) / 6.0;  // height * area / 6
       volume += cone;
       area += a;
       balance += a * f.n;
@@ -589,7 +608,7 @@ class Polytope {
   Impl& ws_;
   const Wrenches& w_;
   const int n_;
-  const double tol_, rank_tol_, res_tol_;
+  const double tol_, rank_tol_, carry_height_, res_tol_;
   int alive_ = 0;
   mutable const char* why_ = "";
 };
