@@ -369,6 +369,10 @@ class _InlineRunner:
         pass
 
 
+def _warm_up() -> None:
+    """A no-op task: unpickling it imports this module (numpy, pyarrow, the core) in a fresh worker."""
+
+
 class _PoolRunner:
     """Our own process pool (spawn-started); rebuilt if a worker dies."""
 
@@ -377,6 +381,10 @@ class _PoolRunner:
         self.window = 4 * workers
         self.description = f"local process pool ({workers} worker{'s' if workers != 1 else ''})"
         self.pool = self._new()
+        # The pool spawns one process per submit until it is full: starting them now lets their imports
+        # (~0.5 s) overlap the caller's set-up instead of delaying the first chunk.
+        for _ in range(workers):
+            self.pool.submit(_warm_up)
 
     def _new(self) -> cf.ProcessPoolExecutor:
         return cf.ProcessPoolExecutor(max_workers=self.workers, mp_context=multiprocessing.get_context("spawn"),
@@ -752,11 +760,20 @@ def generate(protocol: Any, out: str | os.PathLike[str], *, workers: int | None 
     retries = integer("retries", retries, low=0, high=100)
     config = tester_config(resolution=resolution, hand=hand, object_material=object_material,
                            contact_threshold=contact_threshold, tester_options=tester_options)
-    manifest = build_manifest(proto, config)
-    chunks = proto.chunks()
-    # The first tester is built here, so a bad set-up fails before any work is sent out.
-    _tester(chunks[0], config)
-    runner = _make_runner(workers, executor, scheduler, manifest["config_sha256"][:12])  # connects, starts nothing
+    # A local pool is started first, so its workers start up while the set-up below runs.
+    local = executor is None and scheduler is None
+    runner = _make_runner(workers, None, None, "") if local else None
+    try:
+        manifest = build_manifest(proto, config)
+        chunks = proto.chunks()
+        # The first tester is built here, so a bad set-up fails before any work is sent out.
+        _tester(chunks[0], config)
+        if runner is None:
+            runner = _make_runner(workers, executor, scheduler, manifest["config_sha256"][:12])  # connects only
+    except BaseException:
+        if runner is not None:
+            runner.close(cancel=True)
+        raise
     try:
         root = _check_folder(out)
         with _FolderLock(root):
