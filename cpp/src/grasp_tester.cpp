@@ -219,8 +219,16 @@ struct Workspace {
       pair_warm[k].assign(impl.bodies[a].parts.size() * impl.bodies[b].parts.size(), {0, 0});
     }
   }
+  // The palm and joints `poses` were computed for, so that only chains that moved are recomputed.
+  Eigen::Isometry3d posed_palm{};
+  Eigen::VectorXd posed_joints{};
   void update_poses() {
-    hand.body_poses(palm, state.joints, poses);
+    if (posed_joints.size() == 0)
+      hand.body_poses(palm, state.joints, poses);
+    else
+      hand.update_body_poses(palm, state.joints, posed_palm, posed_joints, poses);
+    posed_palm = palm;
+    posed_joints = state.joints;
     ++version;
   }
   const std::vector<detail::PosedPart>& posed_parts(int b) {

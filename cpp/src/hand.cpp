@@ -4,6 +4,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstring>
 #include <stdexcept>
 #include <string>
 
@@ -26,8 +27,10 @@ void check_dof_vector(const Eigen::VectorXd& v, int n, const char* name) {
 }
 }  // namespace
 
-Eigen::Isometry3d dh_transform(double theta, double d, double a, double alpha) {
-  const double ct = std::cos(theta), st = std::sin(theta), ca = std::cos(alpha), sa = std::sin(alpha);
+namespace {
+// dh_transform with cos and sin of alpha given (body_poses has them cached per joint).
+Eigen::Isometry3d dh_transform_cs(double theta, double d, double a, double ca, double sa) {
+  const double ct = std::cos(theta), st = std::sin(theta);
   Eigen::Isometry3d t = Eigen::Isometry3d::Identity();
   // Rz(theta) Tz(d) Tx(a) Rx(alpha) multiplied out.
   t.linear() << ct, -st * ca, st * sa,  //
@@ -35,6 +38,11 @@ Eigen::Isometry3d dh_transform(double theta, double d, double a, double alpha) {
       0.0, sa, ca;
   t.translation() << a * ct, a * st, d;
   return t;
+}
+}  // namespace
+
+Eigen::Isometry3d dh_transform(double theta, double d, double a, double alpha) {
+  return dh_transform_cs(theta, d, a, std::cos(alpha), std::sin(alpha));
 }
 
 int HandModel::body_index(const std::string& name) const {
@@ -170,6 +178,21 @@ void HandModel::clear_stops(HandState& state) const {
   std::fill(state.stopped.begin(), state.stopped.end(), 0);
 }
 
+void HandModel::chain_poses(const ChainModel& c, const Eigen::Isometry3d& palm_pose, const Eigen::VectorXd& joints,
+                            std::vector<Eigen::Isometry3d>& poses) const {
+  // Pose of link i = palm pose * chain base * DH_1 ... DH_i (§1.1).
+  const bool cached = alpha_cs_.size() == joints_.size();
+  Eigen::Isometry3d t = palm_pose * c.base;
+  for (size_t k = 0; k < c.joints.size(); ++k) {
+    const int j = c.joints[k];
+    const JointModel& jm = joints_[j];
+    const double ca = cached ? alpha_cs_[j].first : std::cos(jm.alpha);
+    const double sa = cached ? alpha_cs_[j].second : std::sin(jm.alpha);
+    t = t * dh_transform_cs(joints[j] + jm.theta_offset, jm.d, jm.a, ca, sa);
+    poses[c.bodies[k]] = t;
+  }
+}
+
 void HandModel::body_poses(const Eigen::Isometry3d& palm_pose, const Eigen::VectorXd& joints,
                            std::vector<Eigen::Isometry3d>& poses) const {
   if (joints.size() != num_joints())
@@ -177,14 +200,26 @@ void HandModel::body_poses(const Eigen::Isometry3d& palm_pose, const Eigen::Vect
                                 std::to_string(num_joints()) + " (one per joint)");
   poses.resize(bodies_.size());
   poses[0] = palm_pose;
-  // Pose of link i = palm pose * chain base * DH_1 ... DH_i (§1.1).
+  for (const ChainModel& c : chains_) chain_poses(c, palm_pose, joints, poses);
+}
+
+void HandModel::update_body_poses(const Eigen::Isometry3d& palm_pose, const Eigen::VectorXd& joints,
+                                  const Eigen::Isometry3d& previous_palm, const Eigen::VectorXd& previous_joints,
+                                  std::vector<Eigen::Isometry3d>& poses) const {
+  if (previous_joints.size() != num_joints() || poses.size() != bodies_.size() ||
+      std::memcmp(palm_pose.data(), previous_palm.data(), sizeof(double) * 16) != 0) {
+    body_poses(palm_pose, joints, poses);
+    return;
+  }
+  if (joints.size() != num_joints())
+    throw std::invalid_argument("joints has " + std::to_string(joints.size()) + " values: expected " +
+                                std::to_string(num_joints()) + " (one per joint)");
+  // Same palm: a chain whose joint values are all unchanged (bit for bit: -0.0 and 0.0 differ in a
+  // sine) would get the very same poses again.
   for (const ChainModel& c : chains_) {
-    Eigen::Isometry3d t = palm_pose * c.base;
-    for (size_t k = 0; k < c.joints.size(); ++k) {
-      const JointModel& jm = joints_[c.joints[k]];
-      t = t * dh_transform(joints[c.joints[k]] + jm.theta_offset, jm.d, jm.a, jm.alpha);
-      poses[c.bodies[k]] = t;
-    }
+    bool same = true;
+    for (int j : c.joints) same = same && std::memcmp(&joints[j], &previous_joints[j], sizeof(double)) == 0;
+    if (!same) chain_poses(c, palm_pose, joints, poses);
   }
 }
 

@@ -412,6 +412,8 @@ HandModel HandModel::from_json_text(const std::string& text, const std::string& 
 
     // DOF limits: the tightest of the DOF's own range and each joint's range / ratio (§1.2).
     h.dof_joints_.assign(h.dofs_.size(), {});
+    // Each joint's fixed twist, for body_poses (the model never changes after loading).
+    for (const JointModel& jm : h.joints_) h.alpha_cs_.emplace_back(std::cos(jm.alpha), std::sin(jm.alpha));
     for (size_t j = 0; j < h.joints_.size(); ++j) h.dof_joints_[h.joints_[j].dof].push_back(static_cast<int>(j));
     for (size_t d = 0; d < h.dofs_.size(); ++d) {
       const std::string p = at("dofs", d);

@@ -141,8 +141,16 @@ class HandModel {
   /// \brief World pose of every body (palm first) for a palm pose and joint values.
   void body_poses(const Eigen::Isometry3d& palm_pose, const Eigen::VectorXd& joints,
                   std::vector<Eigen::Isometry3d>& poses) const;
+  /// \brief The same for a `poses` that already holds body_poses(previous_palm, previous_joints):
+  /// only the chains whose joint values changed (all of them when the palm moved) are recomputed,
+  /// so the result is bit for bit what body_poses gives.
+  void update_body_poses(const Eigen::Isometry3d& palm_pose, const Eigen::VectorXd& joints,
+                         const Eigen::Isometry3d& previous_palm, const Eigen::VectorXd& previous_joints,
+                         std::vector<Eigen::Isometry3d>& poses) const;
 
  private:
+  void chain_poses(const ChainModel& chain, const Eigen::Isometry3d& palm_pose, const Eigen::VectorXd& joints,
+                   std::vector<Eigen::Isometry3d>& poses) const;
   std::string name_;
   std::vector<DofModel> dofs_;
   std::vector<JointModel> joints_;
@@ -154,6 +162,7 @@ class HandModel {
   std::vector<std::vector<int>> dof_joints_;  // per DOF, the joints it drives
   std::vector<std::pair<int, int>> self_pairs_;
   std::vector<char> collide_matrix_;  // num_bodies^2
+  std::vector<std::pair<double, double>> alpha_cs_;  // per joint: cos and sin of its fixed alpha
 };
 
 /// \brief Standard DH transform Rz(theta) Tz(d) Tx(a) Rx(alpha).
