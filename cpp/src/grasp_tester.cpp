@@ -432,6 +432,9 @@ GraspResult GraspTester::run(const Eigen::Isometry3d& start, double spread) cons
     std::vector<CachedGap> pair_gaps(impl_->self_pairs.size());
     std::vector<double> bound(nb);
     std::vector<char> sliding(nb, 0);
+    // Reused every iteration (assignment keeps their storage): no allocation per step.
+    Eigen::VectorXd next;
+    HandState before;
     double s = 0.0;
     int iter = 0;
     for (;;) {
@@ -508,9 +511,9 @@ GraspResult GraspTester::run(const Eigen::Isometry3d& start, double spread) cons
       }
       if (event) continue;  // the moving set changed: recompute bounds before stepping
       const bool any_sliding = std::find(sliding.begin(), sliding.end(), 1) != sliding.end();
-      const HandState before = any_sliding ? ws.state : HandState{};
+      if (any_sliding) before = ws.state;
       for (int halvings = 0;; ++halvings) {
-        Eigen::VectorXd next = ws.state.dofs;
+        next = ws.state.dofs;
         for (int d = 0; d < nd; ++d)
           if (!done[d]) next[d] = std::min(dof_models[d].max, next[d] + dof_models[d].close_velocity * step);
         hand.advance(ws.state, next);
