@@ -219,8 +219,16 @@ struct Workspace {
       pair_warm[k].assign(impl.bodies[a].parts.size() * impl.bodies[b].parts.size(), {0, 0});
     }
   }
+  // The palm and joints `poses` were computed for, so that only chains that moved are recomputed.
+  Eigen::Isometry3d posed_palm{};
+  Eigen::VectorXd posed_joints{};
   void update_poses() {
-    hand.body_poses(palm, state.joints, poses);
+    if (posed_joints.size() == 0)
+      hand.body_poses(palm, state.joints, poses);
+    else
+      hand.update_body_poses(palm, state.joints, posed_palm, posed_joints, poses);
+    posed_palm = palm;
+    posed_joints = state.joints;
     ++version;
   }
   const std::vector<detail::PosedPart>& posed_parts(int b) {
@@ -424,6 +432,9 @@ GraspResult GraspTester::run(const Eigen::Isometry3d& start, double spread) cons
     std::vector<CachedGap> pair_gaps(impl_->self_pairs.size());
     std::vector<double> bound(nb);
     std::vector<char> sliding(nb, 0);
+    // Reused every iteration (assignment keeps their storage): no allocation per step.
+    Eigen::VectorXd next;
+    HandState before;
     double s = 0.0;
     int iter = 0;
     for (;;) {
@@ -500,9 +511,9 @@ GraspResult GraspTester::run(const Eigen::Isometry3d& start, double spread) cons
       }
       if (event) continue;  // the moving set changed: recompute bounds before stepping
       const bool any_sliding = std::find(sliding.begin(), sliding.end(), 1) != sliding.end();
-      const HandState before = any_sliding ? ws.state : HandState{};
+      if (any_sliding) before = ws.state;
       for (int halvings = 0;; ++halvings) {
-        Eigen::VectorXd next = ws.state.dofs;
+        next = ws.state.dofs;
         for (int d = 0; d < nd; ++d)
           if (!done[d]) next[d] = std::min(dof_models[d].max, next[d] + dof_models[d].close_velocity * step);
         hand.advance(ws.state, next);
