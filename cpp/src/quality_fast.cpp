@@ -37,7 +37,7 @@ struct FastQualityWorkspace::Impl {
     int outside = -1;
     int farthest = -1;
     double farthest_h = 0.0;
-    double area = 0.0;  // the facet's 5-volume
+    double area = 0.0;  // the facet's 5-volume (whole hull only)
   };
   std::vector<Facet> facets;
   // Epsilon: (d, facet), a min-heap; whole hull: (farthest outside height, facet), a max-heap. Both
@@ -191,6 +191,7 @@ class Polytope {
       if (!fc.alive) continue;
       fc.outside = fc.farthest = -1;
       fc.farthest_h = 0.0;
+      fc.area = facet_area(fc);  // the epsilon search leaves areas out
       ws_.candidates.push_back(f);
     }
     alive_ = static_cast<int>(ws_.candidates.size());
@@ -316,7 +317,7 @@ class Polytope {
         ++m;
       }
       if (!plane_by_qr(f)) return fail("flat initial facet");
-      f.area = facet_area(f);
+      if (full) f.area = facet_area(f);
       f.mark = 0;
       f.alive = true;
       push(f, full);
@@ -459,8 +460,10 @@ class Polytope {
         // it / 5, and those heights are p's depth below g and q's below the new facet, each divided by
         // the sine of the angle between the two normals. So the ratio of the depths carries g's area
         // over, where both are well above rounding.
-        nf.area = p_depth >= carry_height_ && q_depth >= carry_height_ ? F[g].area * (p_depth / q_depth)
-                                                                        : facet_area(nf);
+        if (full) {
+          nf.area = p_depth >= carry_height_ && q_depth >= carry_height_ ? F[g].area * (p_depth / q_depth)
+                                                                          : facet_area(nf);
+        }
         ws_.horizon.push_back({f, t, apex, static_cast<int>(F.size()) - 1});
       }
     }
