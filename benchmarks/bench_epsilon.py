@@ -104,7 +104,7 @@ def main(argv: list[str] | None = None) -> int:
         "machine": {"node": platform.node(), "processor": platform.processor(), "python": platform.python_version()},
         "repeats": args.repeats, "seed": args.seed, "rows": rows,
         "notes": "fast and hull timed in C++ (std::chrono per evaluation); qhull = scipy ConvexHull default "
-                 "options incl. Python call overhead; fast+vol = fast epsilon plus the double beneath-beyond hull",
+                 "options incl. Python call overhead; fast+vol = fast epsilon, its polytope grown on into the whole hull (quickhull)",
     }
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(json.dumps(result, indent=2) + "\n")

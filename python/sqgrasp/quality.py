@@ -7,7 +7,7 @@ max radius R). Epsilon is the distance from the origin to the nearest facet of t
 origin is not strictly inside (the paper's convention; GraspIt! reports -1 there).
 
 Two methods give the same numbers to 1e-9: "fast" (an expanding-polytope search, ~10-100 us; with the
-volume, a double-precision beneath-beyond hull) and "hull" (CGAL's exact-predicate 6-D triangulation,
+volume, that polytope grown on into the whole hull by quickhull in double precision) and "hull" (CGAL's exact-predicate 6-D triangulation,
 the reference, 1-30 ms). Normals point into the object (the direction the finger pushes); any finite,
 non-zero normal is normalised, so only its direction matters.
 """

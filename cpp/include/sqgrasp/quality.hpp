@@ -9,11 +9,12 @@
 ///   verified to support the set (floating-point planes of sliver facets are garbage otherwise:
 ///   dependencies.md "The 6-D hull"). The reference; slow (1-30 ms).
 /// - Fast: an expanding-polytope search (EPA) that only builds the facets near the origin
-///   (~10-100 us), or a double-precision beneath-beyond hull when the volume is wanted. Any
-///   numerical anomaly reruns it with a looser tolerance and then falls back to Hull: never a
-///   wrong number.
+///   (~10-100 us); when the volume is wanted, that polytope grown on into the whole hull by
+///   quickhull in double precision. Any numerical anomaly reruns it with a looser tolerance and
+///   then falls back to Hull: never a wrong number.
 ///
-/// Every function is thread-safe and keeps no global state.
+/// Every function is thread-safe and keeps no global state (the workspace-less fast_quality reuses
+/// a per-thread scratch workspace).
 #pragma once
 
 #include "sqgrasp/contact.hpp"
@@ -26,7 +27,7 @@
 namespace sqgrasp {
 
 enum class QualityMethod : int {
-  Fast = 0,  ///< expanding polytope (epsilon) / double beneath-beyond hull (volume), Hull as fallback
+  Fast = 0,  ///< expanding polytope (epsilon), grown on by quickhull (volume), Hull as fallback
   Hull = 1,  ///< CGAL 6-D triangulation with exact predicates and verified facet planes
 };
 
