@@ -45,8 +45,7 @@ struct FastQualityWorkspace::Impl {
   std::vector<std::pair<double, int>> heap;
   std::vector<int> visible;
   struct Ridge {
-    int visible;  // the visible facet on the horizon
-    int slot;     // the slot of the outer facet that points at it
+    int slot;     // the slot of the outer facet that points at the visible facet
     int apex;     // the new point's slot in the new facet (its neighbour there is the outer facet)
     int facet;    // the new facet over this ridge (built in place at the end of the facet list)
   };
@@ -464,7 +463,7 @@ class Polytope {
           nf.area = p_depth >= carry_height_ && q_depth >= carry_height_ ? F[g].area * (p_depth / q_depth)
                                                                           : facet_area(nf);
         }
-        ws_.horizon.push_back({f, t, apex, static_cast<int>(F.size()) - 1});
+        ws_.horizon.push_back({t, apex, static_cast<int>(F.size()) - 1});
       }
     }
 

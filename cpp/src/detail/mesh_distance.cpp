@@ -89,6 +89,32 @@ inline double box_lower_bound(const double* c, const double* h, const PosedPart&
   return std::sqrt(std::max(g2, o2));
 }
 
+// A separating direction u of a known pair (from the part toward the mesh) and the part's support
+// value hp along it: a mesh point x with u.x - hp >= d is at least d from the part.
+struct Slab {
+  Eigen::Vector3d u = Eigen::Vector3d::Zero(), au = Eigen::Vector3d::Zero();
+  double hp = 0.0;
+  int ui = 0;  // the part's support vertex along u (GJK's starting vertex)
+  bool valid = false;
+  void set(const Eigen::Vector3d& unit, const PointSet& ps) {
+    u = unit;
+    au = u.cwiseAbs();
+    ui = ps.support(u);
+    hp = u.dot(ps.point(ui));
+    valid = true;
+  }
+  // A lower bound of the distance from the part to a box (centre c, half sizes h), computed only as
+  // far as needed to reach `enough` (which prunes it).
+  double box_bound(const double* c, const double* h, const PosedPart& part, double enough) const {
+    double s = -std::numeric_limits<double>::infinity();
+    if (valid) {
+      s = u.x() * c[0] + u.y() * c[1] + u.z() * c[2] - (au.x() * h[0] + au.y() * h[1] + au.z() * h[2]) - hp;
+      if (s >= enough) return s;
+    }
+    return std::max(s, box_lower_bound(c, h, part, enough));
+  }
+};
+
 }  // namespace
 
 // The triangle's lowest vertex along u (its index in `tv`): the slab bound of the separating direction.
@@ -262,21 +288,14 @@ bool TriangleBvh::nearest(const PosedPart& part, PartWarmStart& warm, MeshHit& h
     return PointSet{t.x, t.y, t.z, 3};
   };
 
-  // The separating direction of the best pair seen for this part (from the part to the mesh), and
-  // the part's support value along it: every point of the mesh beyond u.x = hp + best is too far.
-  Eigen::Vector3d u = Eigen::Vector3d::Zero(), au = Eigen::Vector3d::Zero();
-  double hp = 0.0;
-  int ui = warm.part_vertex < ps.n ? warm.part_vertex : 0;
-  bool slab = false;
+  // The separating direction of the best pair seen for this part: every point of the mesh beyond
+  // u.x = hp + best is too far.
+  Slab slab;
+  slab.ui = warm.part_vertex < ps.n ? warm.part_vertex : 0;
   auto set_slab = [&](const GjkResult& r) {
     const Eigen::Vector3d d = r.pb - r.pa;
     const double dn = d.norm();
-    if (r.overlap || !(dn > 0.0)) return;
-    u = d / dn;
-    au = u.cwiseAbs();
-    ui = ps.support(u);
-    hp = u.dot(ps.point(ui));
-    slab = true;
+    if (!r.overlap && dn > 0.0) slab.set(d / dn, ps);
   };
   auto record = [&](const GjkResult& r, int i) {
     hit.distance = r.distance;
@@ -326,7 +345,7 @@ bool TriangleBvh::nearest(const PosedPart& part, PartWarmStart& warm, MeshHit& h
   int checked = -1;
   if (warm.triangle >= 0 && warm.triangle < n) {
     checked = warm.triangle;
-    const GjkResult r = gjk_distance(ps, tri_points(checked), ui, 0);
+    const GjkResult r = gjk_distance(ps, tri_points(checked), slab.ui, 0);
     count_gjk(r);
     remember_axis(checked, r);
     if (r.distance < hit.distance) {
@@ -336,16 +355,7 @@ bool TriangleBvh::nearest(const PosedPart& part, PartWarmStart& warm, MeshHit& h
     set_slab(r);
   }
 
-  // A lower bound of the node, computed only as far as needed to reach `enough` (which prunes it).
-  auto node_lb = [&](const Node& nd, double enough) {
-    double s = -std::numeric_limits<double>::infinity();
-    if (slab) {
-      s = u.x() * nd.c[0] + u.y() * nd.c[1] + u.z() * nd.c[2] -
-          (au.x() * nd.h[0] + au.y() * nd.h[1] + au.z() * nd.h[2]) - hp;
-      if (s >= enough) return s;
-    }
-    return std::max(s, box_lower_bound(nd.c, nd.h, part, enough));
-  };
+  auto node_lb = [&](const Node& nd, double enough) { return slab.box_bound(nd.c, nd.h, part, enough); };
 
   struct Item {
     int node;
@@ -364,14 +374,14 @@ bool TriangleBvh::nearest(const PosedPart& part, PartWarmStart& warm, MeshHit& h
         if (i == checked) continue;
         const Tri& t = tris_[i];
         int tv = 0;
-        if (slab) {
-          const double m = lowest_along(u, t.x, t.y, t.z, tv);
-          if (m - hp >= hit.distance) continue;
+        if (slab.valid) {
+          const double m = lowest_along(slab.u, t.x, t.y, t.z, tv);
+          if (m - slab.hp >= hit.distance) continue;
         }
         if (triangle_beyond(t, part, hit.distance)) continue;
         if (known_farther(i)) continue;
         if (stats) ++stats->triangles;
-        const GjkResult r = gjk_distance(ps, tri_points(i), ui, tv, hit.distance);
+        const GjkResult r = gjk_distance(ps, tri_points(i), slab.ui, tv, hit.distance);
         count_gjk(r);
         remember_axis(i, r);
         if (r.cut || !(r.distance < hit.distance)) continue;
@@ -398,27 +408,10 @@ bool TriangleBvh::nearest(const PosedPart& part, PartWarmStart& warm, MeshHit& h
 void TriangleBvh::within(const PosedPart& part, double reach, std::vector<int>& faces, const MeshHit* hint) const {
   if (tris_.empty() || part.x.empty()) return;
   const PointSet ps = part.points();
-  Eigen::Vector3d u = Eigen::Vector3d::Zero(), au = Eigen::Vector3d::Zero();
-  double hp = 0.0;
-  int ui = 0;
-  bool slab = false;
-  if (hint && !hint->overlap && hint->distance > 0.0 && std::isfinite(hint->distance)) {
-    u = (hint->on_mesh - hint->on_part) / hint->distance;
-    au = u.cwiseAbs();
-    ui = ps.support(u);
-    hp = u.dot(ps.point(ui));
-    slab = true;
-  }
-  // A lower bound of the node, computed only as far as needed to reach `enough` (which prunes it).
-  auto node_lb = [&](const Node& nd, double enough) {
-    double s = -std::numeric_limits<double>::infinity();
-    if (slab) {
-      s = u.x() * nd.c[0] + u.y() * nd.c[1] + u.z() * nd.c[2] -
-          (au.x() * nd.h[0] + au.y() * nd.h[1] + au.z() * nd.h[2]) - hp;
-      if (s >= enough) return s;
-    }
-    return std::max(s, box_lower_bound(nd.c, nd.h, part, enough));
-  };
+  Slab slab;
+  if (hint && !hint->overlap && hint->distance > 0.0 && std::isfinite(hint->distance))
+    slab.set((hint->on_mesh - hint->on_part) / hint->distance, ps);
+  auto node_lb = [&](const Node& nd, double enough) { return slab.box_bound(nd.c, nd.h, part, enough); };
   const double slack = axis_slack(part);
   RecentAxes recent;
   int stack[256];
@@ -430,14 +423,14 @@ void TriangleBvh::within(const PosedPart& part, double reach, std::vector<int>& 
       for (int i = nd.first; i < nd.first + nd.count; ++i) {
         const Tri& t = tris_[i];
         int tv = 0;
-        if (slab) {
-          const double m = lowest_along(u, t.x, t.y, t.z, tv);
-          if (m - hp >= reach) continue;
+        if (slab.valid) {
+          const double m = lowest_along(slab.u, t.x, t.y, t.z, tv);
+          if (m - slab.hp >= reach) continue;
         }
         // As in nearest(): a triangle the direction of a recent GJK run proves beyond reach (with
         // slack far above rounding) would end cut or at >= reach, so it is skipped unasked.
         if (recent.beyond(t.x, t.y, t.z, reach + slack)) continue;
-        const GjkResult r = gjk_distance(ps, PointSet{t.x, t.y, t.z, 3}, ui, tv, reach);
+        const GjkResult r = gjk_distance(ps, PointSet{t.x, t.y, t.z, 3}, slab.ui, tv, reach);
         if (!r.cut && r.distance < reach) faces.push_back(t.face);
         Eigen::Vector3d a;
         recent.add(r, ps, a);
