@@ -194,6 +194,12 @@ struct Workspace {
   int version = 0;
   std::vector<int> posed_version{};
   std::vector<Eigen::Isometry3d> posed_pose{};  // the pose each body's parts were last posed at
+  std::vector<int> pose_generation{};           // per body: counts the reposings of its parts
+  // Per body: the last object query's answer and the pose generation it was asked at. A body asked
+  // again without having moved (a stopped finger in the contacts stage, the first close step after
+  // the approach) gets that answer: the same minimum over the same triangles.
+  std::vector<detail::MeshHit> object_hit{};
+  std::vector<int> object_hit_generation{};
   std::vector<std::vector<detail::PosedPart>> posed{};
   std::vector<std::vector<detail::PartWarmStart>> warm{};
   std::vector<std::vector<int>> part_order{};      // per body: parts, the last closest first
@@ -203,6 +209,9 @@ struct Workspace {
     const size_t nb = impl.bodies.size();
     posed_version.assign(nb, -1);
     posed_pose.resize(nb);
+    pose_generation.assign(nb, 0);
+    object_hit.resize(nb);
+    object_hit_generation.assign(nb, -1);
     posed.resize(nb);
     warm.resize(nb);
     part_order.resize(nb);
@@ -239,6 +248,7 @@ struct Workspace {
         const auto& parts = impl.bodies[b].parts;
         for (size_t p = 0; p < parts.size(); ++p) posed[b][p].set(parts[p], poses[b]);
         posed_pose[b] = poses[b];
+        ++pose_generation[b];
       }
       posed_version[b] = version;
     }
@@ -247,6 +257,7 @@ struct Workspace {
   // Body b against the object: the smallest distance over its parts, 0 when one overlaps.
   detail::MeshHit fast_object_hit(int b) {
     const auto& pp = posed_parts(b);
+    if (object_hit_generation[b] == pose_generation[b]) return object_hit[b];
     const auto& tree = object.collision().distance_tree;
     detail::MeshHit hit;
     auto& order = part_order[b];
@@ -257,6 +268,8 @@ struct Workspace {
       if (hit.overlap) break;
     }
     if (closest > 0) std::rotate(order.begin(), order.begin() + closest, order.begin() + closest + 1);
+    object_hit[b] = hit;
+    object_hit_generation[b] = pose_generation[b];
     return hit;
   }
   double object_gap(int b) {
