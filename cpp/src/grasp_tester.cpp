@@ -203,7 +203,12 @@ struct Workspace {
   std::vector<std::vector<detail::PosedPart>> posed{};
   std::vector<std::vector<detail::PartWarmStart>> warm{};
   std::vector<std::vector<int>> part_order{};      // per body: parts, the last closest first
-  std::vector<std::vector<std::pair<int, int>>> pair_warm{};  // per self pair and part pair: vertex pair
+  // Per self pair and part pair: where the last GJK between the two parts ended.
+  struct PairWarm {
+    int ia = 0, ib = 0;
+    detail::GjkSimplex simplex;
+  };
+  std::vector<std::vector<PairWarm>> pair_warm{};
 
   void init_fast() {
     const size_t nb = impl.bodies.size();
@@ -225,7 +230,7 @@ struct Workspace {
     pair_warm.resize(impl.self_pairs.size());
     for (size_t k = 0; k < impl.self_pairs.size(); ++k) {
       const auto [a, b] = impl.self_pairs[k];
-      pair_warm[k].assign(impl.bodies[a].parts.size() * impl.bodies[b].parts.size(), {0, 0});
+      pair_warm[k].assign(impl.bodies[a].parts.size() * impl.bodies[b].parts.size(), PairWarm{});
     }
   }
   // The palm and joints `poses` were computed for, so that only chains that moved are recomputed.
@@ -326,9 +331,9 @@ struct Workspace {
       for (size_t j = 0; j < pb.size(); ++j) {
         if ((pa[i].center - pb[j].center).norm() - pa[i].radius - pb[j].radius >= best) continue;
         auto& w = pair_warm[k][i * pb.size() + j];
-        const detail::GjkResult r = detail::gjk_distance(pa[i].points(), pb[j].points(), w.first, w.second, best);
+        const detail::GjkResult r = detail::gjk_distance(pa[i].points(), pb[j].points(), w.simplex, w.ia, w.ib, best);
         if (r.cut) continue;
-        w = {r.ia, r.ib};
+        w = {r.ia, r.ib, r.simplex};
         if (r.overlap) return 0.0;
         best = std::min(best, r.distance);
       }

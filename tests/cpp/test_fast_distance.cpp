@@ -364,6 +364,67 @@ TEST(Gjk, BarrettPartsAgainstFclAndBruteForce) {
   std::printf("convex-convex: %d compared with FCL, %d with brute force, max error %.3g\n", compared, brute, max_err);
 }
 
+TEST(Gjk, WarmSimplexStartGivesTheColdDistance) {
+  // A run started from the simplex an earlier run ended on (at another pose: small and large moves, a
+  // part against a triangle as the distance queries do, and part against part) ends at the same
+  // distance as a cold start, and a cut happens only when the distance reaches the cutoff.
+  const HandModel& h = barrett();
+  std::vector<ConvexPart> cps;
+  for (const auto& [name, b] : distinct_bodies())
+    for (const TriangleMesh& p : h.bodies()[b].parts) cps.emplace_back(p);
+  std::vector<double> tx{0.0, 12.0, 3.0}, ty{0.0, 1.0, 9.0}, tz{0.0, 0.5, -0.5};
+  std::mt19937_64 rng(21);
+  std::uniform_real_distribution<double> U(0.0, 1.0);
+  std::normal_distribution<double> N(0, 1);
+  int warm_starts = 0, cuts = 0;
+  long warm_iterations = 0, cold_iterations = 0;
+  for (int trial = 0; trial < 20000; ++trial) {
+    const ConvexPart& cp = cps[trial % cps.size()];
+    const bool triangle = trial % 2 == 0;
+    const ConvexPart& other = cps[(trial / 2 + 3) % cps.size()];
+    Eigen::Isometry3d T = random_rotation(rng);
+    Eigen::Vector3d dir(N(rng), N(rng), N(rng));
+    dir.normalize();
+    const double far = cp.radius + (triangle ? 12.0 : other.radius) + 0.5 + 20.0 * U(rng);
+    T.translation() = dir * far - T.linear() * cp.center;
+    PosedPart A, B;
+    A.set(cp, T);
+    B.set(other, Eigen::Isometry3d::Identity());
+    const detail::PointSet tri{tx.data(), ty.data(), tz.data(), 3};
+    const detail::PointSet Bs = triangle ? tri : B.points();
+    const auto first = detail::gjk_distance(A.points(), Bs);
+    if (first.overlap) continue;
+    // Move A: a small step (what the sweeps do between queries) or a large one.
+    const double step = trial % 5 == 0 ? 5.0 : 0.05 * U(rng);
+    Eigen::Isometry3d M = Eigen::Isometry3d::Identity();
+    M.rotate(Eigen::AngleAxisd(step * 0.05 * N(rng), Eigen::Vector3d(N(rng), N(rng), N(rng)).normalized()));
+    M.translation() = step * Eigen::Vector3d(N(rng), N(rng), N(rng));
+    A.set(cp, M * T);
+    const double cutoff = trial % 3 == 0 ? std::max(0.0, first.distance + (U(rng) - 0.5)) : std::numeric_limits<double>::infinity();
+    const auto cold = detail::gjk_distance(A.points(), Bs, 0, 0, std::numeric_limits<double>::infinity());
+    const auto warm = detail::gjk_distance(A.points(), Bs, first.simplex, first.ia, first.ib, cutoff);
+    ++warm_starts;
+    warm_iterations += warm.iterations;
+    cold_iterations += cold.iterations;
+    if (cold.overlap) {
+      EXPECT_TRUE(warm.overlap || warm.distance <= 1e-9) << trial;
+      continue;
+    }
+    if (warm.cut) {
+      ++cuts;
+      EXPECT_GE(cold.distance, cutoff - 1e-9) << trial;
+      EXPECT_LE(warm.distance, cold.distance + 1e-9) << trial;  // the cut's value is a lower bound
+      continue;
+    }
+    EXPECT_NEAR(warm.distance, cold.distance, 1e-12 * std::max(1.0, cold.distance)) << trial;
+    EXPECT_NEAR((warm.pa - warm.pb).norm(), warm.distance, 1e-9) << trial;
+  }
+  EXPECT_GT(warm_starts, 15000);
+  EXPECT_GT(cuts, 500);
+  std::printf("warm simplex starts: %d (%d cut), iterations %.2f warm against %.2f cold\n", warm_starts, cuts,
+              double(warm_iterations) / warm_starts, double(cold_iterations) / warm_starts);
+}
+
 TEST(MeshDistance, EveryBarrettPartAgainstFcl) {
   const HandModel& h = barrett();
   unsigned seed = 100;

@@ -139,6 +139,16 @@ Sub s3d(const V3* w) {
   return best;
 }
 
+// The simplex a run stopped on, to start a later run between the same sets there.
+inline void keep_simplex(GjkResult& r, int n, const int* ia, const int* ib) {
+  if (n > 3) return;
+  r.simplex.n = n;
+  for (int k = 0; k < n; ++k) {
+    r.simplex.a[k] = ia[k];
+    r.simplex.b[k] = ib[k];
+  }
+}
+
 constexpr int kMaxIterations = 128;
 constexpr double kRelative = 1e-13;  // stop when |v|^2 - v.w <= kRelative |v|^2: relative error <= 1e-13
 constexpr double kTouch = 1e-13;     // |v| below kTouch times the largest |w|: touching (distance 0)
@@ -146,6 +156,11 @@ constexpr double kTouch = 1e-13;     // |v| below kTouch times the largest |w|: 
 }  // namespace
 
 GjkResult gjk_distance(const PointSet& a, const PointSet& b, int ia0, int ib0, double cutoff) {
+  return gjk_distance(a, b, GjkSimplex{}, ia0, ib0, cutoff);
+}
+
+GjkResult gjk_distance(const PointSet& a, const PointSet& b, const GjkSimplex& start, int ia0, int ib0,
+                       double cutoff) {
   V3 w[4];
   int ia[4], ib[4];
   double lam[4];
@@ -157,6 +172,34 @@ GjkResult gjk_distance(const PointSet& a, const PointSet& b, int ia0, int ib0, d
   V3 v = w[0];
   double vv = v.squaredNorm();
   double wmax2 = vv;
+  if (start.n >= 2) {
+    // The closest point of the old simplex at the new positions (all its faces and edges: none of its
+    // points is newer than the others), then the usual iterations from there.
+    n = start.n;
+    for (int k = 0; k < n; ++k) {
+      ia[k] = start.a[k];
+      ib[k] = start.b[k];
+      w[k] = a.point(ia[k]) - b.point(ib[k]);
+      wmax2 = std::max(wmax2, w[k].squaredNorm());
+    }
+    const Sub s = n == 2 ? s1d(w, 0, 1) : s2d(w, 0, 1, 2, false);
+    for (int k = 0; k < s.n; ++k) {
+      const int j = s.idx[k];
+      w[k] = w[j];
+      ia[k] = ia[j];
+      ib[k] = ib[j];
+      lam[k] = s.lam[k];
+    }
+    n = s.n;
+    v = s.v;
+    vv = s.vv;
+  } else if (start.n == 1) {
+    ia[0] = start.a[0];
+    ib[0] = start.b[0];
+    w[0] = a.point(ia[0]) - b.point(ib[0]);
+    v = w[0];
+    vv = wmax2 = v.squaredNorm();
+  }
   const double cut2 = cutoff * cutoff;
   GjkResult r;
   for (int it = 0; it < kMaxIterations; ++it) {
@@ -172,6 +215,7 @@ GjkResult gjk_distance(const PointSet& a, const PointSet& b, int ia0, int ib0, d
       r.cut = true;
       r.distance = vw / std::sqrt(vv);
       r.v = v;
+      keep_simplex(r, n, ia, ib);
       return r;
     }
     if (vv - vw <= kRelative * vv) break;
@@ -220,6 +264,7 @@ GjkResult gjk_distance(const PointSet& a, const PointSet& b, int ia0, int ib0, d
   r.ib = ib[n - 1];
   r.distance = r.overlap ? 0.0 : std::sqrt(vv);
   r.v = v;
+  if (!r.overlap) keep_simplex(r, n, ia, ib);
   return r;
 }
 

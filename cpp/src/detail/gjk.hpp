@@ -110,6 +110,13 @@ struct PointSet {
 #endif
 };
 
+/// Vertex pairs (index in A, index in B) of a GJK simplex: where the last run ended, to start the next
+/// one between the same two sets there (at new poses). n == 0: no simplex (start from a vertex pair).
+struct GjkSimplex {
+  int n = 0;
+  int a[3] = {0, 0, 0}, b[3] = {0, 0, 0};
+};
+
 struct GjkResult {
   double distance = 0.0;  ///< >= 0; 0 when the polytopes touch or overlap
   Eigen::Vector3d pa = Eigen::Vector3d::Zero(), pb = Eigen::Vector3d::Zero();  ///< closest points on A and B
@@ -119,12 +126,20 @@ struct GjkResult {
   int iterations = 0;
   /// The last search direction (from B toward A; on a cut the separating one), zero when none.
   Eigen::Vector3d v = Eigen::Vector3d::Zero();
+  /// The simplex the run ended on (the closest features); empty after an overlap or a cut.
+  GjkSimplex simplex;
 };
 
 /// Distance between conv(A) and conv(B), starting from the vertex pair (ia0, ib0). When `cutoff` is
 /// finite and the search proves the distance is at least `cutoff`, it stops early with `cut` set
 /// (distance then holds a lower bound >= cutoff, the points are not meaningful).
 GjkResult gjk_distance(const PointSet& a, const PointSet& b, int ia0 = 0, int ib0 = 0,
+                       double cutoff = std::numeric_limits<double>::infinity());
+
+/// The same search started from a simplex of an earlier run (`start`, indices valid for a and b): when
+/// the sets moved a little, that run's closest features usually still are, and the search ends in
+/// one or two iterations instead of four to six. Falls back to the pair (ia0, ib0) when `start` is empty.
+GjkResult gjk_distance(const PointSet& a, const PointSet& b, const GjkSimplex& start, int ia0, int ib0,
                        double cutoff = std::numeric_limits<double>::infinity());
 
 }  // namespace sqgrasp::detail

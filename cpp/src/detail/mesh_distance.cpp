@@ -305,6 +305,7 @@ bool TriangleBvh::nearest(const PosedPart& part, PartWarmStart& warm, MeshHit& h
     hit.overlap = r.overlap;
     warm.triangle = i;
     warm.part_vertex = r.ia;
+    warm.simplex = r.simplex;
     improved = true;
   };
   auto count_gjk = [&](const GjkResult& r) {
@@ -331,6 +332,7 @@ bool TriangleBvh::nearest(const PosedPart& part, PartWarmStart& warm, MeshHit& h
     e.x = a.x();
     e.y = a.y();
     e.z = a.z();
+    e.simplex = r.simplex;
   };
   auto known_farther = [&](int i) {
     const Tri& t = tris_[i];
@@ -345,7 +347,7 @@ bool TriangleBvh::nearest(const PosedPart& part, PartWarmStart& warm, MeshHit& h
   int checked = -1;
   if (warm.triangle >= 0 && warm.triangle < n) {
     checked = warm.triangle;
-    const GjkResult r = gjk_distance(ps, tri_points(checked), slab.ui, 0);
+    const GjkResult r = gjk_distance(ps, tri_points(checked), warm.simplex, slab.ui, 0);
     count_gjk(r);
     remember_axis(checked, r);
     if (r.distance < hit.distance) {
@@ -381,7 +383,8 @@ bool TriangleBvh::nearest(const PosedPart& part, PartWarmStart& warm, MeshHit& h
         if (triangle_beyond(t, part, hit.distance)) continue;
         if (known_farther(i)) continue;
         if (stats) ++stats->triangles;
-        const GjkResult r = gjk_distance(ps, tri_points(i), slab.ui, tv, hit.distance);
+        const auto& e = warm.axes[i % PartWarmStart::kAxes];
+        const GjkResult r = gjk_distance(ps, tri_points(i), e.triangle == i ? e.simplex : GjkSimplex{}, slab.ui, tv, hit.distance);
         count_gjk(r);
         remember_axis(i, r);
         if (r.cut || !(r.distance < hit.distance)) continue;

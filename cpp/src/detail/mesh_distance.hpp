@@ -50,6 +50,7 @@ struct DistanceStats {
 struct PartWarmStart {
   int triangle = -1;    ///< position in the tree's triangle order (-1: none yet)
   int part_vertex = 0;  ///< a vertex of the part in the last closest simplex
+  GjkSimplex simplex;   ///< that GJK simplex (part vertex, triangle vertex pairs): where the next run on `triangle` starts
   /// Unit directions (from the triangle toward the part) that GJK ended on for triangles of earlier
   /// queries, direct-mapped by position in the triangle order. The gap between the triangle's and the
   /// part's projections on any unit direction is a lower bound of their distance, so an entry only
@@ -57,6 +58,7 @@ struct PartWarmStart {
   struct Axis {
     int triangle = -1;
     double x = 0, y = 0, z = 0;
+    GjkSimplex simplex;  ///< where that GJK run stopped: the next run on the triangle starts there
   };
   static constexpr int kAxes = 32;
   Axis axes[kAxes];
