@@ -275,8 +275,43 @@ def protocol_from_manifest(manifest: dict[str, Any]) -> Any:
 
 # ----------------------------------------------------------------------------------------------- rows
 
+# The columns are built from their numpy buffers (Array.from_buffers) rather than with pa.array: pa.array
+# imports pandas on its first call (to check for pandas objects), 0.3 s in every fresh worker process,
+# on the critical path of a generate run. The values and types are the same either way.
+_NUMPY_TYPES = {pa.float64(): np.float64, pa.int32(): np.int32, pa.uint64(): np.uint64}
+
+
+def _numeric(values: Any, type_: pa.DataType) -> pa.Array:
+    a = np.ascontiguousarray(np.asarray(values).reshape(-1), dtype=_NUMPY_TYPES[type_])
+    return pa.Array.from_buffers(type_, len(a), [None, pa.py_buffer(a)])
+
+
+def _bools(values: Any) -> pa.Array:
+    a = np.asarray(values, dtype=bool).reshape(-1)
+    return pa.Array.from_buffers(pa.bool_(), len(a), [None, pa.py_buffer(np.packbits(a, bitorder="little"))])
+
+
+def _strings(values: Sequence[str]) -> pa.Array:
+    encoded = [v.encode() for v in values]
+    offsets = np.zeros(len(encoded) + 1, dtype=np.int32)
+    np.cumsum([len(e) for e in encoded], out=offsets[1:])
+    return pa.Array.from_buffers(pa.string(), len(encoded), [None, pa.py_buffer(offsets), pa.py_buffer(b"".join(encoded))])
+
+
+def numeric_column(table: pa.Table, name: str) -> np.ndarray:
+    """A float64 or integer column of `table` as one numpy array, read from the Arrow buffers (without
+    the pandas import that Array.to_numpy does on first use); columns with nulls go through to_numpy."""
+    col = table.column(name)
+    dtype = np.dtype(col.type.to_pandas_dtype()) if pa.types.is_floating(col.type) or pa.types.is_integer(col.type) else None
+    if dtype is None or col.null_count:
+        return col.to_numpy()
+    parts = [np.frombuffer(ch.buffers()[1], dtype=dtype, count=len(ch), offset=ch.offset * dtype.itemsize)
+             for ch in col.chunks]
+    return np.concatenate(parts) if parts else np.zeros(0, dtype=dtype)
+
+
 def _fixed_list(values: np.ndarray, width: int, type_: pa.DataType) -> pa.Array:
-    flat = pa.array(np.ascontiguousarray(values).reshape(-1), type=type_)
+    flat = _bools(values) if type_ == pa.bool_() else _numeric(values, type_)
     return pa.FixedSizeListArray.from_arrays(flat, width)
 
 
@@ -309,9 +344,9 @@ def rows_table(grasps: Any, result: Any, *, link_names: Sequence[str], dof_names
     pose = np.asarray(result.palm_pose, dtype=np.float64).reshape(n, 16)
     times = np.asarray(result.times, dtype=np.float64).reshape(n, len(STAGES))
     cols: dict[str, Any] = {
-        "chunk_id": pa.array(grasps.chunk_id.astype(str).tolist(), type=pa.string()),
-        "chunk_index": pa.array(grasps.chunk_index, type=pa.int32()),
-        "grasp_index": pa.array(np.arange(n), type=pa.int32()),
+        "chunk_id": _strings(grasps.chunk_id.astype(str).tolist()),
+        "chunk_index": _numeric(grasps.chunk_index, pa.int32()),
+        "grasp_index": _numeric(np.arange(n), pa.int32()),
         "e1": grasps.e1, "e2": grasps.e2, "eta": grasps.eta, "omega": grasps.omega,
         "roll": grasps.roll, "spread": grasps.spread,
         "px": grasps.points[:, 0], "py": grasps.points[:, 1], "pz": grasps.points[:, 2],
@@ -321,12 +356,12 @@ def rows_table(grasps: Any, result: Any, *, link_names: Sequence[str], dof_names
         cols[name] = feats[:, i]
     cols["quality"] = np.asarray(result.quality, dtype=np.float64)
     cols["volume"] = np.asarray(result.volume, dtype=np.float64)
-    cols["status"] = pa.array(status, type=pa.int32())
-    cols["status_name"] = pa.array([status_names[s] if 0 <= s < len(status_names) else f"status_{s}"
-                                    for s in status.tolist()], type=pa.string())
-    cols["num_contacts"] = pa.array(np.asarray(result.num_contacts, dtype=np.int32), type=pa.int32())
-    cols["bodies_in_contact"] = pa.array(bodies, type=pa.uint64())
-    cols["links_in_contact"] = pa.array([links(int(m)) for m in bodies.tolist()], type=pa.string())
+    cols["status"] = _numeric(status, pa.int32())
+    cols["status_name"] = _strings([status_names[s] if 0 <= s < len(status_names) else f"status_{s}"
+                                    for s in status.tolist()])
+    cols["num_contacts"] = _numeric(result.num_contacts, pa.int32())
+    cols["bodies_in_contact"] = _numeric(bodies, pa.uint64())
+    cols["links_in_contact"] = _strings([links(int(m)) for m in bodies.tolist()])
     for i, name in enumerate(dof_columns(dof_names, dofs.shape[1])):
         cols[name] = dofs[:, i]
     cols["joints"] = _fixed_list(joints, joints.shape[1], pa.float64())
@@ -336,7 +371,8 @@ def rows_table(grasps: Any, result: Any, *, link_names: Sequence[str], dof_names
     cols["min_gap"] = np.asarray(result.min_gap, dtype=np.float64)
     for i, stage in enumerate(STAGES):
         cols[f"time_{stage}"] = times[:, i]
-    return pa.table({k: (v if isinstance(v, pa.Array) else pa.array(v, type=pa.float64())) for k, v in cols.items()})
+    return pa.Table.from_arrays([v if isinstance(v, pa.Array) else _numeric(v, pa.float64()) for v in cols.values()],
+                                names=list(cols))
 
 
 # ------------------------------------------------------------------------------------------- reading

@@ -693,9 +693,7 @@ class GenerateSummary:
 
 def _summarise(root: Path, protocol: SamplingProtocol, **kw: Any) -> GenerateSummary:
     t = _ds.load_dataset(root, columns=["e1", "e2", "quality", "status_name"], verify=False)
-    e1 = t.column("e1").to_numpy()
-    e2 = t.column("e2").to_numpy()
-    q = t.column("quality").to_numpy()
+    e1, e2, q = (_ds.numeric_column(t, c) for c in ("e1", "e2", "quality"))
     names = t.column("status_name").to_pylist()
     means = {}
     for a, b in protocol.shapes:

@@ -417,3 +417,29 @@ class _no_exit:
 
     def __exit__(self, *exc: Any) -> bool:
         return False
+
+
+def test_buffer_built_columns_equal_pyarrow_built_ones() -> None:
+    # rows_table builds its columns from numpy buffers (no pandas import in the workers); they must be
+    # the arrays pa.array would make: same types and values, strided and empty inputs, bit-packed
+    # booleans of any length, non-ASCII strings.
+    rng = np.random.default_rng(3)
+    m = rng.normal(size=(13, 4))
+    for values, type_ in ((m[:, 1], pa.float64()), (np.arange(-5, 8)[::2], pa.int32()),
+                          (np.array([0, 1, 2**63 + 5], dtype=np.uint64), pa.uint64()), (np.zeros(0), pa.float64())):
+        built = ds._numeric(values, type_)
+        assert built.type == type_ and built.equals(pa.array(np.asarray(values), type=type_))
+    for n in (0, 1, 7, 8, 9, 70):
+        b = rng.random(n) < 0.5
+        assert ds._bools(b).equals(pa.array(b.tolist(), type=pa.bool_()))
+    words = ["", "palm", "finger1_distal;thumb_distal", "é✓", "x" * 300]
+    assert ds._strings(words).equals(pa.array(words, type=pa.string()))
+    assert ds._strings([]).equals(pa.array([], type=pa.string()))
+    lists = ds._fixed_list(m, 4, pa.float64())
+    assert lists.equals(pa.FixedSizeListArray.from_arrays(pa.array(m.reshape(-1)), 4))
+    # numeric_column reads chunked, sliced tables.
+    t = pa.table({"x": pa.array(np.arange(10.0)), "k": pa.array(np.arange(10), type=pa.int32())})
+    tt = pa.concat_tables([t.slice(3, 4), t.slice(1, 2), t.slice(9)])
+    np.testing.assert_array_equal(ds.numeric_column(tt, "x"), [3, 4, 5, 6, 1, 2, 9])
+    np.testing.assert_array_equal(ds.numeric_column(tt, "k"), [3, 4, 5, 6, 1, 2, 9])
+    assert ds.numeric_column(tt, "k").dtype == np.int32
