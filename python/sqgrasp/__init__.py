@@ -3,8 +3,6 @@ Ferrari-Canny epsilon quality, and the SVM learning and planning of Pelossof et 
 
 from __future__ import annotations
 
-from importlib.metadata import PackageNotFoundError, version
-
 from .hand import MATERIALS, Hand, barrett_hand, load_hand, static_friction
 from .mesh import Mesh
 from .shapes import Superquadric, paper_training_set
@@ -14,11 +12,6 @@ from .tester import STATUS_NAMES, BatchResult, GraspResult, GraspTester
 from . import quality, viz
 from . import generate  # a callable module: sqgrasp.generate(protocol, out, ...) runs generate.generate
 from .dataset import load_dataset
-
-try:
-    __version__ = version("sqgrasp")
-except PackageNotFoundError:  # running from a source tree without an install
-    __version__ = "0.0.0"
 
 __all__ = ["Mesh", "Superquadric", "paper_training_set", "__version__",
            "MATERIALS", "Hand", "barrett_hand", "load_hand", "static_friction"]
@@ -33,7 +26,21 @@ __all__ += ["FEATURE_LAYOUT", "FEATURE_NAMES", "grasp_features", "grasp_from_fea
             "STATUS_NAMES", "BatchResult", "GraspResult", "GraspTester", "generate", "load_dataset", *_LAZY]
 
 
+def _package_version() -> str:
+    # importlib.metadata costs ~50 ms to import, paid by every worker process of a dataset run that
+    # never asks for the version: it is looked up on first use.
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        return version("sqgrasp")
+    except PackageNotFoundError:  # running from a source tree without an install
+        return "0.0.0"
+
+
 def __getattr__(name: str) -> object:
+    if name == "__version__":
+        globals()["__version__"] = v = _package_version()
+        return v
     module = _LAZY.get(name)
     if module is None:
         raise AttributeError(f"module 'sqgrasp' has no attribute {name!r}")

@@ -691,20 +691,44 @@ class GenerateSummary:
         return "\n".join(lines)
 
 
-def _summarise(root: Path, protocol: SamplingProtocol, **kw: Any) -> GenerateSummary:
-    t = _ds.load_dataset(root, columns=["e1", "e2", "quality", "status_name"], verify=False)
-    e1, e2, q = (_ds.numeric_column(t, c) for c in ("e1", "e2", "quality"))
-    names = t.column("status_name").to_pylist()
+class _Tally:
+    """The summary's counts, added up chunk by chunk (as each is written, or read back after a resume):
+    per-shape quality sums, zero-quality and status counts."""
+
+    COLUMNS = ["e1", "e2", "quality", "status_name"]
+
+    def __init__(self) -> None:
+        self.n = 0
+        self.zero = 0
+        self.shape_sums: dict[tuple[float, float], list[float]] = {}
+        self.status: dict[str, int] = {}
+
+    def add(self, table: Any) -> None:
+        e1, e2, q = (_ds.numeric_column(table, c) for c in ("e1", "e2", "quality"))
+        self.n += len(q)
+        self.zero += int(np.count_nonzero(q == 0.0))
+        for a, b in set(zip(e1.tolist(), e2.tolist())):
+            m = (e1 == a) & (e2 == b)
+            acc = self.shape_sums.setdefault((a, b), [0.0, 0])
+            acc[0] += float(q[m].sum())
+            acc[1] += int(m.sum())
+        for name in table.column("status_name").to_pylist():
+            self.status[name] = self.status.get(name, 0) + 1
+
+
+def _summarise(root: Path, protocol: SamplingProtocol, tally: _Tally | None = None, **kw: Any) -> GenerateSummary:
+    """The run's summary from `tally` (a run that wrote every chunk counted them as it went: reading the
+    folder back was ~0.1 s after the last chunk) or, after a resumed run, from the whole folder."""
+    if tally is None:
+        tally = _Tally()
+        tally.add(_ds.load_dataset(root, columns=_Tally.COLUMNS, verify=False))
     means = {}
-    for a, b in protocol.shapes:
-        m = (e1 == a) & (e2 == b)
-        means[(a, b)] = float(q[m].mean()) if m.any() else float("nan")
-    counts: dict[str, int] = {}
-    for s in names:
-        counts[s] = counts.get(s, 0) + 1
-    return GenerateSummary(out=root, protocol=protocol.name, n_grasps=len(q), n_chunks=len(protocol.chunks()),
-                           zero_quality=int(np.count_nonzero(q == 0.0)), mean_quality=means,
-                           status_counts=dict(sorted(counts.items(), key=lambda kv: -kv[1])), **kw)
+    for shape in protocol.shapes:
+        total, count = tally.shape_sums.get(tuple(shape), (0.0, 0))
+        means[tuple(shape)] = total / count if count else float("nan")
+    return GenerateSummary(out=root, protocol=protocol.name, n_grasps=tally.n, n_chunks=len(protocol.chunks()),
+                           zero_quality=tally.zero, mean_quality=means,
+                           status_counts=dict(sorted(tally.status.items(), key=lambda kv: (-kv[1], kv[0]))), **kw)
 
 
 def _check_output(out: ChunkOutput, chunk: ChunkSpec) -> None:
@@ -797,13 +821,14 @@ def generate(protocol: Any, out: str | os.PathLike[str], *, workers: int | None 
             f"{len(failed)} of {len(chunks)} chunks failed ({retries + 1} attempt{'s' if retries else ''} each); the "
             f"{done} finished chunks are kept in {root} and a rerun of the same command retries only the rest:\n"
             f"{listed}{more}", failed, root)
-    return _summarise(root, proto, chunks_run=len(todo), chunks_skipped=skipped,
+    tally = stats.pop("tally") if skipped == 0 else None
+    return _summarise(root, proto, tally, chunks_run=len(todo), chunks_skipped=skipped,
                       grasps_run=sum(c.n for c in todo), wall_time=wall, executor=runner.description,
                       core_errors=stats["core_errors"], worker_seconds=stats["worker_seconds"])
 
 
 def _run(runner: Any, todo: list[ChunkSpec], config: TesterConfig, root: Path, manifest: dict[str, Any],
-         proto: SamplingProtocol, progress: bool, retries: int) -> tuple[dict[str, str], dict[str, float]]:
+         proto: SamplingProtocol, progress: bool, retries: int) -> tuple[dict[str, str], dict[str, Any]]:
     from tqdm import tqdm
 
     done_grasps = proto.n_grasps - sum(c.n for c in todo)
@@ -813,7 +838,7 @@ def _run(runner: Any, todo: list[ChunkSpec], config: TesterConfig, root: Path, m
     inflight: dict[Any, ChunkSpec] = {}
     attempts: dict[str, int] = {}
     failed: dict[str, str] = {}
-    stats = {"core_errors": 0, "worker_seconds": 0.0}
+    stats: dict[str, Any] = {"core_errors": 0, "worker_seconds": 0.0, "tally": _Tally()}
     sha = manifest["config_sha256"]
     try:
         while queue or inflight:
@@ -833,6 +858,7 @@ def _run(runner: Any, todo: list[ChunkSpec], config: TesterConfig, root: Path, m
                         failed[c.id] = f"{type(exc).__name__}: {exc}".strip()
                     continue
                 _ds.write_chunk(root, c.id, result.table, sha)
+                stats["tally"].add(result.table)
                 stats["core_errors"] += result.core_errors
                 stats["worker_seconds"] += result.seconds
                 bar.update(c.n)

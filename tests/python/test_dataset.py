@@ -100,6 +100,15 @@ def test_reference_dataset_layout_and_manifest(reference: tuple[Path, pa.Table, 
     assert summary.mean_quality[(1.0, 1.0)] == pytest.approx(q[:10].mean())
     text = str(summary)
     assert "grasps/s" in text and "zero quality" in text and "(0.5, 1.5)" in text
+    # A run that finds every chunk done summarises the folder read back; the one that wrote them
+    # counted as it went: the same summary.
+    again = sqgrasp.generate(SMALL, out, workers=0, progress=False, resolution=RES)
+    assert again.chunks_skipped == len(SMALL.chunks()) and again.grasps_run == 0
+    assert (again.n_grasps, again.zero_quality, again.status_counts) == (summary.n_grasps, summary.zero_quality,
+                                                                         summary.status_counts)
+    assert again.mean_quality == pytest.approx(summary.mean_quality)
+    names = table.column("status_name").to_pylist()
+    assert summary.status_counts == {n: names.count(n) for n in sorted(set(names), key=lambda n: (-names.count(n), n))}
 
 
 def test_process_pool_any_workers_and_executors_give_the_same_rows(reference: tuple[Path, pa.Table, Any],
