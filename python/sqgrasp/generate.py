@@ -287,14 +287,24 @@ def _test_batch(tester: Any, grasps: GraspSet) -> tuple[Any, int]:
 
 @dataclass(frozen=True)
 class ChunkOutput:
-    """What a worker sends back for one chunk: its rows and how it went."""
+    """What a worker sends back for one chunk: its rows, already encoded as the chunk's Parquet file
+    (the collecting process only writes the bytes: encoding 144 chunks there, and unpickling their
+    tables, was ~0.5 s of CPU taken from the workers on a 2-core machine), the counts the run's summary
+    needs, and how it went."""
 
     chunk_id: str
-    table: Any
+    parquet: bytes
+    rows: int
+    tally: Any
     seconds: float
     host: str
     pid: int
     core_errors: int = 0
+
+    @property
+    def table(self) -> Any:
+        """The rows as a pyarrow.Table (decoded from the Parquet bytes)."""
+        return _ds.pq.read_table(_ds.pa.BufferReader(self.parquet))
 
 
 def _chunk_table(chunk: ChunkSpec, config: TesterConfig) -> tuple[Any, int]:
@@ -324,7 +334,10 @@ def _task(chunk: ChunkSpec, config: TesterConfig) -> ChunkOutput:
     """The unit of work sent to executors (module level, so spawn-started workers can import it)."""
     t0 = time.perf_counter()
     table, errors = _chunk_table(chunk, config)
-    return ChunkOutput(chunk.id, table, time.perf_counter() - t0, socket.gethostname(), os.getpid(), errors)
+    tally = _Tally()
+    tally.add(table)
+    return ChunkOutput(chunk.id, _ds.encode_chunk(table), table.num_rows, tally, time.perf_counter() - t0,
+                       socket.gethostname(), os.getpid(), errors)
 
 
 # ------------------------------------------------------------------------------------- executors
@@ -715,6 +728,16 @@ class _Tally:
         for name in table.column("status_name").to_pylist():
             self.status[name] = self.status.get(name, 0) + 1
 
+    def merge(self, other: _Tally) -> None:
+        self.n += other.n
+        self.zero += other.zero
+        for shape, (total, count) in other.shape_sums.items():
+            acc = self.shape_sums.setdefault(shape, [0.0, 0])
+            acc[0] += total
+            acc[1] += count
+        for name, count in other.status.items():
+            self.status[name] = self.status.get(name, 0) + count
+
 
 def _summarise(root: Path, protocol: SamplingProtocol, tally: _Tally | None = None, **kw: Any) -> GenerateSummary:
     """The run's summary from `tally` (a run that wrote every chunk counted them as it went: reading the
@@ -734,8 +757,9 @@ def _summarise(root: Path, protocol: SamplingProtocol, tally: _Tally | None = No
 def _check_output(out: ChunkOutput, chunk: ChunkSpec) -> None:
     if not isinstance(out, ChunkOutput) or out.chunk_id != chunk.id:
         raise RuntimeError(f"worker returned {type(out).__name__} for chunk {chunk.id}")
-    if out.table.num_rows != chunk.n:
-        raise RuntimeError(f"worker returned {out.table.num_rows} rows for chunk {chunk.id}, expected {chunk.n}")
+    rows = _ds.parquet_rows(out.parquet)  # the file's own footer, not just the worker's word
+    if rows != chunk.n or out.rows != chunk.n or not isinstance(out.tally, _Tally) or out.tally.n != chunk.n:
+        raise RuntimeError(f"worker returned {rows} rows for chunk {chunk.id}, expected {chunk.n}")
 
 
 def generate(protocol: Any, out: str | os.PathLike[str], *, workers: int | None = None, executor: Any = None,
@@ -857,8 +881,8 @@ def _run(runner: Any, todo: list[ChunkSpec], config: TesterConfig, root: Path, m
                     else:
                         failed[c.id] = f"{type(exc).__name__}: {exc}".strip()
                     continue
-                _ds.write_chunk(root, c.id, result.table, sha)
-                stats["tally"].add(result.table)
+                _ds.write_chunk(root, c.id, result.parquet, sha, rows=result.rows)
+                stats["tally"].merge(result.tally)
                 stats["core_errors"] += result.core_errors
                 stats["worker_seconds"] += result.seconds
                 bar.update(c.n)

@@ -5,6 +5,7 @@ canonical order; bad input refused before any work; failures retried, then repor
 from __future__ import annotations
 
 import concurrent.futures as cf
+import dataclasses
 import fcntl
 import json
 import math
@@ -328,6 +329,17 @@ def test_run_chunk_directly_matches_the_dataset(reference: tuple[Path, pa.Table,
     _same_rows(t, ref.slice(15, 5).replace_schema_metadata(None))
     with pytest.raises(TypeError, match="ChunkSpec"):
         gen.run_chunk("small-s00-p000")
+    # What a worker sends back: the chunk's Parquet file as bytes (decoding to the same rows) and the
+    # summary's counts for them; bytes that are not a Parquet file are refused.
+    out = gen._task(chunk, gen.tester_config(resolution=RES))
+    assert out.rows == 5 == ds.parquet_rows(out.parquet) and out.tally.n == 5
+    _same_rows(out.table, t)
+    q = t.column("quality").to_numpy()
+    assert out.tally.zero == int(np.sum(q == 0)) and sum(out.tally.status.values()) == 5
+    with pytest.raises(ValueError, match="not a Parquet file"):
+        ds.parquet_rows(out.parquet[:-9])
+    with pytest.raises(RuntimeError, match="rows for chunk"):
+        gen._check_output(out, dataclasses.replace(chunk, n=6))
 
 
 def test_bad_input_is_refused_before_any_work(tmp_path: Path) -> None:
