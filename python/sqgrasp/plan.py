@@ -148,12 +148,14 @@ def _to_grasp(x: NDArray[np.float64], fx: float, e1: float, e2: float, seed_inde
 def plan_grasps(model: GraspQualityModel | RBFExpansion, e1: float, e2: float, candidates: int = 1, *,
                 step: float = 0.01, tol: float = 1e-9, max_iter: int = 2000, dedupe_tol: float = 0.05,
                 seeds_per_candidate: int = 4, octant: bool = True, extent: float = 180.0) -> list[PlannedGrasp]:
-    """The `candidates` best distinct local maxima of f([e1, e2, X^b]) (best predicted first).
+    """`candidates` distinct local maxima of f([e1, e2, X^b]) (best predicted first): the paper's and the
+    best others.
 
-    Seeds are the grasp parts of the support vectors (projected onto the valid set), best f first. With
-    candidates = 1 this is the paper's single ascent from the best seed. Otherwise ascents run from the next
-    `seeds_per_candidate * candidates` seeds at a time until `candidates` maxima at least `dedupe_tol` apart
-    (Euclidean, in X^b) are found or the seeds run out (then fewer are returned). `step` is the first step
+    Seeds are the grasp parts of the support vectors (projected onto the valid set), best f first. The
+    paper's plan, the single ascent from the best seed, is always one of them (exactly the candidates=1
+    result). Ascents then run from the next `seeds_per_candidate * candidates` seeds at a time until
+    `candidates` maxima at least `dedupe_tol` apart (Euclidean, in X^b) are found or the seeds run out
+    (then fewer are returned); the best `candidates - 1` of them join the paper's. `step` is the first step
     of eq. (12); an ascent stops when a step moves X^b by <= tol, or after max_iter steps.
     """
     e1 = real("e1", e1, low=0.0, high=2.0, low_open=True)
@@ -170,9 +172,14 @@ def plan_grasps(model: GraspQualityModel | RBFExpansion, e1: float, e2: float, c
     seeds = project_grasp_part(centers_b, octant)
     seed_f = f.value(seeds)
     order = np.argsort(-seed_f, kind="stable")
-    batch = 1 if candidates == 1 else seeds_per_candidate * candidates
-    found: list[tuple[NDArray[np.float64], float, int, int, bool]] = []
-    pos = 0
+    # The paper's ascent (from the best seed, alone) is always one of the candidates, computed exactly as
+    # with candidates=1: a batched ascent ends a little elsewhere (the kernel sums round differently),
+    # and the best of several simulated candidates must never be worse than the paper's plan.
+    xs, fs, its, conv = _ascend(f, seeds[order[:1]], step, tol, max_iter, octant)
+    paper = (xs[0], float(fs[0]), int(order[0]), int(its[0]), bool(conv[0]))
+    found: list[tuple[NDArray[np.float64], float, int, int, bool]] = [paper]
+    batch = seeds_per_candidate * candidates
+    pos = 1
     while len(found) < candidates and pos < len(order):
         take = order[pos:pos + batch]
         pos += len(take)
@@ -181,8 +188,8 @@ def plan_grasps(model: GraspQualityModel | RBFExpansion, e1: float, e2: float, c
             if any(np.linalg.norm(xs[j] - other[0]) < dedupe_tol for other in found):
                 continue
             found.append((xs[j], float(fs[j]), int(take[j]), int(its[j]), bool(conv[j])))
-    found.sort(key=lambda r: -r[1])
-    found = found[:candidates]
+    others = sorted(found[1:], key=lambda r: -r[1])[:candidates - 1]
+    found = sorted([paper, *others], key=lambda r: -r[1])
     elapsed = time.perf_counter() - t0
     return [_to_grasp(x, fx, e1, e2, si, float(seed_f[si]), it, cv, elapsed, extent) for x, fx, si, it, cv in found]
 
