@@ -172,6 +172,22 @@ GjkResult gjk_distance(const PointSet& a, const PointSet& b, const GjkSimplex& s
   V3 v = w[0];
   double vv = v.squaredNorm();
   double wmax2 = vv;
+  // Keep the sub-simplex s of the current points, compacted in place: it lists its points in input
+  // order (idx[k] >= k, increasing), so copying forward never overwrites a point still to be read.
+  auto adopt = [&](const Sub& s) {
+    for (int k = 0; k < s.n; ++k) {
+      const int j = s.idx[k];
+      if (j != k) {
+        w[k] = w[j];
+        ia[k] = ia[j];
+        ib[k] = ib[j];
+      }
+      lam[k] = s.lam[k];
+    }
+    n = s.n;
+    v = s.v;
+    vv = s.vv;
+  };
   if (start.n >= 2) {
     // The closest point of the old simplex at the new positions (all its faces and edges: none of its
     // points is newer than the others), then the usual iterations from there.
@@ -182,17 +198,7 @@ GjkResult gjk_distance(const PointSet& a, const PointSet& b, const GjkSimplex& s
       w[k] = a.point(ia[k]) - b.point(ib[k]);
       wmax2 = std::max(wmax2, w[k].squaredNorm());
     }
-    const Sub s = n == 2 ? s1d(w, 0, 1) : s2d(w, 0, 1, 2, false);
-    for (int k = 0; k < s.n; ++k) {
-      const int j = s.idx[k];
-      w[k] = w[j];
-      ia[k] = ia[j];
-      ib[k] = ib[j];
-      lam[k] = s.lam[k];
-    }
-    n = s.n;
-    v = s.v;
-    vv = s.vv;
+    adopt(n == 2 ? s1d(w, 0, 1) : s2d(w, 0, 1, 2, false));
   } else if (start.n == 1) {
     ia[0] = start.a[0];
     ib[0] = start.b[0];
@@ -239,20 +245,7 @@ GjkResult gjk_distance(const PointSet& a, const PointSet& b, const GjkSimplex& s
       --n;
       break;
     }
-    // Compact in place: the sub-simplex lists its points in input order (idx[k] >= k, increasing),
-    // so copying forward never overwrites a point still to be read (and needs no variable-length copy).
-    for (int k = 0; k < s.n; ++k) {
-      const int j = s.idx[k];
-      if (j != k) {
-        w[k] = w[j];
-        ia[k] = ia[j];
-        ib[k] = ib[j];
-      }
-      lam[k] = s.lam[k];
-    }
-    n = s.n;
-    v = s.v;
-    vv = s.vv;
+    adopt(s);
   }
   r.pa.setZero();
   r.pb.setZero();
