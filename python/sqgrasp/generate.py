@@ -12,7 +12,8 @@ This module is callable: `sqgrasp.generate(...)` is `sqgrasp.generate.generate(.
 Work is split into the protocol's chunks (one shape x one start position). Each chunk is one batch call into
 the tester (`GraspTester.test_many`, single-threaded inside a worker); each worker process keeps a cache of
 testers keyed by shape and tester configuration, so it builds each shape's tester once. Workers return the
-chunk's rows; only the calling process writes files (so a cluster needs no shared file system), each chunk
+chunk's rows already encoded as its Parquet file, with the counts the run's summary needs; only the calling
+process writes files (so a cluster needs no shared file system), each chunk
 atomically with a checksummed sidecar, so a run killed at any moment and started again (same arguments,
 same folder) skips the finished chunks and ends with exactly the rows of an uninterrupted run. Rows depend
 only on the configuration and the seed, not on the number of workers or the order chunks finish in (the
