@@ -181,14 +181,11 @@ void HandModel::clear_stops(HandState& state) const {
 void HandModel::chain_poses(const ChainModel& c, const Eigen::Isometry3d& palm_pose, const Eigen::VectorXd& joints,
                             std::vector<Eigen::Isometry3d>& poses) const {
   // Pose of link i = palm pose * chain base * DH_1 ... DH_i (§1.1).
-  const bool cached = alpha_cs_.size() == joints_.size();
   Eigen::Isometry3d t = palm_pose * c.base;
   for (size_t k = 0; k < c.joints.size(); ++k) {
     const int j = c.joints[k];
     const JointModel& jm = joints_[j];
-    const double ca = cached ? alpha_cs_[j].first : std::cos(jm.alpha);
-    const double sa = cached ? alpha_cs_[j].second : std::sin(jm.alpha);
-    t = t * dh_transform_cs(joints[j] + jm.theta_offset, jm.d, jm.a, ca, sa);
+    t = t * dh_transform_cs(joints[j] + jm.theta_offset, jm.d, jm.a, alpha_cs_[j].first, alpha_cs_[j].second);
     poses[c.bodies[k]] = t;
   }
 }

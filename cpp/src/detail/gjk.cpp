@@ -165,9 +165,10 @@ GjkResult gjk_distance(const PointSet& a, const PointSet& b, const GjkSimplex& s
   int ia[4], ib[4];
   double lam[4];
   int n = 1;
-  ia[0] = ia0;
-  ib[0] = ib0;
-  w[0] = a.point(ia0) - b.point(ib0);
+  // A one-point simplex is just a starting pair; longer ones are taken up below.
+  ia[0] = start.n == 1 ? start.a[0] : ia0;
+  ib[0] = start.n == 1 ? start.b[0] : ib0;
+  w[0] = a.point(ia[0]) - b.point(ib[0]);
   lam[0] = 1.0;
   V3 v = w[0];
   double vv = v.squaredNorm();
@@ -199,12 +200,6 @@ GjkResult gjk_distance(const PointSet& a, const PointSet& b, const GjkSimplex& s
       wmax2 = std::max(wmax2, w[k].squaredNorm());
     }
     adopt(n == 2 ? s1d(w, 0, 1) : s2d(w, 0, 1, 2, false));
-  } else if (start.n == 1) {
-    ia[0] = start.a[0];
-    ib[0] = start.b[0];
-    w[0] = a.point(ia[0]) - b.point(ib[0]);
-    v = w[0];
-    vv = wmax2 = v.squaredNorm();
   }
   const double cut2 = cutoff * cutoff;
   GjkResult r;

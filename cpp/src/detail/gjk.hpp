@@ -126,7 +126,7 @@ struct GjkResult {
   int iterations = 0;
   /// The last search direction (from B toward A; on a cut the separating one), zero when none.
   Eigen::Vector3d v = Eigen::Vector3d::Zero();
-  /// The simplex the run ended on (the closest features); empty after an overlap or a cut.
+  /// The simplex the run ended on (the closest features, or where a cut stopped); empty after an overlap.
   GjkSimplex simplex;
 };
 

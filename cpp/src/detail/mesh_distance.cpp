@@ -334,13 +334,12 @@ bool TriangleBvh::nearest(const PosedPart& part, PartWarmStart& warm, MeshHit& h
     e.z = a.z();
     e.simplex = r.simplex;
   };
-  auto known_farther = [&](int i) {
-    const Tri& t = tris_[i];
+  // `own`: the triangle's entry in the part's direction cache, or null.
+  auto known_farther = [&](const Tri& t, const PartWarmStart::Axis* own) {
     const double need = hit.distance + slack;
     if (recent.beyond(t.x, t.y, t.z, need)) return true;
-    const auto& e = warm.axes[i % PartWarmStart::kAxes];
-    if (e.triangle != i) return false;
-    const Eigen::Vector3d a(e.x, e.y, e.z);
+    if (!own) return false;
+    const Eigen::Vector3d a(own->x, own->y, own->z);
     return ps.min_along(a) - highest_along(a, t.x, t.y, t.z) >= need;
   };
 
@@ -381,10 +380,11 @@ bool TriangleBvh::nearest(const PosedPart& part, PartWarmStart& warm, MeshHit& h
           if (m - slab.hp >= hit.distance) continue;
         }
         if (triangle_beyond(t, part, hit.distance)) continue;
-        if (known_farther(i)) continue;
-        if (stats) ++stats->triangles;
         const auto& e = warm.axes[i % PartWarmStart::kAxes];
-        const GjkResult r = gjk_distance(ps, tri_points(i), e.triangle == i ? e.simplex : GjkSimplex{}, slab.ui, tv, hit.distance);
+        const PartWarmStart::Axis* own = e.triangle == i ? &e : nullptr;
+        if (known_farther(t, own)) continue;
+        if (stats) ++stats->triangles;
+        const GjkResult r = gjk_distance(ps, tri_points(i), own ? own->simplex : GjkSimplex{}, slab.ui, tv, hit.distance);
         count_gjk(r);
         remember_axis(i, r);
         if (r.cut || !(r.distance < hit.distance)) continue;
