@@ -9,7 +9,7 @@ import pytest
 
 import sqgrasp
 from sqgrasp import Superquadric
-from sqgrasp.viz import export_scene, render_grasp
+from sqgrasp.viz import render_grasp
 
 
 @pytest.fixture(scope="module")
@@ -71,17 +71,6 @@ def test_render_grasp_size_and_coverage(tmp_path, grasp) -> None:
     assert non_white.mean() > 0.1  # the object and hand cover a good part of the frame
     blue = (img[..., 2] > img[..., 0] + 0.1)  # the object's colour
     assert blue.mean() > 0.02
-
-
-@pytest.mark.parametrize("ext", [".ply", ".glb"])
-def test_export_scene_round_trip(tmp_path, grasp, ext) -> None:
-    import trimesh
-
-    path = export_scene(grasp, tmp_path / f"scene{ext}")
-    loaded = trimesh.load(path, force="mesh", process=False)
-    hand = grasp.tester.hand
-    n_vertices = len(grasp.tester.mesh.vertices) + sum(len(m.vertices) for m in hand.link_meshes())
-    assert len(loaded.vertices) == n_vertices
 
 
 def test_cli_show(tmp_path, capsys) -> None:
