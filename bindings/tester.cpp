@@ -48,7 +48,8 @@ void expose_tester(py::module_& m) {
       .value("no_contact", GraspStatus::NoContact)
       .value("start_in_collision", GraspStatus::StartInCollision)
       .value("invalid_input", GraspStatus::InvalidInput)
-      .value("step_limit", GraspStatus::StepLimit);
+      .value("step_limit", GraspStatus::StepLimit)
+      .value("no_finger_contact", GraspStatus::NoFingerContact);
 
   py::class_<TesterOptions>(m, "TesterOptions")
       .def(py::init<>())

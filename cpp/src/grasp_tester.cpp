@@ -25,6 +25,7 @@ const char* status_name(GraspStatus s) {
     case GraspStatus::StartInCollision: return "start_in_collision";
     case GraspStatus::InvalidInput: return "invalid_input";
     case GraspStatus::StepLimit: return "step_limit";
+    case GraspStatus::NoFingerContact: return "no_finger_contact";
   }
   return "unknown";
 }
@@ -694,7 +695,12 @@ GraspResult GraspTester::run(const Eigen::Isometry3d& start, double spread) cons
     result.volume = qr.volume;
   }
   result.times.quality = seconds_since(t_quality);
-  return finish(GraspStatus::Ok);
+  // A grasp is one only if a finger holds: with the palm alone in contact the hand closed on air (a mesh
+  // far smaller than the hand, e.g. metres read as mm). Its epsilon is 0 either way; the status says why.
+  bool finger_touches = false;
+  for (int b = 0; b < hand_->num_bodies(); ++b)
+    finger_touches = finger_touches || (((result.bodies_in_contact >> b) & 1U) && hand_->bodies()[b].chain >= 0);
+  return finish(finger_touches ? GraspStatus::Ok : GraspStatus::NoFingerContact);
 }
 
 GraspResult GraspTester::test(const GraspRequest& r) const {

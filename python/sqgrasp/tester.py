@@ -18,8 +18,11 @@ from . import _core
 from ._validate import finite_array, integer, real
 from .mesh import Mesh, as_mesh
 
-STATUS_NAMES: tuple[str, ...] = ("ok", "no_contact", "start_in_collision", "invalid_input", "step_limit")
-"""Status code -> name, as stored in datasets and batch results."""
+STATUS_NAMES: tuple[str, ...] = tuple(
+    name for name, _ in sorted(_core.GraspStatus.__members__.items(), key=lambda kv: int(kv[1])))
+"""Status code -> name, as stored in datasets and batch results (the core's GraspStatus, in code order):
+ok, no_contact (the approach missed the object), start_in_collision, invalid_input, step_limit, and
+no_finger_contact (the hand closed on nothing graspable: only the palm touches)."""
 
 MATERIALS: tuple[str, ...] = ("frictionless", "glass", "metal", "plastic", "wood", "rubber", "stone")
 
@@ -49,7 +52,7 @@ class GraspResult:
 
     @property
     def ok(self) -> bool:
-        """True when the grasp ran to the end (approach touched, fingers closed)."""
+        """True when the grasp ran to the end (approach touched, fingers closed, a finger touches)."""
         return self.status == "ok"
 
     @property

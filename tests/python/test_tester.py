@@ -129,3 +129,28 @@ def test_bad_input(hand, sphere_tester) -> None:
     with pytest.raises(ValueError, match="palm_pose"):
         sphere_tester.test_pose(np.ones((4, 4)), 0.0)
     assert sphere_tester.test_many(np.zeros((0, 3)), np.zeros((0, 3)), np.zeros(0), np.zeros(0)).status.shape == (0,)
+
+
+def _box(size: float):
+    import trimesh
+
+    b = trimesh.creation.box(extents=(size, size, size))
+    return np.asarray(b.vertices), np.asarray(b.faces)
+
+
+def test_a_box_far_smaller_than_the_hand_is_no_grasp(hand) -> None:
+    # A 0.1 m box read as mm (0.1 mm): the palm touches and the fingers close on air. That is no grasp,
+    # and the status must say so instead of 'ok' with quality 0.
+    tester = sqgrasp.GraspTester(hand, _box(0.1), object_material="metal")
+    normals = np.repeat([[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]], 4, axis=0)
+    points = 0.05 * normals
+    rolls = np.tile(np.linspace(0, 1.5, 4), 3)
+    batch = tester.test_many(points, normals, rolls, np.full(12, np.radians(60)))
+    assert set(batch.status_names) == {"no_finger_contact"}
+    assert np.all(batch.quality == 0.0)
+    one = tester.test(points[0], normals[0], 0.0, np.radians(60))
+    assert one.status == "no_finger_contact" and not one.ok and one.links_in_contact == ("palm",)
+    # The same box in mm (100 mm) is grasped: fingers touch and the status is ok.
+    big = sqgrasp.GraspTester(hand, _box(100.0), object_material="metal")
+    r = big.test([50.0, 0.0, 0.0], [1.0, 0.0, 0.0], 0.0, np.radians(60))
+    assert r.ok and any(name != "palm" for name in r.links_in_contact)

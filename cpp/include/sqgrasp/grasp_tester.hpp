@@ -27,6 +27,8 @@ enum class GraspStatus : int {
   StartInCollision = 2,  ///< no back-off up to the limit cleared the open hand
   InvalidInput = 3,      ///< non-finite or out-of-range request (batch calls record it instead of throwing)
   StepLimit = 4,         ///< a sweep hit its iteration cap (never seen on valid input; reported, not hidden)
+  NoFingerContact = 5,   ///< closed on nothing graspable: no finger link touches, only the palm (object too
+                         ///< small for the hand, or outside the fingers' reach); contacts and quality are kept
 };
 const char* status_name(GraspStatus s);
 
