@@ -25,9 +25,14 @@ def results():
 
 
 def test_same_requests(results) -> None:
+    # Points and normals come from numpy's vectorised cos/sin/power, whose last bits depend on the CPU's
+    # SIMD kernels (the baseline was dumped on an Intel Xeon; an AMD EPYC differs by 1e-14 mm): the same
+    # requests to rounding, the random draws bit for bit.
     base, new = results
-    for k in ("shape", "points", "normals", "rolls", "spreads"):
+    for k in ("shape", "rolls", "spreads"):
         np.testing.assert_array_equal(base[k], new[k], err_msg=k)
+    for k in ("points", "normals"):
+        np.testing.assert_allclose(new[k], base[k], rtol=0, atol=1e-11, err_msg=k)
 
 
 def test_discrete_outcomes_identical(results) -> None:
