@@ -1,26 +1,68 @@
-"""The `sqgrasp` command line: one subcommand per job (reproduce, shapes, generate, train, plan, show)."""
+"""The `sqgrasp` command line: one subcommand per job (reproduce, shapes, generate, train, plan, show).
+
+Every error is one line on stderr (`sqgrasp COMMAND: error: ...`) and exit status 2 (1 when some
+dataset chunks failed, 130 when interrupted by Ctrl-C or SIGTERM). Output paths are checked, and their
+missing folders created, before any work starts.
+"""
 
 from __future__ import annotations
 
 import argparse
+import os
+import signal
 import sys
+import tempfile
 from pathlib import Path
-from typing import Callable, Sequence
+from typing import Any, Callable, Sequence
 
 Command = Callable[[argparse.Namespace], int]
+
+
+def _output_file(path: str, flag: str) -> Path:
+    """`path` as a file this process can write: its missing folders are made, and a folder, a parent
+    that is a file, or an unwritable place is refused now rather than after the work."""
+    p = Path(path)
+    if p.is_dir():
+        raise ValueError(f"{flag} {path!r} is a folder: allowed a file path")
+    _output_folder(str(p.parent) if str(p.parent) else ".", flag, of=path)
+    if p.exists() and not os.access(p, os.W_OK):
+        raise ValueError(f"{flag} {path!r} cannot be written: permission denied")
+    return p
+
+
+def _output_folder(path: str, flag: str, of: str | None = None) -> Path:
+    """`path` as a folder this process can write into (made if missing)."""
+    p = Path(path)
+    what = f"{flag} {of or path!r}"
+    for parent in [p, *p.parents]:
+        if parent.exists():
+            if not parent.is_dir():
+                raise ValueError(f"{what}: {str(parent)!r} is a file, not a folder")
+            break
+    try:
+        p.mkdir(parents=True, exist_ok=True)
+        with tempfile.TemporaryFile(dir=p):
+            pass
+    except OSError as exc:
+        raise ValueError(f"{what}: cannot write in {str(p)!r} ({exc.strerror or exc})") from None
+    return p
+
+
+def _say(text: str) -> None:
+    """A progress line on stderr (stdout keeps the results)."""
+    print(text, file=sys.stderr, flush=True)
 
 
 def _cmd_shapes(args: argparse.Namespace) -> int:
     from .shapes import Superquadric, paper_training_set
 
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
+    out = None if args.out is None else _output_folder(args.out, "--out")
     print(f"{'shape':>14} {'vertices':>9} {'faces':>6} {'volume (cm^3)':>14} {'max radius (mm)':>16}")
     for e1, e2 in paper_training_set():
         mesh = Superquadric(e1, e2).mesh(args.resolution)
-        path = mesh.save(out / f"se_e1_{e1:.1f}_e2_{e2:.1f}.off")
+        path = "" if out is None else f"   {mesh.save(out / f'se_e1_{e1:.1f}_e2_{e2:.1f}.off')}"
         print(f"({e1:.1f}, {e2:.1f}) {len(mesh.vertices):>14} {len(mesh.faces):>6} "
-              f"{mesh.volume / 1000:>14.1f} {mesh.max_radius():>16.2f}   {path}")
+              f"{mesh.volume / 1000:>14.1f} {mesh.max_radius():>16.2f}{path}")
     return 0
 
 
@@ -37,9 +79,13 @@ def _cmd_generate(args: argparse.Namespace) -> int:
 
     protocol = make_protocol(args.protocol, seed=args.seed, shapes=args.shapes, n_per_position=args.n_per_position)
     out = args.out or f"data/{args.protocol}"
+    _output_folder(out, "--out")
+    if args.scheduler is not None:
+        _say(f"connecting to the dask scheduler at {args.scheduler} (waiting up to {args.connect_timeout:g} s; "
+             f"--connect-timeout)")
     try:
         summary = generate(protocol, out, workers=args.workers, scheduler=args.scheduler, progress=not args.quiet,
-                           resolution=args.resolution)
+                           resolution=args.resolution, connect_timeout=args.connect_timeout)
     except GenerationError as exc:
         print(f"sqgrasp generate: error: {exc}", file=sys.stderr)
         return 1
@@ -54,16 +100,30 @@ def _cmd_generate(args: argparse.Namespace) -> int:
 
 
 def _cmd_train(args: argparse.Namespace) -> int:
+    import time
+
     from .learn import GraspQualityModel, format_metrics, read_grasp_table, save_model, train_model
 
+    if args.selection == "threshold" and args.threshold is None:
+        raise ValueError("--selection threshold needs --threshold Q (the lowest quality kept)")
+    if args.threshold is not None and args.selection != "threshold":
+        raise ValueError(f"--threshold is only used with --selection threshold, got --selection {args.selection}")
+    out = _output_file(args.out, "--out")
+    model = GraspQualityModel(epsilon=args.epsilon, gamma=args.gamma, C=args.C, scale_features=args.scale)
+    t0 = time.perf_counter()
+    _say(f"reading {args.data} ...")
     try:
         X, y, digest = read_grasp_table(args.data)
     except FileNotFoundError as exc:
         raise ValueError(str(exc)) from None
-    model = GraspQualityModel(epsilon=args.epsilon, gamma=args.gamma, C=args.C, scale_features=args.scale)
+    _say(f"read {len(y):,} grasps in {time.perf_counter() - t0:.1f} s; selecting ({args.selection}) and fitting "
+         f"the SVR ...")
+    t1 = time.perf_counter()
     result = train_model(X, y, selection=args.selection, seed=args.seed, n_best=args.n_best, n_test=args.n_test,
-                         test_fraction=args.test_fraction, threshold=args.threshold, model=model, dataset_id=digest)
-    path = save_model(result.model, args.out)
+                         test_fraction=args.test_fraction, threshold=args.threshold, model=model, dataset_id=digest,
+                         allow_duplicates=args.allow_duplicates)
+    _say(f"fitted on {len(result.selection.train):,} grasps in {time.perf_counter() - t1:.1f} s")
+    path = save_model(result.model, out)
     print(f"data: {args.data} ({len(y)} grasps, {digest[:19]}...)")
     print(format_metrics(result))
     print(f"model: {path}")
@@ -79,7 +139,7 @@ def _cmd_plan(args: argparse.Namespace) -> int:
     from .plan import plan_and_test, plan_grasps
 
     try:
-        model = load_model(args.model)
+        model = load_model(args.model)  # its header is checked before the pickle is read
     except FileNotFoundError as exc:
         raise ValueError(str(exc)) from None
     rows = []
@@ -137,6 +197,16 @@ def _cmd_show(args: argparse.Namespace) -> int:
     from .viz import export_scene, render_grasp
 
     e1, e2 = args.shape
+    if not -90.0 <= args.eta <= 90.0:
+        raise ValueError(f"--eta {args.eta:g} is outside the latitude range: allowed -90 to 90 (deg)")
+    if not 0.0 <= args.spread <= 180.0:
+        raise ValueError(f"--spread {args.spread:g} is outside the spread range: allowed 0 to 180 (deg)")
+    for flag, v in (("--width", args.width), ("--height", args.height)):
+        if not 16 <= v <= 8192:
+            raise ValueError(f"{flag} {v} is not a picture size: allowed 16 to 8192 (pixels)")
+    _output_file(args.out, "--out")
+    if args.scene:
+        _output_file(args.scene, "--scene")
     sq = Superquadric(e1, e2)
     eta, omega = math.radians(args.eta), math.radians(args.omega)
     tester = GraspTester(barrett_hand(), sq.mesh(args.resolution), object_material=args.material)
@@ -160,8 +230,8 @@ def build_parser() -> tuple[argparse.ArgumentParser, dict[str, Command]]:
     sub = parser.add_subparsers(dest="command", required=True)
     commands: dict[str, Command] = {}
 
-    p = sub.add_parser("shapes", help="write the paper's nine training meshes and print their sizes")
-    p.add_argument("--out", default="report/meshes", help="output folder (default: report/meshes)")
+    p = sub.add_parser("shapes", help="print the sizes of the paper's nine training meshes (and write them with --out)")
+    p.add_argument("--out", default=None, help="also write the meshes (.off) into this folder (made if missing)")
     p.add_argument("--resolution", type=int, default=25, help="grid resolution (default 25, the paper's)")
     commands["shapes"] = _cmd_shapes
 
@@ -174,6 +244,8 @@ def build_parser() -> tuple[argparse.ArgumentParser, dict[str, Command]]:
                                                               "this process)")
     p.add_argument("--scheduler", default=None, metavar="ADDR", help="run on a dask.distributed cluster at "
                                                                       "tcp://HOST:PORT instead")
+    p.add_argument("--connect-timeout", type=float, default=10.0, metavar="S",
+                   help="seconds to wait for the --scheduler (default 10)")
     p.add_argument("--seed", type=int, default=0, help="sampling seed (default 0)")
     p.add_argument("--resolution", type=int, default=25, help="mesh grid resolution (default 25, the paper's)")
     p.add_argument("--shapes", type=_shape_arg, nargs="+", default=None, metavar="E1,E2",
@@ -193,23 +265,26 @@ def build_parser() -> tuple[argparse.ArgumentParser, dict[str, Command]]:
     commands["reproduce"] = _cmd_reproduce
 
     p = sub.add_parser("show", help="test one grasp on a superquadric and write its picture and numbers")
-    p.add_argument("--shape", type=float, nargs=2, required=True, metavar=("E1", "E2"))
+    p.add_argument("--shape", type=float, nargs=2, required=True, metavar=("E1", "E2"),
+                   help="the superquadric's exponents, 0 < E1, E2 <= 2 (e.g. --shape 1 0.3)")
     p.add_argument("--eta", type=float, default=0.0, help="latitude, deg (default 0)")
     p.add_argument("--omega", type=float, default=0.0, help="longitude, deg (default 0)")
     p.add_argument("--roll", type=float, default=0.0, help="roll about the approach, deg (default 0)")
     p.add_argument("--spread", type=float, default=60.0, help="finger spread, deg (default 60)")
     p.add_argument("--material", default="metal", help="object material (default metal)")
     p.add_argument("--resolution", type=int, default=25, help="mesh resolution (default 25)")
-    p.add_argument("--out", default="grasp.png", help="picture to write (default grasp.png)")
+    p.add_argument("--out", default="grasp.png", help="picture to write (default grasp.png; folders are made)")
     p.add_argument("--scene", default=None, help="also export the scene (.glb or .ply)")
-    p.add_argument("--width", type=int, default=640)
-    p.add_argument("--height", type=int, default=480)
+    p.add_argument("--width", type=int, default=640, help="picture width, pixels (default 640)")
+    p.add_argument("--height", type=int, default=480, help="picture height, pixels (default 480)")
     commands["show"] = _cmd_show
 
     p = sub.add_parser("train", help="train the grasp quality SVR on a Parquet grasp table and save it")
-    p.add_argument("--data", required=True, help="a Parquet file or a folder of them (columns e1, e2, eta, omega, "
-                   "roll, spread, quality; optional features f0..f8)")
-    p.add_argument("--out", default="model.joblib", help="model file to write (default: model.joblib)")
+    p.add_argument("--data", required=True, help="a dataset folder written by `sqgrasp generate` (read through its "
+                   "manifest: an unfinished or mixed one is refused), a Parquet file, or a folder of Parquet files "
+                   "(columns e1, e2, eta, omega, roll, spread, quality; optional features f0..f8)")
+    p.add_argument("--out", default="model.joblib", help="model file to write (default: model.joblib; folders are "
+                                                         "made)")
     p.add_argument("--selection", choices=("paper", "all", "threshold"), default="paper",
                    help="paper: best --n-best per shape, --n-test of them for testing (default)")
     p.add_argument("--n-best", type=int, default=150, help="grasps kept per shape (default 150)")
@@ -221,13 +296,19 @@ def build_parser() -> tuple[argparse.ArgumentParser, dict[str, Command]]:
     p.add_argument("--gamma", type=float, default=0.1, help="RBF gamma, the paper's sigma (default 0.1)")
     p.add_argument("--C", type=float, default=600.0, help="SVR C (default 600)")
     p.add_argument("--scale", action="store_true", help="standardise features (the paper did not)")
+    p.add_argument("--allow-duplicates", action="store_true",
+                   help="accept test grasps that repeat training grasps (refused by default: the test error "
+                        "would not measure generalisation)")
     commands["train"] = _cmd_train
 
     p = sub.add_parser("plan", help="plan a grasp for a shape with a trained model")
-    p.add_argument("model", help="model file written by `sqgrasp train`")
+    p.add_argument("model", help="model file written by `sqgrasp train` (a pickle: load only files you trust; "
+                                 "its header is checked before it is read)")
     p.add_argument("--e1", type=float, required=True, help="shape exponent e1, 0 < e1 <= 2")
     p.add_argument("--e2", type=float, required=True, help="shape exponent e2, 0 < e2 <= 2")
-    p.add_argument("--candidates", type=int, default=1, help="distinct local maxima to keep (default 1, the paper)")
+    p.add_argument("--candidates", type=int, default=5,
+                   help="distinct local maxima to keep (default 5; the paper's single ascent is always one of them; "
+                        "1 gives the paper's plan alone)")
     p.add_argument("--simulate", action="store_true", help="re-simulate the candidates with the grasp tester")
     p.add_argument("--json", action="store_true", help="print JSON instead of a table")
     commands["plan"] = _cmd_plan
@@ -238,11 +319,35 @@ def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the `sqgrasp` console script."""
     parser, commands = build_parser()
     args = parser.parse_args(argv)
+    previous = _sigterm_as_interrupt()
     try:
         return commands[args.command](args)
-    except (ValueError, TypeError) as exc:
+    except (ValueError, TypeError, ConnectionError) as exc:
         print(f"sqgrasp {args.command}: error: {exc}", file=sys.stderr)
         return 2
+    except OSError as exc:  # a file system error the up-front checks could not foresee (disk full, say)
+        where = f" ({exc.filename})" if exc.filename else ""
+        print(f"sqgrasp {args.command}: error: {exc.strerror or exc}{where}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print(f"sqgrasp {args.command}: interrupted", file=sys.stderr)
+        return 130
+    finally:
+        if previous is not None:
+            signal.signal(signal.SIGTERM, previous)
+
+
+def _sigterm_as_interrupt() -> Any:
+    """SIGTERM raises KeyboardInterrupt, as Ctrl-C does, so worker pools are shut down and their
+    semaphores released on the way out. Returns the previous handler (None off the main thread)."""
+
+    def handler(signum: int, frame: Any) -> None:
+        raise KeyboardInterrupt
+
+    try:
+        return signal.signal(signal.SIGTERM, handler)
+    except ValueError:  # not the main thread: leave signals alone
+        return None
 
 
 if __name__ == "__main__":

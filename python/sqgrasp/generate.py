@@ -383,6 +383,28 @@ class _InlineRunner:
         pass
 
 
+# A spawned worker re-runs the parent's main script to rebuild its module; a script that calls generate()
+# without the `if __name__ == "__main__":` guard would start a pool in every worker. The worker notices
+# (multiprocessing marks the process while it imports the main module), leaves a note in the file the
+# parent named in this environment variable, and exits; the parent then stops with one line.
+_UNGUARDED_ENV = "SQGRASP_UNGUARDED_MAIN_NOTE"
+UNGUARDED_MAIN_MESSAGE = ("the script that calls sqgrasp.generate has no `if __name__ == \"__main__\":` guard: worker "
+                          "processes are spawned and re-run the script, so put the call under that guard")
+
+
+def _refuse_in_spawned_main() -> None:
+    """Called first by generate(): inside a worker that is still importing the parent's main script."""
+    if not getattr(multiprocessing.current_process(), "_inheriting", False):
+        return
+    note = os.environ.get(_UNGUARDED_ENV)
+    if note:
+        try:
+            Path(note).write_text("unguarded\n")
+        except OSError:
+            pass
+    raise SystemExit(3)
+
+
 def _warm_up() -> None:
     """A no-op task: unpickling it imports this module (numpy, pyarrow, the core) in a fresh worker."""
 
@@ -391,9 +413,16 @@ class _PoolRunner:
     """Our own process pool (spawn-started); rebuilt if a worker dies."""
 
     def __init__(self, workers: int) -> None:
+        import tempfile
+
         self.workers = workers
         self.window = 4 * workers
         self.description = f"local process pool ({workers} worker{'s' if workers != 1 else ''})"
+        fd, self.note = tempfile.mkstemp(prefix="sqgrasp-spawn-")
+        os.close(fd)
+        os.unlink(self.note)  # a worker creates it only if it finds the main script unguarded
+        self._saved_env = os.environ.get(_UNGUARDED_ENV)
+        os.environ[_UNGUARDED_ENV] = self.note  # inherited by every worker this pool spawns
         self.pool = self._new()
         # The pool spawns one process per submit until it is full: starting them now lets their imports
         # (~0.5 s) overlap the caller's set-up instead of delaying the first chunk.
@@ -404,10 +433,16 @@ class _PoolRunner:
         return cf.ProcessPoolExecutor(max_workers=self.workers, mp_context=multiprocessing.get_context("spawn"),
                                       initializer=_watch_parent, initargs=(os.getpid(),))
 
+    def unguarded_main(self) -> bool:
+        """True when a worker found the caller's main script calling generate() without the guard."""
+        return os.path.exists(self.note)
+
     def submit(self, chunk: ChunkSpec, config: TesterConfig) -> cf.Future:
         try:
             return self.pool.submit(_task, chunk, config)
         except cf.process.BrokenProcessPool:  # a worker died (e.g. killed): start a fresh pool
+            if self.unguarded_main():
+                raise GenerationError(UNGUARDED_MAIN_MESSAGE, {}, Path()) from None
             self.pool.shutdown(wait=False, cancel_futures=True)
             self.pool = self._new()
             return self.pool.submit(_task, chunk, config)
@@ -416,7 +451,15 @@ class _PoolRunner:
         return cf.wait(list(futures), return_when=cf.FIRST_COMPLETED).done
 
     def close(self, cancel: bool) -> None:
-        self.pool.shutdown(wait=True, cancel_futures=cancel)
+        try:
+            self.pool.shutdown(wait=True, cancel_futures=cancel)
+        finally:
+            if self._saved_env is None:
+                os.environ.pop(_UNGUARDED_ENV, None)
+            else:
+                os.environ[_UNGUARDED_ENV] = self._saved_env
+            if os.path.exists(self.note):
+                os.unlink(self.note)
 
 
 class _ExecutorRunner:
@@ -490,7 +533,7 @@ class _DaskRunner:
                 self.client.close()
 
 
-def _dask_client(scheduler: Any) -> tuple[Any, bool]:
+def _dask_client(scheduler: Any, timeout: float | None = None) -> tuple[Any, bool]:
     try:
         import distributed
     except ImportError:
@@ -505,15 +548,18 @@ def _dask_client(scheduler: Any) -> tuple[Any, bool]:
                             f"cluster object, got {type(scheduler).__name__}")
     if "://" not in address and ":" not in address:
         raise ValueError(f"scheduler = {address!r} is not a scheduler address: allowed 'tcp://HOST:PORT' or 'HOST:PORT'")
+    kw = {} if timeout is None else {"timeout": timeout}  # None: dask's config (distributed.comm.timeouts.connect)
     try:
-        return distributed.Client(address, set_as_default=False), True  # timeout: dask's config
+        return distributed.Client(address, set_as_default=False, **kw), True
     except (OSError, TimeoutError) as exc:
-        raise ConnectionError(f"could not connect to the dask scheduler at {address}: {exc}") from None
+        waited = "" if timeout is None else f" within {timeout:g} s"
+        raise ConnectionError(f"could not connect to the dask scheduler at {address}{waited}: {exc}") from None
 
 
-def _make_runner(workers: int | None, executor: Any, scheduler: Any, run_key: str) -> Any:
+def _make_runner(workers: int | None, executor: Any, scheduler: Any, run_key: str,
+                 connect_timeout: float | None = None) -> Any:
     if scheduler is not None:
-        client, owned = _dask_client(scheduler)
+        client, owned = _dask_client(scheduler, connect_timeout)
         return _DaskRunner(client, owned, run_key)
     if executor is not None:
         try:
@@ -676,6 +722,7 @@ class GenerateSummary:
     executor: str
     zero_quality: int
     mean_quality: dict[tuple[float, float], float] = field(default_factory=dict)
+    std_quality: dict[tuple[float, float], float] = field(default_factory=dict)
     status_counts: dict[str, int] = field(default_factory=dict)
     core_errors: int = 0
     worker_seconds: float = 0.0
@@ -700,14 +747,15 @@ class GenerateSummary:
         ]
         if self.core_errors:
             lines.append(f"grasps the core raised for (recorded as invalid_input): {self.core_errors}")
-        lines.append("mean quality per shape (e1, e2):")
-        lines += [f"  ({e1:g}, {e2:g})  {q:.4f}" for (e1, e2), q in self.mean_quality.items()]
+        lines.append("quality per shape (e1, e2): mean, std")
+        lines += [f"  ({e1:g}, {e2:g})  {q:.4f}  {self.std_quality.get((e1, e2), float('nan')):.4f}"
+                  for (e1, e2), q in self.mean_quality.items()]
         return "\n".join(lines)
 
 
 class _Tally:
     """The summary's counts, added up chunk by chunk (as each is written, or read back after a resume):
-    per-shape quality sums, zero-quality and status counts."""
+    per-shape quality sums (and sums of squares, for the std), zero-quality and status counts."""
 
     COLUMNS = ["e1", "e2", "quality", "status_name"]
 
@@ -723,19 +771,21 @@ class _Tally:
         self.zero += int(np.count_nonzero(q == 0.0))
         for a, b in set(zip(e1.tolist(), e2.tolist())):
             m = (e1 == a) & (e2 == b)
-            acc = self.shape_sums.setdefault((a, b), [0.0, 0])
+            acc = self.shape_sums.setdefault((a, b), [0.0, 0, 0.0])
             acc[0] += float(q[m].sum())
             acc[1] += int(m.sum())
+            acc[2] += float(np.dot(q[m], q[m]))
         for name in table.column("status_name").to_pylist():
             self.status[name] = self.status.get(name, 0) + 1
 
     def merge(self, other: _Tally) -> None:
         self.n += other.n
         self.zero += other.zero
-        for shape, (total, count) in other.shape_sums.items():
-            acc = self.shape_sums.setdefault(shape, [0.0, 0])
+        for shape, (total, count, squares) in other.shape_sums.items():
+            acc = self.shape_sums.setdefault(shape, [0.0, 0, 0.0])
             acc[0] += total
             acc[1] += count
+            acc[2] += squares
         for name, count in other.status.items():
             self.status[name] = self.status.get(name, 0) + count
 
@@ -746,12 +796,13 @@ def _summarise(root: Path, protocol: SamplingProtocol, tally: _Tally | None = No
     if tally is None:
         tally = _Tally()
         tally.add(_ds.load_dataset(root, columns=_Tally.COLUMNS, verify=False))
-    means = {}
+    means, stds = {}, {}
     for shape in protocol.shapes:
-        total, count = tally.shape_sums.get(tuple(shape), (0.0, 0))
+        total, count, squares = tally.shape_sums.get(tuple(shape), (0.0, 0, 0.0))
         means[tuple(shape)] = total / count if count else float("nan")
+        stds[tuple(shape)] = math.sqrt(max(0.0, squares / count - means[tuple(shape)] ** 2)) if count else float("nan")
     return GenerateSummary(out=root, protocol=protocol.name, n_grasps=tally.n, n_chunks=len(protocol.chunks()),
-                           zero_quality=tally.zero, mean_quality=means,
+                           zero_quality=tally.zero, mean_quality=means, std_quality=stds,
                            status_counts=dict(sorted(tally.status.items(), key=lambda kv: (-kv[1], kv[0]))), **kw)
 
 
@@ -767,7 +818,7 @@ def generate(protocol: Any, out: str | os.PathLike[str], *, workers: int | None 
              scheduler: Any = None, progress: bool = True, seed: int | None = None, resolution: int = 25,
              hand: str | os.PathLike[str] = "barrett", object_material: str = "metal",
              contact_threshold: float = 0.2, tester_options: dict[str, Any] | None = None,
-             retries: int = 1) -> GenerateSummary:
+             retries: int = 1, connect_timeout: float | None = None) -> GenerateSummary:
     """Test every grasp of `protocol` and write the dataset folder `out`; returns a GenerateSummary.
 
     Parameters
@@ -785,13 +836,17 @@ def generate(protocol: Any, out: str | os.PathLike[str], *, workers: int | None 
     resolution, hand, object_material, contact_threshold, tester_options : the tester set-up (see
         tester_config); the defaults are the paper's (25 x 25 meshes, the Barrett hand, metal, 0.2 mm).
     retries : how many times a chunk whose worker raised is tried again before it is reported.
+    connect_timeout : seconds to wait for the dask scheduler at a `scheduler` address (default: dask's
+        configuration, 30 s); an unreachable one raises ConnectionError naming the address.
 
     Every argument is checked, the hand loaded and the folder prepared before any grasp is tested. If a
     chunk fails in every attempt, the run still does all the others, then raises GenerationError.
 
     The local pool starts its workers with 'spawn', so a script that calls generate needs the usual
-    `if __name__ == "__main__":` guard.
+    `if __name__ == "__main__":` guard; without it the workers notice and generate raises
+    GenerationError saying so.
     """
+    _refuse_in_spawned_main()
     t_start = time.perf_counter()
     proto = _as_protocol(protocol, seed)
     if executor is not None and scheduler is not None:
@@ -805,6 +860,8 @@ def generate(protocol: Any, out: str | os.PathLike[str], *, workers: int | None 
     if not isinstance(progress, (bool, np.bool_)):
         raise TypeError(f"progress must be a bool, got {type(progress).__name__}")
     retries = integer("retries", retries, low=0, high=100)
+    if connect_timeout is not None:
+        connect_timeout = real("connect_timeout", connect_timeout, low=0.0, low_open=True)
     config = tester_config(resolution=resolution, hand=hand, object_material=object_material,
                            contact_threshold=contact_threshold, tester_options=tester_options)
     # A local pool is started first, so its workers start up while the set-up below runs.
@@ -816,7 +873,8 @@ def generate(protocol: Any, out: str | os.PathLike[str], *, workers: int | None 
         # The first tester is built here, so a bad set-up fails before any work is sent out.
         _tester(chunks[0], config)
         if runner is None:
-            runner = _make_runner(workers, executor, scheduler, manifest["config_sha256"][:12])  # connects only
+            runner = _make_runner(workers, executor, scheduler, manifest["config_sha256"][:12],  # connects only
+                                  connect_timeout)
     except BaseException:
         if runner is not None:
             runner.close(cancel=True)
@@ -876,6 +934,8 @@ def _run(runner: Any, todo: list[ChunkSpec], config: TesterConfig, root: Path, m
                     result = fut.result()
                     _check_output(result, c)
                 except Exception as exc:  # noqa: BLE001 - a chunk's failure is retried, then reported
+                    if getattr(runner, "unguarded_main", lambda: False)():
+                        raise GenerationError(UNGUARDED_MAIN_MESSAGE, {}, root) from None
                     attempts[c.id] = attempts.get(c.id, 0) + 1
                     if attempts[c.id] <= retries:
                         queue.append(c)

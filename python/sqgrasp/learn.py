@@ -11,14 +11,17 @@ support vector regressor f(X) of eq. (10) with its exact gradient, metrics, and 
 - `regression_metrics`: error mean and standard deviation (the paper's measure: 0.0412 on its test set
   against the simulator's own noise of 0.0192), RMSE, MAE, Spearman rank correlation.
 - `train_model` runs selection, fit and metrics and records the training metadata; `save_model` and
-  `load_model` write and read it with joblib (load only files you trust: joblib runs pickle).
-- `read_grasp_table` reads a Parquet file or folder of grasp rows for `sqgrasp train`.
+  `load_model` write and read it: a JSON header, checked before anything is unpickled, then the joblib
+  payload (load only files you trust: unpickling runs code); `model_info` reads the header alone.
+- `read_grasp_table` reads a dataset folder (through its manifest), a Parquet file or a folder of them
+  for `sqgrasp train`; `train_model` refuses a split whose test grasps repeat training grasps.
 """
 
 from __future__ import annotations
 
 import datetime
 import hashlib
+import json
 import os
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -40,9 +43,10 @@ except ImportError:  # pragma: no cover - older scikit-learn
     _sk_validate_data = None
 
 __all__ = [
-    "GraspQualityModel", "MODEL_FORMAT", "RBFExpansion", "Selection", "TrainingResult", "dataset_hash", "format_metrics",
+    "GraspQualityModel", "MODEL_FORMAT", "RBFExpansion", "Selection", "TrainingResult", "dataset_hash",
+    "duplicated_across", "format_metrics",
     "kfold",
-    "load_model", "read_grasp_table", "regression_metrics", "save_model", "select_all", "select_paper",
+    "load_model", "model_info", "read_grasp_table", "regression_metrics", "save_model", "select_all", "select_paper",
     "select_threshold", "shape_groups", "spearman", "train_model",
 ]
 
@@ -411,6 +415,13 @@ def dataset_hash(*arrays: Any) -> str:
     return "sha256:" + h.hexdigest()
 
 
+def duplicated_across(X: Any, train: Any, test: Any) -> int:
+    """How many of the rows `test` of X equal (bit for bit) one of the rows `train`."""
+    x = np.ascontiguousarray(np.asarray(X, dtype=np.float64) + 0.0)  # + 0.0 folds -0.0 into 0.0
+    seen = {x[i].tobytes() for i in np.asarray(train, dtype=np.intp)}
+    return sum(x[i].tobytes() in seen for i in np.asarray(test, dtype=np.intp))
+
+
 @dataclass(eq=False)
 class TrainingResult:
     """A trained model, the selection it was trained on, train and test metrics, and the metadata that
@@ -431,11 +442,15 @@ def _version() -> str:
 
 def train_model(X: Any, y: Any, groups: Any = None, *, selection: str | Selection = "paper", seed: int = 0,
                 n_best: int = 150, n_test: int = 15, test_fraction: float = 0.1, threshold: float | None = None,
-                model: GraspQualityModel | None = None, dataset_id: str | None = None) -> TrainingResult:
+                model: GraspQualityModel | None = None, dataset_id: str | None = None,
+                allow_duplicates: bool = False) -> TrainingResult:
     """Select, fit and score: X (N, 9) features, y (N,) qualities, groups the shape of each row (default:
     X's (e1, e2) columns); selection 'paper' (select_paper with n_best, n_test), 'all' (select_all with
     test_fraction), 'threshold' (select_threshold) or a ready Selection; `model` defaults to
-    GraspQualityModel(). `dataset_id` (e.g. a dataset manifest hash) defaults to dataset_hash(X, y)."""
+    GraspQualityModel(). `dataset_id` (e.g. a dataset manifest hash) defaults to dataset_hash(X, y).
+
+    A test grasp whose features equal a training grasp's would make the test error meaningless (it is
+    what a dataset read twice gives), so such a split raises ValueError unless allow_duplicates=True."""
     x = finite_array("X", X, ndim=2)
     if x.shape[1] != len(FEATURE_NAMES):
         raise ValueError(f"X must have {len(FEATURE_NAMES)} columns {FEATURE_NAMES}, got shape {x.shape}")
@@ -458,6 +473,12 @@ def train_model(X: Any, y: Any, groups: Any = None, *, selection: str | Selectio
         raise ValueError(f"selection = {selection!r} is not known: allowed 'paper', 'all', 'threshold' or a Selection")
     if len(sel.train) == 0:
         raise ValueError("the selection leaves no training grasps")
+    if not allow_duplicates:
+        shared = duplicated_across(x, sel.train, sel.test)
+        if shared:
+            raise ValueError(f"{shared} of {len(sel.test)} test grasps repeat a training grasp's features (the data "
+                             f"holds repeated rows, e.g. one dataset read twice): the test error would not measure "
+                             f"generalisation; remove the duplicates or pass allow_duplicates=True")
     est = GraspQualityModel() if model is None else model
     est.fit(x[sel.train], q[sel.train])
     train_metrics = regression_metrics(q[sel.train], est.predict(x[sel.train]))
@@ -474,11 +495,25 @@ def train_model(X: Any, y: Any, groups: Any = None, *, selection: str | Selectio
     return TrainingResult(est, sel, train_metrics, test_metrics, metadata)
 
 
+# A model file is a short text header, then the joblib (pickle) payload. Unpickling runs code, so the
+# header is read and checked first: a file that is not a sqgrasp model, or whose payload was cut or
+# changed (its SHA-256 is in the header), is refused before any of it is unpickled. The header also
+# lets `model_info` show what a file holds without unpickling it.
+_MAGIC = b"sqgrasp-model\n"
+
+
+def _json_safe(obj: Any) -> Any:
+    return json.loads(json.dumps(obj, default=lambda v: v.item() if hasattr(v, "item") else str(v)))
+
+
 def save_model(model: GraspQualityModel, path: str | os.PathLike[str], metadata: dict[str, Any] | None = None) -> Path:
-    """Write a fitted model with its metadata (default: its training_metadata_, if any) to `path` (joblib)."""
+    """Write a fitted model with its metadata (default: its training_metadata_, if any) to `path`: a
+    JSON header (format, feature layout, metadata, the payload's SHA-256), then the model (joblib)."""
     if not isinstance(model, GraspQualityModel):
         raise TypeError(f"model must be a GraspQualityModel, got {type(model).__name__}")
     check_is_fitted(model, "svr_")
+    import io
+
     import joblib
 
     meta = dict(getattr(model, "training_metadata_", {}) if metadata is None else metadata)
@@ -488,32 +523,72 @@ def save_model(model: GraspQualityModel, path: str | os.PathLike[str], metadata:
     payload = {"format": MODEL_FORMAT, "format_version": MODEL_FORMAT_VERSION, "feature_layout": layout,
                "feature_names": list(FEATURE_NAMES) if layout == FEATURE_LAYOUT else None,
                "metadata": meta, "model": model}
+    buf = io.BytesIO()
+    joblib.dump(payload, buf)
+    body = buf.getvalue()
+    header = {"format": MODEL_FORMAT, "format_version": MODEL_FORMAT_VERSION, "feature_layout": layout,
+              "payload_sha256": hashlib.sha256(body).hexdigest(), "payload_bytes": len(body),
+              "metadata": _json_safe(meta)}
     out = Path(path)
-    joblib.dump(payload, out)
+    from .dataset import write_atomic
+
+    write_atomic(out, _MAGIC + json.dumps(header, sort_keys=True).encode("utf-8") + b"\n" + body, sync_dir=False)
     return out
 
 
-def load_model(path: str | os.PathLike[str], feature_layout: str | None = FEATURE_LAYOUT) -> GraspQualityModel:
-    """Read a model written by save_model; its metadata is in `model.training_metadata_`. Raises
-    FileNotFoundError for a missing file and ValueError for a file that is not a sqgrasp model, or whose
-    feature layout is not `feature_layout` (None accepts any)."""
-    p = Path(path)
+def _read_header(p: Path) -> tuple[dict[str, Any], bytes]:
     if not p.is_file():
         raise FileNotFoundError(f"model file {str(p)!r} does not exist")
+    data = p.read_bytes()
+    if not data.startswith(_MAGIC):
+        raise ValueError(f"model file {str(p)!r} is not a sqgrasp model (it does not start with the sqgrasp-model "
+                         f"header); it was not unpickled")
+    end = data.find(b"\n", len(_MAGIC))
+    try:
+        header = json.loads(data[len(_MAGIC):end].decode("utf-8")) if end > 0 else None
+    except ValueError:
+        header = None
+    if not isinstance(header, dict) or header.get("format") != MODEL_FORMAT:
+        raise ValueError(f"model file {str(p)!r} has a damaged header; it was not unpickled")
+    if header.get("format_version") != MODEL_FORMAT_VERSION:
+        raise ValueError(f"model file {str(p)!r} has format version {header.get('format_version')!r}: allowed "
+                         f"{MODEL_FORMAT_VERSION}")
+    body = data[end + 1:]
+    if len(body) != header.get("payload_bytes") or hashlib.sha256(body).hexdigest() != header.get("payload_sha256"):
+        raise ValueError(f"model file {str(p)!r} is damaged: its payload ({len(body)} bytes) does not match the "
+                         f"header's size and SHA-256; it was not unpickled")
+    return header, body
+
+
+def model_info(path: str | os.PathLike[str]) -> dict[str, Any]:
+    """What a model file holds (format, feature layout, training metadata), read from its header without
+    unpickling anything."""
+    return _read_header(Path(path))[0]
+
+
+def load_model(path: str | os.PathLike[str], feature_layout: str | None = FEATURE_LAYOUT) -> GraspQualityModel:
+    """Read a model written by save_model; its metadata is in `model.training_metadata_`.
+
+    Model files are pickles, and unpickling runs code: load only files you trust. The header is checked
+    first (sqgrasp marker, format version, feature layout, the payload's size and SHA-256), so a file
+    that is not a sqgrasp model, or was cut or altered after it was written, is refused before anything
+    is unpickled. Raises FileNotFoundError for a missing file and ValueError for a file that is not a
+    sqgrasp model, or whose feature layout is not `feature_layout` (None accepts any)."""
+    import io
+
     import joblib
 
+    p = Path(path)
+    header, body = _read_header(p)
+    if feature_layout is not None and header.get("feature_layout") != feature_layout:
+        raise ValueError(f"model file {str(p)!r} has feature layout {header.get('feature_layout')!r}: allowed "
+                         f"{feature_layout!r}")
     try:
-        payload = joblib.load(p)
-    except Exception as exc:  # not a joblib/pickle file, truncated, or pickled from unknown classes
+        payload = joblib.load(io.BytesIO(body))
+    except Exception as exc:  # pickled from classes this installation lacks, say
         raise ValueError(f"model file {str(p)!r} is not a sqgrasp model: cannot read it ({type(exc).__name__}: {exc})") from None
     if not isinstance(payload, dict) or payload.get("format") != MODEL_FORMAT:
         raise ValueError(f"model file {str(p)!r} is not a sqgrasp model (no {MODEL_FORMAT!r} marker)")
-    if payload.get("format_version") != MODEL_FORMAT_VERSION:
-        raise ValueError(f"model file {str(p)!r} has format version {payload.get('format_version')!r}: allowed "
-                         f"{MODEL_FORMAT_VERSION}")
-    if feature_layout is not None and payload.get("feature_layout") != feature_layout:
-        raise ValueError(f"model file {str(p)!r} has feature layout {payload.get('feature_layout')!r}: allowed "
-                         f"{feature_layout!r}")
     model = payload.get("model")
     if not isinstance(model, GraspQualityModel):
         raise ValueError(f"model file {str(p)!r} holds a {type(model).__name__}, not a GraspQualityModel")
@@ -528,37 +603,76 @@ def load_model(path: str | os.PathLike[str], feature_layout: str | None = FEATUR
 _TABLE_COLUMNS = ("e1", "e2", "eta", "omega", "roll", "spread")
 
 
+def _grasp_files(p: Path) -> list[Path]:
+    """The Parquet files of a folder that is not a sqgrasp dataset: its own *.parquet, never a folder
+    below it (a parent of several datasets would mix them, and their duplicated rows would land on
+    both sides of a train/test split)."""
+    from .dataset import MANIFEST
+
+    nested = sorted(str(m.parent.relative_to(p)) for m in p.rglob(MANIFEST) if m.parent != p)
+    if nested:
+        listed = ", ".join(nested[:5]) + (", ..." if len(nested) > 5 else "")
+        raise ValueError(f"data = {str(p)!r} is not one dataset: it holds {len(nested)} dataset folder(s) ({listed}); "
+                         f"pass one of them")
+    files = sorted(f for f in p.glob("*.parquet") if f.is_file())
+    if not files:
+        deeper = sum(1 for f in p.rglob("*.parquet") if f.is_file())
+        raise ValueError(f"data folder {str(p)!r} holds no *.parquet file" +
+                         (f" ({deeper} in folders below it: pass the folder that holds them)" if deeper else ""))
+    return files
+
+
+def _dataset_table(p: Path) -> Any:
+    """A sqgrasp dataset folder read through its manifest: every chunk finished and verified, and no
+    Parquet file the manifest does not list (rows copied in from another dataset)."""
+    from .dataset import CHUNK_DIR, load_dataset, read_manifest
+
+    manifest = read_manifest(p)
+    table = load_dataset(p)  # refuses an unfinished or damaged dataset, naming the chunks
+    listed = {f"{c}.parquet" for c in manifest["chunks"]}
+    strays = sorted(str(f.relative_to(p)) for f in p.rglob("*.parquet")
+                    if f.is_file() and not (f.parent == p / CHUNK_DIR and f.name in listed))
+    if strays:
+        shown = ", ".join(strays[:5]) + (", ..." if len(strays) > 5 else "")
+        raise ValueError(f"dataset {str(p)!r} is mixed: {len(strays)} Parquet file(s) its manifest does not list "
+                         f"({shown}); move them out or train on one dataset at a time")
+    return table
+
+
 def read_grasp_table(path: str | os.PathLike[str], extent: float = 180.0) -> tuple[NDArray[np.float64], NDArray[np.float64], str]:
-    """Read grasp rows from a Parquet file or a folder of them (all *.parquet below it, in sorted order):
-    columns e1, e2, eta, omega, roll, spread and quality, plus optionally the features f0..f8 (otherwise
-    computed from the angles). Returns (X (N, 9), quality (N,), 'sha256:...' of the files read)."""
+    """Read grasp rows for training: a sqgrasp dataset folder (holding manifest.json; read with
+    `load_dataset`, so an unfinished, damaged or mixed dataset is refused with the reason), a single
+    Parquet file, or a folder of Parquet files (its own, not those of folders below it). Columns e1, e2,
+    eta, omega, roll, spread and quality, plus optionally the features f0..f8 (otherwise computed from the
+    angles). Returns (X (N, 9), quality (N,), 'sha256:...' of the rows read)."""
     import pyarrow as pa
     import pyarrow.parquet as pq
 
+    from .dataset import MANIFEST
     from .features import features_from_angles
 
+    if not isinstance(path, (str, os.PathLike)):
+        raise TypeError(f"data must be a path (str or os.PathLike), got {type(path).__name__}")
     p = Path(path)
-    if p.is_dir():
-        files = sorted(f for f in p.rglob("*.parquet") if f.is_file())
-        if not files:
-            raise ValueError(f"data folder {str(p)!r} holds no *.parquet file")
-    elif p.is_file():
-        files = [p]
+    if p.is_dir() and (p / MANIFEST).exists():
+        table = _dataset_table(p)
     else:
-        raise FileNotFoundError(f"data path {str(p)!r} does not exist")
-    h = hashlib.sha256()
-    tables = []
-    for f in files:
-        h.update(str(f.relative_to(p) if p.is_dir() else f.name).encode())
-        h.update(f.read_bytes())
+        if p.is_dir():
+            files = _grasp_files(p)
+        elif p.is_file():
+            files = [p]
+        else:
+            raise FileNotFoundError(f"data path {str(p)!r} does not exist")
+        tables = []
+        for f in files:
+            try:
+                tables.append(pq.read_table(f))
+            except (pa.ArrowException, OSError) as exc:
+                raise ValueError(f"data file {str(f)!r} is not a readable Parquet file: {exc}") from None
         try:
-            tables.append(pq.read_table(f))
-        except (pa.ArrowException, OSError) as exc:
-            raise ValueError(f"data file {str(f)!r} is not a readable Parquet file: {exc}") from None
-    try:
-        table = pa.concat_tables(tables, promote_options="default") if len(tables) > 1 else tables[0]
-    except pa.ArrowException as exc:
-        raise ValueError(f"data files under {str(p)!r} have incompatible columns: {exc}") from None
+            table = pa.concat_tables(tables, promote_options="default") if len(tables) > 1 else tables[0]
+        except pa.ArrowException as exc:
+            raise ValueError(f"data files under {str(p)!r} have incompatible columns: {exc}") from None
     names = set(table.column_names)
     if "quality" not in names:
         raise ValueError(f"dataset {str(p)!r} is unlabelled: no 'quality' column (columns: {sorted(names)})")
@@ -588,7 +702,8 @@ def read_grasp_table(path: str | os.PathLike[str], extent: float = 180.0) -> tup
         cols = [col(c)[todo] for c in _TABLE_COLUMNS]
         X[todo] = features_from_angles(*cols, extent=extent)
     X = finite_array("features", X, shape=(None, len(FEATURE_NAMES)))
-    return X, finite_array("quality", q), "sha256:" + h.hexdigest()
+    q = finite_array("quality", q)
+    return X, q, dataset_hash(X, q)
 
 
 def _describe(metrics: dict[str, float] | None) -> str:

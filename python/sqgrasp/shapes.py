@@ -40,6 +40,11 @@ class Superquadric:
     def _angles(self, eta: Any, omega: Any) -> tuple[NDArray[np.float64], NDArray[np.float64], tuple[int, ...]]:
         e = finite_array("eta", eta)
         w = finite_array("omega", omega)
+        # eq. (1) covers the surface once for eta in [-pi/2, pi/2]; beyond it spow(cos eta) changes sign
+        # and the point lands on the far side. omega is periodic, so any finite value is fine.
+        if e.size and float(np.max(np.abs(e))) > np.pi / 2 + 1e-9:
+            bad = float(e.flat[int(np.argmax(np.abs(e)))])
+            raise ValueError(f"eta = {bad!r} is outside the latitude range: allowed -pi/2 <= eta <= pi/2 (radians)")
         try:
             e, w = np.broadcast_arrays(e, w)
         except ValueError:

@@ -143,6 +143,27 @@ def test_expansion_and_conditioning(trained) -> None:
     assert isinstance(e.value(X[0]), float) and e.gradient(X[0]).shape == (9,)
 
 
+class _Trap:
+    """Unpickling it writes a file: proof that a loader ran code from the file."""
+
+    def __init__(self, path: str) -> None:
+        self.path = path
+
+    def __reduce__(self):
+        return (open, (self.path, "w"))
+
+
+def test_load_refuses_a_pickle_before_unpickling_it(tmp_path) -> None:
+    trap = tmp_path / "ran.txt"
+    bad = tmp_path / "model.joblib"
+    joblib.dump({"format": learn.MODEL_FORMAT, "model": _Trap(str(trap))}, bad)
+    with pytest.raises(ValueError, match="not a sqgrasp model.*not unpickled"):
+        learn.load_model(bad)
+    assert not trap.exists()
+    joblib.load(bad)  # the trap is real: unpickling it does write the file
+    assert trap.exists()
+
+
 def test_save_load_round_trip(tmp_path, trained, data) -> None:
     _, X, _ = data
     path = learn.save_model(trained.model, tmp_path / "m.joblib")
@@ -162,12 +183,18 @@ def test_load_rejects_other_files(tmp_path, trained) -> None:
     with pytest.raises(ValueError, match="not a sqgrasp model"):
         learn.load_model(other)
     path = learn.save_model(trained.model, tmp_path / "m.joblib")
-    payload = joblib.load(path)
-    payload["feature_layout"] = "someone.else.v2"
-    joblib.dump(payload, tmp_path / "layout.joblib")
+    info = learn.model_info(path)
+    assert info["feature_layout"] == learn.FEATURE_LAYOUT and info["metadata"]["n_train"] == 1215
+    head, _, body = path.read_bytes().partition(b"\n{")
+    layout = tmp_path / "layout.joblib"
+    layout.write_bytes(head + b"\n{" + body.replace(learn.FEATURE_LAYOUT.encode(), b"someone.else.v2", 1))
     with pytest.raises(ValueError, match="feature layout"):
-        learn.load_model(tmp_path / "layout.joblib")
-    assert learn.load_model(tmp_path / "layout.joblib", feature_layout=None).n_features_in_ == 9
+        learn.load_model(layout)
+    assert learn.load_model(layout, feature_layout=None).n_features_in_ == 9
+    cut = tmp_path / "cut.joblib"
+    cut.write_bytes(path.read_bytes()[:-100])
+    with pytest.raises(ValueError, match="damaged"):
+        learn.load_model(cut)
     with pytest.raises(FileNotFoundError):
         learn.load_model(tmp_path / "missing.joblib")
     with pytest.raises(TypeError, match="GraspQualityModel"):
@@ -213,7 +240,6 @@ def test_read_grasp_table(tmp_path, data) -> None:
     half = len(y) // 2
     _write_parquet(folder / "part-000.parquet", g.subset(slice(0, half)), y[:half])
     _write_parquet(folder / "part-001.parquet", g.subset(slice(half, None)), y[half:], with_features=True)
-    (folder / "manifest.json").write_text("{}")
     Xr, yr, digest = learn.read_grasp_table(folder)
     np.testing.assert_allclose(Xr, X, atol=1e-12)
     np.testing.assert_array_equal(yr, y)
@@ -234,6 +260,61 @@ def test_read_grasp_table(tmp_path, data) -> None:
     (tmp_path / "none").mkdir()
     with pytest.raises(ValueError, match="no \\*.parquet"):
         learn.read_grasp_table(tmp_path / "none")
+    # Files in folders below are not read: a parent folder would mix datasets.
+    (tmp_path / "parent").mkdir()
+    folder.rename(tmp_path / "parent" / "ds")
+    with pytest.raises(ValueError, match="2 in folders below it"):
+        learn.read_grasp_table(tmp_path / "parent")
+
+
+@pytest.fixture(scope="module")
+def small_dataset(tmp_path_factory):
+    """A real dataset folder: 3 grasps at each of the paper's 16 positions on the sphere (16 chunks)."""
+    import sqgrasp
+
+    root = tmp_path_factory.mktemp("datasets")
+    proto = sampling.paper_protocol(seed=0, shapes=[(1.0, 1.0)], n_per_position=3)
+    sqgrasp.generate(proto, root / "a", workers=0, progress=False)
+    return root / "a"
+
+
+def test_read_grasp_table_reads_a_dataset_through_its_manifest(small_dataset, tmp_path) -> None:
+    import shutil
+
+    import sqgrasp
+
+    X, q, digest = learn.read_grasp_table(small_dataset)
+    table = sqgrasp.load_dataset(small_dataset)
+    assert len(q) == table.num_rows == 48
+    np.testing.assert_array_equal(q, table.column("quality").to_numpy())
+    # An interrupted run (a chunk missing) is refused, as load_dataset refuses it.
+    cut = tmp_path / "cut"
+    shutil.copytree(small_dataset, cut)
+    next((cut / "chunks").glob("*.parquet")).unlink()
+    with pytest.raises(ValueError, match="incomplete: 1 of 16 chunks"):
+        learn.read_grasp_table(cut)
+    # Rows copied in from elsewhere make it mixed.
+    mixed = tmp_path / "mixed"
+    shutil.copytree(small_dataset, mixed)
+    shutil.copy(next((mixed / "chunks").glob("*.parquet")), mixed / "extra.parquet")
+    with pytest.raises(ValueError, match="mixed: 1 Parquet file"):
+        learn.read_grasp_table(mixed)
+    # A folder holding several datasets is not one of them.
+    with pytest.raises(ValueError, match="not one dataset: it holds 2 dataset folder"):
+        learn.read_grasp_table(tmp_path)
+
+
+def test_duplicates_across_train_and_test_are_refused(data) -> None:
+    _, X, y = data
+    X2, y2 = np.concatenate([X, X]), np.concatenate([y, y])  # one dataset read twice
+    with pytest.raises(ValueError, match="test grasps repeat a training grasp"):
+        learn.train_model(X2, y2, selection="all", seed=0)
+    r = learn.train_model(X2[:2000], y2[:2000], selection="all", seed=0, allow_duplicates=True)
+    assert r.test_metrics is not None
+    sel = learn.select_all(y2, 0.1, seed=0)
+    assert learn.duplicated_across(X2, sel.train, sel.test) > 0
+    assert learn.duplicated_across(X, np.arange(10), np.arange(10, 20)) == 0
+    assert learn.duplicated_across(X, np.arange(10), np.arange(5, 20)) == 5
 
 
 def test_cli_train(tmp_path, data, capsys) -> None:

@@ -203,7 +203,11 @@ def test_cli_plan(model_file, tmp_path, capsys) -> None:
     import json
 
     rows = json.loads(capsys.readouterr().out)
-    assert len(rows) == 1 and 0 <= rows[0]["spread_deg"] <= 90 and rows[0]["chosen"]
+    # The default is 5 candidates, with or without --simulate (the paper's single ascent among them).
+    assert 1 <= len(rows) <= 5 and sum(r["chosen"] for r in rows) == 1
+    assert all(0 <= r["spread_deg"] <= 90 for r in rows)
+    assert main(["plan", model_file, "--e1", "0.6", "--e2", "0.5", "--json", "--candidates", "1"]) == 0
+    assert len(json.loads(capsys.readouterr().out)) == 1
     assert main(["plan", model_file, "--e1", "2.5", "--e2", "0.5"]) == 2
     assert "e1 = 2.5" in capsys.readouterr().err
     junk = tmp_path / "junk.joblib"

@@ -107,3 +107,14 @@ def test_cli_shapes(tmp_path, capsys) -> None:
     assert main(["shapes", "--out", str(tmp_path)]) == 0
     assert len(list(tmp_path.glob("*.off"))) == 9
     assert "554" in capsys.readouterr().out
+
+
+def test_latitude_outside_its_range_is_refused() -> None:
+    sq = Superquadric(1.0, 0.3)
+    with pytest.raises(ValueError, match="eta = 3.0 is outside"):
+        sq.surface_point(3.0, 0.0)
+    with pytest.raises(ValueError, match="eta = -1.6"):
+        sq.normal(np.array([0.0, -1.6]), 0.0)
+    # The ends are in range, and omega wraps around.
+    np.testing.assert_allclose(sq.surface_point(np.pi / 2, 0.0), sq.surface_point(np.pi / 2, 5.0), atol=1e-9)
+    np.testing.assert_allclose(sq.surface_point(0.3, 0.5 + 2 * np.pi), sq.surface_point(0.3, 0.5), atol=1e-9)
