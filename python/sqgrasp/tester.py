@@ -63,7 +63,22 @@ class GraspResult:
 
 @dataclass(frozen=True)
 class BatchResult:
-    """Results of `GraspTester.test_many` as arrays over the N grasps."""
+    """Results of `GraspTester.test_many` as arrays over the N grasps (row i is grasp i).
+
+    - status (N,) int32: codes into STATUS_NAMES (0 ok, 1 no_contact, 2 start_in_collision, 3 invalid_input,
+      4 step_limit, 5 no_finger_contact); `status_names` gives them as names. A bad request is recorded as
+      invalid_input and the batch goes on.
+    - quality (N,) epsilon and volume (N,) (0 where the grasp is not force closure; volume 0 unless the
+      tester computes it).
+    - num_contacts (N,); bodies_in_contact (N,) uint64, a bit per hand body: bit b set when body b
+      (`hand.link_names[b]`, the palm is 0) touches; `links_in_contact(i)` gives grasp i's names.
+    - dofs (N, D) final DOF values, joints (N, J) joint values, breakaway (N, chains): rad.
+    - palm_pose (N, 4, 4) final palm pose in the object frame (mm); approach_distance (N,) mm travelled;
+      min_gap (N,) mm; times (N, stages) seconds per stage.
+    - contacts: only with `test_many(..., contacts=True)` (None otherwise): flat arrays over all the
+      batch's contacts, "grasp" (which row), "position" (M, 3) mm on the object, "normal" (M, 3) into the
+      object, "mu", "gap" mm and "body".
+    """
 
     status: NDArray[np.int32]
     quality: NDArray[np.float64]
@@ -78,9 +93,16 @@ class BatchResult:
     min_gap: NDArray[np.float64]
     times: NDArray[np.float64]
     contacts: dict[str, NDArray[Any]] | None = None
+    link_names: tuple[str, ...] = ()
 
     def __len__(self) -> int:
         return len(self.status)
+
+    def links_in_contact(self, i: int) -> tuple[str, ...]:
+        """Names of the hand bodies grasp i touches (decoded from bodies_in_contact[i])."""
+        i = integer("i", i, low=-len(self), high=len(self) - 1)
+        mask = int(self.bodies_in_contact[i])
+        return tuple(name for b, name in enumerate(self.link_names) if (mask >> b) & 1)
 
     @property
     def status_names(self) -> list[str]:
@@ -191,7 +213,8 @@ class GraspTester:
             status=out["status"], quality=out["quality"], volume=out["volume"], num_contacts=out["num_contacts"],
             bodies_in_contact=out["bodies_in_contact"], dofs=out["dofs"], joints=out["joints"],
             breakaway=out["breakaway"], palm_pose=out["palm_pose"], approach_distance=out["approach_distance"],
-            min_gap=out["min_gap"], times=out["times"], contacts=out.get("contacts"))
+            min_gap=out["min_gap"], times=out["times"], contacts=out.get("contacts"),
+            link_names=tuple(self.hand.link_names))
 
 
 def default_threads() -> int:

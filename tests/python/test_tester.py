@@ -154,3 +154,14 @@ def test_a_box_far_smaller_than_the_hand_is_no_grasp(hand) -> None:
     big = sqgrasp.GraspTester(hand, _box(100.0), object_material="metal")
     r = big.test([50.0, 0.0, 0.0], [1.0, 0.0, 0.0], 0.0, np.radians(60))
     assert r.ok and any(name != "palm" for name in r.links_in_contact)
+
+
+def test_batch_links_in_contact_decode_the_bitmask_as_single_tests_do(sphere_tester) -> None:
+    sq = Superquadric(1.0, 1.0)
+    p, n, r, s = random_grasps(sq, 12, seed=4)
+    batch = sphere_tester.test_many(p, n, r, s, threads=1)
+    for i in range(len(batch)):
+        assert batch.links_in_contact(i) == sphere_tester.test(p[i], n[i], r[i], s[i]).links_in_contact
+    assert any(len(batch.links_in_contact(i)) >= 2 for i in range(len(batch)))
+    with pytest.raises(ValueError, match="i = 12"):
+        batch.links_in_contact(12)
