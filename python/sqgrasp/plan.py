@@ -206,7 +206,8 @@ def plan_grasp(model: GraspQualityModel | RBFExpansion, e1: float, e2: float, **
 
 @dataclass(frozen=True, eq=False)
 class CandidateResult:
-    """One planned grasp with its simulated quality and the tester's status for it."""
+    """One planned grasp with its simulated quality and the tester's status for it (a name such as 'ok'
+    with sqgrasp's GraspTester; whatever a custom tester's `status` holds otherwise)."""
 
     grasp: PlannedGrasp
     simulated_quality: float
@@ -276,8 +277,9 @@ def plan_and_test(model: GraspQualityModel | RBFExpansion, e1: float, e2: float,
     quality = np.asarray(_field(result, "quality"), dtype=np.float64).ravel()
     if quality.shape != (len(grasps),):
         raise ValueError(f"tester returned {quality.shape} qualities for {len(grasps)} grasps")
-    try:
-        status = list(np.asarray(_field(result, "status")).ravel())
+    try:  # names where the tester gives them (a BatchResult), else its codes
+        names = getattr(result, "status_names", None)
+        status = list(names) if names is not None else list(np.asarray(_field(result, "status")).ravel())
     except ValueError:
         status = [None] * len(grasps)
     if len(status) != len(grasps):

@@ -226,4 +226,5 @@ def test_plan_and_test_real_tester(model_file) -> None:
     res = sqgrasp.plan_and_test(model, 1.0, 1.0, candidates=2)
     assert 1 <= len(res.candidates) <= 2
     assert np.isfinite(res.simulated_quality) and res.simulated_quality >= 0
+    assert all(c.status in sqgrasp.STATUS_NAMES for c in res.candidates)  # names, not codes
     assert res.timings["total_s"] > 0
