@@ -163,6 +163,25 @@ TEST(GraspTester, ApproachMissingTheObjectIsNoContact) {
   EXPECT_EQ(r.status, GraspStatus::NoContact);
 }
 
+TEST(GraspTester, ObjectFarSmallerThanTheHandIsNoFingerContact) {
+  // A 0.18 mm superquadric (a 0.18 m object read as mm): the palm lands on it, the fingers close on
+  // air. The status says so; a hand-sized copy of the same shape is grasped by its fingers.
+  for (double extent : {0.18, 180.0}) {
+    auto object = std::make_shared<GraspObject>(Superquadric(1.0, 1.0, Eigen::Vector3d::Ones(), extent).mesh(25), Material::Metal);
+    GraspTester t(barrett(), object);
+    const GraspResult r = t.test({Eigen::Vector3d(extent / 2, 0, 0), Eigen::Vector3d(1, 0, 0), 0.0, 60 * kDeg});
+    if (extent < 1.0) {
+      EXPECT_EQ(r.status, GraspStatus::NoFingerContact) << status_name(r.status);
+      EXPECT_EQ(r.bodies_in_contact, 1U);  // the palm (body 0) alone
+      EXPECT_EQ(r.quality, 0.0);
+      EXPECT_STREQ(status_name(r.status), "no_finger_contact");
+    } else {
+      EXPECT_EQ(r.status, GraspStatus::Ok);
+      EXPECT_NE(r.bodies_in_contact & ~std::uint64_t{1}, 0U);
+    }
+  }
+}
+
 TEST(GraspTester, BreakawayProximalStopsDistalKeepsClosing) {
   // Large boxy shape, palm on a face, spread 0: the proximal links land on the side faces first.
   int seen = 0;
