@@ -1,14 +1,19 @@
-"""`sqgrasp reproduce --quick` end to end, grasp pictures and scene export."""
+"""`sqgrasp reproduce --quick` end to end: files, numbers, the setting and provenance the report records,
+the test error over several splits, Fig. 5/6 shape labels, and the comparison with GraspIt!'s own results."""
 
 from __future__ import annotations
 
+import hashlib
 import json
+import re
+from pathlib import Path
 
 import numpy as np
 import pytest
 
 import sqgrasp
 from sqgrasp import Superquadric
+from sqgrasp.reproduce import table_rows
 from sqgrasp.viz import render_grasp
 
 
@@ -42,6 +47,131 @@ def test_quick_report_files_and_numbers(quick_report) -> None:
             assert 0.0 <= entry[label]["simulated"] <= 1.5
             assert entry[label]["plan_time_s"] > 0
         assert entry["candidates"]["simulated"] >= entry["paper"]["simulated"] - 1e-12
+
+
+def test_report_records_the_setting_and_provenance(quick_report) -> None:
+    out, _ = quick_report
+    r = json.loads((out / "results.json").read_text())
+    su = r["setup"]
+    assert (su["svr"]["epsilon"], su["svr"]["gamma"], su["svr"]["C"]) == (0.02, 0.1, 600.0)
+    assert su["svr"]["scale_features"] is False
+    assert (su["selection"]["n_best_per_shape"], su["selection"]["n_test_per_shape"]) == (40, 5)  # quick sizes
+    assert su["selection"]["n_test"] == 9 * 5 and su["selection"]["n_train"] == 9 * 35
+    assert su["features"]["names"][:2] == ["e1", "e2"] and len(su["features"]["names"]) == 9
+    links = su["materials"]["links"]
+    assert su["materials"]["object"] == "metal"
+    for name, v in links.items():
+        assert (v["material"], v["mu"]) == (("rubber", 1.0) if name.endswith("distal") else ("plastic", 0.2)), name
+    assert (su["mesh"]["vertices"], su["mesh"]["triangles"]) == (554, 1104)
+    assert abs(su["mesh"]["extent_mm"] - 180.0) < 1e-9
+    assert "primitives" in su["hand"]["differences_from_graspit"]
+    pv = r["provenance"]
+    assert pv["sqgrasp"] == sqgrasp.__version__ and pv["cores"] >= 1 and pv["cpu"]
+    assert re.fullmatch(r"\d{4}-\d\d-\d\d \d\d:\d\d UTC", pv["date_utc"])
+    assert pv["commit"] is None or re.fullmatch(r"[0-9a-f]{40}", pv["commit"])
+    assert r["units"]["angles"] == "rad"
+    page = (out / "index.html").read_text()
+    for text in ("epsilon 0.02, gamma 0.1, C 600", "554 vertices", "rubber (mu 1.0)", pv["date_utc"], pv["cpu"],
+                 "eta (deg)", "spread (deg)"):
+        assert text in page, text
+    if pv["commit"]:
+        assert pv["commit"][:12] in page
+
+
+def test_test_error_over_several_splits(quick_report) -> None:
+    _, results = quick_report
+    sp = results["training"]["splits"]
+    assert sp["seeds"] == [0, 1, 2, 3, 4]
+    v = np.array(sp["test_error_std"])
+    assert v[0] == results["training"]["test"]["error_std"]  # the main split is seed 0, unchanged
+    assert len(set(v.tolist())) == 5  # different held-out grasps, different errors
+    assert sp["min"] <= sp["mean"] <= sp["max"] and sp["std"] > 0
+    assert abs(sp["std"] - np.std(v, ddof=1)) < 1e-15
+    rows = {a: b for a, b, _ in table_rows(results)}
+    spread_row = next(b for a, b in rows.items() if "5 splits" in a)
+    assert f"{sp['mean']:.4f} ± {sp['std']:.4f}" in spread_row
+
+
+def test_single_ascent_and_extension_are_separate_rows(quick_report) -> None:
+    _, results = quick_report
+    rows = table_rows(results)
+    for a, b, c in rows:
+        assert not ("single ascent" in a and "maxima" in a)
+        if "maxima" in a:
+            assert "not in the paper" in c
+        else:
+            assert "§" in c, (a, c)  # every paper value names its section (and figure)
+    for key, fig in (("1.0,0.3", "Fig. 8"), ("0.6,0.5", "Fig. 9"), ("1.3,0.2", "Fig. 10")):
+        mine = [(a, b, c) for a, b, c in rows if a.startswith(f"planned grasp ({key})")]
+        assert len(mine) == 2
+        (a1, b1, c1), (a2, b2, c2) = mine
+        e = results["planned"][key]
+        assert "single ascent" in a1 and fig in c1 and b1.startswith(f"{e['paper']['simulated']:.3f}")
+        assert "maxima" in a2 and b2.startswith(f"{e['candidates']['simulated']:.3f}")
+
+
+def test_fig5_fig6_groups_labelled_with_shapes() -> None:
+    import matplotlib
+
+    matplotlib.use("Agg", force=False)
+    import matplotlib.pyplot as plt
+
+    from sqgrasp.reproduce import _plot_by_shape
+
+    data = {"y": np.array([0.1, 0.3, 0.2, 0.5, 0.4]), "pred": np.zeros(5),
+            "group": np.array(["0.3,1", "0.3,1", "1.7,0.3", "1.7,0.3", "1.7,0.3"]), "groups": ["0.3,1", "1.7,0.3"]}
+    fig, ax = plt.subplots()
+    _plot_by_shape(ax, data)
+    assert [t.get_text() for t in ax.get_xticklabels()] == ["(0.3, 1.0)", "(1.7, 0.3)"]
+    np.testing.assert_allclose(ax.get_xticks(), [0.5, 3.0])  # the middle of each group
+    plt.close(fig)
+
+
+def test_graspit_comparison_in_the_report(quick_report) -> None:
+    out, results = quick_report
+    g = results["graspit"]["shapes"]
+    assert list(g) == ["se_e1_1.0_e2_1.0", "se_e1_1.0_e2_0.3"]
+    assert [v["grasps"] for v in g.values()] == [180, 180]
+    # GraspIt!'s own counts come from the shipped oracle file; sqgrasp's must be close to them.
+    assert [v["force_closure"]["graspit"] for v in g.values()] == [170, 151]
+    for v in g.values():
+        assert v["force_closure"]["agree"] > 0.85 and v["epsilon"]["pearson"] > 0.5
+        assert abs(v["epsilon"]["sqgrasp_mean"] - v["epsilon"]["graspit_mean"]) < 0.1
+    page = (out / "index.html").read_text()
+    assert "Against GraspIt! itself" in page and "PROVENANCE.md" in page
+
+
+def test_oracle_files_ship_with_their_provenance() -> None:
+    from sqgrasp.reproduce import oracle_dir
+
+    d = oracle_dir()
+    prov = (d / "PROVENANCE.md").read_text()
+    files = sorted(p.name for p in d.iterdir() if p.name != "PROVENANCE.md")
+    assert files == ["grasps.csv", "se_e1_1.0_e2_0.3.off", "se_e1_1.0_e2_1.0.off"]
+    for name in files:
+        digest = hashlib.sha256((d / name).read_bytes()).hexdigest()
+        assert f"`{name}` | `{digest}`" in prov, name
+    shared = Path(__file__).resolve().parents[3] / "shared" / "reference" / "graspit-oracle"
+    if shared.is_dir():  # the project's own checkout: the copies are unchanged
+        for name in files:
+            assert (shared / name).read_bytes() == (d / name).read_bytes(), name
+
+
+def test_compare_graspit_script_and_bad_input(tmp_path, capsys) -> None:
+    import runpy
+
+    from sqgrasp.reproduce import compare_graspit
+
+    script = Path(__file__).resolve().parents[2] / "scripts" / "compare_graspit.py"
+    main = runpy.run_path(str(script))["main"]
+    assert main(["--json", str(tmp_path / "c.json")]) == 0
+    res = json.loads((tmp_path / "c.json").read_text())
+    assert res["se_e1_1.0_e2_1.0"]["force_closure"]["graspit"] == 170
+    assert "force closure: GraspIt! / sqgrasp / agreement" in capsys.readouterr().out
+    with pytest.raises(ValueError, match="holds no grasps.csv"):
+        compare_graspit(tmp_path)
+    with pytest.raises(TypeError, match="oracle must be"):
+        compare_graspit(3)
 
 
 def test_rerun_reuses_the_data(quick_report) -> None:
