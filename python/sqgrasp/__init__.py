@@ -10,7 +10,7 @@ from .features import FEATURE_LAYOUT, FEATURE_NAMES, grasp_features, grasp_from_
 from .sampling import GraspSet, SamplingProtocol, fig3_protocol, noise_protocol, paper_protocol
 from .tester import STATUS_NAMES, BatchResult, GraspResult, GraspTester
 from . import quality, viz
-from . import generate  # a callable module: sqgrasp.generate(protocol, out, ...) runs generate.generate
+from .generation import generate
 from .dataset import load_dataset
 
 __all__ = ["Mesh", "Superquadric", "paper_training_set", "__version__",

@@ -75,7 +75,7 @@ def _shape_arg(text: str) -> tuple[float, float]:
 
 
 def _cmd_generate(args: argparse.Namespace) -> int:
-    from .generate import GenerationError, generate, make_protocol
+    from .generation import GenerationError, generate, make_protocol
 
     protocol = make_protocol(args.protocol, seed=args.seed, shapes=args.shapes, n_per_position=args.n_per_position)
     out = args.out or f"data/{args.protocol}"

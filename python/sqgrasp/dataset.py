@@ -41,7 +41,8 @@ import numpy as np
 import pyarrow as pa
 import pyarrow.parquet as pq
 
-__all__ = ["CHUNK_DIR", "FEATURE_COLUMNS", "FORMAT", "MANIFEST", "STAGES", "ChunkState", "chunk_states",
+__all__ = ["CHUNK_DIR", "FEATURE_COLUMNS", "FORMAT", "MANIFEST", "STAGES", "ChunkState", "FolderLock", "check_folder",
+           "chunk_states", "new_manifest", "open_dataset",
            "config_differences", "load_dataset", "protocol_from_manifest", "read_manifest"]
 
 FORMAT = "sqgrasp.dataset.v1"
@@ -397,6 +398,103 @@ def rows_table(grasps: Any, result: Any, *, link_names: Sequence[str], dof_names
         cols[f"time_{stage}"] = times[:, i]
     return pa.Table.from_arrays([v if isinstance(v, pa.Array) else _numeric(v, pa.float64()) for v in cols.values()],
                                 names=list(cols))
+
+
+# ------------------------------------------------------------------------------------- writing a folder
+
+def new_manifest(config: dict[str, Any], chunk_ids: Sequence[str], rows_per_chunk: int) -> dict[str, Any]:
+    """The manifest of a dataset whose rows `config` decides (JSON-able; its digest is config_sha256),
+    split into the chunks `chunk_ids` (canonical order) of `rows_per_chunk` rows each."""
+    import datetime
+    import platform
+
+    return {
+        "format": FORMAT,
+        "config": config,
+        "config_sha256": digest(config),
+        "n_chunks": len(chunk_ids),
+        "rows_per_chunk": rows_per_chunk,
+        "n_grasps": rows_per_chunk * len(chunk_ids),
+        "chunks": list(chunk_ids),
+        "created_utc": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
+        "environment": {"python": platform.python_version(), "numpy": np.__version__,
+                        "pyarrow": pa.__version__, "platform": platform.platform()},
+    }
+
+
+class FolderLock:
+    """An exclusive lock on a dataset folder (fcntl.flock on <out>/.lock, released by the OS if the process
+    dies), so two runs never write the same folder at once."""
+
+    def __init__(self, root: Path) -> None:
+        self.root = root
+        self.fd: int | None = None
+
+    def __enter__(self) -> FolderLock:
+        path = self.root / ".lock"
+        try:
+            self.fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o644)
+        except OSError as exc:
+            raise ValueError(f"out = {str(self.root)!r} is not writable: {exc.strerror or exc}") from None
+        try:
+            import fcntl
+        except ImportError:  # pragma: no cover - not POSIX: no lock
+            return self
+        try:
+            fcntl.flock(self.fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            os.close(self.fd)
+            self.fd = None
+            raise ValueError(f"out = {str(self.root)!r} is being written by another sqgrasp generate run (it holds "
+                             f"{path}); wait for it to end or stop it") from None
+        return self
+
+    def __exit__(self, *exc: Any) -> None:
+        if self.fd is not None:
+            os.close(self.fd)  # releases the flock
+            self.fd = None
+
+
+def check_folder(out: Any) -> Path:
+    """`out` as a dataset folder to write: made if missing; refused (ValueError) when it is a file, cannot be
+    written, or holds other files and no dataset."""
+    if not isinstance(out, (str, os.PathLike)):
+        raise TypeError(f"out must be a folder path (str or os.PathLike), got {type(out).__name__}")
+    root = Path(out).expanduser()
+    if root.exists() and not root.is_dir():
+        raise ValueError(f"out = {str(root)!r} is not writable: it is a file, not a folder")
+    try:
+        root.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise ValueError(f"out = {str(root)!r} is not writable: {exc.strerror or exc}") from None
+    if not os.access(root, os.W_OK | os.X_OK):
+        raise ValueError(f"out = {str(root)!r} is not writable: permission denied")
+    if not (root / MANIFEST).exists():
+        foreign = sorted(p.name for p in root.iterdir() if p.name not in (".lock", CHUNK_DIR))
+        if foreign:
+            raise ValueError(f"out = {str(root)!r} is not empty and holds no sqgrasp dataset ({', '.join(foreign[:3])}"
+                             f"{', ...' if len(foreign) > 3 else ''}): choose an empty or new folder")
+    return root
+
+
+def open_dataset(root: Path, manifest: dict[str, Any]) -> None:
+    """Under the folder's lock: adopt the existing manifest if it matches, or write the new one."""
+    path = root / MANIFEST
+    if path.exists():
+        existing = read_manifest(root)
+        diffs = config_differences(existing["config"], manifest["config"])
+        if not diffs and existing["chunks"] != manifest["chunks"]:
+            diffs = ["chunks: the chunk ids differ"]
+        if diffs:
+            listed = "\n  ".join(diffs[:12]) + ("\n  ..." if len(diffs) > 12 else "")
+            fields = ", ".join(d.split(":", 1)[0] for d in diffs[:12])
+            raise ValueError(f"out = {str(root)!r} holds a dataset with a different configuration ({fields}); refusing "
+                             f"to mix datasets:\n  {listed}\nuse another output folder, or delete this one to start "
+                             "over")
+    else:
+        write_atomic(path, _json_bytes(manifest))
+    (root / CHUNK_DIR).mkdir(exist_ok=True)
+    remove_stray_temporaries(root)
 
 
 # ------------------------------------------------------------------------------------------- reading

@@ -26,6 +26,40 @@ no_finger_contact (the hand closed on nothing graspable: only the palm touches).
 
 MATERIALS: tuple[str, ...] = ("frictionless", "glass", "metal", "plastic", "wood", "rubber", "stone")
 
+_CORE_DEFAULTS = _core.TesterOptions()
+
+
+@dataclass(frozen=True)
+class TesterOptions:
+    """The grasp tester's options, mirroring the C++ struct sqgrasp::TesterOptions; every default is read
+    from it, so C++ and Python cannot disagree. Lengths in mm. `core()` validates and converts."""
+
+    contact_threshold: float = _CORE_DEFAULTS.contact_threshold  # bodies closer than this touch
+    start_distance: float = _CORE_DEFAULTS.start_distance  # the palm starts this far out along the normal
+    backoff_step: float = _CORE_DEFAULTS.backoff_step  # per back-off step when the start pose collides
+    max_backoff: float = _CORE_DEFAULTS.max_backoff  # beyond it: start_in_collision
+    merge_distance: float = _CORE_DEFAULTS.merge_distance  # GraspIt!'s duplicate-contact radius
+    cone_edges: int = _CORE_DEFAULTS.cone_edges  # friction pyramid edges
+    compute_quality: bool = _CORE_DEFAULTS.compute_quality
+    compute_volume: bool = _CORE_DEFAULTS.compute_volume
+    max_iterations: int = _CORE_DEFAULTS.max_iterations  # cap per sweep
+    reference_distances: bool = _CORE_DEFAULTS.reference_distances  # FCL's distances (the slow reference)
+
+    def core(self) -> Any:
+        """The validated _core.TesterOptions."""
+        opt = _core.TesterOptions()
+        opt.contact_threshold = real("contact_threshold", self.contact_threshold, low=0.0, low_open=True, high=100.0)
+        opt.start_distance = real("start_distance", self.start_distance, low=0.0, high=1e5)
+        opt.backoff_step = real("backoff_step", self.backoff_step, low=0.0, low_open=True, high=1e5)
+        opt.max_backoff = real("max_backoff", self.max_backoff, low=0.0, high=1e5)
+        opt.merge_distance = real("merge_distance", self.merge_distance, low=0.0, high=1e3)
+        opt.cone_edges = integer("cone_edges", self.cone_edges, low=3, high=64)
+        opt.compute_quality = bool(self.compute_quality)
+        opt.compute_volume = bool(self.compute_volume)
+        opt.max_iterations = integer("max_iterations", self.max_iterations, low=1, high=10**9)
+        opt.reference_distances = bool(self.reference_distances)
+        return opt
+
 
 @dataclass(frozen=True)
 class GraspResult:
@@ -125,10 +159,13 @@ class GraspTester:
         the exact convex-part queries; the results agree (benchmarks and equivalence tests use it).
     """
 
-    def __init__(self, hand: Any, mesh: Any, object_material: str = "metal", *, contact_threshold: float = 0.2,
-                 start_distance: float = 50.0, max_backoff: float = 500.0, cone_edges: int = 8,
-                 compute_quality: bool = True, compute_volume: bool = True,
-                 reference_distances: bool = False) -> None:
+    def __init__(self, hand: Any, mesh: Any, object_material: str = "metal", *,
+                 contact_threshold: float = TesterOptions.contact_threshold,
+                 start_distance: float = TesterOptions.start_distance,
+                 max_backoff: float = TesterOptions.max_backoff, cone_edges: int = TesterOptions.cone_edges,
+                 compute_quality: bool = TesterOptions.compute_quality,
+                 compute_volume: bool = TesterOptions.compute_volume,
+                 reference_distances: bool = TesterOptions.reference_distances) -> None:
         core_hand = getattr(hand, "_core", None)
         if core_hand is None:
             raise TypeError(f"hand must be a sqgrasp.Hand (e.g. sqgrasp.barrett_hand()), got {type(hand).__name__}")
@@ -139,14 +176,9 @@ class GraspTester:
         report = self.mesh.check()
         if not report.ok:
             raise ValueError(f"mesh is not a closed, outward triangle mesh: {report.problem}")
-        opt = _core.TesterOptions()
-        opt.contact_threshold = real("contact_threshold", contact_threshold, low=0.0, low_open=True, high=100.0)
-        opt.start_distance = real("start_distance", start_distance, low=0.0, high=1e5)
-        opt.max_backoff = real("max_backoff", max_backoff, low=0.0, high=1e5)
-        opt.cone_edges = integer("cone_edges", cone_edges, low=3, high=64)
-        opt.compute_quality = bool(compute_quality)
-        opt.compute_volume = bool(compute_volume)
-        opt.reference_distances = bool(reference_distances)
+        opt = TesterOptions(contact_threshold=contact_threshold, start_distance=start_distance, max_backoff=max_backoff,
+                            cone_edges=cone_edges, compute_quality=compute_quality, compute_volume=compute_volume,
+                            reference_distances=reference_distances).core()
         self.object_material = object_material
         self._core = _core.GraspTester(core_hand, self.mesh.vertices, self.mesh.faces, object_material, opt)
 

@@ -29,7 +29,8 @@ import pyarrow as pa  # noqa: E402
 
 import sqgrasp  # noqa: E402
 from sqgrasp import dataset as ds  # noqa: E402
-from sqgrasp import generate as gen  # noqa: E402
+from sqgrasp import generation as gen  # noqa: E402
+from sqgrasp.generation import run as gen_run, worker  # noqa: E402
 from sqgrasp.sampling import grid_protocol, paper_protocol  # noqa: E402
 
 RES = 12  # coarse meshes: the tests check the plumbing, not the physics
@@ -153,7 +154,9 @@ def test_dask_local_cluster_gives_the_same_rows(reference: tuple[Path, pa.Table,
 
 
 def test_paper_protocol_counts_through_the_manifest() -> None:
-    m = gen.build_manifest(paper_protocol(seed=0), gen.tester_config())
+    proto, config = paper_protocol(seed=0), gen.tester_config()
+    m = ds.new_manifest(gen.dataset_config(proto, config, worker.load_hand(config)), [c.id for c in proto.chunks()],
+                        proto.n_per_position)
     p = m["config"]["protocol"]
     assert len(p["positions"]) == 16 and m["rows_per_chunk"] == 100 == p["n_per_position"]
     assert sum(1 for eta, _ in p["positions"] if math.isclose(eta, math.pi / 2)) == 1  # the pole, once
@@ -293,7 +296,7 @@ def test_a_failing_chunk_is_retried_once_then_reported(reference: tuple[Path, pa
 def test_a_grasp_the_core_raises_for_is_recorded_not_fatal() -> None:
     chunk = SMALL.chunks()[0]
     config = gen.tester_config(resolution=RES)
-    real = gen._tester(chunk, config)
+    real = worker.tester_for(chunk, config)
     grasps = chunk.sample()
 
     class Picky:
@@ -304,7 +307,7 @@ def test_a_grasp_the_core_raises_for_is_recorded_not_fatal() -> None:
                 raise RuntimeError("core failure")
             return real.test_many(points, normals, rolls, spreads, **kw)
 
-    result, errors = gen._test_batch(Picky(), grasps)
+    result, errors = worker._test_batch(Picky(), grasps)
     whole = real.test_many(grasps.points, grasps.normals, grasps.roll, grasps.spread, threads=1)
     from sqgrasp.tester import STATUS_NAMES
 
@@ -318,7 +321,7 @@ def test_a_grasp_the_core_raises_for_is_recorded_not_fatal() -> None:
             raise RuntimeError("all broken")
 
     with pytest.raises(RuntimeError, match="all broken"):  # nothing works: the chunk fails (and is retried)
-        gen._test_batch(Broken(), grasps)
+        worker._test_batch(Broken(), grasps)
 
 
 def test_run_chunk_directly_matches_the_dataset(reference: tuple[Path, pa.Table, Any]) -> None:
@@ -331,7 +334,7 @@ def test_run_chunk_directly_matches_the_dataset(reference: tuple[Path, pa.Table,
         gen.run_chunk("small-s00-p000")
     # What a worker sends back: the chunk's Parquet file as bytes (decoding to the same rows) and the
     # summary's counts for them; bytes that are not a Parquet file are refused.
-    out = gen._task(chunk, gen.tester_config(resolution=RES))
+    out = worker.task(chunk, gen.tester_config(resolution=RES))
     assert out.rows == 5 == ds.parquet_rows(out.parquet) and out.tally.n == 5
     _same_rows(out.table, t)
     q = t.column("quality").to_numpy()
@@ -339,7 +342,7 @@ def test_run_chunk_directly_matches_the_dataset(reference: tuple[Path, pa.Table,
     with pytest.raises(ValueError, match="not a Parquet file"):
         ds.parquet_rows(out.parquet[:-9])
     with pytest.raises(RuntimeError, match="rows for chunk"):
-        gen._check_output(out, dataclasses.replace(chunk, n=6))
+        gen_run._check_output(out, dataclasses.replace(chunk, n=6))
 
 
 def test_bad_input_is_refused_before_any_work(tmp_path: Path) -> None:
