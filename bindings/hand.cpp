@@ -63,8 +63,9 @@ void expose_hand(py::module_& m) {
   py::class_<HandModel, std::shared_ptr<HandModel>>(m, "HandModel", "A serial-chain hand read from a hand file (immutable).")
       .def_static("load", &HandModel::load, py::arg("path"), "Read a hand file (JSON).")
       .def_static("from_json_text", &HandModel::from_json_text, py::arg("text"), py::arg("source") = "<string>")
-      .def_static("barrett", &HandModel::barrett, "The shipped Barrett hand (found through default_hands_dir).")
-      .def_static("default_hands_dir", &HandModel::default_hands_dir)
+      .def_static("barrett", &HandModel::barrett, "The shipped Barrett hand: $SQGRASP_HANDS_DIR/barrett.json when that file exists, else the copy compiled into the library.")
+      .def_static("default_hands_dir", &HandModel::default_hands_dir,
+                  "$SQGRASP_HANDS_DIR, else the installed hand folder beside the binary; RuntimeError when neither exists.")
       .def_property_readonly("name", &HandModel::name)
       .def_property_readonly("source", &HandModel::source)
       .def_property_readonly("num_dofs", &HandModel::num_dofs)

@@ -4,10 +4,16 @@
 #include "sqgrasp/hand.hpp"
 #include "sqgrasp/primitives.hpp"
 
+#include "detail/embedded_hands.hpp"
+
 #include <nlohmann/json.hpp>
 
 #include <algorithm>
+#include <climits>
 #include <cmath>
+#include <cstdlib>
+#include <dlfcn.h>
+#include <link.h>
 #include <fstream>
 #include <initializer_list>
 #include <limits>
@@ -16,6 +22,7 @@
 #include <sstream>
 #include <stdexcept>
 #include <sys/stat.h>
+#include <unistd.h>
 
 namespace sqgrasp {
 
@@ -505,14 +512,54 @@ HandModel HandModel::load(const std::string& path) {
   return from_json_text(buf.str(), path);
 }
 
-std::string HandModel::default_hands_dir() {
-  // The source tree first, so a developer build always sees the files it is tested with.
-  for (const char* d : {SQGRASP_SOURCE_HANDS_DIR, SQGRASP_INSTALL_HANDS_DIR})
-    if (dir_exists(d)) return d;
-  throw std::runtime_error(std::string("no hand files found: looked in ") + SQGRASP_SOURCE_HANDS_DIR + " and " +
-                           SQGRASP_INSTALL_HANDS_DIR);
+namespace {
+// The override: a folder searched before anything shipped. Unset and empty mean no override.
+std::string hands_dir_from_env() {
+  const char* v = std::getenv(HandModel::kHandsDirEnv);
+  return v == nullptr ? std::string() : std::string(v);
 }
 
-HandModel HandModel::barrett() { return load(default_hands_dir() + "/barrett.json"); }
+// The shipped hand folder relative to the binary that holds this code: the installed shared
+// library (lib/libsqgrasp.so -> ../share/sqgrasp/hands), the Python module (sqgrasp/_core.so ->
+// data/hands) or, for a static link, the program. Found from the running binary, never from a path
+// compiled in, so a moved prefix still finds its own files and never those of the source tree.
+std::string hands_dir_beside_binary() {
+  Dl_info info{};
+  link_map* map = nullptr;
+  if (::dladdr1(reinterpret_cast<void*>(&hands_dir_from_env), &info, reinterpret_cast<void**>(&map),
+                RTLD_DL_LINKMAP) == 0 || map == nullptr)
+    return {};
+  // The main program has an empty name in its link map (dladdr would give argv[0], perhaps relative
+  // to a directory the program has left); /proc has its real path.
+  std::string binary = map->l_name[0] == '\0' ? "/proc/self/exe" : map->l_name;
+  char resolved[PATH_MAX];
+  if (::realpath(binary.c_str(), resolved) == nullptr) return {};
+  binary = resolved;
+  const std::string dir = binary.substr(0, binary.rfind('/') + 1) + SQGRASP_HANDS_DIR_FROM_BINARY;
+  // Without the "lib/.." when the folder is there; as computed (for the error message) when not.
+  return ::realpath(dir.c_str(), resolved) != nullptr ? std::string(resolved) : dir;
+}
+}  // namespace
+
+std::string HandModel::default_hands_dir() {
+  const std::string env = hands_dir_from_env();
+  if (!env.empty() && dir_exists(env)) return env;
+  const std::string shipped = hands_dir_beside_binary();
+  if (!shipped.empty() && dir_exists(shipped)) return shipped;
+  throw std::runtime_error(std::string("no hand files found: ") + HandModel::kHandsDirEnv + " = " +
+                           (env.empty() ? "(unset)" : "\"" + env + "\" (not a folder)") + ", and the shipped folder " +
+                           (shipped.empty() ? "(binary not found)" : "\"" + shipped + "\"") +
+                           " does not exist; set " + HandModel::kHandsDirEnv + " to a folder of hand files");
+}
+
+HandModel HandModel::barrett() {
+  // An override folder is searched first, like a search path: when it holds no barrett.json the
+  // embedded copy is used (it is the same Barrett hand), but a barrett.json that is there and bad
+  // is an error, never silently replaced.
+  const std::string env = hands_dir_from_env();
+  if (!env.empty() && file_exists(env + "/barrett.json")) return load(env + "/barrett.json");
+  const std::string_view text = detail::embedded_barrett_json();
+  return from_json_text(std::string(text), kEmbeddedBarrettSource);
+}
 
 }  // namespace sqgrasp

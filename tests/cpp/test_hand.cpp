@@ -629,9 +629,8 @@ TEST(HandFile, SecondHandLoadsAndMoves) {
   for (const BodyModel& b : h.bodies()) EXPECT_TRUE(check_mesh(b.mesh).ok()) << b.name;
 }
 
-TEST(HandFile, ShippedFilesAreFound) {
-  EXPECT_EQ(HandModel::default_hands_dir(), std::string(SQGRASP_HANDS_DIR));
-  EXPECT_EQ(HandModel::barrett().source(), std::string(SQGRASP_HANDS_DIR) + "/barrett.json");
+TEST(HandFile, MissingFileIsAnError) {
+  // Where the shipped hand comes from is tested in test_hand_lookup.cpp.
   EXPECT_THROW(HandModel::load("/nonexistent/hand.json"), std::invalid_argument);
 }
 

@@ -76,9 +76,18 @@ class HandModel {
   static HandModel load(const std::string& path);
   /// \brief Same, from the file's text.
   static HandModel from_json_text(const std::string& text, const std::string& source = "<string>");
-  /// \brief The Barrett hand file shipped with sqgrasp (looked up in the source tree, then the install).
+  /// Environment variable naming a folder of hand files that is searched before anything shipped.
+  static constexpr const char* kHandsDirEnv = "SQGRASP_HANDS_DIR";
+  /// source() of the Barrett hand compiled into the library.
+  static constexpr const char* kEmbeddedBarrettSource = "<embedded barrett.json>";
+  /// \brief The Barrett hand shipped with sqgrasp: `$SQGRASP_HANDS_DIR/barrett.json` when that file
+  /// exists, else the copy of python/sqgrasp/data/hands/barrett.json compiled into the library (so it
+  /// never depends on the source tree or an install location; source() says which was used).
+  /// \throws std::invalid_argument when the override file exists but is not a valid hand file.
   static HandModel barrett();
-  /// \brief Where the shipped hand files live (for tests and tools).
+  /// \brief The folder of hand files to offer users: `$SQGRASP_HANDS_DIR` when it is a folder, else
+  /// the installed `share/sqgrasp/hands`, found relative to the library binary itself (so it follows a
+  /// moved prefix). \throws std::runtime_error naming both places when neither exists (a build tree).
   static std::string default_hands_dir();
 
   const std::string& name() const { return name_; }
