@@ -1,9 +1,12 @@
 #!/usr/bin/env bash
-# All tests: set-up, then the C++ units (ctest) and the Python tests (pytest).
+# All tests: set-up, then the C++ units (ctest), the installed C++ package (scripts/install_check.sh)
+# and the Python tests (pytest).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 bash scripts/setup.sh
 echo "== ctest =="
 ctest --test-dir build/python --output-on-failure -j2
+echo "== install check (C++ package: installed, moved, used from a separate project) =="
+bash scripts/install_check.sh build/python/examples/cpp/sqgrasp_example
 echo "== pytest =="
 .venv/bin/python -m pytest -q "$@"
