@@ -104,7 +104,7 @@ def compare_graspit(oracle: str | os.PathLike[str] | None = None, *, threads: in
             raise ValueError(f"oracle = {str(root)!r} lacks {mesh_file.name}, the mesh of shape {shape!r}")
         tester = GraspTester(hand, mesh_file, object_material="metal")
 
-        def f(k: str) -> np.ndarray:
+        def f(k: str, rs: list[dict[str, str]] = rs) -> np.ndarray:
             return np.array([float(r[k]) for r in rs])
 
         pts = np.column_stack([f("surf_x"), f("surf_y"), f("surf_z")])
@@ -144,15 +144,30 @@ def compare_graspit(oracle: str | os.PathLike[str] | None = None, *, threads: in
     return out
 
 
+def _cores() -> int:
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:  # pragma: no cover - not Linux
+        return os.cpu_count() or 1
+
+
+def _split_test_error(X: np.ndarray, q: np.ndarray, seed: int, n_best: int, n_test: int) -> float:
+    """The test error std of the paper's SVR on the paper's selection drawn with split `seed`."""
+    from .learn import train_model
+
+    r = train_model(X, q, selection="paper", seed=seed, n_best=n_best, n_test=n_test)
+    return float((r.test_metrics or {}).get("error_std", float("nan")))
+
+
 def _git_commit(where: Path) -> dict[str, Any]:
     """The checkout's commit and whether it has uncommitted changes (None when not a git checkout)."""
     try:
         head = subprocess.run(["git", "-C", str(where), "rev-parse", "HEAD"], capture_output=True, text=True,
-                              timeout=10)
+                              timeout=10, check=False)
         if head.returncode != 0:
             return {"commit": None, "dirty": None}
         dirty = subprocess.run(["git", "-C", str(where), "status", "--porcelain", "--untracked-files=no"],
-                               capture_output=True, text=True, timeout=20)
+                               capture_output=True, text=True, timeout=20, check=False)
         return {"commit": head.stdout.strip(), "dirty": bool(dirty.stdout.strip()) if dirty.returncode == 0 else None}
     except (OSError, subprocess.SubprocessError):
         return {"commit": None, "dirty": None}
@@ -175,10 +190,7 @@ def provenance() -> dict[str, Any]:
 
     from . import __version__
 
-    try:
-        cores = len(os.sched_getaffinity(0))
-    except AttributeError:  # pragma: no cover - not Linux
-        cores = os.cpu_count() or 1
+    cores = _cores()
     return {"sqgrasp": __version__, **_git_commit(Path(__file__).resolve().parent),
             "date_utc": datetime.datetime.now(datetime.timezone.utc).strftime("%Y-%m-%d %H:%M UTC"),
             "cpu": _cpu_model(), "cores": cores, "platform": platform.platform(),
@@ -196,11 +208,11 @@ class ReproduceConfig:
     n_test: int
 
     @staticmethod
-    def full() -> "ReproduceConfig":
+    def full() -> ReproduceConfig:
         return ReproduceConfig(100, 25, 160, 150, 15)
 
     @staticmethod
-    def quick() -> "ReproduceConfig":
+    def quick() -> ReproduceConfig:
         return ReproduceConfig(8, 1, 40, 40, 5)
 
 
@@ -321,7 +333,7 @@ def reproduce(out: str | Path = "report", *, quick: bool = False, workers: int |
     seed + 1, ..., seed + splits - 1 of the same data for the spread of the test error. graspit=True
     adds the comparison with GraspIt!'s own results (compare_graspit).
     """
-    from . import generate as gen
+    from . import generation as gen
     from .dataset import load_dataset, read_manifest
     from .features import FEATURE_LAYOUT, FEATURE_NAMES
     from .hand import barrett_hand
@@ -366,7 +378,7 @@ def reproduce(out: str | Path = "report", *, quick: bool = False, workers: int |
 
     q = paper_t.column("quality").to_numpy()
     results["dataset"] = {
-        "grasps": int(len(q)), "zero_quality": int(np.count_nonzero(q <= 0.0)),
+        "grasps": len(q), "zero_quality": int(np.count_nonzero(q <= 0.0)),
         "mean_quality": float(q.mean()),
         "status_counts": {s: int(c) for s, c in zip(*np.unique(paper_t.column("status_name").to_numpy(zero_copy_only=False), return_counts=True))},
         "generate": timings.get("paper"),
@@ -377,7 +389,7 @@ def reproduce(out: str | Path = "report", *, quick: bool = False, workers: int |
         f"{a:g},{b:g}": float(q[(e1 == a) & (e2 == b)].mean()) for a, b in sorted(set(zip(e1.tolist(), e2.tolist())))}
 
     noise_q = noise_t.column("quality").to_numpy()
-    results["noise"] = {"grasps": int(len(noise_q)), "std": float(np.std(noise_q)), "mean": float(noise_q.mean())}
+    results["noise"] = {"grasps": len(noise_q), "std": float(np.std(noise_q)), "mean": float(noise_q.mean())}
 
     # Training: the paper's selection and SVR.
     done = _stage("SVR training (best per shape, train/test split)", log)
@@ -385,20 +397,19 @@ def reproduce(out: str | Path = "report", *, quick: bool = False, workers: int |
     trained = train_model(X, q, selection="paper", seed=seed, n_best=cfg.n_best, n_test=cfg.n_test)
     save_model(trained.model, root / "model.joblib", trained.metadata)
     results["training"] = {"train": trained.train_metrics, "test": trained.test_metrics, "time_s": done(),
-                           "n_support": int(len(trained.model.support_vectors_))}
+                           "n_support": len(trained.model.support_vectors_)}
     test_std = float((trained.test_metrics or {}).get("error_std", float("nan")))
     results["training"]["test_to_noise_ratio"] = test_std / results["noise"]["std"] if results["noise"]["std"] > 0 else None
     groups = [tuple(r) for r in X[:, :2]]
     gid = np.array([f"{a:g},{b:g}" for a, b in groups])
 
     # The same SVR on further random splits of the same selection: how much the test error moves by chance.
-    done = _stage(f"SVR on {splits - 1} further train/test splits (seeds {seed + 1}..{seed + splits - 1})"
-                  if splits > 1 else "SVR test error spread (one split only)", log)
+    # (In turn, in this process: each fit is ~3.5 s of CPU that a 2-core machine has no core to spare for
+    # while it plans, and worker processes would first spend ~1.5 s each importing scikit-learn.)
     split_seeds = [seed + k for k in range(splits)]
-    split_std = [test_std]
-    for s in split_seeds[1:]:
-        r = train_model(X, q, selection="paper", seed=s, n_best=cfg.n_best, n_test=cfg.n_test)
-        split_std.append(float((r.test_metrics or {}).get("error_std", float("nan"))))
+    done = _stage(f"SVR on {splits - 1} further train/test splits (seeds {seed + 1}..{seed + splits - 1})"
+                  if splits > 1 else "SVR: one train/test split only", log)
+    split_std = [test_std] + [_split_test_error(X, q, s, cfg.n_best, cfg.n_test) for s in split_seeds[1:]]
     sd = np.asarray(split_std)
     results["training"]["splits"] = {
         "seeds": split_seeds, "test_error_std": split_std, "mean": float(sd.mean()),
@@ -406,6 +417,7 @@ def reproduce(out: str | Path = "report", *, quick: bool = False, workers: int |
         "test_to_noise_ratio": [float(v / results["noise"]["std"]) if results["noise"]["std"] > 0 else None
                                 for v in split_std],
         "time_s": done()}
+    log(f"[reproduce]   test error std over {splits} splits: {sd.mean():.4f} ± {results['training']['splits']['std']:.4f}")
 
     def split(idx: np.ndarray) -> dict[str, Any]:
         return {"y": q[idx], "pred": trained.model.predict(X[idx]), "group": gid[idx],
@@ -430,7 +442,7 @@ def reproduce(out: str | Path = "report", *, quick: bool = False, workers: int |
                 "n_support": results["training"]["n_support"]},
         "selection": {"kind": "paper", "n_best_per_shape": cfg.n_best, "n_train_per_shape": cfg.n_best - cfg.n_test,
                       "n_test_per_shape": cfg.n_test, "seed": seed, "n_shapes": len(train_d["groups"]),
-                      "n_train": int(len(trained.selection.train)), "n_test": int(len(trained.selection.test))},
+                      "n_train": len(trained.selection.train), "n_test": len(trained.selection.test)},
         "features": {"layout": FEATURE_LAYOUT, "names": list(FEATURE_NAMES)},
         "materials": {"object": dcfg.get("object_material", "metal"),
                       "links": {n: {"material": m, "mu": float(mu)}
@@ -453,7 +465,7 @@ def reproduce(out: str | Path = "report", *, quick: bool = False, workers: int |
         tester = GraspTester(hand, Superquadric(a, b).mesh(), object_material="metal")
         entry: dict[str, Any] = {"novel": (a, b) in NOVEL}
         for label, candidates in (("paper", 1), ("candidates", 5)):
-            res = plan_and_test(trained.model, a, b, candidates=candidates, tester_factory=lambda *_: tester)
+            res = plan_and_test(trained.model, a, b, candidates=candidates, tester_factory=lambda *_, t=tester: t)
             g = res.grasp
             entry[label] = {"predicted": float(res.predicted_quality), "simulated": float(res.simulated_quality),
                             "plan_time_s": float(res.timings["plan_s"]),

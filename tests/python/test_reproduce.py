@@ -10,7 +10,6 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-
 import sqgrasp
 from sqgrasp import Superquadric
 from sqgrasp.reproduce import table_rows
@@ -104,7 +103,7 @@ def test_single_ascent_and_extension_are_separate_rows(quick_report) -> None:
     for key, fig in (("1.0,0.3", "Fig. 8"), ("0.6,0.5", "Fig. 9"), ("1.3,0.2", "Fig. 10")):
         mine = [(a, b, c) for a, b, c in rows if a.startswith(f"planned grasp ({key})")]
         assert len(mine) == 2
-        (a1, b1, c1), (a2, b2, c2) = mine
+        (a1, b1, c1), (a2, b2, _) = mine
         e = results["planned"][key]
         assert "single ascent" in a1 and fig in c1 and b1.startswith(f"{e['paper']['simulated']:.3f}")
         assert "maxima" in a2 and b2.startswith(f"{e['candidates']['simulated']:.3f}")
@@ -115,7 +114,6 @@ def test_fig5_fig6_groups_labelled_with_shapes() -> None:
 
     matplotlib.use("Agg", force=False)
     import matplotlib.pyplot as plt
-
     from sqgrasp.reproduce import _plot_by_shape
 
     data = {"y": np.array([0.1, 0.3, 0.2, 0.5, 0.4]), "pred": np.zeros(5),

@@ -7,10 +7,16 @@ import dataclasses
 
 import numpy as np
 import pytest
-
 import sqgrasp
 from sqgrasp import Superquadric
-from sqgrasp.viz import OBJECT_ID, GraspView, export_scene, grasp_image, grasp_view, render_grasp
+from sqgrasp.viz import (
+    OBJECT_ID,
+    GraspView,
+    export_scene,
+    grasp_image,
+    grasp_view,
+    render_grasp,
+)
 
 
 def _tester(e1: float, e2: float) -> sqgrasp.GraspTester:
@@ -101,7 +107,7 @@ def test_far_side_contact_is_not_drawn(sphere_grasp, tmp_path) -> None:
             assert red[int(row), int(col)] and red.sum() > 20
         else:
             assert red.sum() == 0  # not a single red pixel: the marker is behind the sphere
-            r, g, b = px[int(row), int(col)]
+            r, _, b = px[int(row), int(col)]
             assert b > r + 0.1  # the object's blue is what is seen there
 
 
