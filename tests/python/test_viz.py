@@ -248,3 +248,44 @@ def test_ply_is_one_coloured_mesh_in_mm(sphere_grasp, tmp_path) -> None:
     assert 150.0 < float(np.max(loaded.extents)) < 600.0  # millimetres
     fc = np.asarray(loaded.visual.face_colors)[:, :3].astype(int)
     assert len({tuple(c) for c in fc}) >= 4  # object, plastic, rubber, contacts
+
+
+def test_glb_json_is_plain_gltf(sphere_grasp, tmp_path) -> None:
+    """The GLB read as glTF 2.0 itself (no trimesh): named nodes, one named material each, metres."""
+    import json
+    import struct
+
+    raw = export_scene(sphere_grasp, tmp_path / "scene.glb").read_bytes()
+    magic, version, _ = struct.unpack("<4sII", raw[:12])
+    assert (magic, version) == (b"glTF", 2)
+    n, kind = struct.unpack("<I4s", raw[12:20])
+    assert kind == b"JSON"
+    gltf = json.loads(raw[20:20 + n])
+    nodes = gltf["nodes"]
+    names = [nd["name"] for nd in nodes]
+    assert names[:2] == ["object", "palm"] and len(names) == len(set(names))
+    for nd in nodes:
+        prim = gltf["meshes"][nd["mesh"]]["primitives"][0]
+        mat = gltf["materials"][prim["material"]]
+        assert mat["name"] == nd["name"]
+        rgba = mat["pbrMetallicRoughness"]["baseColorFactor"]
+        assert len(rgba) == 4 and all(0.0 <= c <= 1.0 for c in rgba)
+    obj = gltf["meshes"][nodes[0]["mesh"]]["primitives"][0]
+    acc = gltf["accessors"][obj["attributes"]["POSITION"]]
+    np.testing.assert_allclose(acc["max"], sphere_grasp.tester.mesh.vertices.max(axis=0) * 1e-3, atol=1e-6)
+    assert gltf["scenes"][0]["extras"]["units"] == "m"
+
+
+def test_render_hand(tmp_path) -> None:
+    import matplotlib.image as mpimg
+
+    from sqgrasp.viz import render_hand
+
+    hand = sqgrasp.barrett_hand()
+    img = mpimg.imread(render_hand(hand, tmp_path / "h.png", np.radians([60, 70, 70, 70]), width=240, height=180))
+    assert img.shape[:2] == (180, 240)
+    covered = np.any(img[..., :3] < 0.9, axis=-1).mean()
+    assert 0.1 < covered < 0.9  # the hand fills a good part of the frame, framed with a margin
+    assert not np.any(img[0, :, :3] < 0.9) and not np.any(img[-1, :, :3] < 0.9)  # nothing cut at the edges
+    with pytest.raises(ValueError, match="dofs"):
+        render_hand(hand, tmp_path / "bad.png", np.radians([60, 70, 70, 500]))
