@@ -209,10 +209,12 @@ class ReproduceConfig:
 
     @staticmethod
     def full() -> ReproduceConfig:
+        """The paper's sizes: 100 grasps per position, 25 per Fig. 3 position, 160 noise grasps, best 150 / 15."""
         return ReproduceConfig(100, 25, 160, 150, 15)
 
     @staticmethod
     def quick() -> ReproduceConfig:
+        """A smoke test: 8 grasps per position, 1 per Fig. 3 position, 40 noise grasps, best 40 / 5."""
         return ReproduceConfig(8, 1, 40, 40, 5)
 
 
