@@ -650,7 +650,7 @@ GraspResult GraspTester::run(const Eigen::Isometry3d& start, double spread) cons
         }
         auto keep = [&](const Eigen::Vector3d& on_obj, const Eigen::Vector3d& on_hand) {
           const double gap = (on_obj - on_hand).norm();
-          if (gap < thr) raw.push_back({on_obj, on_hand, gap, fn});
+          if (gap < thr) raw.push_back({on_obj, on_hand, gap, fn, f});
         };
         for (int k = 0; k < 3; ++k) keep(detail::closest_point_on_triangle(H[k], A, B, C), H[k]);
         for (int k = 0; k < 3; ++k) keep(O[k], detail::closest_point_on_triangle(O[k], H[0], H[1], H[2]));
