@@ -74,6 +74,8 @@ void expose_quality(py::module_& m) {
       .def_readonly("rank", &QualityResult::rank)
       .def_readonly("method", &QualityResult::method)
       .def_readonly("retries", &QualityResult::retries)
+      .def_readonly("volume_contacts", &QualityResult::volume_contacts)
+      .def_readonly("volume_joggle", &QualityResult::volume_joggle)
       .def("__repr__", [](const QualityResult& r) {
         return "QualityResult(epsilon=" + std::to_string(r.epsilon) + ", volume=" + std::to_string(r.volume) +
                ", force_closure=" + (r.force_closure ? "True" : "False") + ", rank=" + std::to_string(r.rank) +
@@ -112,14 +114,28 @@ void expose_quality(py::module_& m) {
   m.def(
       "grasp_quality",
       [](const DoubleArray& points, const DoubleArray& normals, const DoubleArray& mu, const Eigen::Vector3d& center,
-         double torque_scale, int cone_edges, QualityMethod method, bool compute_volume) {
-        const Contacts c = to_contacts(points, normals, mu);
+         double torque_scale, int cone_edges, QualityMethod method, bool compute_volume, const std::vector<int>& bodies,
+         int volume_max_contacts, int volume_exact_fallback_wrenches) {
+        Contacts c = to_contacts(points, normals, mu);
+        if (!bodies.empty()) {
+          if (bodies.size() != c.size())
+            throw py::value_error("bodies must have one entry per contact (" + std::to_string(c.size()) + "), got " +
+                                  std::to_string(bodies.size()));
+          for (std::size_t i = 0; i < c.size(); ++i) c[i].body = bodies[i];
+        }
+        QualityOptions o = options_for(method, compute_volume, cone_edges);
+        o.volume_max_contacts = volume_max_contacts;
+        o.volume_exact_fallback_wrenches = volume_exact_fallback_wrenches;
         py::gil_scoped_release release;
-        return grasp_quality(c, center, torque_scale, options_for(method, compute_volume, cone_edges));
+        return grasp_quality(c, center, torque_scale, o);
       },
       py::arg("points"), py::arg("normals"), py::arg("friction"), py::arg("center"), py::arg("torque_scale"),
       py::arg("cone_edges") = 8, py::arg("method") = QualityMethod::Fast, py::arg("compute_volume") = true,
-      "The grasp tester's entry point: contact wrenches and their L1 quality.");
+      py::arg("bodies") = std::vector<int>{}, py::arg("volume_max_contacts") = QualityOptions{}.volume_max_contacts,
+      py::arg("volume_exact_fallback_wrenches") = QualityOptions{}.volume_exact_fallback_wrenches,
+      "The grasp tester's entry point: contact wrenches and their L1 quality, the volume's cost bounded\n"
+      "(QualityOptions in quality.hpp): `bodies` (hand body per contact) groups the flat patches that\n"
+      "volume_max_contacts thins.");
 
   m.def(
       "quality_batch",

@@ -66,4 +66,9 @@ double hyperplane_through(const Points& p, Vec6& n, double& d) {
   return big > 0.0 ? std::abs(r(4, 4)) / big : 0.0;
 }
 
+/// fast_quality (on the calling thread's workspace) with grasp_quality's volume fallback: when the
+/// double hull fails on more than `exact_fallback_wrenches` wrenches (< 0: never), the volume is taken
+/// from the wrenches joggled by 1e-7, then 1e-6, of their scale before CGAL's exact hull is tried.
+QualityResult fast_quality_bounded(const Wrenches& wrenches, bool compute_volume, int exact_fallback_wrenches);
+
 }  // namespace sqgrasp::detail

@@ -632,7 +632,31 @@ Run run_with_retry(Impl& ws, const Wrenches& w, double scale, bool full, int& re
 }
 }  // namespace
 
-QualityResult fast_quality(const Wrenches& w, bool compute_volume, FastQualityWorkspace& workspace) {
+namespace {
+// Joggled copy of w: every coordinate moved by up to rel * scale, uniformly, from a fixed-seed
+// splitmix64 stream, so the result is the same on every call and thread. Joggling puts the wrenches in
+// general position: the flat patches' coplanar wrenches are what break the double hull (qhull's `QJ`,
+// which GraspIt! runs, does the same). Each wrench moves by <= sqrt(6) rel scale, so the volume moves
+// by at most that times the hull's surface area.
+Wrenches joggled(const Wrenches& w, double rel, double scale) {
+  std::uint64_t state = 0x5347524153500000ull;  // fixed seed
+  auto next = [&state]() {
+    std::uint64_t z = (state += 0x9E3779B97F4A7C15ull);
+    z = (z ^ (z >> 30)) * 0xBF58476D1CE4E5B9ull;
+    z = (z ^ (z >> 27)) * 0x94D049BB133111EBull;
+    return z ^ (z >> 31);
+  };
+  Wrenches out = w;
+  for (Eigen::Index i = 0; i < out.rows(); ++i)
+    for (Eigen::Index j = 0; j < 6; ++j) {
+      const double u = static_cast<double>(next() >> 11) * 0x1.0p-53;  // [0, 1)
+      out(i, j) += (2.0 * u - 1.0) * rel * scale;
+    }
+  return out;
+}
+
+QualityResult fast_quality_impl(const Wrenches& w, bool compute_volume, FastQualityWorkspace& workspace,
+                                int exact_fallback_wrenches) {
   detail::require_finite(w);
   QualityResult out;
   out.method = QualityMethod::Fast;
@@ -664,26 +688,57 @@ QualityResult fast_quality(const Wrenches& w, bool compute_volume, FastQualityWo
 
   // The volume: the whole hull, grown on from the expanding polytope; after an anomaly, from scratch
   // (with its own retry), then from the exact reference.
+  // A large set (a flat patch's many corners) that breaks the hull grown from the polytope is
+  // coplanar enough to break it from scratch too: it goes straight to the joggled hull. (On the
+  // paper's grasps the from-scratch retries only ever ran, and helped, on at most 7 contacts.)
+  const bool large = exact_fallback_wrenches >= 0 && w.rows() > exact_fallback_wrenches;
   Run v = Polytope(workspace.impl(), w, scale, e.tol).complete();
   if (v.outcome == Outcome::Anomaly) {
     ++out.retries;
-    v = run_with_retry(workspace.impl(), w, scale, /*full=*/true, out.retries);
+    if (!large) v = run_with_retry(workspace.impl(), w, scale, /*full=*/true, out.retries);
   }
   if (v.outcome == Outcome::Done) {
     out.volume = v.volume;
     out.num_facets = v.facets;
-  } else {
-    const QualityResult exact = hull_quality(w);
-    out.volume = exact.volume;
-    out.num_facets = exact.num_facets;
-    out.method = QualityMethod::Hull;
+    return out;
   }
+  if (large) {
+    // CGAL's exact hull costs 0.1-1.6 s on such sets, the joggled double hull 5-30 ms. The scale
+    // grows by at most sqrt(6) rel, which no tolerance notices.
+    for (const double rel : {1e-7, 1e-6}) {
+      const Wrenches j = joggled(w, rel, scale);
+      const Run jv = run_with_retry(workspace.impl(), j, detail::wrench_scale(j), /*full=*/true, out.retries);
+      if (jv.outcome == Outcome::Done) {
+        out.volume = jv.volume;
+        out.num_facets = jv.facets;
+        out.volume_joggle = rel;
+        return out;
+      }
+    }
+  }
+  const QualityResult exact = hull_quality(w);
+  out.volume = exact.volume;
+  out.num_facets = exact.num_facets;
+  out.method = QualityMethod::Hull;
   return out;
 }
 
-QualityResult fast_quality(const Wrenches& w, bool compute_volume) {
+FastQualityWorkspace& thread_workspace() {
   thread_local FastQualityWorkspace workspace;
-  return fast_quality(w, compute_volume, workspace);
+  return workspace;
+}
+}  // namespace
+
+QualityResult fast_quality(const Wrenches& w, bool compute_volume, FastQualityWorkspace& workspace) {
+  return fast_quality_impl(w, compute_volume, workspace, -1);
+}
+
+QualityResult fast_quality(const Wrenches& w, bool compute_volume) {
+  return fast_quality_impl(w, compute_volume, thread_workspace(), -1);
+}
+
+QualityResult detail::fast_quality_bounded(const Wrenches& w, bool compute_volume, int exact_fallback_wrenches) {
+  return fast_quality_impl(w, compute_volume, thread_workspace(), exact_fallback_wrenches);
 }
 
 }  // namespace sqgrasp

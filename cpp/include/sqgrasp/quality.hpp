@@ -36,6 +36,27 @@ struct QualityOptions {
   int cone_edges = 8;          ///< friction pyramid edges per contact (GraspIt!: 8)
   bool compute_volume = true;  ///< the volume needs the whole hull; switch off for epsilon alone
   Method method = Method::Fast;
+  /// \name The volume's cost bound (grasp_quality() with Method::Fast only; epsilon is always exact
+  /// on every contact, and wrench_space_quality() / fast_quality() / hull_quality() stay exact).
+  ///
+  /// A flat contact patch gives the corners of its 2-D hull (GraspIt!'s rule): a round one, such as
+  /// a polygonal cylinder cap under the palm, gives 20-35 contacts, and the whole 6-D hull of their
+  /// wrenches has 10,000-26,000 facets on wrenches so coplanar that the double hull fails and the
+  /// exact CGAL hull took 0.1-1.6 s a grasp. Two bounds, neither reached by the paper's grasps
+  /// (at most 13 contacts, 6 per link):
+  /// @{
+  /// More contacts than this: the volume is that of the set thinned by detail::thin_patches (flat
+  /// patches lose the corners that shrink them least), a lower bound of the exact volume: within
+  /// 0.5 % (median 0.2 %) on the 40 box and cylinder grasps of 13-36 contacts measured, 5-20 ms
+  /// instead of 5-40 ms (limit 12: 1.3 %; 24: 0.1 %). QualityResult::volume_contacts says how many
+  /// it used. 0: no limit.
+  int volume_max_contacts = 16;
+  /// When the double hull fails on more wrenches than this, it is retried on the wrenches joggled
+  /// by 1e-7 (then 1e-6) of their scale, GraspIt!'s own remedy (qhull `QJ`), instead of the exact
+  /// CGAL hull; relative volume error <= 1e-6 (QualityResult::volume_joggle says which). Up to this
+  /// many wrenches CGAL decides (tens of ms at 8 contacts). A negative value: always CGAL.
+  int volume_exact_fallback_wrenches = 64;
+  /// @}
 };
 
 struct QualityResult {
@@ -63,6 +84,12 @@ struct QualityResult {
   QualityMethod method = QualityMethod::Fast;
   /// Times Fast reran with a looser tolerance (0 normally; 2 means it fell back to Hull).
   int retries = 0;
+  /// Contacts the volume was computed on (grasp_quality(); 0 elsewhere): all of them, or fewer when
+  /// QualityOptions::volume_max_contacts thinned flat patches (the volume is then a lower bound).
+  int volume_contacts = 0;
+  /// 0 when the volume is exact; else the joggle (relative to the wrench scale) the double hull needed
+  /// (QualityOptions::volume_exact_fallback_wrenches).
+  double volume_joggle = 0.0;
 };
 
 /// \brief The force-closure threshold for a wrench set of the given scale (the largest wrench
@@ -104,7 +131,8 @@ QualityResult fast_quality(const Wrenches& wrenches, bool compute_volume, FastQu
 /// \brief hull_quality or fast_quality as `options` ask (cone_edges is ignored here).
 QualityResult wrench_space_quality(const Wrenches& wrenches, const QualityOptions& options = {});
 
-/// \brief The grasp tester's entry point: contact wrenches (contact_wrenches) and their quality.
+/// \brief The grasp tester's entry point: contact wrenches (contact_wrenches) and their quality, the
+/// volume's cost bounded as QualityOptions::volume_max_contacts and volume_exact_fallback_wrenches say.
 /// \throws std::invalid_argument naming the argument, as contact_wrenches does.
 QualityResult grasp_quality(const Contacts& contacts, const Eigen::Vector3d& center, double torque_scale,
                             const QualityOptions& options = {});
