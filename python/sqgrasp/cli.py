@@ -178,7 +178,9 @@ def _cmd_plan(args: argparse.Namespace) -> int:
 def _cmd_reproduce(args: argparse.Namespace) -> int:
     from .reproduce import reproduce, table_rows
 
-    results = reproduce(args.out, quick=args.quick, workers=args.workers, seed=args.seed, progress=not args.quiet)
+    _output_folder(args.out, "--out")
+    results = reproduce(args.out, quick=args.quick, workers=args.workers, seed=args.seed, splits=args.splits,
+                        graspit=not args.no_graspit, progress=not args.quiet)
     rows = table_rows(results)
     w = max(len(r[0]) for r in rows)
     print(f"\n{'':{w}}  {'sqgrasp':<40}  paper")
@@ -261,6 +263,10 @@ def build_parser() -> tuple[argparse.ArgumentParser, dict[str, Command]]:
     p.add_argument("--quick", action="store_true", help="a reduced configuration in well under a minute")
     p.add_argument("--workers", type=int, default=None, help="worker processes (default: every core)")
     p.add_argument("--seed", type=int, default=0, help="sampling and selection seed (default 0)")
+    p.add_argument("--splits", type=int, default=5,
+                   help="random 135/15 train/test splits whose test error spread is reported (default 5)")
+    p.add_argument("--no-graspit", action="store_true",
+                   help="leave out the comparison with GraspIt!'s own results on its 360 reference grasps")
     p.add_argument("--quiet", action="store_true", help="no progress bars")
     commands["reproduce"] = _cmd_reproduce
 

@@ -128,6 +128,7 @@ class BatchResult:
     times: NDArray[np.float64]
     contacts: dict[str, NDArray[Any]] | None = None
     link_names: tuple[str, ...] = ()
+    tester: Any = field(default=None, repr=False, compare=False)  # the GraspTester that produced it
 
     def __len__(self) -> int:
         return len(self.status)
@@ -246,7 +247,7 @@ class GraspTester:
             bodies_in_contact=out["bodies_in_contact"], dofs=out["dofs"], joints=out["joints"],
             breakaway=out["breakaway"], palm_pose=out["palm_pose"], approach_distance=out["approach_distance"],
             min_gap=out["min_gap"], times=out["times"], contacts=out.get("contacts"),
-            link_names=tuple(self.hand.link_names))
+            link_names=tuple(self.hand.link_names), tester=self)
 
 
 def default_threads() -> int:

@@ -79,7 +79,7 @@ def _world_hand_meshes(hand: Any, joints: Any, palm_pose: Any) -> list[Mesh]:
 def grasp_view(result: Any, index: int | None = None, tester: Any = None) -> GraspView:
     """The `GraspView` of `result`: a GraspResult (from GraspTester.test or test_pose; `index` and `tester`
     must be left out), or a BatchResult from `tester.test_many` with the row `index` (negative counts from
-    the end) and the `tester` that ran it (a batch does not record its hand and object)."""
+    the end); `tester` may be left out for a batch from GraspTester.test_many, which records it."""
     from .tester import STATUS_NAMES, BatchResult, GraspResult, GraspTester
 
     if isinstance(result, GraspView):
@@ -104,6 +104,11 @@ def grasp_view(result: Any, index: int | None = None, tester: Any = None) -> Gra
             raise TypeError(f"index is required with a BatchResult: an integer, -{n} <= index < {n}")
         i = integer("index", index, low=-n, high=n - 1)
         i = i + n if i < 0 else i
+        own = getattr(result, "tester", None)
+        if tester is None:
+            tester = own  # a batch from GraspTester.test_many knows its tester
+        elif isinstance(tester, GraspTester) and own is not None and tester is not own:
+            raise ValueError("tester is not the GraspTester that produced the batch; leave it out")
         if not isinstance(tester, GraspTester):
             raise TypeError("tester must be the GraspTester whose test_many produced the batch, got "
                             f"{type(tester).__name__}")

@@ -140,6 +140,11 @@ def test_batch_row_renders_like_the_single_grasp(box_batch) -> None:
     b = grasp_image(single, width=160, height=120)
     np.testing.assert_array_equal(a.rgb, b.rgb)
     assert grasp_view(batch, -2, tester).quality == v.quality  # negative indices count from the end
+    # A batch records its tester: the row renders without passing it, and another tester is refused.
+    np.testing.assert_array_equal(grasp_image(batch, index=i, width=160, height=120).rgb, b.rgb)
+    other = sqgrasp.GraspTester(tester.hand, tester.mesh)
+    with pytest.raises(ValueError, match="not the GraspTester that produced the batch"):
+        grasp_view(batch, i, other)
 
 
 def test_batch_without_contacts(box_batch, tmp_path) -> None:
@@ -160,8 +165,12 @@ def test_bad_input_is_named(box_batch, sphere_grasp, tmp_path) -> None:
         grasp_view(batch)
     with pytest.raises(ValueError, match="index = 3 is out of range"):
         grasp_view(batch, 3, tester)
+    import dataclasses
+
     with pytest.raises(TypeError, match="tester must be the GraspTester"):
-        grasp_view(batch, 0, None)
+        grasp_view(dataclasses.replace(batch, tester=None), 0, None)  # a batch made elsewhere, no tester
+    with pytest.raises(TypeError, match="tester must be the GraspTester"):
+        grasp_view(batch, 0, "tester")
     with pytest.raises(TypeError, match="index"):
         grasp_view(sphere_grasp, 0)
     with pytest.raises(TypeError, match="result must be"):
