@@ -35,6 +35,15 @@ void expose_superquadric(py::module_& m) {
   py::class_<Superquadric>(m, "Superquadric", "Superellipsoid of eq. (1), scaled to a largest extent in mm.")
       .def(py::init<double, double, const Eigen::Vector3d&, double>(), py::arg("e1"), py::arg("e2"),
            py::arg("a") = Eigen::Vector3d::Ones(), py::arg("extent") = 180.0)
+      .def_static("with_axes", [](double e1, double e2, const Eigen::Vector3d& semi_axes, const Eigen::Matrix4d& pose) {
+        require_rigid(pose);
+        Eigen::Isometry3d iso;
+        iso.matrix() = pose;
+        return Superquadric::with_axes(e1, e2, semi_axes, iso);
+      }, py::arg("e1"), py::arg("e2"), py::arg("semi_axes"), py::arg("pose") = Eigen::Matrix4d::Identity(),
+         "Semi-axes in mm and a rigid pose (own frame -> world); every query is then world-frame.")
+      .def_property_readonly("pose", [](const Superquadric& s) { return Eigen::Matrix4d(s.pose().matrix()); })
+      .def_property_readonly("posed", &Superquadric::posed)
       .def_property_readonly("e1", &Superquadric::e1)
       .def_property_readonly("e2", &Superquadric::e2)
       .def_property_readonly("a", &Superquadric::a)

@@ -4,6 +4,7 @@
 #include <pybind11/stl.h>
 
 #include <cstdint>
+#include <optional>
 
 #include "arrays.hpp"
 #include "sqgrasp/grasp_tester.hpp"
@@ -100,11 +101,21 @@ void expose_tester(py::module_& m) {
 
   py::class_<GraspTester, std::shared_ptr<GraspTester>>(m, "GraspTester")
       .def(py::init([](std::shared_ptr<const HandModel> hand, const Vertices& v, const Faces& f, const std::string& material,
-                       const TesterOptions& options) {
-             auto object = std::make_shared<GraspObject>(TriangleMesh{v, f}, material_from_name(material));
+                       const TesterOptions& options, std::optional<Eigen::Vector3d> center, std::optional<double> torque_scale) {
+             const Material mat = material_from_name(material);
+             std::shared_ptr<GraspObject> object;
+             if (torque_scale && !center) throw py::value_error("torque_scale needs a center");
+             if (center && torque_scale) {
+               object = std::make_shared<GraspObject>(TriangleMesh{v, f}, mat, *center, *torque_scale);
+             } else if (center) {
+               object = std::make_shared<GraspObject>(TriangleMesh{v, f}, mat, *center);
+             } else {
+               object = std::make_shared<GraspObject>(TriangleMesh{v, f}, mat);
+             }
              return std::make_shared<GraspTester>(std::move(hand), std::move(object), options);
            }),
-           py::arg("hand"), py::arg("vertices"), py::arg("faces"), py::arg("object_material"), py::arg("options"))
+           py::arg("hand"), py::arg("vertices"), py::arg("faces"), py::arg("object_material"), py::arg("options"),
+           py::arg("center") = py::none(), py::arg("torque_scale") = py::none())
       .def_property_readonly("object_center", [](const GraspTester& t) { return t.object().center(); })
       .def_property_readonly("object_max_radius", [](const GraspTester& t) { return t.object().max_radius(); })
       .def_property_readonly("body_friction", &GraspTester::body_friction)

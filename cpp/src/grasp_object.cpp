@@ -8,10 +8,31 @@
 namespace sqgrasp {
 
 GraspObject::GraspObject(TriangleMesh mesh, Material material) : mesh_(std::move(mesh)), material_(material) {
-  const MeshReport report = check_mesh(mesh_);
-  if (!report.ok()) throw std::invalid_argument("object mesh is not usable: " + report.problem());
+  build();
   center_ = surface_centroid(mesh_);
   max_radius_ = sqgrasp::max_radius(mesh_, center_);
+}
+
+GraspObject::GraspObject(TriangleMesh mesh, Material material, const Eigen::Vector3d& center)
+    : mesh_(std::move(mesh)), material_(material), center_(center) {
+  if (!center.allFinite()) throw std::invalid_argument("center must be finite (mm)");
+  build();
+  max_radius_ = sqgrasp::max_radius(mesh_, center_);
+}
+
+GraspObject::GraspObject(TriangleMesh mesh, Material material, const Eigen::Vector3d& center, double torque_scale)
+    : mesh_(std::move(mesh)), material_(material), center_(center), max_radius_(torque_scale) {
+  if (!center.allFinite()) throw std::invalid_argument("center must be finite (mm)");
+  if (!(torque_scale > 0.0) || !std::isfinite(torque_scale)) {
+    throw std::invalid_argument("torque_scale = " + std::to_string(torque_scale) +
+                                " is out of range: allowed 0 < torque_scale < inf (mm)");
+  }
+  build();
+}
+
+void GraspObject::build() {
+  const MeshReport report = check_mesh(mesh_);
+  if (!report.ok()) throw std::invalid_argument("object mesh is not usable: " + report.problem());
   face_normals_.resize(mesh_.faces.rows(), 3);
   for (Eigen::Index f = 0; f < mesh_.faces.rows(); ++f) {
     const Eigen::Vector3d a = mesh_.vertices.row(mesh_.faces(f, 0));

@@ -36,7 +36,50 @@ Superquadric::Superquadric(double e1, double e2, const Eigen::Vector3d& a, doubl
   axes_ = a * (extent / (2.0 * a.maxCoeff()));
 }
 
+void require_rigid(const Eigen::Matrix4d& pose, const char* name) {
+  std::ostringstream s;
+  s << name << " must be a rigid 4x4 transform (finite, last row (0, 0, 0, 1), rotation orthonormal with "
+    << "determinant +1): ";
+  if (!pose.allFinite()) {
+    s << "got a non-finite entry";
+    throw std::invalid_argument(s.str());
+  }
+  if ((pose.row(3) - Eigen::RowVector4d(0, 0, 0, 1)).cwiseAbs().maxCoeff() > 0.0) {
+    s << "got last row " << pose.row(3);
+    throw std::invalid_argument(s.str());
+  }
+  const Eigen::Matrix3d r = pose.topLeftCorner<3, 3>();
+  const double off = (r.transpose() * r - Eigen::Matrix3d::Identity()).cwiseAbs().maxCoeff();
+  if (off > 1e-9) {
+    s << "got |R^T R - I| = " << off << " (allowed <= 1e-9)";
+    throw std::invalid_argument(s.str());
+  }
+  if (r.determinant() <= 0.0) {
+    s << "got det R = " << r.determinant() << " (a reflection)";
+    throw std::invalid_argument(s.str());
+  }
+}
+
+Superquadric Superquadric::with_axes(double e1, double e2, const Eigen::Vector3d& semi_axes,
+                                     const Eigen::Isometry3d& pose) {
+  for (int i = 0; i < 3; ++i) {
+    const char* names[3] = {"semi_axes[0]", "semi_axes[1]", "semi_axes[2]"};
+    require(semi_axes[i] > 0.0 && semi_axes[i] < 1e300, names[i], semi_axes[i], "0 < axis < 1e300 (mm)");
+  }
+  require_rigid(pose.matrix());
+  // extent = 2 max a makes the scale factor extent / (2 max a) exactly 1, so semi_axes() == semi_axes.
+  Superquadric s(e1, e2, semi_axes, 2.0 * semi_axes.maxCoeff());
+  s.pose_ = pose;
+  s.posed_ = !pose.matrix().isIdentity(0.0);
+  return s;
+}
+
 Eigen::Vector3d Superquadric::surface_point(double eta, double omega) const {
+  const Eigen::Vector3d p = local_surface_point(eta, omega);
+  return posed_ ? Eigen::Vector3d(pose_ * p) : p;
+}
+
+Eigen::Vector3d Superquadric::local_surface_point(double eta, double omega) const {
   const double ce = std::cos(eta), se = std::sin(eta), cw = std::cos(omega), sw = std::sin(omega);
   const double c1 = spow(ce, e1_);
   return {axes_[0] * c1 * spow(cw, e2_), axes_[1] * c1 * spow(sw, e2_), axes_[2] * spow(se, e1_)};
@@ -50,12 +93,17 @@ Eigen::Vector3d Superquadric::normal(double eta, double omega) const {
   const double len = n.norm();
   if (!(len > 0.0) || !std::isfinite(len)) {
     // Only reachable on the sharp edges of e = 2 shapes; the pole direction is the limit there.
-    return Eigen::Vector3d(0.0, 0.0, se >= 0.0 ? 1.0 : -1.0);
+    const Eigen::Vector3d pole(0.0, 0.0, se >= 0.0 ? 1.0 : -1.0);
+    return posed_ ? Eigen::Vector3d(pose_.linear() * pole) : pole;
   }
-  return n / len;
+  return posed_ ? Eigen::Vector3d(pose_.linear() * (n / len)) : Eigen::Vector3d(n / len);
 }
 
 double Superquadric::inside_outside(const Eigen::Vector3d& x) const {
+  return posed_ ? local_inside_outside(pose_.inverse(Eigen::Isometry) * x) : local_inside_outside(x);
+}
+
+double Superquadric::local_inside_outside(const Eigen::Vector3d& x) const {
   const double px = std::pow(std::abs(x[0] / axes_[0]), 2.0 / e2_);
   const double py = std::pow(std::abs(x[1] / axes_[1]), 2.0 / e2_);
   const double pz = std::pow(std::abs(x[2] / axes_[2]), 2.0 / e1_);
@@ -67,9 +115,10 @@ Eigen::Vector3d Superquadric::ray_point(const Eigen::Vector3d& u) const {
     throw std::invalid_argument("u must be a finite, non-zero direction");
   }
   // Work with the unit direction so that F(u) stays well scaled.
-  const Eigen::Vector3d d = u.normalized();
-  const double f = inside_outside(d);
-  return d * std::pow(f, -e1_ / 2.0);
+  const Eigen::Vector3d d = posed_ ? Eigen::Vector3d(pose_.linear().transpose() * u.normalized()) : u.normalized();
+  const double f = local_inside_outside(d);
+  const Eigen::Vector3d p = d * std::pow(f, -e1_ / 2.0);
+  return posed_ ? Eigen::Vector3d(pose_ * p) : p;
 }
 
 TriangleMesh Superquadric::mesh(int resolution) const {
@@ -84,6 +133,7 @@ TriangleMesh Superquadric::mesh(int resolution) const {
   m.faces.resize(2 * cols * (rings - 1) + 2 * cols, 3);
   auto eta_at = [&](int i) { return -kPi / 2 + kPi * i / (n - 1); };
   auto omega_at = [&](int j) { return -kPi + 2 * kPi * j / (n - 1); };
+  // surface_point applies the pose (nothing for the identity); a rigid pose keeps the faces outward.
   m.vertices.row(0) = surface_point(-kPi / 2, -kPi);
   for (int i = 1; i <= rings; ++i)
     for (int j = 0; j < cols; ++j) m.vertices.row(1 + (i - 1) * cols + j) = surface_point(eta_at(i), omega_at(j));

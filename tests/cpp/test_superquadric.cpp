@@ -141,3 +141,77 @@ TEST(Superquadric, RejectsOutOfRangeParameters) {
   EXPECT_THROW(Superquadric(1.0, 1.0).mesh(2), std::invalid_argument);
   EXPECT_THROW(Superquadric(1.0, 1.0).mesh(3), std::invalid_argument);
 }
+
+namespace {
+Eigen::Isometry3d test_pose() {
+  Eigen::Isometry3d pose = Eigen::Isometry3d::Identity();
+  pose.linear() = Eigen::AngleAxisd(0.7, Eigen::Vector3d(1.0, -2.0, 0.5).normalized()).toRotationMatrix();
+  pose.translation() = Eigen::Vector3d(120.0, -35.0, 410.0);
+  return pose;
+}
+}  // namespace
+
+TEST(Superquadric, PosedQueriesAreWorldFrame) {
+  const Eigen::Isometry3d pose = test_pose();
+  for (auto [e1, e2] : kShapes) {
+    const Superquadric flat = shape(e1, e2);
+    const Superquadric posed = Superquadric::with_axes(e1, e2, flat.semi_axes(), pose);
+    EXPECT_TRUE(posed.posed());
+    EXPECT_FALSE(flat.posed());
+    for (int i = 0; i <= 12; ++i) {
+      for (int j = 0; j <= 16; ++j) {
+        const double eta = -kPi / 2 + kPi * i / 12, omega = -kPi + 2 * kPi * j / 16;
+        const Eigen::Vector3d p0 = flat.surface_point(eta, omega), p1 = posed.surface_point(eta, omega);
+        EXPECT_LT((p1 - pose * p0).norm(), 1e-10);
+        EXPECT_LT((posed.normal(eta, omega) - pose.linear() * flat.normal(eta, omega)).norm(), 1e-12);
+        EXPECT_NEAR(posed.inside_outside(p1), 1.0, 1e-9);
+        EXPECT_GT(posed.inside_outside(p1 + 2.0 * posed.normal(eta, omega)), 1.0);
+      }
+    }
+    EXPECT_EQ(posed.inside_outside(pose.translation()), 0.0);
+    const Eigen::Vector3d u(0.3, -0.8, 0.4);
+    EXPECT_LT((posed.ray_point(pose.linear() * u) - pose * flat.ray_point(u)).norm(), 1e-9);
+    const TriangleMesh m0 = flat.mesh(25), m1 = posed.mesh(25);
+    EXPECT_EQ(m0.faces, m1.faces);
+    for (Eigen::Index v = 0; v < m0.vertices.rows(); ++v) {
+      EXPECT_LT((Eigen::Vector3d(m1.vertices.row(v)) - pose * Eigen::Vector3d(m0.vertices.row(v))).norm(), 1e-9);
+    }
+    EXPECT_TRUE(check_mesh(m1).ok());
+  }
+}
+
+TEST(Superquadric, AxesFormEqualsExtentFormBitForBit) {
+  for (auto [e1, e2] : kShapes) {
+    const Superquadric ext = shape(e1, e2);
+    const Superquadric ax = Superquadric::with_axes(e1, e2, ext.semi_axes());
+    EXPECT_FALSE(ax.posed());
+    EXPECT_EQ(ax.semi_axes(), ext.semi_axes());
+    EXPECT_EQ(ax.extent(), ext.extent());
+    EXPECT_EQ(ax.mesh(25).vertices, ext.mesh(25).vertices);
+    EXPECT_EQ(ax.normal(0.3, 1.1), ext.normal(0.3, 1.1));
+    EXPECT_EQ(ax.inside_outside(Eigen::Vector3d(10, 20, 30)), ext.inside_outside(Eigen::Vector3d(10, 20, 30)));
+  }
+  EXPECT_EQ(Superquadric::with_axes(1.0, 0.3, Eigen::Vector3d::Constant(90.0)).mesh(25).vertices,
+            Superquadric(1.0, 0.3).mesh(25).vertices);
+}
+
+TEST(Superquadric, BadAxesAndPosesAreRefusedByName) {
+  EXPECT_THROW(Superquadric::with_axes(1.0, 1.0, Eigen::Vector3d(1.0, -1.0, 1.0)), std::invalid_argument);
+  Eigen::Isometry3d scaled = Eigen::Isometry3d::Identity();
+  scaled.linear() *= 2.0;
+  try {
+    Superquadric::with_axes(1.0, 1.0, Eigen::Vector3d::Ones(), scaled);
+    FAIL() << "a scaling pose was accepted";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("pose must be a rigid 4x4 transform"), std::string::npos) << e.what();
+  }
+  Eigen::Matrix4d reflect = Eigen::Matrix4d::Identity();
+  reflect(0, 0) = -1.0;
+  EXPECT_THROW(require_rigid(reflect), std::invalid_argument);
+  try {
+    Superquadric::with_axes(1.0, 1.0, Eigen::Vector3d(1.0, 0.0, 1.0));
+    FAIL();
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("semi_axes[1] = 0"), std::string::npos) << e.what();
+  }
+}

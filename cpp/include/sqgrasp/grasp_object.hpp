@@ -1,6 +1,10 @@
 /// \file grasp_object.hpp
-/// \brief The object to grasp: a closed triangle mesh with its material, centre of gravity, torque
+/// \brief The object to grasp: a closed triangle mesh with its material, centre of mass, torque
 /// scale and collision structures, built once and shared read-only by every grasp test.
+///
+/// Whatever the object is (a superquadric, a mesh file, later fitted or composite superquadrics), the
+/// tester sees only this: its mesh (world frame, mm), the centre torques are taken about and the torque
+/// scale R. Both default to GraspIt!'s (surface centroid; largest centre-to-vertex distance) or are given.
 #pragma once
 
 #include "sqgrasp/materials.hpp"
@@ -17,16 +21,26 @@ class GraspObject {
   /// \throws std::invalid_argument when the mesh is not closed, outward, finite and non-degenerate
   /// (the message names the failing property).
   explicit GraspObject(TriangleMesh mesh, Material material = Material::Metal);
+  /// A user-given centre of mass (mm); R is the largest distance from it to a vertex.
+  /// \throws std::invalid_argument as above, or when `center` is not finite.
+  GraspObject(TriangleMesh mesh, Material material, const Eigen::Vector3d& center);
+  /// A user-given centre of mass (mm) and torque scale R (mm, finite, > 0).
+  /// \throws std::invalid_argument as above, or naming torque_scale when it is out of range.
+  GraspObject(TriangleMesh mesh, Material material, const Eigen::Vector3d& center, double torque_scale);
   ~GraspObject();
   GraspObject(const GraspObject&) = delete;
   GraspObject& operator=(const GraspObject&) = delete;
 
   const TriangleMesh& mesh() const { return mesh_; }
   Material material() const { return material_; }
-  /// GraspIt!'s default centre of gravity: the area-weighted surface centroid.
+  /// The centre torques are taken about: by default GraspIt!'s centre of gravity, the area-weighted
+  /// surface centroid; or the one given.
   const Eigen::Vector3d& center() const { return center_; }
-  /// GraspIt!'s maxRadius: the largest centre-to-vertex distance, the torque scale of the quality.
+  const Eigen::Vector3d& center_of_mass() const { return center_; }  ///< the same as center()
+  /// The torque scale R of the quality: by default GraspIt!'s maxRadius, the largest centre-to-vertex
+  /// distance; or the one given.
   double max_radius() const { return max_radius_; }
+  double torque_scale() const { return max_radius_; }  ///< the same as max_radius()
   /// Unit outward normal of each face.
   const Eigen::Matrix<double, Eigen::Dynamic, 3, Eigen::RowMajor>& face_normals() const { return face_normals_; }
   /// Winding-number inside test (robust for any closed mesh).
@@ -36,6 +50,8 @@ class GraspObject {
   const Collision& collision() const { return *collision_; }
 
  private:
+  void build();  // checks the mesh, face normals and collision structures
+
   TriangleMesh mesh_;
   Material material_;
   Eigen::Vector3d center_;

@@ -5,20 +5,29 @@
 #include "sqgrasp/mesh.hpp"
 
 #include <Eigen/Core>
+#include <Eigen/Geometry>
 
 namespace sqgrasp {
 
 /// \brief Signed power sign(x)|x|^e, the building block of eq. (1).
 double spow(double x, double e);
 
-/// \brief The superellipsoid r(eta, omega) of eq. (1) (design.md names: eta latitude, omega longitude),
-/// scaled uniformly so that its largest extent is `extent` mm and centred at the origin.
+/// \brief The superellipsoid r(eta, omega) of eq. (1) (design.md names: eta latitude, omega longitude).
 ///
-/// Immutable once built; every query is in the scaled object frame (mm).
+/// Two forms: the paper's (axis proportions `a`, scaled uniformly so that the largest extent is `extent` mm,
+/// centred at the origin, identity pose), and the general one (`with_axes`: semi-axes a1, a2, a3 in mm and a
+/// rigid pose from the superquadric's own frame to the world frame). Immutable once built; every query
+/// takes and returns world-frame points and directions (mm); with the identity pose the world frame is the
+/// superquadric's own and no transform is applied, so the paper's form is computed exactly as before.
 class Superquadric {
  public:
   /// \throws std::invalid_argument naming the parameter when 0 < e1, e2 <= 2, a > 0 or extent > 0 fails.
   Superquadric(double e1, double e2, const Eigen::Vector3d& a = Eigen::Vector3d::Ones(), double extent = 180.0);
+  /// The general form: semi-axes (mm, each > 0 and finite; the surface spans [-a_i, a_i] along own axis i)
+  /// and `pose`, own frame -> world. Same arithmetic as the paper's form when semi_axes are equal.
+  /// \throws std::invalid_argument naming the parameter on a bad exponent, axis or a non-rigid pose.
+  static Superquadric with_axes(double e1, double e2, const Eigen::Vector3d& semi_axes,
+                                const Eigen::Isometry3d& pose = Eigen::Isometry3d::Identity());
 
   double e1() const { return e1_; }
   double e2() const { return e2_; }
@@ -27,13 +36,17 @@ class Superquadric {
   /// The scaled semi-axes (mm): a * extent / (2 max a).
   const Eigen::Vector3d& semi_axes() const { return axes_; }
   double extent() const { return extent_; }
+  /// Own frame -> world (identity for the paper's form).
+  const Eigen::Isometry3d& pose() const { return pose_; }
+  /// False when the pose is the identity (queries skip the transform).
+  bool posed() const { return posed_; }
 
   Eigen::Vector3d surface_point(double eta, double omega) const;
   /// Unit outward normal at r(eta, omega).
   Eigen::Vector3d normal(double eta, double omega) const;
   /// F of design.md: < 1 inside, 1 on the surface, > 1 outside.
   double inside_outside(const Eigen::Vector3d& x) const;
-  /// The surface point in the direction u from the centre (F is homogeneous: F(t u) = t^(2/e1) F(u)).
+  /// The surface point in the direction u (world frame) from the centre (F is homogeneous: F(t u) = t^(2/e1) F(u)).
   /// \throws std::invalid_argument when u is zero or not finite.
   Eigen::Vector3d ray_point(const Eigen::Vector3d& u) const;
   /// The paper's tessellation: an n x n (eta, omega) grid with merged poles and seam, outward.
@@ -41,9 +54,18 @@ class Superquadric {
   TriangleMesh mesh(int resolution = 25) const;
 
  private:
+  Eigen::Vector3d local_surface_point(double eta, double omega) const;
+  double local_inside_outside(const Eigen::Vector3d& x) const;
+
   double e1_, e2_;
   Eigen::Vector3d a_, axes_;
   double extent_;
+  Eigen::Isometry3d pose_ = Eigen::Isometry3d::Identity();
+  bool posed_ = false;
 };
+
+/// \brief Checks that `pose` is a rigid transform (finite, last row (0, 0, 0, 1), rotation orthonormal to
+/// 1e-9 with determinant +1). \throws std::invalid_argument naming `name` and what is allowed.
+void require_rigid(const Eigen::Matrix4d& pose, const char* name = "pose");
 
 }  // namespace sqgrasp
