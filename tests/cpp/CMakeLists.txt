@@ -12,7 +12,7 @@ foreach(src ${SQGRASP_TEST_SOURCES})
   # Tests may reach the core's internals (detail/) to check them against references.
   target_include_directories(${name} PRIVATE ${PROJECT_SOURCE_DIR}/cpp/src)
   target_compile_definitions(${name} PRIVATE
-    SQGRASP_SHARED_DIR="${PROJECT_SOURCE_DIR}/../shared"
+    SQGRASP_ORACLE_DIR="${PROJECT_SOURCE_DIR}/python/sqgrasp/data/graspit_oracle"
     SQGRASP_HANDS_DIR="${PROJECT_SOURCE_DIR}/python/sqgrasp/data/hands"
     SQGRASP_TEST_DATA_DIR="${CMAKE_CURRENT_SOURCE_DIR}/data")
   gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60)

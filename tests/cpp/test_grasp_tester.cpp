@@ -82,7 +82,7 @@ std::vector<std::map<std::string, std::string>> read_csv(const std::string& path
 }  // namespace
 
 TEST(PalmPlacement, MatchesGraspItReferenceStartPoses) {
-  const auto rows = read_csv(std::string(SQGRASP_SHARED_DIR) + "/reference/graspit-oracle/grasps.csv");
+  const auto rows = read_csv(std::string(SQGRASP_ORACLE_DIR) + "/grasps.csv");
   ASSERT_EQ(rows.size(), 360u);
   for (const auto& r : rows) {
     const Eigen::Vector3d p(std::stod(r.at("surf_x")), std::stod(r.at("surf_y")), std::stod(r.at("surf_z")));

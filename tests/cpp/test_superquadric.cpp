@@ -106,7 +106,7 @@ TEST(Superquadric, OtherResolutionsStayClosed) {
 TEST(Superquadric, MeshEqualsGraspItsCopyOfThePaperMesh) {
   // The oracle's .off files are the meshes GraspIt! loaded (same grid, merged poles and seam).
   for (const char* name : {"se_e1_1.0_e2_1.0", "se_e1_1.0_e2_0.3"}) {
-    std::ifstream in(std::string(SQGRASP_SHARED_DIR) + "/reference/graspit-oracle/" + name + ".off");
+    std::ifstream in(std::string(SQGRASP_ORACLE_DIR) + "/" + name + ".off");
     ASSERT_TRUE(in.good()) << name;
     std::string magic;
     int nv, nf, ne;

@@ -19,7 +19,7 @@ from scipy.spatial import ConvexHull, QhullError
 
 from sqgrasp import Superquadric, quality
 
-ORACLE = Path(__file__).resolve().parents[3] / "shared" / "reference" / "graspit-oracle"
+ORACLE = Path(__file__).resolve().parents[2] / "python" / "sqgrasp" / "data" / "graspit_oracle"  # PROVENANCE.md there
 
 KINDS = ("random", "near_duplicate", "same_normal", "coplanar", "antipodal", "frictionless", "tiny_mu", "mu_one")
 

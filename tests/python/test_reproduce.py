@@ -145,7 +145,7 @@ def test_oracle_files_ship_with_their_provenance() -> None:
     d = oracle_dir()
     prov = (d / "PROVENANCE.md").read_text()
     files = sorted(p.name for p in d.iterdir() if p.name != "PROVENANCE.md")
-    assert files == ["grasps.csv", "se_e1_1.0_e2_0.3.off", "se_e1_1.0_e2_1.0.off"]
+    assert files == ["contacts.csv", "grasps.csv", "se_e1_1.0_e2_0.3.off", "se_e1_1.0_e2_1.0.off"]
     for name in files:
         digest = hashlib.sha256((d / name).read_bytes()).hexdigest()
         assert f"`{name}` | `{digest}`" in prov, name
