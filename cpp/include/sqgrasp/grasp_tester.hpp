@@ -21,6 +21,10 @@
 
 namespace sqgrasp {
 
+namespace detail {
+struct TesterModel;
+}
+
 enum class GraspStatus : int {
   Ok = 0,                ///< approached, closed, contacts collected
   NoContact = 1,         ///< the approach passed the object without touching it
@@ -31,6 +35,15 @@ enum class GraspStatus : int {
                          ///< small for the hand, or outside the fingers' reach); contacts and quality are kept
 };
 const char* status_name(GraspStatus s);
+
+/// Where a tester's gaps come from (GraspTester::distance_backend()).
+enum class DistanceBackendKind : int {
+  ExactParts = 0,    ///< GJK on each convex part of a body against a box tree of the object's triangles
+  FclReference = 1,  ///< FCL's mesh-mesh distance: TesterOptions::reference_distances, or a hand whose
+                     ///< body meshes are not their convex parts laid end to end
+};
+/// "exact_parts" or "fcl_reference".
+const char* distance_backend_name(DistanceBackendKind k);
 
 struct TesterOptions {
   double contact_threshold = 0.2;   ///< mm: bodies closer than this are in contact (GraspIt!'s THRESHOLD)
@@ -96,6 +109,8 @@ class GraspTester {
   const TesterOptions& options() const { return options_; }
   /// Friction coefficient of each hand body against the object's material.
   const std::vector<double>& body_friction() const { return mu_; }
+  /// The distance back-end this tester measures gaps with.
+  DistanceBackendKind distance_backend() const;
 
   /// \throws std::invalid_argument on a non-finite request or a zero normal.
   GraspResult test(const GraspRequest& request) const;
@@ -105,15 +120,13 @@ class GraspTester {
   /// InvalidInput instead of throwing. Results are identical for any thread count.
   std::vector<GraspResult> test_many(const std::vector<GraspRequest>& requests, int threads = 0) const;
 
-  struct Impl;
-
  private:
   GraspResult run(const Eigen::Isometry3d& start, double spread) const;
   std::shared_ptr<const HandModel> hand_;
   std::shared_ptr<const GraspObject> object_;
   TesterOptions options_;
   std::vector<double> mu_;
-  std::unique_ptr<Impl> impl_;
+  std::unique_ptr<const detail::TesterModel> model_;
 };
 
 }  // namespace sqgrasp

@@ -1,0 +1,122 @@
+#include "detail/tester_model.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <stdexcept>
+#include <string>
+
+#include "sqgrasp/materials.hpp"
+
+namespace sqgrasp::detail {
+
+namespace {
+
+// Upper bounds of a vertex's distance from each joint axis up the body's chain. A vertex of a body
+// after joint k, seen from the origin of the frame joint k turns in, is at a fixed distance rho (the
+// turn is about an axis through that origin). Joints further up add the constant origin-to-origin
+// offsets sqrt(d^2 + a^2) of the joints in between.
+using Vertices = Eigen::Matrix<double, Eigen::Dynamic, 3, Eigen::RowMajor>;
+std::vector<std::pair<int, double>> chain_levers(const HandModel& hand, const BodyModel& body, const Vertices& vertices) {
+  std::vector<std::pair<int, double>> out;
+  if (body.chain < 0) return out;
+  const auto& joints = hand.joints();
+  const ChainModel& chain = hand.chains()[body.chain];
+  const auto at = std::find(chain.joints.begin(), chain.joints.end(), body.joint);
+  const int idx = static_cast<int>(at - chain.joints.begin());
+  const JointModel& jk = joints[body.joint];
+  const Eigen::Isometry3d fixed = dh_transform(0.0, jk.d, jk.a, jk.alpha);
+  double rho = 0;
+  for (Eigen::Index i = 0; i < vertices.rows(); ++i)
+    rho = std::max(rho, (fixed * Eigen::Vector3d(vertices.row(i).transpose())).norm());
+  double lever = rho;
+  for (int m = idx; m >= 0; --m) {
+    out.emplace_back(chain.joints[m], lever);
+    if (m > 0) {
+      const JointModel& jm = joints[chain.joints[m - 1]];
+      lever += std::hypot(jm.d, jm.a);
+    }
+  }
+  return out;
+}
+
+BodyGeometry body_geometry(const HandModel& hand, const BodyModel& body) {
+  BodyGeometry g;
+  g.bvh = make_bvh(body.mesh);
+  g.vertices = body.mesh.vertices;
+  g.faces = body.mesh.faces;
+  for (const TriangleMesh& part : body.parts) g.parts.emplace_back(part);
+  g.face_normals.setZero(g.faces.rows(), 3);
+  for (Eigen::Index f = 0; f < g.faces.rows(); ++f) {
+    const Eigen::Vector3d a = g.vertices.row(g.faces(f, 0)), b = g.vertices.row(g.faces(f, 1)),
+                          c = g.vertices.row(g.faces(f, 2));
+    const Eigen::Vector3d n = (b - a).cross(c - a);
+    if (n.norm() > 0.0) g.face_normals.row(f) = n.normalized().transpose();
+  }
+  if (g.parts.empty()) throw std::invalid_argument("hand body " + body.name + " has no convex parts");
+  // The merged mesh must be the parts one after the other for the per-part contact search.
+  Eigen::Index nf = 0, nv = 0;
+  bool match = body.parts.size() <= 64;
+  for (size_t p = 0; p < body.parts.size() && match; ++p) {
+    const TriangleMesh& part = body.parts[p];
+    if (nf + part.faces.rows() > g.faces.rows() || nv + part.vertices.rows() > g.vertices.rows()) {
+      match = false;
+      break;
+    }
+    match = (g.vertices.middleRows(nv, part.vertices.rows()).array() == part.vertices.array()).all() &&
+            (g.faces.middleRows(nf, part.faces.rows()).array() == part.faces.array() + static_cast<int>(nv)).all();
+    for (Eigen::Index f = 0; f < part.faces.rows(); ++f) g.face_part.push_back(static_cast<int>(p));
+    nf += part.faces.rows();
+    nv += part.vertices.rows();
+  }
+  g.parts_match_mesh = match && nf == g.faces.rows() && nv == g.vertices.rows();
+  for (Eigen::Index i = 0; i < g.vertices.rows(); ++i) g.radius = std::max(g.radius, g.vertices.row(i).norm());
+  g.lever = chain_levers(hand, body, g.vertices);
+  return g;
+}
+
+}  // namespace
+
+TesterModel::TesterModel(std::shared_ptr<const HandModel> hand_in, std::shared_ptr<const GraspObject> object_in,
+                         const TesterOptions& opt)
+    : hand_ptr(std::move(hand_in)),
+      object_ptr(std::move(object_in)),
+      hand(*hand_ptr),
+      object(*object_ptr),
+      options(opt) {
+  bool exact = !options.reference_distances;
+  for (int b = 0; b < hand.num_bodies(); ++b) {
+    bodies.push_back(body_geometry(hand, hand.bodies()[b]));
+    exact = exact && bodies.back().parts_match_mesh;
+  }
+  self_pairs = hand.self_collision_pairs();
+  for (int d = 0; d < hand.num_dofs(); ++d)
+    if (hand.dofs()[d].name == "spread") spread_dof = d;
+  mu.resize(hand.num_bodies());
+  for (int b = 0; b < hand.num_bodies(); ++b) mu[b] = static_friction(hand.bodies()[b].material, object.material());
+  if (exact)
+    distance = std::make_unique<ExactPartsBackend>();
+  else
+    distance = std::make_unique<FclReferenceBackend>();
+}
+
+Workspace::Workspace(const TesterModel& m, const Eigen::Isometry3d& start_pose, double spread)
+    : start(start_pose), palm(start_pose) {
+  Eigen::VectorXd dofs = Eigen::VectorXd::Zero(m.hand.num_dofs());
+  if (m.spread_dof >= 0) dofs[m.spread_dof] = spread;
+  state = m.hand.initial_state(dofs);
+  m.distance->prepare(m, *this);
+  update_poses(m.hand);
+  approach = (start.linear() * m.hand.approach_direction()).normalized();
+}
+
+void Workspace::update_poses(const HandModel& hand) {
+  if (posed_joints_.size() == 0)
+    hand.body_poses(palm, state.joints, poses);
+  else
+    hand.update_body_poses(palm, state.joints, posed_palm_, posed_joints_, poses);
+  posed_palm_ = palm;
+  posed_joints_ = state.joints;
+  ++version;
+}
+
+}  // namespace sqgrasp::detail
