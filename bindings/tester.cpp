@@ -119,6 +119,10 @@ void expose_tester(py::module_& m) {
       .def_property_readonly("object_center", [](const GraspTester& t) { return t.object().center(); })
       .def_property_readonly("object_max_radius", [](const GraspTester& t) { return t.object().max_radius(); })
       .def_property_readonly("body_friction", &GraspTester::body_friction)
+      .def_property_readonly(
+          "distance_backend", [](const GraspTester& t) { return std::string(distance_backend_name(t.distance_backend())); },
+          "Where the gaps come from: 'exact_parts' (GJK on each convex part against the object's box tree) or "
+          "'fcl_reference' (FCL's mesh distance: reference_distances, or a hand whose meshes are not their parts).")
       .def("test", [](const GraspTester& t, const Eigen::Vector3d& p, const Eigen::Vector3d& n, double roll, double spread) {
         py::gil_scoped_release release;
         return t.test(GraspRequest{p, n, roll, spread});
