@@ -5,6 +5,7 @@ from __future__ import annotations
 
 from .hand import MATERIALS, Hand, barrett_hand, load_hand, static_friction
 from .mesh import Mesh
+from .objects import GraspObject, MeshObject, ObjectSpec
 from .shapes import Superquadric, paper_training_set
 from .features import FEATURE_LAYOUT, FEATURE_NAMES, grasp_features, grasp_from_features
 from .sampling import GraspSet, SamplingProtocol, fig3_protocol, noise_protocol, paper_protocol
@@ -13,7 +14,7 @@ from . import quality, viz
 from .generation import generate
 from .dataset import load_dataset
 
-__all__ = ["Mesh", "Superquadric", "paper_training_set", "__version__",
+__all__ = ["Mesh", "GraspObject", "MeshObject", "ObjectSpec", "Superquadric", "paper_training_set", "__version__",
            "MATERIALS", "Hand", "barrett_hand", "load_hand", "static_friction"]
 
 # Learning and planning import scikit-learn (about a second), so they load on first use.

@@ -287,13 +287,15 @@ def _short(value: Any, limit: int = 80) -> str:
 
 def protocol_from_manifest(manifest: dict[str, Any]) -> Any:
     """The SamplingProtocol a dataset was generated with (a manifest dict or a dataset folder path)."""
+    from .objects import ObjectSpec
     from .sampling import SamplingProtocol
 
     if not isinstance(manifest, dict):
         manifest = read_manifest(manifest)
     cfg = manifest["config"]
     p = cfg["protocol"]
-    return SamplingProtocol(p["name"], tuple(tuple(s) for s in p["shapes"]), np.asarray(p["positions"], dtype=np.float64),
+    shapes = tuple(ObjectSpec.from_json(s) if isinstance(s, dict) else tuple(s) for s in p["shapes"])
+    return SamplingProtocol(p["name"], shapes, np.asarray(p["positions"], dtype=np.float64),
                             p["n_per_position"], tuple(p["roll_range"]), tuple(p["spread_range"]), cfg["seed"],
                             p["extent"])
 

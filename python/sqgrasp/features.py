@@ -4,6 +4,10 @@
 centre to the grasp's surface point. Columns 0-1 are the shape part X^a of eq. (11), columns 2-8 the grasp
 part X^b. The inverse maps U back to the surface point along that ray (Superquadric.ray_point), then to
 (eta, omega) (Superquadric.angles) and the outward normal, and the angles back with atan2.
+
+Layouts are versioned per object family: an object names its `feature_layout` (sqgrasp.objects), the
+names of each layout's columns are in FEATURE_LAYOUTS, and `object_features(obj, ...)` dispatches to the
+object's family. The paper's layout, `sqgrasp.table1.v1`, is the superquadric family's (equal semi-axes).
 """
 
 from __future__ import annotations
@@ -18,8 +22,8 @@ from numpy.typing import NDArray
 from ._validate import finite_array, real
 from .shapes import Superquadric
 
-__all__ = ["FEATURE_LAYOUT", "FEATURE_NAMES", "GRASP_SLICE", "GraspParameters", "SHAPE_SLICE",
-           "features_from_angles", "grasp_features", "grasp_from_features"]
+__all__ = ["FEATURE_LAYOUT", "FEATURE_LAYOUTS", "FEATURE_NAMES", "GRASP_SLICE", "SHAPE_SLICE", "GraspParameters",
+           "features_from_angles", "grasp_features", "grasp_from_features", "object_features"]
 
 FEATURE_NAMES: tuple[str, ...] = ("e1", "e2", "Ux", "Uy", "Uz", "cos_roll", "sin_roll", "cos_spread", "sin_spread")
 """Column names of the feature vector, in order."""
@@ -29,6 +33,25 @@ SHAPE_SLICE = slice(0, 2)
 """Columns of the shape part X^a."""
 GRASP_SLICE = slice(2, 9)
 """Columns of the grasp part X^b."""
+FEATURE_LAYOUTS: dict[str, tuple[str, ...]] = {FEATURE_LAYOUT: FEATURE_NAMES}
+"""Every versioned layout a family may name -> its column names (a new layout gets a new name)."""
+
+
+def object_features(obj: Any, points: Any, rolls: Any, spreads: Any) -> NDArray[np.float64]:
+    """(N, D) features of grasps on the GraspObject `obj` at world-frame surface `points` (N, 3), in the
+    layout the object's family names (`obj.feature_layout`, one of FEATURE_LAYOUTS)."""
+    from .objects import GraspObject
+
+    if not isinstance(obj, GraspObject):
+        raise TypeError(f"obj must be a sqgrasp.objects.GraspObject, got {type(obj).__name__}")
+    layout = obj.feature_layout
+    if layout not in FEATURE_LAYOUTS:
+        raise ValueError(f"{obj!r} has feature_layout = {layout!r}: allowed {', '.join(FEATURE_LAYOUTS)}")
+    x = obj.grasp_features(points, rolls, spreads)
+    if x.ndim != 2 or x.shape[1] != len(FEATURE_LAYOUTS[layout]):
+        raise RuntimeError(f"{type(obj).__name__}.grasp_features gave shape {x.shape}, not (N, "
+                           f"{len(FEATURE_LAYOUTS[layout])}) of {layout}")
+    return x
 
 
 def _column(name: str, value: Any, n: int | None) -> NDArray[np.float64]:

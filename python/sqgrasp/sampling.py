@@ -1,7 +1,8 @@
 """Grasp sampling protocols (the paper's §III.C and §V): where on each shape the palm starts and which
 (roll, spread) it tries, reproducibly from a seed.
 
-A `SamplingProtocol` is a list of shapes (e1, e2), a list of positions (eta, omega) shared by every shape
+A `SamplingProtocol` is a list of shapes ((e1, e2) pairs for the paper's superquadrics, or any
+sqgrasp.objects.ObjectSpec / GraspObject of a family with surface parameters), a list of positions (eta, omega) shared by every shape
 (eq. (1)'s names: eta = latitude, omega = longitude; the paper's §III swaps them), the number of random
 (roll, spread) pairs per position and their ranges. Its work splits into chunks, one shape x one position
 each, with a stable id. Each chunk draws from its own random stream, derived from (seed, protocol name,
@@ -35,10 +36,11 @@ from numpy.typing import NDArray
 
 from ._rng import stable_rng
 from ._validate import finite_array, integer, real
-from .shapes import Superquadric, paper_training_set
+from .objects import GraspObject, ObjectSpec
+from .shapes import paper_training_set
 
 __all__ = [
-    "ChunkSpec", "GraspSet", "SamplingProtocol", "fibonacci_positions", "fig3_positions", "fig3_protocol",
+    "ChunkSpec", "GraspSet", "SamplingProtocol", "shape_key", "shape_spec", "fibonacci_positions", "fig3_positions", "fig3_protocol",
     "grid_positions", "grid_protocol", "noise_protocol", "paper_positions", "paper_protocol", "random_positions",
 ]
 
@@ -132,22 +134,42 @@ _FIELDS = tuple(GraspSet.__dataclass_fields__)
 
 @dataclass(frozen=True)
 class ChunkSpec:
-    """One unit of work: `n` grasps on shape (e1, e2) at position (eta, omega) with (roll, spread) drawn
-    uniformly from the given ranges. `id` is stable and file-name safe; `key` names the random stream."""
+    """One unit of work: `n` grasps on the object `object` (an ObjectSpec) at position (eta, omega) with
+    (roll, spread) drawn uniformly from the given ranges. `id` is stable and file-name safe; `key` names
+    the random stream. `e1`, `e2` and `extent` read the superquadric family's parameters."""
 
     protocol: str
     index: int
     shape_index: int
     position_index: int
-    e1: float
-    e2: float
+    object: ObjectSpec
     eta: float
     omega: float
     n: int
     roll_range: tuple[float, float]
     spread_range: tuple[float, float]
     seed: int
-    extent: float = 180.0
+
+    def _sq(self, name: str) -> Any:
+        if self.object.kind != "superquadric":
+            raise TypeError(f"chunk {self.id} is on a {self.object.kind!r} object: it has no {name}")
+        return self.object.param(name)
+
+    @property
+    def e1(self) -> float:
+        """The superquadric's e1."""
+        return float(self._sq("e1"))
+
+    @property
+    def e2(self) -> float:
+        """The superquadric's e2."""
+        return float(self._sq("e2"))
+
+    @property
+    def extent(self) -> float:
+        """The superquadric's largest extent, mm (2 max axes in the axes form)."""
+        ext = self._sq("extent")
+        return float(ext) if ext is not None else 2.0 * max(self.object.param("axes"))
 
     @property
     def id(self) -> str:
@@ -156,10 +178,10 @@ class ChunkSpec:
 
     @property
     def key(self) -> str:
-        """The string the chunk's random stream is derived from (with the seed): protocol name, shape and
-        position values, exactly (float repr), so a chunk's grasps do not depend on its index."""
-        return (f"{self.protocol}|e1={float(self.e1)!r}|e2={float(self.e2)!r}"
-                f"|eta={float(self.eta)!r}|omega={float(self.omega)!r}")
+        """The string the chunk's random stream is derived from (with the seed): protocol name, the object
+        (its family's stream_key: `e1=..|e2=..` for the paper's superquadrics) and position values, exactly
+        (float repr), so a chunk's grasps do not depend on its index."""
+        return f"{self.protocol}|{self.object.stream_key()}|eta={float(self.eta)!r}|omega={float(self.omega)!r}"
 
     def rng(self) -> np.random.Generator:
         """The chunk's own random Generator (fresh on every call)."""
@@ -170,9 +192,9 @@ class ChunkSpec:
         rng = self.rng()
         roll = rng.uniform(self.roll_range[0], self.roll_range[1], self.n)
         spread = rng.uniform(self.spread_range[0], self.spread_range[1], self.n)
-        sq = Superquadric(self.e1, self.e2, extent=self.extent)
-        point = sq.surface_point(self.eta, self.omega)
-        normal = sq.normal(self.eta, self.omega)
+        obj = self.object.build()
+        point = obj.surface_point(self.eta, self.omega)
+        normal = obj.normal(self.eta, self.omega)
         n = self.n
         return GraspSet(
             e1=np.full(n, float(self.e1)), e2=np.full(n, float(self.e2)),
@@ -192,33 +214,67 @@ def _range(name: str, value: Any, low: float | None, high: float | None) -> tupl
     return lo, hi
 
 
-def _shapes(shapes: Any) -> tuple[tuple[float, float], ...]:
+def _shape(i: int, item: Any, extent: float) -> tuple[float, float] | ObjectSpec:
+    """One protocol shape: an (e1, e2) pair, kept as a pair (also for a spec equal to the pair's), or an
+    ObjectSpec of a family with surface parameters."""
+    if isinstance(item, GraspObject):
+        item = item.spec
+    if isinstance(item, ObjectSpec):
+        if not item.family.has_surface_parameters:
+            raise TypeError(f"shapes[{i}] is a {item.kind!r} object: sampling positions (eta, omega) need a family "
+                            "with surface parameters (superquadric)")
+        p = dict(item.params)
+        if (item.kind == "superquadric" and item.pose is None and p.get("a") == (1.0, 1.0, 1.0)
+                and p.get("extent") == extent):
+            return (float(p["e1"]), float(p["e2"]))
+        item.build()  # validates the parameters now
+        return item
     try:
-        items = [tuple(s) for s in shapes]
+        s = tuple(item)
     except TypeError:
-        raise TypeError(f"shapes must be a sequence of (e1, e2) pairs, got {shapes!r}") from None
-    if not items:
+        raise TypeError(f"shapes[{i}] must be an (e1, e2) pair, an ObjectSpec or a GraspObject, got {item!r}") from None
+    if len(s) != 2:
+        raise ValueError(f"shapes[{i}] must be an (e1, e2) pair, got {s!r}")
+    return (real(f"shapes[{i}] e1", s[0], low=0.0, high=2.0, low_open=True),
+            real(f"shapes[{i}] e2", s[1], low=0.0, high=2.0, low_open=True))
+
+
+def _shapes(shapes: Any, extent: float) -> tuple[tuple[float, float] | ObjectSpec, ...]:
+    if isinstance(shapes, (str, bytes)) or not hasattr(shapes, "__iter__"):
+        raise TypeError(f"shapes must be a sequence of (e1, e2) pairs or ObjectSpecs, got {shapes!r}")
+    out = [_shape(i, s, extent) for i, s in enumerate(shapes)]
+    if not out:
         raise ValueError("shapes must hold at least one (e1, e2) pair, got none")
-    out = []
-    for i, s in enumerate(items):
-        if len(s) != 2:
-            raise ValueError(f"shapes[{i}] must be an (e1, e2) pair, got {s!r}")
-        out.append((real(f"shapes[{i}] e1", s[0], low=0.0, high=2.0, low_open=True),
-                    real(f"shapes[{i}] e2", s[1], low=0.0, high=2.0, low_open=True)))
     if len(set(out)) != len(out):
         raise ValueError(f"shapes must be distinct, got {out!r}")
     return tuple(out)
 
 
+def shape_spec(shape: tuple[float, float] | ObjectSpec, extent: float = 180.0) -> ObjectSpec:
+    """The ObjectSpec of a protocol shape: an (e1, e2) pair is Superquadric(e1, e2, extent=extent)."""
+    if isinstance(shape, ObjectSpec):
+        return shape
+    return ObjectSpec("superquadric", (("e1", float(shape[0])), ("e2", float(shape[1])), ("a", (1.0, 1.0, 1.0)),
+                                       ("extent", float(extent))))
+
+
+def shape_key(shape: tuple[float, float] | ObjectSpec) -> tuple[float, float]:
+    """The (e1, e2) a protocol shape's rows carry (and summaries group by)."""
+    if isinstance(shape, ObjectSpec):
+        return (float(shape.param("e1")), float(shape.param("e2")))
+    return (float(shape[0]), float(shape[1]))
+
+
 @dataclass(frozen=True, eq=False)
 class SamplingProtocol:
-    """Grasps on every shape in `shapes` at every position of `positions` ((P, 2) array of (eta, omega),
+    """Grasps on every shape in `shapes` ((e1, e2) pairs: Superquadric(e1, e2, extent=extent); or ObjectSpecs
+    or GraspObjects of a family with surface parameters, e.g. a posed superquadric) at every position of `positions` ((P, 2) array of (eta, omega),
     eta in [-pi/2, pi/2], omega in [-pi, pi]), `n_per_position` random (roll, spread) pairs at each, roll
     uniform in `roll_range` and spread uniform in `spread_range` (within [0, pi]; equal bounds fix it).
     `name` (letters, digits, '_' and '.') prefixes the chunk ids and keys the random streams."""
 
     name: str
-    shapes: tuple[tuple[float, float], ...]
+    shapes: tuple[tuple[float, float] | ObjectSpec, ...]
     positions: NDArray[np.float64]
     n_per_position: int
     roll_range: tuple[float, float] = (0.0, TWO_PI)
@@ -230,7 +286,8 @@ class SamplingProtocol:
     def __post_init__(self) -> None:
         if not isinstance(self.name, str) or not _NAME.match(self.name):
             raise ValueError(f"name = {self.name!r} is not allowed: use letters, digits, '_' and '.'")
-        object.__setattr__(self, "shapes", _shapes(self.shapes))
+        object.__setattr__(self, "extent", real("extent", self.extent, low=0.0, low_open=True))
+        object.__setattr__(self, "shapes", _shapes(self.shapes, self.extent))
         pos = finite_array("positions", self.positions, shape=(None, 2)).copy()
         if len(pos) == 0:
             raise ValueError("positions must hold at least one (eta, omega) pair, got none")
@@ -247,13 +304,17 @@ class SamplingProtocol:
         object.__setattr__(self, "roll_range", _range("roll_range", self.roll_range, None, None))
         object.__setattr__(self, "spread_range", _range("spread_range", self.spread_range, 0.0, math.pi))
         object.__setattr__(self, "seed", integer("seed", self.seed, low=0))
-        object.__setattr__(self, "extent", real("extent", self.extent, low=0.0, low_open=True))
         chunks = []
-        for si, (e1, e2) in enumerate(self.shapes):
+        for si, spec in enumerate(self.objects):
             for pi_, (eta, omega) in enumerate(pairs):
-                chunks.append(ChunkSpec(self.name, len(chunks), si, pi_, e1, e2, eta, omega, self.n_per_position,
-                                        self.roll_range, self.spread_range, self.seed, self.extent))
+                chunks.append(ChunkSpec(self.name, len(chunks), si, pi_, spec, eta, omega, self.n_per_position,
+                                        self.roll_range, self.spread_range, self.seed))
         object.__setattr__(self, "_chunks", tuple(chunks))
+
+    @property
+    def objects(self) -> tuple[ObjectSpec, ...]:
+        """Every shape as an ObjectSpec, in order."""
+        return tuple(shape_spec(s, self.extent) for s in self.shapes)
 
     @property
     def n_positions(self) -> int:

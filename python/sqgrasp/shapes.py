@@ -1,11 +1,16 @@
 """Superquadric objects (the paper's eq. (1)) and the paper's shape sets.
 
-Every method is vectorised over numpy arrays and works in the scaled object frame, in mm.
+Every method is vectorised over numpy arrays and works in the world frame, in mm. A superquadric is given
+either the paper's way (proportions `a`, scaled so that its largest extent is `extent` mm) or by its
+semi-axes in mm (`axes=`), and optionally a rigid `pose` (4x4, its own frame -> world); without a pose
+the world frame is its own and nothing is transformed, so `Superquadric(e1, e2)` is computed exactly as
+it always was. It is the "superquadric" family of sqgrasp.objects (spec, mesh, centre of mass, torque
+scale, surface parameters and the paper's feature layout `sqgrasp.table1.v1`).
 """
 
 from __future__ import annotations
 
-from typing import Any
+from typing import Any, ClassVar
 
 import numpy as np
 from numpy.typing import NDArray
@@ -13,29 +18,113 @@ from numpy.typing import NDArray
 from . import _core
 from ._validate import finite_array, integer, real
 from .mesh import Mesh
+from .objects import GraspObject, ObjectSpec, register_family, rigid_pose
+
+_UNIT = (1.0, 1.0, 1.0)
 
 
-class Superquadric:
-    """The superellipsoid of eq. (1) with 0 < e1, e2 <= 2 and axis lengths `a` > 0, scaled uniformly so
-    that its largest extent is `extent` mm (the paper: a 180 mm cube) and centred at the origin."""
+@register_family
+class Superquadric(GraspObject):
+    """The superellipsoid of eq. (1) with 0 < e1, e2 <= 2, either with axis proportions `a` > 0 scaled
+    uniformly so that its largest extent is `extent` mm (the paper: a 180 mm cube; the defaults), or with
+    semi-axes `axes` (a1, a2, a3) in mm (the surface spans [-a_i, a_i] along its own axis i; not with `a`
+    or `extent`); centred at the origin of its own frame, placed in the world by `pose` (a rigid 4x4, own
+    frame -> world; default the identity). Every method takes and returns world-frame points."""
 
-    def __init__(self, e1: float, e2: float, a: Any = (1.0, 1.0, 1.0), extent: float = 180.0) -> None:
+    kind: ClassVar[str] = "superquadric"
+    has_surface_parameters: ClassVar[bool] = True
+
+    def __init__(self, e1: float, e2: float, a: Any = None, extent: float | None = None, *, axes: Any = None,
+                 pose: Any = None) -> None:
         e1 = real("e1", e1, low=0.0, high=2.0, low_open=True)
         e2 = real("e2", e2, low=0.0, high=2.0, low_open=True)
-        av = finite_array("a", a, shape=(3,))
+        self._pose = rigid_pose("pose", pose)
+        if axes is not None:
+            if a is not None or extent is not None:
+                raise ValueError("give either axes= (semi-axes, mm) or a= and extent= (proportions and the "
+                                 f"largest extent), not both: got axes={axes!r}, a={a!r}, extent={extent!r}")
+            ax = finite_array("axes", axes, shape=(3,))
+            for i, ai in enumerate(ax):
+                real(f"axes[{i}]", ai, low=0.0, low_open=True, high=1e300, high_open=True)
+            self._axes_form = True
+            self._a, self._extent = tuple(float(x) for x in ax), None
+            self._core = _core.Superquadric.with_axes(e1, e2, ax, self.pose)
+            return
+        av = finite_array("a", _UNIT if a is None else a, shape=(3,))
         for i, ai in enumerate(av):
             real(f"a{i + 1}", ai, low=0.0, low_open=True)
-        extent = real("extent", extent, low=0.0, low_open=True)
+        extent = real("extent", 180.0 if extent is None else extent, low=0.0, low_open=True)
+        self._axes_form = False
+        self._a, self._extent = tuple(float(x) for x in av), extent
         self._core = _core.Superquadric(e1, e2, av, extent)
+        if self._pose is not None:  # the same semi-axes, then posed: the arithmetic of the unposed form
+            self._core = _core.Superquadric.with_axes(e1, e2, np.asarray(self._core.semi_axes), self._pose)
 
     e1 = property(lambda self: self._core.e1, doc="Roundness exponent of the latitude curve.")
     e2 = property(lambda self: self._core.e2, doc="Roundness exponent of the longitude curve.")
-    a = property(lambda self: np.asarray(self._core.a), doc="Axis lengths as given (unscaled).")
+    a = property(lambda self: np.array(self._a), doc="Axis lengths as given (unscaled; `axes` in the axes form).")
     semi_axes = property(lambda self: np.asarray(self._core.semi_axes), doc="Scaled semi-axes, mm.")
-    extent = property(lambda self: self._core.extent, doc="Largest extent, mm.")
+    extent = property(lambda self: self._core.extent, doc="Largest extent, mm (2 max semi_axes).")
+    pose = property(lambda self: np.eye(4) if self._pose is None else self._pose.copy(),
+                    doc="Own frame -> world, 4x4 (the identity when unposed).")
+    posed = property(lambda self: self._pose is not None, doc="False for the identity pose.")
 
     def __repr__(self) -> str:
-        return f"Superquadric(e1={self.e1:g}, e2={self.e2:g}, a={tuple(self.a.tolist())}, extent={self.extent:g})"
+        pose = "" if self._pose is None else f", pose={self._pose.tolist()}"
+        if self._axes_form:
+            return f"Superquadric(e1={self.e1:g}, e2={self.e2:g}, axes={self._a}{pose})"
+        return f"Superquadric(e1={self.e1:g}, e2={self.e2:g}, a={self._a}, extent={self.extent:g}{pose})"
+
+    @property
+    def spec(self) -> ObjectSpec:
+        """kind "superquadric", params (e1, e2, a, extent) or (e1, e2, axes), and the pose."""
+        shape: tuple[tuple[str, Any], ...] = (("axes", self._a),) if self._axes_form else \
+            (("a", self._a), ("extent", self._extent))
+        pose = None if self._pose is None else tuple(self._pose.ravel().tolist())
+        return ObjectSpec("superquadric", (("e1", self.e1), ("e2", self.e2)) + shape, pose)
+
+    @classmethod
+    def from_spec(cls, spec: ObjectSpec) -> Superquadric:
+        """The Superquadric of a kind "superquadric" spec."""
+        p = dict(spec.params)
+        unknown = sorted(set(p) - {"e1", "e2", "a", "extent", "axes"})
+        if unknown or "e1" not in p or "e2" not in p:
+            raise ValueError(f"a superquadric spec takes params e1, e2 and either a, extent or axes, got {sorted(p)}")
+        return cls(p["e1"], p["e2"], p.get("a"), p.get("extent"), axes=p.get("axes"), pose=spec.pose)
+
+    @classmethod
+    def stream_key(cls, spec: ObjectSpec) -> str:
+        """`e1=<repr>|e2=<repr>` for the paper's form (proportions 1, 1, 1, any extent, unposed: the keys
+        of every dataset so far); otherwise the canonical JSON of the whole spec."""
+        p = dict(spec.params)
+        if spec.pose is None and "axes" not in p and tuple(p.get("a") or _UNIT) == _UNIT:
+            return f"e1={float(p['e1'])!r}|e2={float(p['e2'])!r}"
+        return super().stream_key(spec)
+
+    def _local(self, points: NDArray[np.float64]) -> NDArray[np.float64]:
+        """World-frame points (..., 3) in the superquadric's own frame."""
+        if self._pose is None:
+            return points
+        return (points - self._pose[:3, 3]) @ self._pose[:3, :3]
+
+    @property
+    def feature_layout(self) -> str | None:
+        """`sqgrasp.table1.v1` (the paper's [e1, e2, U, cos/sin roll, cos/sin spread]) when the semi-axes
+        are equal (the paper's shapes, at any extent and pose); None otherwise (e1, e2 do not describe the
+        shape: no layout for such superquadrics yet)."""
+        ax = self.semi_axes
+        return "sqgrasp.table1.v1" if ax[0] == ax[1] == ax[2] else None
+
+    def grasp_features(self, points: Any, rolls: Any, spreads: Any) -> NDArray[np.float64]:
+        """(N, 9) Table I features of grasps at world-frame surface `points` (N, 3): U is taken in the
+        superquadric's own frame (so the features do not depend on the pose)."""
+        from .features import grasp_features
+
+        if self.feature_layout is None:
+            raise ValueError(f"{self!r} has no learning feature layout: unequal semi_axes {self.semi_axes.tolist()} "
+                             "(allowed: equal semi-axes, the paper's sqgrasp.table1.v1)")
+        p = finite_array("points", points, shape=(None, 3))
+        return grasp_features(self.e1, self.e2, self._local(p), rolls, spreads)
 
     def _angles(self, eta: Any, omega: Any) -> tuple[NDArray[np.float64], NDArray[np.float64], tuple[int, ...]]:
         e = finite_array("eta", eta)
@@ -69,7 +158,7 @@ class Superquadric:
         return self._core.inside_outside(p.reshape(-1, 3)).reshape(p.shape[:-1])
 
     def ray_point(self, u: Any) -> NDArray[np.float64]:
-        """The surface point in the direction u (..., 3) from the centre (u need not be unit)."""
+        """The surface point in the world direction u (..., 3) from the centre (u need not be unit)."""
         d = finite_array("u", u)
         if d.ndim == 0 or d.shape[-1] != 3:
             raise ValueError(f"u must have shape (..., 3), got {d.shape}")
@@ -80,13 +169,14 @@ class Superquadric:
         return self._core.ray_points(flat).reshape(d.shape)
 
     def angles(self, points: Any) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-        """(eta, omega) of points (..., 3) by inverting eq. (1): each of shape points.shape[:-1], eta in
+        """(eta, omega) of world-frame points (..., 3) by inverting eq. (1): each of shape points.shape[:-1], eta in
         [-pi/2, pi/2], omega in (-pi, pi]. Exact for surface points (surface_point(*angles(p)) == p up to
         rounding); for other points, the angles of the surface point along the same superquadric
         "radius" (x, y, z scaled together). omega is 0 on the z axis, where it is undefined."""
         p = finite_array("points", points)
         if p.ndim == 0 or p.shape[-1] != 3:
             raise ValueError(f"points must have shape (..., 3), got {p.shape}")
+        p = self._local(p)
         a1, a2, a3 = self.semi_axes
         e1, e2 = self.e1, self.e2
         x, y, z = p[..., 0] / a1, p[..., 1] / a2, p[..., 2] / a3
@@ -97,7 +187,7 @@ class Superquadric:
 
     def mesh(self, resolution: int = 25) -> Mesh:
         """The paper's tessellation: a resolution x resolution (eta, omega) grid, poles and seam merged;
-        closed and outward (554 vertices, 1,104 triangles at 25)."""
+        closed and outward (554 vertices, 1,104 triangles at 25), world frame."""
         resolution = integer("resolution", resolution, low=4, high=4096)
         v, f = self._core.mesh(resolution)
         return Mesh(v, f)

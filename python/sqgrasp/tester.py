@@ -167,30 +167,62 @@ class GraspTester:
                  compute_quality: bool = TesterOptions.compute_quality,
                  compute_volume: bool = TesterOptions.compute_volume,
                  reference_distances: bool = TesterOptions.reference_distances) -> None:
+        opt = TesterOptions(contact_threshold=contact_threshold, start_distance=start_distance, max_backoff=max_backoff,
+                            cone_edges=cone_edges, compute_quality=compute_quality, compute_volume=compute_volume,
+                            reference_distances=reference_distances)
+        self._setup(hand, as_mesh(mesh), object_material, opt, None)
+
+    def _setup(self, hand: Any, mesh: Mesh, object_material: str, options: TesterOptions, obj: Any,
+               resolution: int = 25) -> None:
         core_hand = getattr(hand, "_core", None)
         if core_hand is None:
             raise TypeError(f"hand must be a sqgrasp.Hand (e.g. sqgrasp.barrett_hand()), got {type(hand).__name__}")
         if not isinstance(object_material, str) or object_material not in MATERIALS:
             raise ValueError(f"object_material = {object_material!r} is not a material: allowed {', '.join(MATERIALS)}")
         self.hand = hand
-        self.mesh: Mesh = as_mesh(mesh)
+        self.mesh: Mesh = mesh
+        self.object: Any = obj  # the GraspObject (None when built from a bare mesh)
         report = self.mesh.check()
         if not report.ok:
             raise ValueError(f"mesh is not a closed, outward triangle mesh: {report.problem}")
-        opt = TesterOptions(contact_threshold=contact_threshold, start_distance=start_distance, max_backoff=max_backoff,
-                            cone_edges=cone_edges, compute_quality=compute_quality, compute_volume=compute_volume,
-                            reference_distances=reference_distances).core()
+        opt = options.core()
         self.object_material = object_material
-        self._core = _core.GraspTester(core_hand, self.mesh.vertices, self.mesh.faces, object_material, opt)
+        if obj is None:
+            self._core = _core.GraspTester(core_hand, mesh.vertices, mesh.faces, object_material, opt)
+        else:
+            center = finite_array("center_of_mass", obj.center_of_mass(resolution), shape=(3,))
+            scale = real("torque_scale", obj.torque_scale(resolution), low=0.0, low_open=True)
+            self._core = _core.GraspTester(core_hand, mesh.vertices, mesh.faces, object_material, opt, center, scale)
+
+    @classmethod
+    def for_object(cls, hand: Any, obj: Any, resolution: int = 25, object_material: str = "metal",
+                   **options: Any) -> GraspTester:
+        """A tester on the GraspObject `obj` (sqgrasp.objects): its mesh at `resolution`, its centre of mass
+        and torque scale R; `options` are the keyword options of GraspTester. For a superquadric this is
+        GraspTester(hand, obj.mesh(resolution), ...) exactly (the same centre and R, bit for bit)."""
+        from .objects import GraspObject
+
+        if not isinstance(obj, GraspObject):
+            raise TypeError(f"obj must be a sqgrasp.objects.GraspObject (e.g. a Superquadric or a MeshObject), "
+                            f"got {type(obj).__name__}")
+        resolution = integer("resolution", resolution, low=4, high=4096)
+        unknown = sorted(set(options) - set(TesterOptions.__dataclass_fields__))
+        if unknown:
+            raise TypeError(f"GraspTester.for_object got unknown options {unknown}: allowed "
+                            f"{', '.join(TesterOptions.__dataclass_fields__)}")
+        self = cls.__new__(cls)
+        self._setup(hand, obj.mesh(resolution), object_material, TesterOptions(**options), obj, resolution)
+        return self
 
     @property
     def object_center(self) -> NDArray[np.float64]:
-        """The object's centre of gravity (area-weighted surface centroid), mm."""
+        """The object's centre of mass torques are taken about (default: the area-weighted surface
+        centroid), mm."""
         return np.asarray(self._core.object_center)
 
     @property
     def object_max_radius(self) -> float:
-        """The torque scale R: largest centre-to-vertex distance, mm."""
+        """The torque scale R (default: the largest centre-to-vertex distance), mm."""
         return float(self._core.object_max_radius)
 
     def _wrap(self, r: Any, spread: float) -> GraspResult:

@@ -13,6 +13,7 @@ from typing import Any, Sequence
 
 from .. import dataset as _ds
 from .._validate import integer, real
+from ..objects import ObjectSpec
 from ..sampling import SamplingProtocol, fig3_protocol, noise_protocol, paper_protocol
 
 __all__ = ["PROTOCOLS", "TesterConfig", "as_protocol", "dataset_config", "hand_file", "make_protocol", "tester_config"]
@@ -161,7 +162,8 @@ def dataset_config(protocol: SamplingProtocol, config: TesterConfig, hand: Any) 
     cfg = {
         "protocol": {
             "name": protocol.name,
-            "shapes": [list(s) for s in protocol.shapes],
+            # (e1, e2) pairs as before (so existing datasets resume); other objects as their spec's JSON
+            "shapes": [s.to_json() if isinstance(s, ObjectSpec) else list(s) for s in protocol.shapes],
             "positions": protocol.positions.tolist(),
             "n_per_position": protocol.n_per_position,
             "roll_range": list(protocol.roll_range),

@@ -16,7 +16,7 @@ import numpy as np
 
 from .. import dataset as _ds
 from .._validate import integer, real
-from ..sampling import ChunkSpec, SamplingProtocol
+from ..sampling import ChunkSpec, SamplingProtocol, shape_key
 from .config import TesterConfig, as_protocol, dataset_config, tester_config
 from .runners import UNGUARDED_MAIN_MESSAGE, UnguardedMainError, make_runner, refuse_in_spawned_main
 from .worker import ChunkOutput, Tally, load_hand, tester_for
@@ -88,10 +88,10 @@ def _summarise(root: Path, protocol: SamplingProtocol, tally: Tally | None = Non
         tally = Tally()
         tally.add(_ds.load_dataset(root, columns=Tally.COLUMNS, verify=False))
     means, stds = {}, {}
-    for shape in protocol.shapes:
-        total, count, squares = tally.shape_sums.get(tuple(shape), (0.0, 0, 0.0))
-        means[tuple(shape)] = total / count if count else float("nan")
-        stds[tuple(shape)] = math.sqrt(max(0.0, squares / count - means[tuple(shape)] ** 2)) if count else float("nan")
+    for shape in map(shape_key, protocol.shapes):
+        total, count, squares = tally.shape_sums.get(shape, (0.0, 0, 0.0))
+        means[shape] = total / count if count else float("nan")
+        stds[shape] = math.sqrt(max(0.0, squares / count - means[shape] ** 2)) if count else float("nan")
     return GenerateSummary(out=root, protocol=protocol.name, n_grasps=tally.n, n_chunks=len(protocol.chunks()),
                            zero_quality=tally.zero, mean_quality=means, std_quality=stds,
                            status_counts=dict(sorted(tally.status.items(), key=lambda kv: (-kv[1], kv[0]))), **kw)

@@ -1,6 +1,7 @@
-"""What runs in a worker process: a cache of hands and testers (each shape's tester built once per
-process), one chunk's grasps tested in one batch call, and the chunk task whose result (the rows encoded
-as the chunk's Parquet file, and the summary's counts) is sent back to the collecting process."""
+"""What runs in a worker process: a cache of hands and testers (each object's tester built once per
+process from the chunk's ObjectSpec), one chunk's grasps tested in one batch call, and the chunk task
+whose result (the rows encoded as the chunk's Parquet file, and the summary's counts) is sent back to
+the collecting process."""
 
 from __future__ import annotations
 
@@ -48,19 +49,18 @@ def load_hand(config: TesterConfig) -> Any:
 
 
 def tester_for(chunk: ChunkSpec, config: TesterConfig) -> Any:
-    """This process's tester for the chunk's shape and `config` (built on first use, then cached)."""
-    key = (float(chunk.e1), float(chunk.e2), float(chunk.extent), config)
+    """This process's tester for the chunk's object and `config` (built from the chunk's ObjectSpec on
+    first use, then cached by (spec, config))."""
+    key = (chunk.object, config)
     with _LOCK:
         t = _TESTERS.get(key)
         if t is not None:
             _TESTERS.move_to_end(key)
             return t
     hand = load_hand(config)
-    from ..shapes import Superquadric
     from ..tester import GraspTester
 
-    mesh = Superquadric(chunk.e1, chunk.e2, extent=chunk.extent).mesh(config.resolution)
-    t = GraspTester(hand, mesh, **config.tester_kwargs())
+    t = GraspTester.for_object(hand, chunk.object.build(), config.resolution, **config.tester_kwargs())
     with _LOCK:
         t = _TESTERS.setdefault(key, t)
         _TESTERS.move_to_end(key)
