@@ -10,21 +10,17 @@ support vector regressor f(X) of eq. (10) with its exact gradient, metrics, and 
   as in eq. (11).
 - `regression_metrics`: error mean and standard deviation (the paper's measure: 0.0412 on its test set
   against the simulator's own noise of 0.0192), RMSE, MAE, Spearman rank correlation.
-- `train_model` runs selection, fit and metrics and records the training metadata; `save_model` and
-  `load_model` write and read it: a JSON header, checked before anything is unpickled, then the joblib
-  payload (load only files you trust: unpickling runs code); `model_info` reads the header alone.
-- `read_grasp_table` reads a dataset folder (through its manifest), a Parquet file or a folder of them
-  for `sqgrasp train`; `train_model` refuses a split whose test grasps repeat training grasps.
+- `train_model` runs selection, fit and metrics and records the training metadata; it refuses a split
+  whose test grasps repeat training grasps.
+- Re-exported here: the selections and metrics of `sqgrasp.selection`, and the model files and training
+  tables of `sqgrasp.model_io` (`save_model`, `load_model`: a JSON header checked before anything is
+  unpickled; load only files you trust, unpickling runs code).
 """
 
 from __future__ import annotations
 
 import datetime
-import hashlib
-import json
-import os
-from dataclasses import dataclass, field
-from pathlib import Path
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -33,7 +29,6 @@ from sklearn.base import BaseEstimator, RegressorMixin
 from sklearn.svm import SVR
 from sklearn.utils.validation import check_is_fitted
 
-from ._rng import stable_rng
 from ._validate import finite_array, integer, real
 from .features import FEATURE_LAYOUT, FEATURE_NAMES
 
@@ -43,16 +38,17 @@ except ImportError:  # pragma: no cover - older scikit-learn
     _sk_validate_data = None
 
 __all__ = [
-    "GraspQualityModel", "MODEL_FORMAT", "RBFExpansion", "Selection", "TrainingResult", "dataset_hash",
+    "GraspQualityModel", "MODEL_FORMAT", "MODEL_FORMAT_VERSION", "RBFExpansion", "Selection", "TrainingResult", "dataset_hash",
     "duplicated_across", "format_metrics",
     "kfold",
     "load_model", "model_info", "read_grasp_table", "regression_metrics", "save_model", "select_all", "select_paper",
     "select_threshold", "shape_groups", "spearman", "train_model",
 ]
 
-MODEL_FORMAT = "sqgrasp.GraspQualityModel"
-"""The marker save_model writes and load_model checks."""
-MODEL_FORMAT_VERSION = 1
+from .model_io import (MODEL_FORMAT, MODEL_FORMAT_VERSION, _version, dataset_hash, load_model, model_info,  # noqa: E402
+                       read_grasp_table, save_model)
+from .selection import (Selection, _quality, kfold, regression_metrics, select_all, select_paper,  # noqa: E402
+                        select_threshold, shape_groups, spearman)
 
 
 def _validate(estimator: BaseEstimator, X: Any, y: Any = "no_validation", reset: bool = True, **kw: Any) -> Any:
@@ -246,173 +242,7 @@ class GraspQualityModel(RegressorMixin, BaseEstimator):
 
 
 # ----------------------------------------------------------------------------------------------------
-# Selections
-
-
-@dataclass(frozen=True, eq=False)
-class Selection:
-    """Row indices (sorted) of the training and test sets and a JSON-able description of how they were chosen."""
-
-    train: NDArray[np.intp]
-    test: NDArray[np.intp]
-    description: dict[str, Any] = field(default_factory=dict)
-
-
-def _quality(quality: Any) -> NDArray[np.float64]:
-    q = np.asarray(quality, dtype=np.float64) if not isinstance(quality, np.ndarray) else quality.astype(np.float64)
-    if q.ndim != 1:
-        raise ValueError(f"quality must be 1-D, got shape {q.shape}")
-    if len(q) == 0:
-        raise ValueError("quality is empty: the dataset holds no grasps")
-    if np.any(np.isnan(q)):
-        raise ValueError(f"quality holds {int(np.isnan(q).sum())} NaN value(s) (unlabelled grasps), first at index "
-                         f"{int(np.argmax(np.isnan(q)))}")
-    return finite_array("quality", q)
-
-
-def shape_groups(groups: Any, n: int) -> tuple[NDArray[np.intp], list[str]]:
-    """Group labels as integers 0..G-1 plus a stable string key per group. `groups` is (N,) labels or
-    (N, k) rows (e.g. (e1, e2), or a feature matrix whose first two columns are used)."""
-    g = np.asarray(groups)
-    if len(g) != n:
-        raise ValueError(f"groups must have one entry per grasp ({n}), got {len(g)}")
-    if g.ndim == 2:
-        g = g[:, :2] if g.shape[1] > 2 else g
-        uniq, inv = np.unique(g, axis=0, return_inverse=True)
-        keys = ["(" + ",".join(repr(float(v)) for v in row) + ")" for row in uniq]
-    elif g.ndim == 1:
-        uniq, inv = np.unique(g, return_inverse=True)
-        keys = [repr(v.item() if hasattr(v, "item") else v) for v in uniq]
-    else:
-        raise ValueError(f"groups must be 1-D labels or 2-D rows, got shape {g.shape}")
-    return inv.ravel().astype(np.intp), keys
-
-
-def select_paper(quality: Any, groups: Any, n_best: int = 150, n_test: int = 15, seed: int = 0) -> Selection:
-    """The paper's selection (§V): per group (shape), sort by quality (stable, best first), keep the best
-    `n_best`, and put `n_test` of them drawn at random in the test set and the rest in the training set.
-    Each group's draw comes from its own stream keyed by (seed, group key)."""
-    q = _quality(quality)
-    n_best = integer("n_best", n_best, low=2)
-    n_test = integer("n_test", n_test, low=0, high=n_best - 1)
-    seed = integer("seed", seed, low=0)
-    labels, keys = shape_groups(groups, len(q))
-    train, test = [], []
-    for gi, key in enumerate(keys):
-        rows = np.flatnonzero(labels == gi)
-        if len(rows) < n_best:
-            raise ValueError(f"group {key} has {len(rows)} grasps, fewer than n_best = {n_best}: lower n_best")
-        best = rows[np.argsort(-q[rows], kind="stable")[:n_best]]
-        perm = stable_rng(seed, f"select_paper|{key}").permutation(n_best)
-        test.append(best[perm[:n_test]])
-        train.append(best[perm[n_test:]])
-    return Selection(np.sort(np.concatenate(train)), np.sort(np.concatenate(test)),
-                     {"kind": "paper", "n_best": n_best, "n_test": n_test, "seed": seed, "n_groups": len(keys)})
-
-
-def _split(rows: NDArray[np.intp], test_fraction: float, seed: int, key: str) -> tuple[NDArray[np.intp], NDArray[np.intp]]:
-    n_test = int(round(test_fraction * len(rows)))
-    if test_fraction > 0 and len(rows) > 1:
-        n_test = min(max(n_test, 1), len(rows) - 1)
-    perm = stable_rng(seed, key).permutation(len(rows))
-    return np.sort(rows[perm[n_test:]]), np.sort(rows[perm[:n_test]])
-
-
-def select_all(quality: Any, test_fraction: float = 0.1, seed: int = 0) -> Selection:
-    """Every labelled grasp, `test_fraction` of them at random in the test set."""
-    q = _quality(quality)
-    test_fraction = real("test_fraction", test_fraction, low=0.0, high=1.0, high_open=True)
-    seed = integer("seed", seed, low=0)
-    train, test = _split(np.arange(len(q)), test_fraction, seed, "select_all")
-    return Selection(train, test, {"kind": "all", "test_fraction": test_fraction, "seed": seed})
-
-
-def select_threshold(quality: Any, threshold: float, test_fraction: float = 0.1, seed: int = 0) -> Selection:
-    """Grasps with quality >= threshold, `test_fraction` of them at random in the test set."""
-    q = _quality(quality)
-    threshold = real("threshold", threshold)
-    test_fraction = real("test_fraction", test_fraction, low=0.0, high=1.0, high_open=True)
-    seed = integer("seed", seed, low=0)
-    rows = np.flatnonzero(q >= threshold)
-    if len(rows) == 0:
-        raise ValueError(f"threshold = {threshold!r} keeps no grasp: the best quality is {float(q.max())!r}")
-    train, test = _split(rows, test_fraction, seed, "select_threshold")
-    return Selection(train, test, {"kind": "threshold", "threshold": threshold, "test_fraction": test_fraction,
-                                   "seed": seed})
-
-
-def kfold(n: int, k: int = 5, seed: int = 0) -> list[Selection]:
-    """k folds over n rows in a random order: fold i tests on its n/k rows and trains on the rest."""
-    n = integer("n", n, low=2)
-    k = integer("k", k, low=2, high=n)
-    seed = integer("seed", seed, low=0)
-    perm = stable_rng(seed, f"kfold|n={n}").permutation(n)
-    folds = np.array_split(perm, k)
-    out = []
-    for i, f in enumerate(folds):
-        rest = np.concatenate([folds[j] for j in range(k) if j != i])
-        out.append(Selection(np.sort(rest), np.sort(f), {"kind": "kfold", "k": k, "fold": i, "seed": seed}))
-    return out
-
-
-# ----------------------------------------------------------------------------------------------------
-# Metrics
-
-
-def _rank(x: NDArray[np.float64]) -> NDArray[np.float64]:
-    """Ranks 1..n, ties sharing their average rank (as scipy.stats.rankdata)."""
-    order = np.argsort(x, kind="stable")
-    xs = x[order]
-    first = np.r_[True, xs[1:] != xs[:-1]]
-    starts = np.flatnonzero(first)
-    ends = np.r_[starts[1:], len(x)]
-    avg = (starts + ends + 1) / 2.0  # mean of ranks start+1..end
-    ranks = np.empty(len(x))
-    ranks[order] = np.repeat(avg, ends - starts)
-    return ranks
-
-
-def spearman(a: Any, b: Any) -> float:
-    """Spearman's rank correlation of two equal-length 1-D arrays (NaN when either is constant)."""
-    x = finite_array("a", a, ndim=1)
-    y = finite_array("b", b, ndim=1)
-    if len(x) != len(y):
-        raise ValueError(f"a and b must have equal lengths, got {len(x)} and {len(y)}")
-    if len(x) < 2:
-        return float("nan")
-    rx, ry = _rank(x), _rank(y)
-    rx -= rx.mean()
-    ry -= ry.mean()
-    den = float(np.sqrt((rx * rx).sum() * (ry * ry).sum()))
-    return float((rx * ry).sum() / den) if den > 0 else float("nan")
-
-
-def regression_metrics(y_true: Any, y_pred: Any) -> dict[str, float]:
-    """n, error_mean and error_std (of y_pred - y_true; population std, ddof = 0), rmse, mae, spearman."""
-    t = finite_array("y_true", y_true, ndim=1)
-    p = finite_array("y_pred", y_pred, ndim=1)
-    if len(t) != len(p):
-        raise ValueError(f"y_true and y_pred must have equal lengths, got {len(t)} and {len(p)}")
-    if len(t) == 0:
-        raise ValueError("y_true is empty: no grasps to score")
-    err = p - t
-    return {"n": int(len(t)), "error_mean": float(err.mean()), "error_std": float(err.std()),
-            "rmse": float(np.sqrt(np.mean(err * err))), "mae": float(np.mean(np.abs(err))),
-            "spearman": spearman(t, p)}
-
-
-# ----------------------------------------------------------------------------------------------------
-# Training, files
-
-
-def dataset_hash(*arrays: Any) -> str:
-    """'sha256:<hex>' of the arrays' dtypes, shapes and bytes, in order."""
-    h = hashlib.sha256()
-    for a in arrays:
-        arr = np.ascontiguousarray(a)
-        h.update(f"{arr.dtype.str}{arr.shape}".encode())
-        h.update(arr.tobytes())
-    return "sha256:" + h.hexdigest()
+# Training
 
 
 def duplicated_across(X: Any, train: Any, test: Any) -> int:
@@ -432,12 +262,6 @@ class TrainingResult:
     train_metrics: dict[str, float]
     test_metrics: dict[str, float] | None
     metadata: dict[str, Any]
-
-
-def _version() -> str:
-    from . import __version__
-
-    return __version__
 
 
 def train_model(X: Any, y: Any, groups: Any = None, *, selection: str | Selection = "paper", seed: int = 0,
@@ -493,217 +317,6 @@ def train_model(X: Any, y: Any, groups: Any = None, *, selection: str | Selectio
     }
     est.training_metadata_ = metadata
     return TrainingResult(est, sel, train_metrics, test_metrics, metadata)
-
-
-# A model file is a short text header, then the joblib (pickle) payload. Unpickling runs code, so the
-# header is read and checked first: a file that is not a sqgrasp model, or whose payload was cut or
-# changed (its SHA-256 is in the header), is refused before any of it is unpickled. The header also
-# lets `model_info` show what a file holds without unpickling it.
-_MAGIC = b"sqgrasp-model\n"
-
-
-def _json_safe(obj: Any) -> Any:
-    return json.loads(json.dumps(obj, default=lambda v: v.item() if hasattr(v, "item") else str(v)))
-
-
-def save_model(model: GraspQualityModel, path: str | os.PathLike[str], metadata: dict[str, Any] | None = None) -> Path:
-    """Write a fitted model with its metadata (default: its training_metadata_, if any) to `path`: a
-    JSON header (format, feature layout, metadata, the payload's SHA-256), then the model (joblib)."""
-    if not isinstance(model, GraspQualityModel):
-        raise TypeError(f"model must be a GraspQualityModel, got {type(model).__name__}")
-    check_is_fitted(model, "svr_")
-    import io
-
-    import joblib
-
-    meta = dict(getattr(model, "training_metadata_", {}) if metadata is None else metadata)
-    meta.setdefault("hyperparameters", model.get_params())
-    meta.setdefault("sqgrasp_version", _version())
-    layout = meta.setdefault("feature_layout", FEATURE_LAYOUT if model.n_features_in_ == len(FEATURE_NAMES) else None)
-    payload = {"format": MODEL_FORMAT, "format_version": MODEL_FORMAT_VERSION, "feature_layout": layout,
-               "feature_names": list(FEATURE_NAMES) if layout == FEATURE_LAYOUT else None,
-               "metadata": meta, "model": model}
-    buf = io.BytesIO()
-    joblib.dump(payload, buf)
-    body = buf.getvalue()
-    header = {"format": MODEL_FORMAT, "format_version": MODEL_FORMAT_VERSION, "feature_layout": layout,
-              "payload_sha256": hashlib.sha256(body).hexdigest(), "payload_bytes": len(body),
-              "metadata": _json_safe(meta)}
-    out = Path(path)
-    from .dataset import write_atomic
-
-    write_atomic(out, _MAGIC + json.dumps(header, sort_keys=True).encode("utf-8") + b"\n" + body, sync_dir=False)
-    return out
-
-
-def _read_header(p: Path) -> tuple[dict[str, Any], bytes]:
-    if not p.is_file():
-        raise FileNotFoundError(f"model file {str(p)!r} does not exist")
-    data = p.read_bytes()
-    if not data.startswith(_MAGIC):
-        raise ValueError(f"model file {str(p)!r} is not a sqgrasp model (it does not start with the sqgrasp-model "
-                         f"header); it was not unpickled")
-    end = data.find(b"\n", len(_MAGIC))
-    try:
-        header = json.loads(data[len(_MAGIC):end].decode("utf-8")) if end > 0 else None
-    except ValueError:
-        header = None
-    if not isinstance(header, dict) or header.get("format") != MODEL_FORMAT:
-        raise ValueError(f"model file {str(p)!r} has a damaged header; it was not unpickled")
-    if header.get("format_version") != MODEL_FORMAT_VERSION:
-        raise ValueError(f"model file {str(p)!r} has format version {header.get('format_version')!r}: allowed "
-                         f"{MODEL_FORMAT_VERSION}")
-    body = data[end + 1:]
-    if len(body) != header.get("payload_bytes") or hashlib.sha256(body).hexdigest() != header.get("payload_sha256"):
-        raise ValueError(f"model file {str(p)!r} is damaged: its payload ({len(body)} bytes) does not match the "
-                         f"header's size and SHA-256; it was not unpickled")
-    return header, body
-
-
-def model_info(path: str | os.PathLike[str]) -> dict[str, Any]:
-    """What a model file holds (format, feature layout, training metadata), read from its header without
-    unpickling anything."""
-    return _read_header(Path(path))[0]
-
-
-def load_model(path: str | os.PathLike[str], feature_layout: str | None = FEATURE_LAYOUT) -> GraspQualityModel:
-    """Read a model written by save_model; its metadata is in `model.training_metadata_`.
-
-    Model files are pickles, and unpickling runs code: load only files you trust. The header is checked
-    first (sqgrasp marker, format version, feature layout, the payload's size and SHA-256), so a file
-    that is not a sqgrasp model, or was cut or altered after it was written, is refused before anything
-    is unpickled. Raises FileNotFoundError for a missing file and ValueError for a file that is not a
-    sqgrasp model, or whose feature layout is not `feature_layout` (None accepts any)."""
-    import io
-
-    import joblib
-
-    p = Path(path)
-    header, body = _read_header(p)
-    if feature_layout is not None and header.get("feature_layout") != feature_layout:
-        raise ValueError(f"model file {str(p)!r} has feature layout {header.get('feature_layout')!r}: allowed "
-                         f"{feature_layout!r}")
-    try:
-        payload = joblib.load(io.BytesIO(body))
-    except Exception as exc:  # pickled from classes this installation lacks, say
-        raise ValueError(f"model file {str(p)!r} is not a sqgrasp model: cannot read it ({type(exc).__name__}: {exc})") from None
-    if not isinstance(payload, dict) or payload.get("format") != MODEL_FORMAT:
-        raise ValueError(f"model file {str(p)!r} is not a sqgrasp model (no {MODEL_FORMAT!r} marker)")
-    model = payload.get("model")
-    if not isinstance(model, GraspQualityModel):
-        raise ValueError(f"model file {str(p)!r} holds a {type(model).__name__}, not a GraspQualityModel")
-    layout = payload.get("feature_layout")
-    if layout == FEATURE_LAYOUT and getattr(model, "n_features_in_", None) != len(FEATURE_NAMES):
-        raise ValueError(f"model file {str(p)!r} claims layout {layout!r} but its model takes "
-                         f"{getattr(model, 'n_features_in_', None)} features, not {len(FEATURE_NAMES)}")
-    model.training_metadata_ = dict(payload.get("metadata") or {})
-    return model
-
-
-_TABLE_COLUMNS = ("e1", "e2", "eta", "omega", "roll", "spread")
-
-
-def _grasp_files(p: Path) -> list[Path]:
-    """The Parquet files of a folder that is not a sqgrasp dataset: its own *.parquet, never a folder
-    below it (a parent of several datasets would mix them, and their duplicated rows would land on
-    both sides of a train/test split)."""
-    from .dataset import MANIFEST
-
-    nested = sorted(str(m.parent.relative_to(p)) for m in p.rglob(MANIFEST) if m.parent != p)
-    if nested:
-        listed = ", ".join(nested[:5]) + (", ..." if len(nested) > 5 else "")
-        raise ValueError(f"data = {str(p)!r} is not one dataset: it holds {len(nested)} dataset folder(s) ({listed}); "
-                         f"pass one of them")
-    files = sorted(f for f in p.glob("*.parquet") if f.is_file())
-    if not files:
-        deeper = sum(1 for f in p.rglob("*.parquet") if f.is_file())
-        raise ValueError(f"data folder {str(p)!r} holds no *.parquet file" +
-                         (f" ({deeper} in folders below it: pass the folder that holds them)" if deeper else ""))
-    return files
-
-
-def _dataset_table(p: Path) -> Any:
-    """A sqgrasp dataset folder read through its manifest: every chunk finished and verified, and no
-    Parquet file the manifest does not list (rows copied in from another dataset)."""
-    from .dataset import CHUNK_DIR, load_dataset, read_manifest
-
-    manifest = read_manifest(p)
-    table = load_dataset(p)  # refuses an unfinished or damaged dataset, naming the chunks
-    listed = {f"{c}.parquet" for c in manifest["chunks"]}
-    strays = sorted(str(f.relative_to(p)) for f in p.rglob("*.parquet")
-                    if f.is_file() and not (f.parent == p / CHUNK_DIR and f.name in listed))
-    if strays:
-        shown = ", ".join(strays[:5]) + (", ..." if len(strays) > 5 else "")
-        raise ValueError(f"dataset {str(p)!r} is mixed: {len(strays)} Parquet file(s) its manifest does not list "
-                         f"({shown}); move them out or train on one dataset at a time")
-    return table
-
-
-def read_grasp_table(path: str | os.PathLike[str], extent: float = 180.0) -> tuple[NDArray[np.float64], NDArray[np.float64], str]:
-    """Read grasp rows for training: a sqgrasp dataset folder (holding manifest.json; read with
-    `load_dataset`, so an unfinished, damaged or mixed dataset is refused with the reason), a single
-    Parquet file, or a folder of Parquet files (its own, not those of folders below it). Columns e1, e2,
-    eta, omega, roll, spread and quality, plus optionally the features f0..f8 (otherwise computed from the
-    angles). Returns (X (N, 9), quality (N,), 'sha256:...' of the rows read)."""
-    import pyarrow as pa
-    import pyarrow.parquet as pq
-
-    from .dataset import MANIFEST
-    from .features import features_from_angles
-
-    if not isinstance(path, (str, os.PathLike)):
-        raise TypeError(f"data must be a path (str or os.PathLike), got {type(path).__name__}")
-    p = Path(path)
-    if p.is_dir() and (p / MANIFEST).exists():
-        table = _dataset_table(p)
-    else:
-        if p.is_dir():
-            files = _grasp_files(p)
-        elif p.is_file():
-            files = [p]
-        else:
-            raise FileNotFoundError(f"data path {str(p)!r} does not exist")
-        tables = []
-        for f in files:
-            try:
-                tables.append(pq.read_table(f))
-            except (pa.ArrowException, OSError) as exc:
-                raise ValueError(f"data file {str(f)!r} is not a readable Parquet file: {exc}") from None
-        try:
-            table = pa.concat_tables(tables, promote_options="default") if len(tables) > 1 else tables[0]
-        except pa.ArrowException as exc:
-            raise ValueError(f"data files under {str(p)!r} have incompatible columns: {exc}") from None
-    names = set(table.column_names)
-    if "quality" not in names:
-        raise ValueError(f"dataset {str(p)!r} is unlabelled: no 'quality' column (columns: {sorted(names)})")
-    if table.num_rows == 0:
-        raise ValueError(f"dataset {str(p)!r} is empty: no rows")
-
-    def col(name: str) -> NDArray[np.float64]:
-        c = table.column(name)
-        if c.null_count:
-            raise ValueError(f"dataset {str(p)!r} has {c.null_count} missing value(s) in column {name!r}")
-        return np.asarray(c.to_numpy(), dtype=np.float64)
-
-    q = col("quality")
-    if np.any(np.isnan(q)):
-        raise ValueError(f"dataset {str(p)!r} has {int(np.isnan(q).sum())} unlabelled (NaN quality) row(s)")
-    fcols = [f"f{i}" for i in range(len(FEATURE_NAMES))]
-    n = table.num_rows
-    X = np.full((n, len(FEATURE_NAMES)), np.nan)
-    if all(c in names for c in fcols):  # stored features, where every f column is there
-        for i, c in enumerate(fcols):
-            X[:, i] = np.asarray(table.column(c).to_numpy(zero_copy_only=False), dtype=np.float64)
-    todo = np.any(np.isnan(X), axis=1)
-    if np.any(todo):
-        missing = [c for c in _TABLE_COLUMNS if c not in names]
-        if missing:
-            raise ValueError(f"dataset {str(p)!r} lacks column(s) {missing} (and the features f0..f8)")
-        cols = [col(c)[todo] for c in _TABLE_COLUMNS]
-        X[todo] = features_from_angles(*cols, extent=extent)
-    X = finite_array("features", X, shape=(None, len(FEATURE_NAMES)))
-    q = finite_array("quality", q)
-    return X, q, dataset_hash(X, q)
 
 
 def _describe(metrics: dict[str, float] | None) -> str:
