@@ -1,5 +1,5 @@
 """Run GraspIt! 4.0's 360 reference grasps through sqgrasp's tester and compare, per shape: force closure,
-epsilon, links in contact, final DOF values, contacts and time per grasp (sqgrasp.reproduce.compare_graspit).
+epsilon, links in contact, final DOF values, contacts and time per grasp (sqgrasp.graspit_oracle.compare_graspit).
 
 The oracle files ship with the package (python/sqgrasp/data/graspit_oracle, with PROVENANCE.md); --oracle
 points at another folder laid out the same way (grasps.csv and <shape>.off).
@@ -13,7 +13,7 @@ import argparse
 import json
 from pathlib import Path
 
-from sqgrasp.reproduce import compare_graspit, graspit_rows, oracle_dir
+from sqgrasp.graspit_oracle import compare_graspit, graspit_rows, oracle_dir
 
 
 def main(argv: list[str] | None = None) -> int:

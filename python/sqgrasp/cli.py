@@ -176,7 +176,8 @@ def _cmd_plan(args: argparse.Namespace) -> int:
 
 
 def _cmd_reproduce(args: argparse.Namespace) -> int:
-    from .reproduce import reproduce, table_rows
+    from .report import table_rows
+    from .reproduce import reproduce
 
     _output_folder(args.out, "--out")
     results = reproduce(args.out, quick=args.quick, workers=args.workers, seed=args.seed, splits=args.splits,

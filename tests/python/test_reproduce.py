@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 import sqgrasp
 from sqgrasp import Superquadric
-from sqgrasp.reproduce import table_rows
+from sqgrasp.report import table_rows
 from sqgrasp.viz import render_grasp
 
 
@@ -114,7 +114,7 @@ def test_fig5_fig6_groups_labelled_with_shapes() -> None:
 
     matplotlib.use("Agg", force=False)
     import matplotlib.pyplot as plt
-    from sqgrasp.reproduce import _plot_by_shape
+    from sqgrasp.report import _plot_by_shape
 
     data = {"y": np.array([0.1, 0.3, 0.2, 0.5, 0.4]), "pred": np.zeros(5),
             "group": np.array(["0.3,1", "0.3,1", "1.7,0.3", "1.7,0.3", "1.7,0.3"]), "groups": ["0.3,1", "1.7,0.3"]}
@@ -140,7 +140,7 @@ def test_graspit_comparison_in_the_report(quick_report) -> None:
 
 
 def test_oracle_files_ship_with_their_provenance() -> None:
-    from sqgrasp.reproduce import oracle_dir
+    from sqgrasp.graspit_oracle import oracle_dir
 
     d = oracle_dir()
     prov = (d / "PROVENANCE.md").read_text()
@@ -158,7 +158,7 @@ def test_oracle_files_ship_with_their_provenance() -> None:
 def test_compare_graspit_script_and_bad_input(tmp_path, capsys) -> None:
     import runpy
 
-    from sqgrasp.reproduce import compare_graspit
+    from sqgrasp.graspit_oracle import compare_graspit
 
     script = Path(__file__).resolve().parents[2] / "scripts" / "compare_graspit.py"
     main = runpy.run_path(str(script))["main"]
