@@ -45,6 +45,10 @@ def test_superquadric_garbage(e1, e2) -> None:
 def test_superquadric_points_on_surface(e1, e2, eta, omega) -> None:
     n = min(len(eta), len(omega))
     sq = Superquadric(e1, e2)
+    if np.any(np.abs(eta[:n]) > np.pi / 2):  # beyond the latitude range: refused, never a far-side point
+        with pytest.raises(ValueError, match="outside the latitude range"):
+            sq.surface_point(eta[:n], omega[:n])
+        eta = np.clip(eta, -np.pi / 2, np.pi / 2)
     p = sq.surface_point(eta[:n], omega[:n])
     assert np.all(np.isfinite(p))
     np.testing.assert_allclose(sq.inside_outside(p), 1.0, atol=1e-7)
