@@ -1,7 +1,10 @@
-// Reading hand files (JSON): every field is checked and every error names the field by its path in
-// the file ("chains[1].joints[0].a: expected a number, got \"x\""). Angles are in degrees in the file
-// (fields ending in _deg) and radians in the model; lengths are mm in both.
+// Reading hand files (JSON) into a HandDescription, which HandModel::build (hand_builder.cpp) turns
+// into the model: every field is checked and every error names the field by its path in the file
+// ("chains[1].joints[0].a: expected a number, got \"x\""). Angles are in degrees in the file (fields
+// ending in _deg) and radians in the description; lengths are mm in both. This file checks the file's
+// own rules (types, known fields, units, written ranges); the builder checks the hand.
 #include "sqgrasp/hand.hpp"
+#include "sqgrasp/hand_builder.hpp"
 #include "sqgrasp/primitives.hpp"
 
 #include "detail/embedded_hands.hpp"
@@ -18,7 +21,6 @@
 #include <initializer_list>
 #include <limits>
 #include <map>
-#include <set>
 #include <sstream>
 #include <stdexcept>
 #include <sys/stat.h>
@@ -205,12 +207,13 @@ std::vector<TriangleMesh> parse_parts(const json& j, const std::string& path) {
   return parts;
 }
 
-BodyModel parse_body(const json& j, const std::string& path, const std::map<std::string, std::vector<TriangleMesh>>& shapes) {
+using Shapes = std::map<std::string, std::vector<TriangleMesh>>;
+
+BodyDescription parse_body(const json& j, const std::string& path, const Shapes& shapes) {
   object(j, path);
   only_keys(j, path, {"name", "material", "shape", "parts"});
-  BodyModel b;
+  BodyDescription b;
   b.name = string(member(j, path, "name"), join(path, "name"));
-  if (b.name.empty()) fail(join(path, "name"), "expected a non-empty name");
   const std::string mpath = join(path, "material");
   try {
     b.material = material_from_name(string(member(j, path, "material"), mpath));
@@ -232,7 +235,6 @@ BodyModel parse_body(const json& j, const std::string& path, const std::map<std:
   } else {
     b.parts = parse_parts(j["parts"], join(path, "parts"));
   }
-  b.mesh = concatenate(b.parts);
   return b;
 }
 
@@ -278,6 +280,134 @@ std::pair<double, double> limits_deg(const json& obj, const std::string& path) {
   return {lo * kDeg, hi * kDeg};
 }
 
+
+// The file's header: format, version, units, name, approach.
+void read_header(const json& root, HandDescription& d) {
+  object(root, "(file)");
+  only_keys(root, "", {"format", "version", "name", "units", "approach", "dofs", "shapes", "palm", "chains",
+                       "self_collision"});
+  if (root.contains("format") && string(root["format"], "format") != "sqgrasp-hand")
+    fail("format", "expected \"sqgrasp-hand\", got " + shown(root["format"]));
+  if (root.contains("version") && integer(root["version"], "version") != 1)
+    fail("version", "version " + shown(root["version"]) + " is not supported: allowed 1");
+  if (root.contains("units")) {
+    const json& u = object(root["units"], "units");
+    only_keys(u, "units", {"length", "angle"});
+    if (u.contains("length") && string(u["length"], "units.length") != "mm")
+      fail("units.length", "expected \"mm\", got " + shown(u["length"]));
+    if (u.contains("angle") && string(u["angle"], "units.angle") != "deg")
+      fail("units.angle", "expected \"deg\", got " + shown(u["angle"]));
+  }
+  d.name = string(member(root, "", "name"), "name");
+  if (root.contains("approach")) {
+    const json& a = object(root["approach"], "approach");
+    only_keys(a, "approach", {"point", "direction"});
+    d.approach_point = vec<3>(member(a, "approach", "point"), "approach.point");
+    d.approach_direction = vec<3>(member(a, "approach", "direction"), "approach.direction");
+  }
+}
+
+void read_dofs(const json& root, HandDescription& d) {
+  const json& dj = array(member(root, "", "dofs"), "dofs");
+  for (size_t i = 0; i < dj.size(); ++i) {
+    const std::string p = at("dofs", i);
+    object(dj[i], p);
+    only_keys(dj[i], p, {"name", "type", "min_deg", "max_deg", "close_velocity"});
+    DofDescription dof;
+    dof.name = string(member(dj[i], p, "name"), join(p, "name"));
+    const std::string type = string(member(dj[i], p, "type"), join(p, "type"));
+    if (type == "rigid") {
+      dof.type = DofType::Rigid;
+    } else if (type == "breakaway") {
+      dof.type = DofType::Breakaway;
+    } else {
+      fail(join(p, "type"), "DOF type \"" + type + "\" is unknown: allowed \"rigid\", \"breakaway\"");
+    }
+    const auto lim = limits_deg(dj[i], p);
+    dof.min = lim.first;
+    dof.max = lim.second;
+    dof.close_velocity = number_field(dj[i], p, "close_velocity");
+    d.dofs.push_back(dof);
+  }
+}
+
+// Named shapes that several bodies share (the three fingers' links).
+Shapes read_shapes(const json& root) {
+  Shapes shapes;
+  if (root.contains("shapes")) {
+    const json& sj = object(root["shapes"], "shapes");
+    for (auto it = sj.begin(); it != sj.end(); ++it) {
+      if (is_note(it.key())) continue;
+      shapes[it.key()] = parse_parts(it.value(), join("shapes", it.key()));
+    }
+  }
+  return shapes;
+}
+
+JointDescription read_joint(const json& j, const std::string& jp, const Shapes& shapes) {
+  object(j, jp);
+  only_keys(j, jp, {"dof", "ratio", "theta_offset_deg", "d", "a", "alpha_deg", "min_deg", "max_deg", "link"});
+  JointDescription jd;
+  jd.dof = string(member(j, jp, "dof"), join(jp, "dof"));
+  jd.ratio = j.contains("ratio") ? number(j["ratio"], join(jp, "ratio")) : 1.0;
+  jd.theta_offset = number_field(j, jp, "theta_offset_deg") * kDeg;
+  jd.d = number_field(j, jp, "d");
+  jd.a = number_field(j, jp, "a");
+  jd.alpha = number_field(j, jp, "alpha_deg") * kDeg;
+  const auto lim = limits_deg(j, jp);
+  jd.min = lim.first;
+  jd.max = lim.second;
+  jd.link = parse_body(member(j, jp, "link"), join(jp, "link"), shapes);
+  return jd;
+}
+
+void read_chains(const json& root, const Shapes& shapes, HandDescription& d) {
+  const json& cj = array(member(root, "", "chains"), "chains");
+  for (size_t c = 0; c < cj.size(); ++c) {
+    const std::string cp = at("chains", c);
+    object(cj[c], cp);
+    only_keys(cj[c], cp, {"name", "base", "joints"});
+    ChainDescription chain;
+    chain.name = string(member(cj[c], cp, "name"), join(cp, "name"));
+    chain.base = parse_base(member(cj[c], cp, "base"), join(cp, "base"));
+    const std::string jsp = join(cp, "joints");
+    const json& jj = array(member(cj[c], cp, "joints"), jsp);
+    for (size_t k = 0; k < jj.size(); ++k) chain.joints.push_back(read_joint(jj[k], at(jsp, k), shapes));
+    d.chains.push_back(std::move(chain));
+  }
+}
+
+// Self-collision: a rule for the defaults, then explicit pairs by body name.
+void read_self_collision(const json& root, SelfCollisionDescription& out) {
+  if (!root.contains("self_collision")) return;
+  const json& sc = object(root["self_collision"], "self_collision");
+  only_keys(sc, "self_collision", {"rule", "enable", "disable"});
+  if (sc.contains("rule")) {
+    const std::string rule = string(sc["rule"], "self_collision.rule");
+    if (rule == "graspit") {
+      out.rule = SelfCollisionRule::GraspIt;
+    } else if (rule == "all") {
+      out.rule = SelfCollisionRule::All;
+    } else if (rule == "none") {
+      out.rule = SelfCollisionRule::None;
+    } else {
+      fail("self_collision.rule", "rule \"" + rule + "\" is unknown: allowed \"graspit\", \"all\", \"none\"");
+    }
+  }
+  for (int pass = 0; pass < 2; ++pass) {
+    const char* key = pass == 0 ? "disable" : "enable";
+    if (!sc.contains(key)) continue;
+    const std::string lp = join("self_collision", key);
+    const json& list = array(sc[key], lp);
+    auto& pairs = pass == 0 ? out.disable : out.enable;
+    for (size_t i = 0; i < list.size(); ++i) {
+      const std::string pp = at(lp, i);
+      if (!list[i].is_array() || list[i].size() != 2) fail(pp, "expected a pair of body names, got " + shown(list[i]));
+      pairs.emplace_back(string(list[i][0], at(pp, 0)), string(list[i][1], at(pp, 1)));
+    }
+  }
+}
+
 bool file_exists(const std::string& p) {
   struct stat st;
   return ::stat(p.c_str(), &st) == 0 && S_ISREG(st.st_mode);
@@ -289,7 +419,7 @@ bool dir_exists(const std::string& p) {
 }
 }  // namespace
 
-HandModel HandModel::from_json_text(const std::string& text, const std::string& source) {
+HandDescription hand_description_from_json_text(const std::string& text, const std::string& source) {
   json root;
   try {
     root = json::parse(text);
@@ -297,209 +427,28 @@ HandModel HandModel::from_json_text(const std::string& text, const std::string& 
     throw std::invalid_argument(source + ": invalid JSON: " + e.what());
   }
   try {
-    HandModel h;
-    h.source_ = source;
-    object(root, "(file)");
-    only_keys(root, "", {"format", "version", "name", "units", "approach", "dofs", "shapes", "palm", "chains",
-                         "self_collision"});
-    if (root.contains("format") && string(root["format"], "format") != "sqgrasp-hand")
-      fail("format", "expected \"sqgrasp-hand\", got " + shown(root["format"]));
-    if (root.contains("version") && integer(root["version"], "version") != 1)
-      fail("version", "version " + shown(root["version"]) + " is not supported: allowed 1");
-    if (root.contains("units")) {
-      const json& u = object(root["units"], "units");
-      only_keys(u, "units", {"length", "angle"});
-      if (u.contains("length") && string(u["length"], "units.length") != "mm")
-        fail("units.length", "expected \"mm\", got " + shown(u["length"]));
-      if (u.contains("angle") && string(u["angle"], "units.angle") != "deg")
-        fail("units.angle", "expected \"deg\", got " + shown(u["angle"]));
-    }
-    h.name_ = string(member(root, "", "name"), "name");
-
-    if (root.contains("approach")) {
-      const json& a = object(root["approach"], "approach");
-      only_keys(a, "approach", {"point", "direction"});
-      h.approach_point_ = vec<3>(member(a, "approach", "point"), "approach.point");
-      const Eigen::Vector3d dir = vec<3>(member(a, "approach", "direction"), "approach.direction");
-      if (!(dir.norm() > 1e-12)) fail("approach.direction", "expected a non-zero direction, got " + shown(a["direction"]));
-      h.approach_ = dir.normalized();
-    }
-
-    // DOFs.
-    const json& dj = array(member(root, "", "dofs"), "dofs");
-    if (dj.empty()) fail("dofs", "expected at least one DOF");
-    std::vector<std::pair<double, double>> dof_file_limits;
-    for (size_t i = 0; i < dj.size(); ++i) {
-      const std::string p = at("dofs", i);
-      object(dj[i], p);
-      only_keys(dj[i], p, {"name", "type", "min_deg", "max_deg", "close_velocity"});
-      DofModel d;
-      d.name = string(member(dj[i], p, "name"), join(p, "name"));
-      if (d.name.empty()) fail(join(p, "name"), "expected a non-empty name");
-      if (h.dof_index(d.name) >= 0) fail(join(p, "name"), "DOF name \"" + d.name + "\" is used twice");
-      const std::string type = string(member(dj[i], p, "type"), join(p, "type"));
-      if (type == "rigid") {
-        d.type = DofType::Rigid;
-      } else if (type == "breakaway") {
-        d.type = DofType::Breakaway;
-      } else {
-        fail(join(p, "type"), "DOF type \"" + type + "\" is unknown: allowed \"rigid\", \"breakaway\"");
-      }
-      const auto lim = limits_deg(dj[i], p);
-      d.min = lim.first;
-      d.max = lim.second;
-      d.close_velocity = number_field(dj[i], p, "close_velocity");
-      dof_file_limits.push_back(lim);
-      h.dofs_.push_back(d);
-    }
-
-    // Named shapes that several bodies share (the three fingers' links).
-    std::map<std::string, std::vector<TriangleMesh>> shapes;
-    if (root.contains("shapes")) {
-      const json& sj = object(root["shapes"], "shapes");
-      for (auto it = sj.begin(); it != sj.end(); ++it) {
-        if (is_note(it.key())) continue;
-        shapes[it.key()] = parse_parts(it.value(), join("shapes", it.key()));
-      }
-    }
-
-    auto add_body = [&h](BodyModel b, const std::string& path) {
-      if (h.body_index(b.name) >= 0) fail(join(path, "name"), "body name \"" + b.name + "\" is used twice");
-      h.bodies_.push_back(std::move(b));
-      return static_cast<int>(h.bodies_.size()) - 1;
-    };
-    add_body(parse_body(member(root, "", "palm"), "palm", shapes), "palm");
-
-    // Chains.
-    const json& cj = array(member(root, "", "chains"), "chains");
-    if (cj.empty()) fail("chains", "expected at least one chain");
-    for (size_t c = 0; c < cj.size(); ++c) {
-      const std::string cp = at("chains", c);
-      object(cj[c], cp);
-      only_keys(cj[c], cp, {"name", "base", "joints"});
-      ChainModel chain;
-      chain.name = string(member(cj[c], cp, "name"), join(cp, "name"));
-      for (const ChainModel& other : h.chains_)
-        if (other.name == chain.name) fail(join(cp, "name"), "chain name \"" + chain.name + "\" is used twice");
-      chain.base = parse_base(member(cj[c], cp, "base"), join(cp, "base"));
-      const std::string jsp = join(cp, "joints");
-      const json& jj = array(member(cj[c], cp, "joints"), jsp);
-      if (jj.empty()) fail(jsp, "expected at least one joint");
-      for (size_t k = 0; k < jj.size(); ++k) {
-        const std::string jp = at(jsp, k);
-        object(jj[k], jp);
-        only_keys(jj[k], jp, {"dof", "ratio", "theta_offset_deg", "d", "a", "alpha_deg", "min_deg", "max_deg", "link"});
-        JointModel jm;
-        jm.chain = static_cast<int>(c);
-        const std::string dof = string(member(jj[k], jp, "dof"), join(jp, "dof"));
-        jm.dof = h.dof_index(dof);
-        if (jm.dof < 0) {
-          std::string list;
-          for (const DofModel& d : h.dofs_) list += std::string(list.empty() ? "" : ", ") + "\"" + d.name + "\"";
-          fail(join(jp, "dof"), "DOF \"" + dof + "\" is not in dofs: allowed " + list);
-        }
-        jm.ratio = jj[k].contains("ratio") ? number(jj[k]["ratio"], join(jp, "ratio")) : 1.0;
-        if (jm.ratio == 0.0) fail(join(jp, "ratio"), "expected a non-zero coupling ratio, got 0");
-        jm.theta_offset = number_field(jj[k], jp, "theta_offset_deg") * kDeg;
-        jm.d = number_field(jj[k], jp, "d");
-        jm.a = number_field(jj[k], jp, "a");
-        jm.alpha = number_field(jj[k], jp, "alpha_deg") * kDeg;
-        const auto lim = limits_deg(jj[k], jp);
-        jm.min = lim.first;
-        jm.max = lim.second;
-        BodyModel link = parse_body(member(jj[k], jp, "link"), join(jp, "link"), shapes);
-        link.chain = static_cast<int>(c);
-        link.joint = static_cast<int>(h.joints_.size());
-        chain.joints.push_back(link.joint);
-        chain.bodies.push_back(add_body(std::move(link), join(jp, "link")));
-        h.joints_.push_back(jm);
-      }
-      h.chains_.push_back(std::move(chain));
-    }
-
-    // DOF limits: the tightest of the DOF's own range and each joint's range / ratio (§1.2).
-    h.dof_joints_.assign(h.dofs_.size(), {});
-    // Each joint's fixed twist, for body_poses (the model never changes after loading).
-    for (const JointModel& jm : h.joints_) h.alpha_cs_.emplace_back(std::cos(jm.alpha), std::sin(jm.alpha));
-    for (size_t j = 0; j < h.joints_.size(); ++j) h.dof_joints_[h.joints_[j].dof].push_back(static_cast<int>(j));
-    for (size_t d = 0; d < h.dofs_.size(); ++d) {
-      const std::string p = at("dofs", d);
-      if (h.dof_joints_[d].empty()) fail(p, "DOF \"" + h.dofs_[d].name + "\" is driven by no joint: every DOF needs one");
-      DofModel& dm = h.dofs_[d];
-      for (int j : h.dof_joints_[d]) {
-        const JointModel& jm = h.joints_[j];
-        double lo = jm.min / jm.ratio, hi = jm.max / jm.ratio;
-        if (lo > hi) std::swap(lo, hi);
-        dm.min = std::max(dm.min, lo);
-        dm.max = std::min(dm.max, hi);
-      }
-      if (dm.min > dm.max) {
-        std::ostringstream s;
-        s << "DOF \"" << dm.name << "\" has no range left: its own limits [" << dof_file_limits[d].first / kDeg << ", "
-          << dof_file_limits[d].second / kDeg << "] deg and its joints' limits / ratio do not overlap";
-        fail(p, s.str());
-      }
-    }
-
-    // Self-collision: a rule for the defaults, then explicit pairs by body name.
-    const int nb = h.num_bodies();
-    h.collide_matrix_.assign(static_cast<size_t>(nb) * nb, 0);
-    auto set = [&](int a, int b, bool on) {
-      h.collide_matrix_[static_cast<size_t>(a) * nb + b] = on;
-      h.collide_matrix_[static_cast<size_t>(b) * nb + a] = on;
-    };
-    std::string rule = "graspit";
-    const json empty = json::array();
-    const json* enable = &empty;
-    const json* disable = &empty;
-    if (root.contains("self_collision")) {
-      const json& sc = object(root["self_collision"], "self_collision");
-      only_keys(sc, "self_collision", {"rule", "enable", "disable"});
-      if (sc.contains("rule")) rule = string(sc["rule"], "self_collision.rule");
-      if (sc.contains("enable")) enable = &array(sc["enable"], "self_collision.enable");
-      if (sc.contains("disable")) disable = &array(sc["disable"], "self_collision.disable");
-    }
-    if (rule != "graspit" && rule != "all" && rule != "none")
-      fail("self_collision.rule", "rule \"" + rule + "\" is unknown: allowed \"graspit\", \"all\", \"none\"");
-    for (int a = 0; a < nb; ++a) {
-      for (int b = a + 1; b < nb; ++b) {
-        bool on = rule != "none";
-        if (rule == "graspit") {
-          // §1.8: palm vs link 0 of each chain off; links of one chain off; everything else on.
-          const BodyModel &A = h.bodies_[a], &B = h.bodies_[b];
-          if (A.chain < 0 && h.chains_[B.chain].bodies.front() == b) on = false;
-          if (A.chain >= 0 && A.chain == B.chain) on = false;
-        }
-        set(a, b, on);
-      }
-    }
-    std::set<std::pair<int, int>> listed;
-    for (int pass = 0; pass < 2; ++pass) {
-      const json& list = pass == 0 ? *disable : *enable;
-      const std::string lp = pass == 0 ? "self_collision.disable" : "self_collision.enable";
-      for (size_t i = 0; i < list.size(); ++i) {
-        const std::string pp = at(lp, i);
-        if (!list[i].is_array() || list[i].size() != 2) fail(pp, "expected a pair of body names, got " + shown(list[i]));
-        int ids[2];
-        for (size_t k = 0; k < 2; ++k) {
-          const std::string n = string(list[i][k], at(pp, k));
-          ids[k] = h.body_index(n);
-          if (ids[k] < 0) fail(at(pp, k), "body \"" + n + "\" is not a body of this hand");
-        }
-        if (ids[0] == ids[1]) fail(pp, "expected two different bodies, got " + shown(list[i]));
-        const auto key = std::minmax(ids[0], ids[1]);
-        if (!listed.insert(key).second) fail(pp, "pair " + shown(list[i]) + " is listed twice in enable/disable");
-        set(ids[0], ids[1], pass == 1);
-      }
-    }
-    for (int a = 0; a < nb; ++a)
-      for (int b = a + 1; b < nb; ++b)
-        if (h.collide_matrix_[static_cast<size_t>(a) * nb + b]) h.self_pairs_.emplace_back(a, b);
-    return h;
+    HandDescription d;
+    d.source = source;
+    read_header(root, d);
+    read_dofs(root, d);
+    const Shapes shapes = read_shapes(root);
+    d.palm = parse_body(member(root, "", "palm"), "palm", shapes);
+    read_chains(root, shapes, d);
+    read_self_collision(root, d.self_collision);
+    return d;
   } catch (const std::invalid_argument& e) {
     throw std::invalid_argument(std::string(e.what()) + " (in " + source + ")");
   } catch (const json::exception& e) {
     throw std::invalid_argument(source + ": " + e.what());
+  }
+}
+
+HandModel HandModel::from_json_text(const std::string& text, const std::string& source) {
+  const HandDescription d = hand_description_from_json_text(text, source);
+  try {
+    return build(d);
+  } catch (const std::invalid_argument& e) {
+    throw std::invalid_argument(std::string(e.what()) + " (in " + source + ")");
   }
 }
 

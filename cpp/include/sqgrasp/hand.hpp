@@ -18,6 +18,11 @@
 
 namespace sqgrasp {
 
+struct HandDescription;  // hand_builder.hpp
+namespace detail {
+class HandBuilder;  // hand_builder.cpp: the steps of HandModel::build
+}
+
 enum class DofType { Rigid, Breakaway };
 
 /// \brief A motor: drives one or more joints through coupling ratios.
@@ -70,11 +75,21 @@ struct HandState {
 
 class HandModel {
  public:
+  /// \brief The one builder (hand_builder.hpp): checks a description and makes the model's invariants
+  /// (DOF -> joint table, tightest DOF limits, collision matrix and pairs, cached trigonometry, merged
+  /// meshes). Every reader (the JSON one here, a URDF one later) fills a HandDescription and calls it.
+  /// \throws std::invalid_argument naming the field as a hand file would ("chains[0].joints[1].dof: ..."):
+  /// empty or repeated names, a DOF that no joint follows or that a joint names but does not exist, a
+  /// zero ratio, min > max, a DOF with no range left, a zero approach direction, a non-rigid base, a
+  /// part that is not closed, outward and convex (naming the body and the part), unknown or repeated
+  /// self-collision pairs.
+  static HandModel build(const HandDescription& description);
   /// \brief Reads a hand file (JSON). Geometry is generated from the primitives it lists.
   /// \throws std::invalid_argument naming the field on a missing field, a wrong type, a DOF that no
   /// joint follows, min > max, an unknown material, ...
   static HandModel load(const std::string& path);
-  /// \brief Same, from the file's text.
+  /// \brief Same, from the file's text: build(hand_description_from_json_text(text, source)), every
+  /// error ending in " (in <source>)".
   static HandModel from_json_text(const std::string& text, const std::string& source = "<string>");
   /// Environment variable naming a folder of hand files that is searched before anything shipped.
   static constexpr const char* kHandsDirEnv = "SQGRASP_HANDS_DIR";
@@ -158,6 +173,7 @@ class HandModel {
                          std::vector<Eigen::Isometry3d>& poses) const;
 
  private:
+  friend class detail::HandBuilder;
   void chain_poses(const ChainModel& chain, const Eigen::Isometry3d& palm_pose, const Eigen::VectorXd& joints,
                    std::vector<Eigen::Isometry3d>& poses) const;
   std::string name_;

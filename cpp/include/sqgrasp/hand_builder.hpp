@@ -1,0 +1,127 @@
+/// \file hand_builder.hpp
+/// \brief A hand as plain data (HandDescription), whatever it was read from, and the one builder that
+/// turns it into a HandModel: HandModel::build checks the description and makes every invariant the
+/// model keeps (DOF -> joint table, the tightest DOF limits, the collision matrix and self-collision
+/// pairs, each joint's cached trigonometry, each body's merged mesh).
+///
+/// Readers only read: HandModel::from_json_text is hand_description_from_json_text (hand_file.cpp)
+/// followed by HandModel::build. A URDF or MJCF reader is a second reader filling the same struct, never
+/// a second copy of the building. The description is in the model's units (mm, rad) and frames: a
+/// reader converts degrees, cm or m, and named shapes at its own edge.
+///
+/// Field names follow the hand file's, so that the builder's errors name the field the way the JSON
+/// reader's do ("chains[1].joints[0].dof: DOF \"grap\" is not in dofs"); a reader of another format
+/// maps them back to its own elements if it wants (HandModel::from_json_text adds " (in <source>)").
+///
+/// What the next readers will need (not implemented; the builder takes revolute DH joints only):
+/// - A prismatic joint (parallel jaws, linear fingers): a joint type here and in JointModel; for a DH
+///   prismatic joint the joint value moves d (Rz(theta) Tz(q + d_offset) Tx(a) Rx(alpha)) instead of
+///   theta, so HandModel::chain_poses switches per joint (the cos/sin cache then holds theta's too).
+///   Its value and limits are mm, so HandState::joints mixes mm and rad per joint: the 1e-5 DOF
+///   tolerance (kDofEps in hand.cpp, in rad) and the tester's closing step need a per-DOF scale, a ratio
+///   maps the DOF's unit onto mm, and close_velocity is then mm per step unit. stop_from_body,
+///   breakaway and the coupling rules themselves stay as they are.
+/// - General (URDF/MJCF) joints: a fixed `origin` (the joint frame in the parent link's frame, URDF's
+///   <origin xyz rpy>) and a unit `axis`; the link pose is origin * Rot(axis, ratio q + offset) for a
+///   revolute joint and origin * Trans(axis (ratio q + offset)) for a prismatic one. The body frames are
+///   then the URDF link frames and the parts are given in them. URDF's <mimic multiplier offset> is this
+///   struct's ratio and theta_offset; an actuated joint is a DOF with ratio 1.
+/// - Several independent DOFs per chain, branching trees (a dexterous hand's palm with a thumb
+///   carrying two chains) and fixed joints: a fixed joint folds into the next joint's origin or into a
+///   chain's base; a tree is a chain per branch whose base is a body of another chain (a `parent`
+///   body here), which stop_from_body must then follow upward.
+/// - The palm frame is the palm body's frame (a URDF's chosen base link); the approach, closing DOFs,
+///   speeds and materials come from the side file design.md names, in these same fields.
+#pragma once
+
+#include "sqgrasp/hand.hpp"
+#include "sqgrasp/materials.hpp"
+#include "sqgrasp/mesh.hpp"
+
+#include <Eigen/Core>
+#include <Eigen/Geometry>
+
+#include <string>
+#include <utility>
+#include <vector>
+
+namespace sqgrasp {
+
+/// \brief A rigid body (the palm or a link): its name, material and collision geometry.
+struct BodyDescription {
+  std::string name;  ///< non-empty, unique among the hand's bodies
+  Material material = Material::Plastic;
+  /// At least one part, each a closed, outward mesh that is its own convex hull (the builder checks:
+  /// the tester's exact distances treat a part as the hull of its vertices, so a non-convex part would
+  /// be measured wrong without a word). In the body frame, mm; for a link, the frame after its joint
+  /// (for the Barrett: origin at the distal joint, the link along -x).
+  std::vector<TriangleMesh> parts;
+};
+
+/// \brief A revolute joint with standard DH parameters, Rz(theta) Tz(d) Tx(a) Rx(alpha) with
+/// theta = q + theta_offset and q = ratio * (DOF value) limited to [min, max]; and the body after it.
+struct JointDescription {
+  std::string dof;     ///< name of the DOF in HandDescription::dofs that drives it
+  double ratio = 1.0;  ///< coupling: q = ratio * DOF value; finite, non-zero (negative closes the other way)
+  double theta_offset = 0.0, d = 0.0, a = 0.0, alpha = 0.0;  ///< rad, mm, mm, rad
+  double min = 0.0, max = 0.0;                               ///< limits of q, rad; min <= max
+  BodyDescription link;                                      ///< the link this joint moves
+};
+
+/// \brief A serial chain (finger): its base in the palm frame and its joints from the base outward.
+struct ChainDescription {
+  std::string name;  ///< unique among the chains
+  Eigen::Isometry3d base = Eigen::Isometry3d::Identity();  ///< palm frame -> frame of the first joint
+  std::vector<JointDescription> joints;                    ///< at least one
+};
+
+/// \brief A motor (DOF). Its joints name it; its limits are tightened by theirs (joint limits / ratio).
+struct DofDescription {
+  std::string name;  ///< non-empty, unique among the DOFs
+  /// Rigid: all its joints move or none; Breakaway: a stopped joint stays while the others go on
+  /// (graspit-facts.md §3.5).
+  DofType type = DofType::Rigid;
+  double min = 0.0, max = 0.0;  ///< rad; min <= max
+  double close_velocity = 0.0;  ///< closing speed relative to the other DOFs (0: held while closing)
+};
+
+/// \brief Which body pairs can collide with each other.
+enum class SelfCollisionRule {
+  GraspIt,  ///< graspit-facts.md §1.8: palm vs the first link of each chain off, links of one chain off, all else on
+  All,      ///< every pair on
+  None,     ///< every pair off
+};
+
+struct SelfCollisionDescription {
+  SelfCollisionRule rule = SelfCollisionRule::GraspIt;
+  /// Exceptions to the rule, by body name; a pair may be listed once in both lists together.
+  std::vector<std::pair<std::string, std::string>> enable, disable;
+};
+
+/// \brief A whole hand as plain data, in mm and rad: everything HandModel::build needs.
+struct HandDescription {
+  std::string name;
+  std::string source;  ///< where it was read from (HandModel::source())
+  /// Where the approach starts and its direction, in the palm frame (mm; the direction need not be
+  /// unit, the builder normalises it; it must not be zero).
+  Eigen::Vector3d approach_point = Eigen::Vector3d::Zero();
+  Eigen::Vector3d approach_direction = Eigen::Vector3d::UnitZ();
+  std::vector<DofDescription> dofs;      ///< at least one; each driven by at least one joint
+  BodyDescription palm;                  ///< body 0; its frame is the palm frame
+  std::vector<ChainDescription> chains;  ///< at least one; bodies are numbered palm, then chain by chain
+  SelfCollisionDescription self_collision;
+};
+
+/// \brief Reads a hand file's text (JSON, the format of barrett.json) into a description, resolving
+/// named shapes into parts and degrees into radians. Only the file's own rules are checked here (types,
+/// known fields, units, ranges written lo < hi); everything about the hand itself is HandModel::build's.
+/// \throws std::invalid_argument naming the field, with " (in <source>)" at the end.
+HandDescription hand_description_from_json_text(const std::string& text, const std::string& source = "<string>");
+
+/// \brief Throws std::invalid_argument naming `what` unless `part` is a closed, outward mesh equal to
+/// its own convex hull: every face's plane supports all its vertices and every vertex lies on a face,
+/// to within 1e-9 of the part's size (its bounding-box diagonal). Used by HandModel::build for every
+/// part; exposed for readers that want to check geometry before building.
+void check_convex_part(const TriangleMesh& part, const std::string& what);
+
+}  // namespace sqgrasp
