@@ -129,6 +129,29 @@ TEST(TesterStages, PlaceBacksOffToTheFirstClearStep) {
   EXPECT_TRUE(before);
 }
 
+TEST(TesterStages, PlaceAndApproachBoundTheObjectByItsVerticesNotItsTorqueScale) {
+  // A given torque scale (GraspObject's centre-of-mass constructor) may be far below the object's
+  // extent: the open hand inside a sphere of radius 300 mm must still be seen inside and backed off
+  // as far as with the default scale, and the grasp must come out the same but for its epsilon.
+  const TriangleMesh mesh = Superquadric(1.0, 1.0, Eigen::Vector3d::Ones(), 600.0).mesh(25);
+  const auto plain = std::make_shared<const GraspObject>(mesh, Material::Metal);
+  const auto scaled = std::make_shared<const GraspObject>(mesh, Material::Metal, plain->center(), 1.0);
+  const auto mp = model_for(plain), ms = model_for(scaled);
+  EXPECT_EQ(mp->object_radius, plain->max_radius());
+  EXPECT_EQ(ms->object_radius, plain->max_radius());
+  const Eigen::Isometry3d start = palm_pose_on_surface(Eigen::Vector3d::Zero(), Eigen::Vector3d::UnitX(), 0.0, 0.0);
+  TesterOptions opt;
+  opt.max_backoff = 1000.0;
+  const GraspResult rp = GraspTester(barrett(), plain, opt).test_pose(start, 0.5);
+  const GraspResult rs = GraspTester(barrett(), scaled, opt).test_pose(start, 0.5);
+  ASSERT_EQ(rp.status, GraspStatus::Ok);
+  EXPECT_GT(rp.backoff, 250.0);
+  EXPECT_EQ(rs.status, rp.status);
+  EXPECT_EQ(rs.backoff, rp.backoff);
+  EXPECT_EQ(rs.contacts.size(), rp.contacts.size());
+  EXPECT_TRUE(rs.joints == rp.joints);
+}
+
 TEST(TesterStages, CloseStopsEachFingerWhereFclSaysItTouches) {
   // Close from fixed palm poses on a sphere and a box: every finger ends either touching the object
   // (FCL's distance of one of its links within the threshold, and positive), against another link,

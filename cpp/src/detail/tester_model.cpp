@@ -6,6 +6,7 @@
 #include <string>
 
 #include "sqgrasp/materials.hpp"
+#include "sqgrasp/mesh.hpp"
 
 namespace sqgrasp::detail {
 
@@ -91,6 +92,7 @@ TesterModel::TesterModel(std::shared_ptr<const HandModel> hand_in, std::shared_p
   self_pairs = hand.self_collision_pairs();
   for (int d = 0; d < hand.num_dofs(); ++d)
     if (hand.dofs()[d].name == "spread") spread_dof = d;
+  object_radius = sqgrasp::max_radius(object.mesh(), object.center());
   mu.resize(hand.num_bodies());
   for (int b = 0; b < hand.num_bodies(); ++b) mu[b] = static_friction(hand.bodies()[b].material, object.material());
   if (exact)

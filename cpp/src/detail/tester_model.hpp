@@ -54,6 +54,9 @@ struct TesterModel {
   std::vector<std::pair<int, int>> self_pairs;
   int spread_dof = -1;
   std::vector<double> mu;  ///< friction of each body against the object's material
+  /// The object's bounding sphere about its centre: the largest centre-to-vertex distance. The same as
+  /// GraspObject::max_radius() unless the object was given its own torque scale, which bounds nothing.
+  double object_radius = 0;
   /// Exact convex parts unless the options ask for FCL or some body's mesh is not its parts laid end
   /// to end (anything else is measured with FCL on the mesh).
   std::unique_ptr<const DistanceBackend> distance;

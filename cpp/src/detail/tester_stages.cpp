@@ -198,7 +198,7 @@ bool body_collides_with_object(const TesterModel& m, const Workspace& ws, int b)
   // No surface crossing: still colliding if one solid lies inside the other.
   const BodyGeometry& g = m.bodies[b];
   const Eigen::Vector3d v = ws.poses[b] * Eigen::Vector3d(g.vertices.row(0).transpose());
-  if ((v - m.object.center()).norm() <= m.object.max_radius() && m.object.contains(v)) return true;
+  if ((v - m.object.center()).norm() <= m.object_radius && m.object.contains(v)) return true;
   const Eigen::Vector3d o = m.object.mesh().vertices.row(0).transpose();
   return point_in_body(o, g, ws.poses[b]);
 }
@@ -240,7 +240,7 @@ std::optional<GraspStatus> approach(const TesterModel& m, Workspace& ws, GraspRe
     for (Eigen::Index i = 0; i < g.vertices.rows(); ++i)
       hand_min = std::min(hand_min, (ws.poses[b] * Eigen::Vector3d(g.vertices.row(i).transpose())).dot(dir));
   }
-  const double max_travel = m.object.center().dot(dir) + m.object.max_radius() - hand_min + thr;
+  const double max_travel = m.object.center().dot(dir) + m.object_radius - hand_min + thr;
   std::vector<CachedGap> gaps(nb);
   double s = 0.0;
   int iter = 0;
