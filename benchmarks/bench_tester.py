@@ -126,7 +126,7 @@ def main() -> None:
     res["fcl_subset"] = run_set(hand, gs, sub, meshes=meshes, compute_quality=False, reference_distances=True)
     res["fast_subset"] = run_set(hand, gs, sub, meshes=meshes, compute_quality=False)
     print(fmt_row(f"FCL path (1/{fcl_stride} subset)", res["fcl_subset"]))
-    print(fmt_row(f"exact distance (same subset)", res["fast_subset"]))
+    print(fmt_row("exact distance (same subset)", res["fast_subset"]))
     f, s = res["fcl_subset"], res["fast_subset"]
     res["speedup_subset"] = {
         "median_total": f["median_total_ms"] / s["median_total_ms"],

@@ -68,7 +68,7 @@ def run(threads: int = 1, **tester_kwargs):
         "joints", "palm_position", "approach_distance", "min_gap", "close_iterations", "distance_queries")}
     con: dict[str, list] = {k: [] for k in ("grasp", "body", "position", "normal", "gap")}
     base = 0
-    for shape_id, (name, mesh, p, n, r, s) in enumerate(shapes_and_requests()):
+    for shape_id, (_name, mesh, p, n, r, s) in enumerate(shapes_and_requests()):
         t = sqgrasp.GraspTester(hand, mesh, compute_quality=False, **tester_kwargs)
         out = t._core.test_many(np.ascontiguousarray(p), np.ascontiguousarray(n), np.ascontiguousarray(r),
                                 np.ascontiguousarray(s), threads, True)

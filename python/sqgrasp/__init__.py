@@ -14,7 +14,7 @@ from . import quality, viz
 from .generation import generate
 from .dataset import load_dataset
 
-__all__ = ["Mesh", "GraspObject", "MeshObject", "ObjectSpec", "Superquadric", "paper_training_set", "__version__",
+__all__ = ["quality", "viz", "Mesh", "GraspObject", "MeshObject", "ObjectSpec", "Superquadric", "paper_training_set", "__version__",
            "MATERIALS", "Hand", "barrett_hand", "load_hand", "static_friction"]
 
 # Learning and planning import scikit-learn (about a second), so they load on first use.

@@ -13,7 +13,8 @@ import signal
 import sys
 import tempfile
 from pathlib import Path
-from typing import Any, Callable, Sequence
+from typing import Any, Callable
+from collections.abc import Sequence
 
 Command = Callable[[argparse.Namespace], int]
 

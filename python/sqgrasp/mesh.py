@@ -80,7 +80,7 @@ class Mesh:
         return p
 
     @classmethod
-    def load(cls, path: str | os.PathLike[str]) -> "Mesh":
+    def load(cls, path: str | os.PathLike[str]) -> Mesh:
         """Read a triangle mesh file (anything trimesh reads); duplicate STL vertices are merged."""
         import trimesh
         p = Path(path)

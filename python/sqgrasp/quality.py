@@ -91,7 +91,7 @@ class GraspWrenchSpace:
         self._init(wrenches(points, normals, friction, center, torque_scale, cone_edges), method)
 
     @classmethod
-    def from_wrenches(cls, wrenches: Any, method: str = "fast") -> "GraspWrenchSpace":
+    def from_wrenches(cls, wrenches: Any, method: str = "fast") -> GraspWrenchSpace:
         """The hull of arbitrary (M, 6) wrenches (M may be 0)."""
         w = finite_array("wrenches", wrenches, ndim=2)
         if w.shape[1] != 6:

@@ -18,7 +18,8 @@ def point_triangle_distance(p: NDArray[np.float64], tri: NDArray[np.float64]) ->
         d_plane = np.einsum("ij,ij->i", q - a, n) / np.sqrt(nn)
         proj = q - (d_plane / np.sqrt(nn))[:, None] * n
         # barycentric inside test
-        def side(u: NDArray[np.float64], v: NDArray[np.float64]) -> NDArray[np.float64]:
+        def side(u: NDArray[np.float64], v: NDArray[np.float64], proj: NDArray[np.float64] = proj,
+                 n: NDArray[np.float64] = n) -> NDArray[np.float64]:
             return np.einsum("ij,ij->i", np.cross(v - u, proj - u), n)
         inside = (side(a, b) >= 0) & (side(b, c) >= 0) & (side(c, a) >= 0)
         best = np.where(inside, np.abs(d_plane), np.inf)

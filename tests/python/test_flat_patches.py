@@ -73,7 +73,7 @@ def clip(subject: np.ndarray, clipper: np.ndarray) -> np.ndarray:
     """Sutherland-Hodgman: the convex polygon `subject` cut by the convex, counter-clockwise `clipper`."""
     out = subject
     for a, b in zip(clipper, np.roll(clipper, -1, axis=0)):
-        side = lambda p: (b[0] - a[0]) * (p[1] - a[1]) - (b[1] - a[1]) * (p[0] - a[0])  # noqa: E731
+        side = lambda p, a=a, b=b: (b[0] - a[0]) * (p[1] - a[1]) - (b[1] - a[1]) * (p[0] - a[0])  # noqa: E731
         pts, out = out, []
         for p, q in zip(pts, np.roll(pts, -1, axis=0)):
             sp, sq = side(p), side(q)

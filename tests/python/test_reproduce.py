@@ -94,7 +94,7 @@ def test_test_error_over_several_splits(quick_report) -> None:
 def test_single_ascent_and_extension_are_separate_rows(quick_report) -> None:
     _, results = quick_report
     rows = table_rows(results)
-    for a, b, c in rows:
+    for a, _ours, c in rows:
         assert not ("single ascent" in a and "maxima" in a)
         if "maxima" in a:
             assert "not in the paper" in c

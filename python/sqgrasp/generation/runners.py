@@ -10,7 +10,8 @@ import os
 import threading
 import time
 from pathlib import Path
-from typing import Any, Iterable, Protocol
+from typing import Any, Protocol
+from collections.abc import Iterable
 
 from ..sampling import ChunkSpec
 from .config import TesterConfig
