@@ -7,6 +7,7 @@
 #include "sqgrasp/hand.hpp"
 
 #include "detail/embedded_hands.hpp"
+#include "test_hand_same.hpp"
 
 #include <cstdlib>
 #include <fstream>
@@ -18,6 +19,7 @@
 #include <unistd.h>
 
 using namespace sqgrasp;
+using sqgrasp_test::expect_same_hand;
 
 namespace {
 const std::string kShippedBarrett = std::string(SQGRASP_HANDS_DIR) + "/barrett.json";
@@ -66,63 +68,6 @@ std::string temp_dir() {
   return tmpl;
 }
 
-void expect_same_mesh(const TriangleMesh& a, const TriangleMesh& b, const std::string& what) {
-  ASSERT_EQ(a.vertices.rows(), b.vertices.rows()) << what;
-  ASSERT_EQ(a.faces.rows(), b.faces.rows()) << what;
-  EXPECT_TRUE(a.vertices == b.vertices) << what;  // exact: the same text through the same parser
-  EXPECT_TRUE(a.faces == b.faces) << what;
-}
-
-// Every field of the model, compared exactly.
-void expect_same_hand(const HandModel& a, const HandModel& b) {
-  EXPECT_EQ(a.name(), b.name());
-  EXPECT_TRUE(a.approach_direction() == b.approach_direction());
-  EXPECT_TRUE(a.approach_point() == b.approach_point());
-  ASSERT_EQ(a.num_dofs(), b.num_dofs());
-  for (int i = 0; i < a.num_dofs(); ++i) {
-    const DofModel &x = a.dofs()[i], &y = b.dofs()[i];
-    EXPECT_EQ(x.name, y.name);
-    EXPECT_EQ(x.type, y.type) << x.name;
-    EXPECT_EQ(x.min, y.min) << x.name;
-    EXPECT_EQ(x.max, y.max) << x.name;
-    EXPECT_EQ(x.close_velocity, y.close_velocity) << x.name;
-    EXPECT_EQ(a.dof_joints(i), b.dof_joints(i)) << x.name;
-  }
-  ASSERT_EQ(a.num_joints(), b.num_joints());
-  for (int j = 0; j < a.num_joints(); ++j) {
-    const JointModel &x = a.joints()[j], &y = b.joints()[j];
-    EXPECT_EQ(x.dof, y.dof) << j;
-    EXPECT_EQ(x.ratio, y.ratio) << j;
-    EXPECT_EQ(x.theta_offset, y.theta_offset) << j;
-    EXPECT_EQ(x.d, y.d) << j;
-    EXPECT_EQ(x.a, y.a) << j;
-    EXPECT_EQ(x.alpha, y.alpha) << j;
-    EXPECT_EQ(x.min, y.min) << j;
-    EXPECT_EQ(x.max, y.max) << j;
-    EXPECT_EQ(x.chain, y.chain) << j;
-  }
-  ASSERT_EQ(a.num_bodies(), b.num_bodies());
-  for (int k = 0; k < a.num_bodies(); ++k) {
-    const BodyModel &x = a.bodies()[k], &y = b.bodies()[k];
-    EXPECT_EQ(x.name, y.name);
-    EXPECT_EQ(x.chain, y.chain) << x.name;
-    EXPECT_EQ(x.joint, y.joint) << x.name;
-    EXPECT_EQ(x.material, y.material) << x.name;
-    ASSERT_EQ(x.parts.size(), y.parts.size()) << x.name;
-    for (size_t p = 0; p < x.parts.size(); ++p) expect_same_mesh(x.parts[p], y.parts[p], x.name + " part " + std::to_string(p));
-    expect_same_mesh(x.mesh, y.mesh, x.name);
-    for (Material m : {Material::Metal, Material::Plastic, Material::Rubber})
-      EXPECT_EQ(a.friction(k, m), b.friction(k, m)) << x.name;
-  }
-  ASSERT_EQ(a.chains().size(), b.chains().size());
-  for (size_t c = 0; c < a.chains().size(); ++c) {
-    EXPECT_EQ(a.chains()[c].name, b.chains()[c].name);
-    EXPECT_TRUE(a.chains()[c].base.matrix() == b.chains()[c].base.matrix()) << a.chains()[c].name;
-    EXPECT_EQ(a.chains()[c].joints, b.chains()[c].joints);
-    EXPECT_EQ(a.chains()[c].bodies, b.chains()[c].bodies);
-  }
-  EXPECT_EQ(a.self_collision_pairs(), b.self_collision_pairs());
-}
 }  // namespace
 
 TEST(EmbeddedHand, TextIsTheShippedFileByteForByte) {
