@@ -215,6 +215,12 @@ class GraspTester:
         return self
 
     @property
+    def distance_backend(self) -> str:
+        """Which distances the tester measures: 'exact_parts' (GJK on each convex part of a link against the
+        object's box tree, the default) or 'fcl_reference' (FCL's mesh distance, reference_distances=True)."""
+        return str(self._core.distance_backend)
+
+    @property
     def object_center(self) -> NDArray[np.float64]:
         """The object's centre of mass torques are taken about (default: the area-weighted surface
         centroid), mm."""

@@ -165,3 +165,9 @@ def test_batch_links_in_contact_decode_the_bitmask_as_single_tests_do(sphere_tes
     assert any(len(batch.links_in_contact(i)) >= 2 for i in range(len(batch)))
     with pytest.raises(ValueError, match="i = 12"):
         batch.links_in_contact(12)
+
+
+def test_the_tester_says_which_distances_it_uses(hand) -> None:
+    mesh = Superquadric(1.0, 1.0).mesh(13)
+    assert sqgrasp.GraspTester(hand, mesh).distance_backend == "exact_parts"
+    assert sqgrasp.GraspTester(hand, mesh, reference_distances=True).distance_backend == "fcl_reference"
