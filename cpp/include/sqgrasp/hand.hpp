@@ -52,7 +52,8 @@ struct BodyModel {
   int joint = -1;     ///< index into HandModel::joints of the joint this link follows (-1 for the palm)
   Material material = Material::Plastic;
   /// Closed, outward, convex pieces in the body frame (for a link: origin at its distal joint, the
-  /// link along -x). Convex pieces let the tester use exact convex distance queries.
+  /// link along -x). Convex pieces let the tester use exact convex distance queries, which see a
+  /// part as the hull of its vertices: HandModel::build refuses a part that is not its own hull.
   std::vector<TriangleMesh> parts;
   TriangleMesh mesh;  ///< all parts in one mesh (the union the user sees and the collision checks use)
 };
