@@ -44,139 +44,184 @@ std::vector<bool> flags(const std::vector<char>& f) { return std::vector<bool>(f
 }  // namespace
 
 void expose_hand(py::module_& m) {
-  m.def("material_names", [] {
-    std::vector<std::string> names;
-    for (int i = 0; i < kNumMaterials; ++i) names.emplace_back(material_name(static_cast<Material>(i)));
-    return names;
-  }, "The seven materials of GraspIt!'s friction table, in table order.");
-  m.def("static_friction", [](const std::string& a, const std::string& b) {
-    return static_friction(material_from_name(a), material_from_name(b));
-  }, py::arg("a"), py::arg("b"), "Static friction coefficient between two materials (by name).");
+  m.def(
+      "material_names",
+      [] {
+        std::vector<std::string> names;
+        for (int i = 0; i < kNumMaterials; ++i) names.emplace_back(material_name(static_cast<Material>(i)));
+        return names;
+      },
+      "The seven materials of GraspIt!'s friction table, in table order.");
+  m.def(
+      "static_friction",
+      [](const std::string& a, const std::string& b) {
+        return static_friction(material_from_name(a), material_from_name(b));
+      },
+      py::arg("a"), py::arg("b"), "Static friction coefficient between two materials (by name).");
 
-  py::class_<HandState>(m, "HandState", "Per-grasp kinematic state: DOF and joint values (rad), stop and breakaway flags.")
+  py::class_<HandState>(m, "HandState",
+                        "Per-grasp kinematic state: DOF and joint values (rad), stop and breakaway flags.")
       .def_readonly("dofs", &HandState::dofs)
       .def_readonly("joints", &HandState::joints)
       .def_property_readonly("stopped", [](const HandState& s) { return flags(s.stopped); })
       .def_property_readonly("breakaway", [](const HandState& s) { return flags(s.breakaway); })
       .def("copy", [](const HandState& s) { return HandState(s); });
 
-  py::class_<HandModel, std::shared_ptr<HandModel>>(m, "HandModel", "A serial-chain hand read from a hand file (immutable).")
+  py::class_<HandModel, std::shared_ptr<HandModel>>(m, "HandModel",
+                                                    "A serial-chain hand read from a hand file (immutable).")
       .def_static("load", &HandModel::load, py::arg("path"), "Read a hand file (JSON).")
       .def_static("from_json_text", &HandModel::from_json_text, py::arg("text"), py::arg("source") = "<string>")
-      .def_static("barrett", &HandModel::barrett, "The shipped Barrett hand: $SQGRASP_HANDS_DIR/barrett.json when that file exists, else the copy compiled into the library.")
-      .def_static("default_hands_dir", &HandModel::default_hands_dir,
-                  "$SQGRASP_HANDS_DIR, else the installed hand folder beside the binary; RuntimeError when neither exists.")
+      .def_static("barrett", &HandModel::barrett,
+                  "The shipped Barrett hand: $SQGRASP_HANDS_DIR/barrett.json when that file exists, else the copy "
+                  "compiled into the library.")
+      .def_static(
+          "default_hands_dir", &HandModel::default_hands_dir,
+          "$SQGRASP_HANDS_DIR, else the installed hand folder beside the binary; RuntimeError when neither exists.")
       .def_property_readonly("name", &HandModel::name)
       .def_property_readonly("source", &HandModel::source)
       .def_property_readonly("num_dofs", &HandModel::num_dofs)
       .def_property_readonly("num_joints", &HandModel::num_joints)
       .def_property_readonly("num_bodies", &HandModel::num_bodies)
-      .def_property_readonly("dof_names", [](const HandModel& h) {
-        std::vector<std::string> v;
-        for (const auto& d : h.dofs()) v.push_back(d.name);
-        return v;
-      })
-      .def_property_readonly("dof_types", [](const HandModel& h) {
-        std::vector<std::string> v;
-        for (const auto& d : h.dofs()) v.push_back(d.type == DofType::Rigid ? "rigid" : "breakaway");
-        return v;
-      })
-      .def_property_readonly("dof_limits", [](const HandModel& h) {
-        Eigen::MatrixX2d l(h.num_dofs(), 2);
-        for (int i = 0; i < h.num_dofs(); ++i) l.row(i) << h.dofs()[i].min, h.dofs()[i].max;
-        return l;
-      }, "(D, 2) [min, max] rad, the tightest of the DOF's and its joints' limits.")
-      .def_property_readonly("dof_close_velocities", [](const HandModel& h) {
-        Eigen::VectorXd v(h.num_dofs());
-        for (int i = 0; i < h.num_dofs(); ++i) v[i] = h.dofs()[i].close_velocity;
-        return v;
-      })
+      .def_property_readonly("dof_names",
+                             [](const HandModel& h) {
+                               std::vector<std::string> v;
+                               for (const auto& d : h.dofs()) v.push_back(d.name);
+                               return v;
+                             })
+      .def_property_readonly("dof_types",
+                             [](const HandModel& h) {
+                               std::vector<std::string> v;
+                               for (const auto& d : h.dofs())
+                                 v.push_back(d.type == DofType::Rigid ? "rigid" : "breakaway");
+                               return v;
+                             })
+      .def_property_readonly(
+          "dof_limits",
+          [](const HandModel& h) {
+            Eigen::MatrixX2d l(h.num_dofs(), 2);
+            for (int i = 0; i < h.num_dofs(); ++i) l.row(i) << h.dofs()[i].min, h.dofs()[i].max;
+            return l;
+          },
+          "(D, 2) [min, max] rad, the tightest of the DOF's and its joints' limits.")
+      .def_property_readonly("dof_close_velocities",
+                             [](const HandModel& h) {
+                               Eigen::VectorXd v(h.num_dofs());
+                               for (int i = 0; i < h.num_dofs(); ++i) v[i] = h.dofs()[i].close_velocity;
+                               return v;
+                             })
       .def("dof_joints", &HandModel::dof_joints, py::arg("dof"))
-      .def_property_readonly("joint_dofs", [](const HandModel& h) {
-        std::vector<int> v;
-        for (const auto& j : h.joints()) v.push_back(j.dof);
-        return v;
-      })
-      .def_property_readonly("joint_ratios", [](const HandModel& h) {
-        Eigen::VectorXd v(h.num_joints());
-        for (int i = 0; i < h.num_joints(); ++i) v[i] = h.joints()[i].ratio;
-        return v;
-      })
-      .def_property_readonly("joint_limits", [](const HandModel& h) {
-        Eigen::MatrixX2d l(h.num_joints(), 2);
-        for (int i = 0; i < h.num_joints(); ++i) l.row(i) << h.joints()[i].min, h.joints()[i].max;
-        return l;
-      })
-      .def_property_readonly("joint_dh", [](const HandModel& h) {
-        Eigen::MatrixXd l(h.num_joints(), 4);
-        for (int i = 0; i < h.num_joints(); ++i) {
-          const auto& j = h.joints()[i];
-          l.row(i) << j.theta_offset, j.d, j.a, j.alpha;
-        }
-        return l;
-      }, "(J, 4) [theta_offset rad, d mm, a mm, alpha rad].")
-      .def_property_readonly("body_names", [](const HandModel& h) {
-        std::vector<std::string> v;
-        for (const auto& b : h.bodies()) v.push_back(b.name);
-        return v;
-      })
-      .def_property_readonly("body_materials", [](const HandModel& h) {
-        std::vector<std::string> v;
-        for (const auto& b : h.bodies()) v.push_back(material_name(b.material));
-        return v;
-      })
-      .def_property_readonly("body_chains", [](const HandModel& h) {
-        std::vector<int> v;
-        for (const auto& b : h.bodies()) v.push_back(b.chain);
-        return v;
-      })
-      .def_property_readonly("body_joints", [](const HandModel& h) {
-        std::vector<int> v;
-        for (const auto& b : h.bodies()) v.push_back(b.joint);
-        return v;
-      })
-      .def("body_mesh", [](const HandModel& h, int i) { return mesh_tuple(body_at(h, i).mesh); }, py::arg("body"),
-           "(vertices, faces) of all the body's parts, in the body frame.")
-      .def("body_parts", [](const HandModel& h, int i) {
-        py::list out;
-        for (const auto& p : body_at(h, i).parts) out.append(mesh_tuple(p));
-        return out;
-      }, py::arg("body"), "The body's convex parts as (vertices, faces) pairs, in the body frame.")
-      .def_property_readonly("chain_names", [](const HandModel& h) {
-        std::vector<std::string> v;
-        for (const auto& c : h.chains()) v.push_back(c.name);
-        return v;
-      })
-      .def_property_readonly("chain_bases", [](const HandModel& h) {
-        std::vector<Eigen::Isometry3d> v;
-        for (const auto& c : h.chains()) v.push_back(c.base);
-        return stack(v);
-      })
-      .def_property_readonly("chain_bodies", [](const HandModel& h) {
-        std::vector<std::vector<int>> v;
-        for (const auto& c : h.chains()) v.push_back(c.bodies);
-        return v;
-      })
+      .def_property_readonly("joint_dofs",
+                             [](const HandModel& h) {
+                               std::vector<int> v;
+                               for (const auto& j : h.joints()) v.push_back(j.dof);
+                               return v;
+                             })
+      .def_property_readonly("joint_ratios",
+                             [](const HandModel& h) {
+                               Eigen::VectorXd v(h.num_joints());
+                               for (int i = 0; i < h.num_joints(); ++i) v[i] = h.joints()[i].ratio;
+                               return v;
+                             })
+      .def_property_readonly("joint_limits",
+                             [](const HandModel& h) {
+                               Eigen::MatrixX2d l(h.num_joints(), 2);
+                               for (int i = 0; i < h.num_joints(); ++i)
+                                 l.row(i) << h.joints()[i].min, h.joints()[i].max;
+                               return l;
+                             })
+      .def_property_readonly(
+          "joint_dh",
+          [](const HandModel& h) {
+            Eigen::MatrixXd l(h.num_joints(), 4);
+            for (int i = 0; i < h.num_joints(); ++i) {
+              const auto& j = h.joints()[i];
+              l.row(i) << j.theta_offset, j.d, j.a, j.alpha;
+            }
+            return l;
+          },
+          "(J, 4) [theta_offset rad, d mm, a mm, alpha rad].")
+      .def_property_readonly("body_names",
+                             [](const HandModel& h) {
+                               std::vector<std::string> v;
+                               for (const auto& b : h.bodies()) v.push_back(b.name);
+                               return v;
+                             })
+      .def_property_readonly("body_materials",
+                             [](const HandModel& h) {
+                               std::vector<std::string> v;
+                               for (const auto& b : h.bodies()) v.push_back(material_name(b.material));
+                               return v;
+                             })
+      .def_property_readonly("body_chains",
+                             [](const HandModel& h) {
+                               std::vector<int> v;
+                               for (const auto& b : h.bodies()) v.push_back(b.chain);
+                               return v;
+                             })
+      .def_property_readonly("body_joints",
+                             [](const HandModel& h) {
+                               std::vector<int> v;
+                               for (const auto& b : h.bodies()) v.push_back(b.joint);
+                               return v;
+                             })
+      .def(
+          "body_mesh", [](const HandModel& h, int i) { return mesh_tuple(body_at(h, i).mesh); }, py::arg("body"),
+          "(vertices, faces) of all the body's parts, in the body frame.")
+      .def(
+          "body_parts",
+          [](const HandModel& h, int i) {
+            py::list out;
+            for (const auto& p : body_at(h, i).parts) out.append(mesh_tuple(p));
+            return out;
+          },
+          py::arg("body"), "The body's convex parts as (vertices, faces) pairs, in the body frame.")
+      .def_property_readonly("chain_names",
+                             [](const HandModel& h) {
+                               std::vector<std::string> v;
+                               for (const auto& c : h.chains()) v.push_back(c.name);
+                               return v;
+                             })
+      .def_property_readonly("chain_bases",
+                             [](const HandModel& h) {
+                               std::vector<Eigen::Isometry3d> v;
+                               for (const auto& c : h.chains()) v.push_back(c.base);
+                               return stack(v);
+                             })
+      .def_property_readonly("chain_bodies",
+                             [](const HandModel& h) {
+                               std::vector<std::vector<int>> v;
+                               for (const auto& c : h.chains()) v.push_back(c.bodies);
+                               return v;
+                             })
       .def_property_readonly("approach_direction", &HandModel::approach_direction)
       .def_property_readonly("approach_point", &HandModel::approach_point)
       .def_property_readonly("self_collision_pairs", &HandModel::self_collision_pairs)
       .def("collides", &HandModel::collides, py::arg("body_a"), py::arg("body_b"))
-      .def("friction", [](const HandModel& h, int body, const std::string& material) {
-        return h.friction(body, material_from_name(material));
-      }, py::arg("body"), py::arg("material"))
+      .def(
+          "friction",
+          [](const HandModel& h, int body, const std::string& material) {
+            return h.friction(body, material_from_name(material));
+          },
+          py::arg("body"), py::arg("material"))
       .def("initial_state", &HandModel::initial_state, py::arg("dof_values"))
-      .def("joints_for", [](const HandModel& h, const HandState& s, const Eigen::VectorXd& dofs) {
-        Eigen::VectorXd j;
-        h.joints_for(s, dofs, j);
-        return j;
-      }, py::arg("state"), py::arg("dof_values"))
+      .def(
+          "joints_for",
+          [](const HandModel& h, const HandState& s, const Eigen::VectorXd& dofs) {
+            Eigen::VectorXd j;
+            h.joints_for(s, dofs, j);
+            return j;
+          },
+          py::arg("state"), py::arg("dof_values"))
       .def("advance", &HandModel::advance, py::arg("state"), py::arg("dof_values"))
       .def("stop_from_body", &HandModel::stop_from_body, py::arg("state"), py::arg("body"))
       .def("dof_can_close", &HandModel::dof_can_close, py::arg("state"), py::arg("dof"))
       .def("clear_stops", &HandModel::clear_stops, py::arg("state"))
-      .def("body_poses", [](const HandModel& h, const Eigen::Matrix4d& palm, const Eigen::VectorXd& joints) {
-        std::vector<Eigen::Isometry3d> poses;
-        h.body_poses(isometry(palm), joints, poses);
-        return stack(poses);
-      }, py::arg("palm_pose"), py::arg("joints"), "(B, 4, 4) world pose of every body, palm first.");
+      .def(
+          "body_poses",
+          [](const HandModel& h, const Eigen::Matrix4d& palm, const Eigen::VectorXd& joints) {
+            std::vector<Eigen::Isometry3d> poses;
+            h.body_poses(isometry(palm), joints, poses);
+            return stack(poses);
+          },
+          py::arg("palm_pose"), py::arg("joints"), "(B, 4, 4) world pose of every body, palm first.");
 }

@@ -21,15 +21,22 @@ void expose_mesh(py::module_& m) {
 
   m.def(
       "check_mesh",
-      [](const Vertices& v, const Faces& f) { return check_mesh(TriangleMesh{v, f}); },
+      [](const Vertices& v, const Faces& f) {
+        return check_mesh(TriangleMesh{v, f});
+      },
       py::arg("vertices"), py::arg("faces"),
       "Closedness, orientation, degeneracy and signed volume of a triangle mesh.");
   m.def(
-      "surface_centroid", [](const Vertices& v, const Faces& f) { return surface_centroid(TriangleMesh{v, f}); },
+      "surface_centroid",
+      [](const Vertices& v, const Faces& f) {
+        return surface_centroid(TriangleMesh{v, f});
+      },
       py::arg("vertices"), py::arg("faces"), "Area-weighted centroid of the surface (GraspIt!'s default CoG).");
   m.def(
       "max_radius",
-      [](const Vertices& v, const Faces& f, const Eigen::Vector3d& c) { return max_radius(TriangleMesh{v, f}, c); },
+      [](const Vertices& v, const Faces& f, const Eigen::Vector3d& c) {
+        return max_radius(TriangleMesh{v, f}, c);
+      },
       py::arg("vertices"), py::arg("faces"), py::arg("center"),
       "Largest distance from center to a vertex (GraspIt!'s torque scale), computed as the tester does.");
 }

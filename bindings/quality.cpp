@@ -27,8 +27,8 @@ Contacts to_contacts(const DoubleArray& points, const DoubleArray& normals, cons
   require_shape(mu, "friction", -1);
   const py::ssize_t n = points.shape(0);
   if (normals.shape(0) != n || mu.shape(0) != n) {
-    throw py::value_error("points, normals and friction must have the same length, got " + std::to_string(n) +
-                          ", " + std::to_string(normals.shape(0)) + " and " + std::to_string(mu.shape(0)));
+    throw py::value_error("points, normals and friction must have the same length, got " + std::to_string(n) + ", " +
+                          std::to_string(normals.shape(0)) + " and " + std::to_string(mu.shape(0)));
   }
   auto p = points.unchecked<2>();
   auto q = normals.unchecked<2>();
@@ -140,11 +140,14 @@ void expose_quality(py::module_& m) {
   m.def(
       "quality_batch",
       [](const std::vector<DoubleArray>& sets, QualityMethod method, bool compute_volume, int repeats, int threads) {
-        if (repeats < 1) throw py::value_error("repeats = " + std::to_string(repeats) + " is out of range: allowed repeats >= 1");
-        if (threads < 1) throw py::value_error("threads = " + std::to_string(threads) + " is out of range: allowed threads >= 1");
+        if (repeats < 1)
+          throw py::value_error("repeats = " + std::to_string(repeats) + " is out of range: allowed repeats >= 1");
+        if (threads < 1)
+          throw py::value_error("threads = " + std::to_string(threads) + " is out of range: allowed threads >= 1");
         std::vector<Wrenches> ws;
         ws.reserve(sets.size());
-        for (std::size_t i = 0; i < sets.size(); ++i) ws.push_back(to_wrenches(sets[i], ("sets[" + std::to_string(i) + "]").c_str()));
+        for (std::size_t i = 0; i < sets.size(); ++i)
+          ws.push_back(to_wrenches(sets[i], ("sets[" + std::to_string(i) + "]").c_str()));
         const py::ssize_t n = static_cast<py::ssize_t>(ws.size());
         DoubleArray eps(n), vol(n), seconds({py::ssize_t(repeats), n});
         py::array_t<bool> fc(n);
@@ -165,7 +168,7 @@ void expose_quality(py::module_& m) {
               for (py::ssize_t i = k; i < n; i += threads) {
                 const auto t0 = std::chrono::steady_clock::now();
                 const QualityResult q = method == QualityMethod::Fast ? fast_quality(ws[i], compute_volume, workspace)
-                                                                       : hull_quality(ws[i]);
+                                                                      : hull_quality(ws[i]);
                 const auto t1 = std::chrono::steady_clock::now();
                 t[rep * n + i] = std::chrono::duration<double>(t1 - t0).count();
                 e[i] = q.epsilon;

@@ -35,13 +35,16 @@ void expose_superquadric(py::module_& m) {
   py::class_<Superquadric>(m, "Superquadric", "Superellipsoid of eq. (1), scaled to a largest extent in mm.")
       .def(py::init<double, double, const Eigen::Vector3d&, double>(), py::arg("e1"), py::arg("e2"),
            py::arg("a") = Eigen::Vector3d::Ones(), py::arg("extent") = 180.0)
-      .def_static("with_axes", [](double e1, double e2, const Eigen::Vector3d& semi_axes, const Eigen::Matrix4d& pose) {
-        require_rigid(pose);
-        Eigen::Isometry3d iso;
-        iso.matrix() = pose;
-        return Superquadric::with_axes(e1, e2, semi_axes, iso);
-      }, py::arg("e1"), py::arg("e2"), py::arg("semi_axes"), py::arg("pose") = Eigen::Matrix4d::Identity(),
-         "Semi-axes in mm and a rigid pose (own frame -> world); every query is then world-frame.")
+      .def_static(
+          "with_axes",
+          [](double e1, double e2, const Eigen::Vector3d& semi_axes, const Eigen::Matrix4d& pose) {
+            require_rigid(pose);
+            Eigen::Isometry3d iso;
+            iso.matrix() = pose;
+            return Superquadric::with_axes(e1, e2, semi_axes, iso);
+          },
+          py::arg("e1"), py::arg("e2"), py::arg("semi_axes"), py::arg("pose") = Eigen::Matrix4d::Identity(),
+          "Semi-axes in mm and a rigid pose (own frame -> world); every query is then world-frame.")
       .def_property_readonly("pose", [](const Superquadric& s) { return Eigen::Matrix4d(s.pose().matrix()); })
       .def_property_readonly("posed", &Superquadric::posed)
       .def_property_readonly("e1", &Superquadric::e1)
@@ -49,35 +52,50 @@ void expose_superquadric(py::module_& m) {
       .def_property_readonly("a", &Superquadric::a)
       .def_property_readonly("semi_axes", &Superquadric::semi_axes)
       .def_property_readonly("extent", &Superquadric::extent)
-      .def("surface_points", [](const Superquadric& s, const DoubleArray& eta, const DoubleArray& omega) {
-        return map_angles(eta, omega, [&](double a, double b) { return s.surface_point(a, b); });
-      }, py::arg("eta"), py::arg("omega"))
-      .def("normals", [](const Superquadric& s, const DoubleArray& eta, const DoubleArray& omega) {
-        return map_angles(eta, omega, [&](double a, double b) { return s.normal(a, b); });
-      }, py::arg("eta"), py::arg("omega"))
-      .def("inside_outside", [](const Superquadric& s, const DoubleArray& pts) {
-        require_shape(pts, "points", 3);
-        const py::ssize_t n = pts.shape(0);
-        DoubleArray out(n);
-        auto p = pts.unchecked<2>();
-        auto o = out.mutable_unchecked<1>();
-        for (py::ssize_t i = 0; i < n; ++i) o(i) = s.inside_outside({p(i, 0), p(i, 1), p(i, 2)});
-        return out;
-      }, py::arg("points"))
-      .def("ray_points", [](const Superquadric& s, const DoubleArray& u) {
-        require_shape(u, "u", 3);
-        const py::ssize_t n = u.shape(0);
-        DoubleArray out({n, py::ssize_t(3)});
-        auto p = u.unchecked<2>();
-        auto o = out.mutable_unchecked<2>();
-        for (py::ssize_t i = 0; i < n; ++i) {
-          const Eigen::Vector3d r = s.ray_point({p(i, 0), p(i, 1), p(i, 2)});
-          for (int k = 0; k < 3; ++k) o(i, k) = r[k];
-        }
-        return out;
-      }, py::arg("u"))
-      .def("mesh", [](const Superquadric& s, int resolution) {
-        TriangleMesh t = s.mesh(resolution);
-        return py::make_tuple(t.vertices, t.faces);
-      }, py::arg("resolution") = 25, "(vertices (V,3) float64, faces (F,3) int32) of the paper tessellation.");
+      .def(
+          "surface_points",
+          [](const Superquadric& s, const DoubleArray& eta, const DoubleArray& omega) {
+            return map_angles(eta, omega, [&](double a, double b) { return s.surface_point(a, b); });
+          },
+          py::arg("eta"), py::arg("omega"))
+      .def(
+          "normals",
+          [](const Superquadric& s, const DoubleArray& eta, const DoubleArray& omega) {
+            return map_angles(eta, omega, [&](double a, double b) { return s.normal(a, b); });
+          },
+          py::arg("eta"), py::arg("omega"))
+      .def(
+          "inside_outside",
+          [](const Superquadric& s, const DoubleArray& pts) {
+            require_shape(pts, "points", 3);
+            const py::ssize_t n = pts.shape(0);
+            DoubleArray out(n);
+            auto p = pts.unchecked<2>();
+            auto o = out.mutable_unchecked<1>();
+            for (py::ssize_t i = 0; i < n; ++i) o(i) = s.inside_outside({p(i, 0), p(i, 1), p(i, 2)});
+            return out;
+          },
+          py::arg("points"))
+      .def(
+          "ray_points",
+          [](const Superquadric& s, const DoubleArray& u) {
+            require_shape(u, "u", 3);
+            const py::ssize_t n = u.shape(0);
+            DoubleArray out({n, py::ssize_t(3)});
+            auto p = u.unchecked<2>();
+            auto o = out.mutable_unchecked<2>();
+            for (py::ssize_t i = 0; i < n; ++i) {
+              const Eigen::Vector3d r = s.ray_point({p(i, 0), p(i, 1), p(i, 2)});
+              for (int k = 0; k < 3; ++k) o(i, k) = r[k];
+            }
+            return out;
+          },
+          py::arg("u"))
+      .def(
+          "mesh",
+          [](const Superquadric& s, int resolution) {
+            TriangleMesh t = s.mesh(resolution);
+            return py::make_tuple(t.vertices, t.faces);
+          },
+          py::arg("resolution") = 25, "(vertices (V,3) float64, faces (F,3) int32) of the paper tessellation.");
 }

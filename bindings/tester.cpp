@@ -74,10 +74,11 @@ void expose_tester(py::module_& m) {
       .def_readonly("bodies_in_contact", &GraspResult::bodies_in_contact)
       .def_readonly("dofs", &GraspResult::dofs)
       .def_readonly("joints", &GraspResult::joints)
-      .def_property_readonly("breakaway", [](const GraspResult& r) {
-        std::vector<bool> b(r.breakaway.begin(), r.breakaway.end());
-        return b;
-      })
+      .def_property_readonly("breakaway",
+                             [](const GraspResult& r) {
+                               std::vector<bool> b(r.breakaway.begin(), r.breakaway.end());
+                               return b;
+                             })
       .def_property_readonly("palm_pose", [](const GraspResult& r) { return Eigen::Matrix4d(r.palm_pose.matrix()); })
       .def_readonly("approach_distance", &GraspResult::approach_distance)
       .def_readonly("backoff", &GraspResult::backoff)
@@ -94,14 +95,19 @@ void expose_tester(py::module_& m) {
         return d;
       });
 
-  m.def("palm_pose_on_surface", [](const Eigen::Vector3d& p, const Eigen::Vector3d& n, double roll, double standoff) {
-    return Eigen::Matrix4d(palm_pose_on_surface(p, n, roll, standoff).matrix());
-  }, py::arg("point"), py::arg("normal"), py::arg("roll"), py::arg("standoff") = 0.0,
-        "Palm pose (4x4) for a surface grasp: +z = -normal, roll about the approach, palm face at point + standoff * normal.");
+  m.def(
+      "palm_pose_on_surface",
+      [](const Eigen::Vector3d& p, const Eigen::Vector3d& n, double roll, double standoff) {
+        return Eigen::Matrix4d(palm_pose_on_surface(p, n, roll, standoff).matrix());
+      },
+      py::arg("point"), py::arg("normal"), py::arg("roll"), py::arg("standoff") = 0.0,
+      "Palm pose (4x4) for a surface grasp: +z = -normal, roll about the approach, palm face at point + standoff * "
+      "normal.");
 
   py::class_<GraspTester, std::shared_ptr<GraspTester>>(m, "GraspTester")
-      .def(py::init([](std::shared_ptr<const HandModel> hand, const Vertices& v, const Faces& f, const std::string& material,
-                       const TesterOptions& options, std::optional<Eigen::Vector3d> center, std::optional<double> torque_scale) {
+      .def(py::init([](std::shared_ptr<const HandModel> hand, const Vertices& v, const Faces& f,
+                       const std::string& material, const TesterOptions& options, std::optional<Eigen::Vector3d> center,
+                       std::optional<double> torque_scale) {
              const Material mat = material_from_name(material);
              std::shared_ptr<GraspObject> object;
              if (torque_scale && !center) throw py::value_error("torque_scale needs a center");
@@ -120,106 +126,117 @@ void expose_tester(py::module_& m) {
       .def_property_readonly("object_max_radius", [](const GraspTester& t) { return t.object().max_radius(); })
       .def_property_readonly("body_friction", &GraspTester::body_friction)
       .def_property_readonly(
-          "distance_backend", [](const GraspTester& t) { return std::string(distance_backend_name(t.distance_backend())); },
+          "distance_backend",
+          [](const GraspTester& t) { return std::string(distance_backend_name(t.distance_backend())); },
           "Where the gaps come from: 'exact_parts' (GJK on each convex part against the object's box tree) or "
           "'fcl_reference' (FCL's mesh distance: reference_distances, or a hand whose meshes are not their parts).")
-      .def("test", [](const GraspTester& t, const Eigen::Vector3d& p, const Eigen::Vector3d& n, double roll, double spread) {
-        py::gil_scoped_release release;
-        return t.test(GraspRequest{p, n, roll, spread});
-      }, py::arg("point"), py::arg("normal"), py::arg("roll"), py::arg("spread"))
-      .def("test_pose", [](const GraspTester& t, const Eigen::Matrix4d& pose, double spread) {
-        Eigen::Isometry3d iso;
-        iso.matrix() = pose;
-        if ((pose.row(3) - Eigen::RowVector4d(0, 0, 0, 1)).norm() > 1e-12)
-          throw std::invalid_argument("palm_pose must be a rigid 4x4 transform with last row (0, 0, 0, 1)");
-        py::gil_scoped_release release;
-        return t.test_pose(iso, spread);
-      }, py::arg("palm_pose"), py::arg("spread"))
-      .def("test_many", [](const GraspTester& t, const DoubleArray& points, const DoubleArray& normals,
-                           const DoubleArray& rolls, const DoubleArray& spreads, int threads, bool with_contacts) {
-        require_shape(points, "points", 3);
-        require_shape(normals, "normals", 3);
-        require_shape(rolls, "rolls", -1);
-        require_shape(spreads, "spreads", -1);
-        const py::ssize_t n = points.shape(0);
-        if (normals.shape(0) != n || rolls.shape(0) != n || spreads.shape(0) != n)
-          throw py::value_error("points, normals, rolls and spreads must have the same length");
-        std::vector<GraspRequest> req(n);
-        auto P = points.unchecked<2>();
-        auto N = normals.unchecked<2>();
-        auto R = rolls.unchecked<1>();
-        auto S = spreads.unchecked<1>();
-        for (py::ssize_t i = 0; i < n; ++i)
-          req[i] = GraspRequest{{P(i, 0), P(i, 1), P(i, 2)}, {N(i, 0), N(i, 1), N(i, 2)}, R(i), S(i)};
-        std::vector<GraspResult> res;
-        {
-          py::gil_scoped_release release;
-          res = t.test_many(req, threads);
-        }
-        const py::ssize_t nd = t.hand().num_dofs(), nj = t.hand().num_joints();
-        py::array_t<int> status(n), ncon(n), iters(n), queries(n);
-        py::array_t<double> quality(n), volume(n), approach(n), backoff(n), gap(n);
-        py::array_t<std::uint64_t> bodies(n);
-        DoubleArray dofs({n, nd}), joints({n, nj}), poses({n, py::ssize_t(4), py::ssize_t(4)}), times({n, py::ssize_t(5)});
-        py::array_t<bool> brk({n, nj});
-        auto D = dofs.mutable_unchecked<2>();
-        auto J = joints.mutable_unchecked<2>();
-        auto B = brk.mutable_unchecked<2>();
-        auto T = poses.mutable_unchecked<3>();
-        auto TM = times.mutable_unchecked<2>();
-        for (py::ssize_t i = 0; i < n; ++i) {
-          const GraspResult& r = res[i];
-          status.mutable_at(i) = static_cast<int>(r.status);
-          ncon.mutable_at(i) = static_cast<int>(r.contacts.size());
-          iters.mutable_at(i) = r.close_iterations;
-          queries.mutable_at(i) = r.distance_queries;
-          quality.mutable_at(i) = r.quality;
-          volume.mutable_at(i) = r.volume;
-          approach.mutable_at(i) = r.approach_distance;
-          backoff.mutable_at(i) = r.backoff;
-          gap.mutable_at(i) = r.min_gap;
-          bodies.mutable_at(i) = r.bodies_in_contact;
-          const bool valid = r.dofs.size() == nd;
-          for (py::ssize_t k = 0; k < nd; ++k) D(i, k) = valid ? r.dofs[k] : std::nan("");
-          for (py::ssize_t k = 0; k < nj; ++k) {
-            J(i, k) = valid ? r.joints[k] : std::nan("");
-            B(i, k) = valid && r.breakaway[k];
-          }
-          const Eigen::Matrix4d M = r.palm_pose.matrix();
-          for (int a = 0; a < 4; ++a)
-            for (int b = 0; b < 4; ++b) T(i, a, b) = M(a, b);
-          const double tt[5] = {r.times.place, r.times.approach, r.times.close, r.times.contacts, r.times.quality};
-          for (int k = 0; k < 5; ++k) TM(i, k) = tt[k];
-        }
-        py::dict out;
-        out["status"] = status;
-        out["quality"] = quality;
-        out["volume"] = volume;
-        out["num_contacts"] = ncon;
-        out["bodies_in_contact"] = bodies;
-        out["dofs"] = dofs;
-        out["joints"] = joints;
-        out["breakaway"] = brk;
-        out["palm_pose"] = poses;
-        out["approach_distance"] = approach;
-        out["backoff"] = backoff;
-        out["min_gap"] = gap;
-        out["close_iterations"] = iters;
-        out["distance_queries"] = queries;
-        out["times"] = times;
-        if (with_contacts) {
-          Contacts all;
-          std::vector<int> owner;
-          for (py::ssize_t i = 0; i < n; ++i)
-            for (const Contact& c : res[i].contacts) {
-              all.push_back(c);
-              owner.push_back(static_cast<int>(i));
+      .def(
+          "test",
+          [](const GraspTester& t, const Eigen::Vector3d& p, const Eigen::Vector3d& n, double roll, double spread) {
+            py::gil_scoped_release release;
+            return t.test(GraspRequest{p, n, roll, spread});
+          },
+          py::arg("point"), py::arg("normal"), py::arg("roll"), py::arg("spread"))
+      .def(
+          "test_pose",
+          [](const GraspTester& t, const Eigen::Matrix4d& pose, double spread) {
+            Eigen::Isometry3d iso;
+            iso.matrix() = pose;
+            if ((pose.row(3) - Eigen::RowVector4d(0, 0, 0, 1)).norm() > 1e-12)
+              throw std::invalid_argument("palm_pose must be a rigid 4x4 transform with last row (0, 0, 0, 1)");
+            py::gil_scoped_release release;
+            return t.test_pose(iso, spread);
+          },
+          py::arg("palm_pose"), py::arg("spread"))
+      .def(
+          "test_many",
+          [](const GraspTester& t, const DoubleArray& points, const DoubleArray& normals, const DoubleArray& rolls,
+             const DoubleArray& spreads, int threads, bool with_contacts) {
+            require_shape(points, "points", 3);
+            require_shape(normals, "normals", 3);
+            require_shape(rolls, "rolls", -1);
+            require_shape(spreads, "spreads", -1);
+            const py::ssize_t n = points.shape(0);
+            if (normals.shape(0) != n || rolls.shape(0) != n || spreads.shape(0) != n)
+              throw py::value_error("points, normals, rolls and spreads must have the same length");
+            std::vector<GraspRequest> req(n);
+            auto P = points.unchecked<2>();
+            auto N = normals.unchecked<2>();
+            auto R = rolls.unchecked<1>();
+            auto S = spreads.unchecked<1>();
+            for (py::ssize_t i = 0; i < n; ++i)
+              req[i] = GraspRequest{{P(i, 0), P(i, 1), P(i, 2)}, {N(i, 0), N(i, 1), N(i, 2)}, R(i), S(i)};
+            std::vector<GraspResult> res;
+            {
+              py::gil_scoped_release release;
+              res = t.test_many(req, threads);
             }
-          py::dict c = contacts_dict(all);
-          c["grasp"] = py::array_t<int>(static_cast<py::ssize_t>(owner.size()), owner.data());
-          out["contacts"] = c;
-        }
-        return out;
-      }, py::arg("points"), py::arg("normals"), py::arg("rolls"), py::arg("spreads"), py::arg("threads") = 0,
-         py::arg("contacts") = false);
+            const py::ssize_t nd = t.hand().num_dofs(), nj = t.hand().num_joints();
+            py::array_t<int> status(n), ncon(n), iters(n), queries(n);
+            py::array_t<double> quality(n), volume(n), approach(n), backoff(n), gap(n);
+            py::array_t<std::uint64_t> bodies(n);
+            DoubleArray dofs({n, nd}), joints({n, nj}), poses({n, py::ssize_t(4), py::ssize_t(4)}),
+                times({n, py::ssize_t(5)});
+            py::array_t<bool> brk({n, nj});
+            auto D = dofs.mutable_unchecked<2>();
+            auto J = joints.mutable_unchecked<2>();
+            auto B = brk.mutable_unchecked<2>();
+            auto T = poses.mutable_unchecked<3>();
+            auto TM = times.mutable_unchecked<2>();
+            for (py::ssize_t i = 0; i < n; ++i) {
+              const GraspResult& r = res[i];
+              status.mutable_at(i) = static_cast<int>(r.status);
+              ncon.mutable_at(i) = static_cast<int>(r.contacts.size());
+              iters.mutable_at(i) = r.close_iterations;
+              queries.mutable_at(i) = r.distance_queries;
+              quality.mutable_at(i) = r.quality;
+              volume.mutable_at(i) = r.volume;
+              approach.mutable_at(i) = r.approach_distance;
+              backoff.mutable_at(i) = r.backoff;
+              gap.mutable_at(i) = r.min_gap;
+              bodies.mutable_at(i) = r.bodies_in_contact;
+              const bool valid = r.dofs.size() == nd;
+              for (py::ssize_t k = 0; k < nd; ++k) D(i, k) = valid ? r.dofs[k] : std::nan("");
+              for (py::ssize_t k = 0; k < nj; ++k) {
+                J(i, k) = valid ? r.joints[k] : std::nan("");
+                B(i, k) = valid && r.breakaway[k];
+              }
+              const Eigen::Matrix4d M = r.palm_pose.matrix();
+              for (int a = 0; a < 4; ++a)
+                for (int b = 0; b < 4; ++b) T(i, a, b) = M(a, b);
+              const double tt[5] = {r.times.place, r.times.approach, r.times.close, r.times.contacts, r.times.quality};
+              for (int k = 0; k < 5; ++k) TM(i, k) = tt[k];
+            }
+            py::dict out;
+            out["status"] = status;
+            out["quality"] = quality;
+            out["volume"] = volume;
+            out["num_contacts"] = ncon;
+            out["bodies_in_contact"] = bodies;
+            out["dofs"] = dofs;
+            out["joints"] = joints;
+            out["breakaway"] = brk;
+            out["palm_pose"] = poses;
+            out["approach_distance"] = approach;
+            out["backoff"] = backoff;
+            out["min_gap"] = gap;
+            out["close_iterations"] = iters;
+            out["distance_queries"] = queries;
+            out["times"] = times;
+            if (with_contacts) {
+              Contacts all;
+              std::vector<int> owner;
+              for (py::ssize_t i = 0; i < n; ++i)
+                for (const Contact& c : res[i].contacts) {
+                  all.push_back(c);
+                  owner.push_back(static_cast<int>(i));
+                }
+              py::dict c = contacts_dict(all);
+              c["grasp"] = py::array_t<int>(static_cast<py::ssize_t>(owner.size()), owner.data());
+              out["contacts"] = c;
+            }
+            return out;
+          },
+          py::arg("points"), py::arg("normals"), py::arg("rolls"), py::arg("spreads"), py::arg("threads") = 0,
+          py::arg("contacts") = false);
 }

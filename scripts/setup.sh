@@ -6,7 +6,7 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 
 DEBS=(build-essential cmake pkg-config libfcl-dev libccd-dev libeigen3-dev libcgal-dev libgmp-dev libmpfr-dev
-      libbullet-dev libgtest-dev nlohmann-json3-dev)
+      libbullet-dev libgtest-dev nlohmann-json3-dev clang-format)
 missing=()
 for p in "${DEBS[@]}"; do
   dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")

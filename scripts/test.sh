@@ -1,9 +1,11 @@
 #!/usr/bin/env bash
-# All tests: set-up, then the C++ units (ctest), the installed C++ package (scripts/install_check.sh)
-# and the Python tests (pytest).
+# All tests: set-up, then the style checks (scripts/lint.sh), the C++ units (ctest), the installed C++
+# package (scripts/install_check.sh) and the Python tests (pytest).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 bash scripts/setup.sh
+echo "== lint (clang-format, ruff) =="
+bash scripts/lint.sh
 echo "== ctest =="
 ctest --test-dir build/python --output-on-failure -j2
 echo "== install check (C++ package: installed, moved, used from a separate project) =="

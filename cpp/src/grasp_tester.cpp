@@ -15,20 +15,28 @@ namespace sqgrasp {
 
 const char* status_name(GraspStatus s) {
   switch (s) {
-    case GraspStatus::Ok: return "ok";
-    case GraspStatus::NoContact: return "no_contact";
-    case GraspStatus::StartInCollision: return "start_in_collision";
-    case GraspStatus::InvalidInput: return "invalid_input";
-    case GraspStatus::StepLimit: return "step_limit";
-    case GraspStatus::NoFingerContact: return "no_finger_contact";
+    case GraspStatus::Ok:
+      return "ok";
+    case GraspStatus::NoContact:
+      return "no_contact";
+    case GraspStatus::StartInCollision:
+      return "start_in_collision";
+    case GraspStatus::InvalidInput:
+      return "invalid_input";
+    case GraspStatus::StepLimit:
+      return "step_limit";
+    case GraspStatus::NoFingerContact:
+      return "no_finger_contact";
   }
   return "unknown";
 }
 
 const char* distance_backend_name(DistanceBackendKind k) {
   switch (k) {
-    case DistanceBackendKind::ExactParts: return "exact_parts";
-    case DistanceBackendKind::FclReference: return "fcl_reference";
+    case DistanceBackendKind::ExactParts:
+      return "exact_parts";
+    case DistanceBackendKind::FclReference:
+      return "fcl_reference";
   }
   return "unknown";
 }
@@ -105,8 +113,10 @@ GraspResult GraspTester::run(const Eigen::Isometry3d& start, double spread) cons
 
 GraspResult GraspTester::test(const GraspRequest& r) const {
   if (!r.point.allFinite()) throw std::invalid_argument("point must be finite");
-  if (!r.normal.allFinite() || r.normal.norm() < 1e-9) throw std::invalid_argument("normal must be finite and non-zero");
-  if (std::abs(r.normal.norm() - 1.0) > 1e-6) throw std::invalid_argument("normal must be a unit vector (|n| within 1e-6 of 1)");
+  if (!r.normal.allFinite() || r.normal.norm() < 1e-9)
+    throw std::invalid_argument("normal must be finite and non-zero");
+  if (std::abs(r.normal.norm() - 1.0) > 1e-6)
+    throw std::invalid_argument("normal must be a unit vector (|n| within 1e-6 of 1)");
   if (!std::isfinite(r.roll)) throw std::invalid_argument("roll must be finite");
   if (!std::isfinite(r.spread)) throw std::invalid_argument("spread must be finite");
   return run(palm_pose_on_surface(r.point, r.normal, r.roll, options_.start_distance), r.spread);

@@ -131,8 +131,7 @@ void HandModel::advance(HandState& state, const Eigen::VectorXd& dof_values) con
     bool moved = false;
     for (int j : dof_joints_[d]) moved = moved || next[j] != state.joints[j];
     if (moved || target[d] == state.dofs[d]) state.dofs[d] = target[d];
-    for (int j : dof_joints_[d])
-      state.breakaway[j] = next[j] / joints_[j].ratio < state.dofs[d] - kDofEps ? 1 : 0;
+    for (int j : dof_joints_[d]) state.breakaway[j] = next[j] / joints_[j].ratio < state.dofs[d] - kDofEps ? 1 : 0;
   }
   state.joints = next;
 }

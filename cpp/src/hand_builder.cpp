@@ -67,8 +67,8 @@ void check_convex_part(const TriangleMesh& part, const std::string& what) {
       }
     }
     if (worst >= 0)
-      fail(what, "not convex: vertex " + std::to_string(worst) + " lies " + num(out) + " mm outside the plane of face " +
-                     std::to_string(f) + " (allowed " + num(tol) +
+      fail(what, "not convex: vertex " + std::to_string(worst) + " lies " + num(out) +
+                     " mm outside the plane of face " + std::to_string(f) + " (allowed " + num(tol) +
                      " mm); the exact distance queries would measure the hull of its vertices instead (split it "
                      "into convex parts)");
   }
@@ -108,8 +108,8 @@ class HandBuilder {
     }
     const Eigen::Vector3d& dir = d.approach_direction;
     if (!(dir.norm() > 1e-12))
-      fail("approach.direction", "expected a non-zero direction, got [" + num(dir.x()) + ", " + num(dir.y()) + ", " +
-                                     num(dir.z()) + "]");
+      fail("approach.direction",
+           "expected a non-zero direction, got [" + num(dir.x()) + ", " + num(dir.y()) + ", " + num(dir.z()) + "]");
     h.approach_point_ = d.approach_point;
     h.approach_ = dir.normalized();
   }
@@ -265,7 +265,8 @@ class HandBuilder {
   // Self-collision: the rule for every pair, then the listed exceptions (disable first, then enable).
   static void add_self_collision(HandModel& h, const HandDescription& d) {
     const SelfCollisionDescription& sc = d.self_collision;
-    if (sc.rule != SelfCollisionRule::GraspIt && sc.rule != SelfCollisionRule::All && sc.rule != SelfCollisionRule::None)
+    if (sc.rule != SelfCollisionRule::GraspIt && sc.rule != SelfCollisionRule::All &&
+        sc.rule != SelfCollisionRule::None)
       fail("self_collision.rule", "unknown rule");
     const int nb = h.num_bodies();
     h.collide_matrix_.assign(static_cast<size_t>(nb) * nb, 0);

@@ -49,7 +49,9 @@ std::string shown(const json& j) {
 
 // Keys every object may carry for people (ignored); everything else must be known, so that a typo
 // ("theta_ofset_deg") is an error instead of a silently missing value.
-bool is_note(const std::string& key) { return key == "comment" || key == "description" || (!key.empty() && key[0] == '_'); }
+bool is_note(const std::string& key) {
+  return key == "comment" || key == "description" || (!key.empty() && key[0] == '_');
+}
 
 void only_keys(const json& obj, const std::string& path, std::initializer_list<const char*> allowed) {
   for (auto it = obj.begin(); it != obj.end(); ++it) {
@@ -102,7 +104,8 @@ std::string string(const json& j, const std::string& path) {
 
 template <int N>
 Eigen::Matrix<double, N, 1> vec(const json& j, const std::string& path) {
-  if (!j.is_array() || j.size() != N) fail(path, "expected an array of " + std::to_string(N) + " numbers, got " + shown(j));
+  if (!j.is_array() || j.size() != N)
+    fail(path, "expected an array of " + std::to_string(N) + " numbers, got " + shown(j));
   Eigen::Matrix<double, N, 1> v;
   for (int i = 0; i < N; ++i) v[i] = number(j[static_cast<size_t>(i)], at(path, static_cast<size_t>(i)));
   return v;
@@ -190,8 +193,8 @@ TriangleMesh parse_part(const json& j, const std::string& path) {
     r.second = std::min(r.second, box[axis][1]);
     const int iu = (axis + 1) % 3, iv = (axis + 2) % 3;
     return built(path, [&] {
-      const Polygon2 p = clip_polygon(regular_polygon(center, radius, segments), box[iu][0], box[iu][1], box[iv][0],
-                                      box[iv][1]);
+      const Polygon2 p =
+          clip_polygon(regular_polygon(center, radius, segments), box[iu][0], box[iu][1], box[iv][0], box[iv][1]);
       if (p.size() < 3) throw std::invalid_argument("clip leaves nothing of the cylinder");
       return prism_mesh(axis, p, r.first, r.second);
     });
@@ -229,7 +232,8 @@ BodyDescription parse_body(const json& j, const std::string& path, const Shapes&
     if (it == shapes.end()) {
       std::string list;
       for (const auto& kv : shapes) list += std::string(list.empty() ? "" : ", ") + "\"" + kv.first + "\"";
-      fail(join(path, "shape"), "shape \"" + name + "\" is not defined in shapes: allowed " + (list.empty() ? "(none)" : list));
+      fail(join(path, "shape"),
+           "shape \"" + name + "\" is not defined in shapes: allowed " + (list.empty() ? "(none)" : list));
     }
     b.parts = it->second;
   } else {
@@ -263,8 +267,10 @@ Eigen::Isometry3d parse_base(const json& j, const std::string& path) {
       }
       t.rotate(Eigen::AngleAxisd(angle, axis));
     } else {
-      fail(spath, "expected {\"translate\": [x, y, z]} or {\"rotate_deg\": angle, \"axis\": \"x\"|\"y\"|\"z\"|[x, y, z]}, got " +
-                      shown(s));
+      fail(spath,
+           "expected {\"translate\": [x, y, z]} or {\"rotate_deg\": angle, \"axis\": \"x\"|\"y\"|\"z\"|[x, y, z]}, "
+           "got " +
+               shown(s));
     }
   }
   return t;
@@ -280,12 +286,11 @@ std::pair<double, double> limits_deg(const json& obj, const std::string& path) {
   return {lo * kDeg, hi * kDeg};
 }
 
-
 // The file's header: format, version, units, name, approach.
 void read_header(const json& root, HandDescription& d) {
   object(root, "(file)");
-  only_keys(root, "", {"format", "version", "name", "units", "approach", "dofs", "shapes", "palm", "chains",
-                       "self_collision"});
+  only_keys(root, "",
+            {"format", "version", "name", "units", "approach", "dofs", "shapes", "palm", "chains", "self_collision"});
   if (root.contains("format") && string(root["format"], "format") != "sqgrasp-hand")
     fail("format", "expected \"sqgrasp-hand\", got " + shown(root["format"]));
   if (root.contains("version") && integer(root["version"], "version") != 1)
@@ -475,8 +480,9 @@ std::string hands_dir_from_env() {
 std::string hands_dir_beside_binary() {
   Dl_info info{};
   link_map* map = nullptr;
-  if (::dladdr1(reinterpret_cast<void*>(&hands_dir_from_env), &info, reinterpret_cast<void**>(&map),
-                RTLD_DL_LINKMAP) == 0 || map == nullptr)
+  if (::dladdr1(reinterpret_cast<void*>(&hands_dir_from_env), &info, reinterpret_cast<void**>(&map), RTLD_DL_LINKMAP) ==
+          0 ||
+      map == nullptr)
     return {};
   // The main program has an empty name in its link map (dladdr would give argv[0], perhaps relative
   // to a directory the program has left); /proc has its real path.
@@ -497,8 +503,8 @@ std::string HandModel::default_hands_dir() {
   if (!shipped.empty() && dir_exists(shipped)) return shipped;
   throw std::runtime_error(std::string("no hand files found: ") + HandModel::kHandsDirEnv + " = " +
                            (env.empty() ? "(unset)" : "\"" + env + "\" (not a folder)") + ", and the shipped folder " +
-                           (shipped.empty() ? "(binary not found)" : "\"" + shipped + "\"") +
-                           " does not exist; set " + HandModel::kHandsDirEnv + " to a folder of hand files");
+                           (shipped.empty() ? "(binary not found)" : "\"" + shipped + "\"") + " does not exist; set " +
+                           HandModel::kHandsDirEnv + " to a folder of hand files");
 }
 
 HandModel HandModel::barrett() {

@@ -23,8 +23,7 @@ constexpr double kStatic[kNumMaterials][kNumMaterials] = {
 int index_of(Material m, const char* what) {
   const int i = static_cast<int>(m);
   if (i < 0 || i >= kNumMaterials)
-    throw std::invalid_argument(std::string(what) + " = " + std::to_string(i) +
-                                " is not a material: allowed 0..6");
+    throw std::invalid_argument(std::string(what) + " = " + std::to_string(i) + " is not a material: allowed 0..6");
   return i;
 }
 }  // namespace

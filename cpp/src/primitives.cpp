@@ -64,7 +64,8 @@ Polygon2 convex_ccw(const Polygon2& polygon) {
 }
 
 TriangleMesh prism_mesh(int axis, const Polygon2& polygon, double lo, double hi) {
-  if (axis < 0 || axis > 2) throw std::invalid_argument("axis = " + std::to_string(axis) + " is out of range: allowed 0 (x), 1 (y), 2 (z)");
+  if (axis < 0 || axis > 2)
+    throw std::invalid_argument("axis = " + std::to_string(axis) + " is out of range: allowed 0 (x), 1 (y), 2 (z)");
   if (!(std::isfinite(lo) && std::isfinite(hi) && lo < hi))
     throw std::invalid_argument("range = [" + num(lo) + ", " + num(hi) + "] is empty: allowed lo < hi, both finite");
   const Polygon2 p = convex_ccw(polygon);
@@ -116,7 +117,8 @@ Polygon2 regular_polygon(const Eigen::Vector2d& center, double radius, int segme
   if (!(radius > 0.0 && std::isfinite(radius)))
     throw std::invalid_argument("radius = " + num(radius) + " is out of range: allowed 0 < radius < inf (mm)");
   if (segments < 3 || segments > 1024)
-    throw std::invalid_argument("segments = " + std::to_string(segments) + " is out of range: allowed 3 <= segments <= 1024");
+    throw std::invalid_argument("segments = " + std::to_string(segments) +
+                                " is out of range: allowed 3 <= segments <= 1024");
   if (!center.allFinite()) throw std::invalid_argument("center must be finite");
   Polygon2 p(static_cast<size_t>(segments));
   for (int i = 0; i < segments; ++i) {

@@ -16,9 +16,7 @@ namespace sqgrasp::detail {
 using Vec6 = Eigen::Matrix<double, 6, 1>;
 
 /// Largest wrench norm: every tolerance is relative to it, so the methods do not care about units.
-inline double wrench_scale(const Wrenches& w) {
-  return w.rows() == 0 ? 0.0 : w.rowwise().norm().maxCoeff();
-}
+inline double wrench_scale(const Wrenches& w) { return w.rows() == 0 ? 0.0 : w.rowwise().norm().maxCoeff(); }
 
 inline void require_finite(const Wrenches& w) {
   for (Eigen::Index i = 0; i < w.rows(); ++i) {

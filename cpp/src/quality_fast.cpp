@@ -45,14 +45,14 @@ struct FastQualityWorkspace::Impl {
   std::vector<std::pair<double, int>> heap;
   std::vector<int> visible;
   struct Ridge {
-    int slot;     // the slot of the outer facet that points at the visible facet
-    int apex;     // the new point's slot in the new facet (its neighbour there is the outer facet)
-    int facet;    // the new facet over this ridge (built in place at the end of the facet list)
+    int slot;   // the slot of the outer facet that points at the visible facet
+    int apex;   // the new point's slot in the new facet (its neighbour there is the outer facet)
+    int facet;  // the new facet over this ridge (built in place at the end of the facet list)
   };
   std::vector<Ridge> horizon;
   std::vector<char> in_polytope;
-  std::vector<int> next_outside;  // per wrench: the next wrench in its facet's outside set
-  std::vector<int> candidates;    // the live facets a whole-hull run starts from
+  std::vector<int> next_outside;                      // per wrench: the next wrench in its facet's outside set
+  std::vector<int> candidates;                        // the live facets a whole-hull run starts from
   Eigen::Matrix<double, Eigen::Dynamic, 6> wc;        // column-major copy: support queries are one GEMV
   Eigen::Matrix<double, Eigen::Dynamic, 6> residual;  // Gram-Schmidt scratch
   Eigen::VectorXd heights;
@@ -131,7 +131,11 @@ struct Run {
 class Polytope {
  public:
   Polytope(Impl& ws, const Wrenches& w, double scale, double tol)
-      : ws_(ws), w_(w), n_(static_cast<int>(w.rows())), tol_(tol), rank_tol_(1e-10 * scale),
+      : ws_(ws),
+        w_(w),
+        n_(static_cast<int>(w.rows())),
+        tol_(tol),
+        rank_tol_(1e-10 * scale),
         // Areas are carried from facet to facet by a ratio of two heights when both are at least this
         // (measured: volumes within 2e-14 of the vertex-computed ones on the paper's grasps), else
         // computed from the vertices.
@@ -460,8 +464,8 @@ class Polytope {
         // the sine of the angle between the two normals. So the ratio of the depths carries g's area
         // over, where both are well above rounding.
         if (full) {
-          nf.area = p_depth >= carry_height_ && q_depth >= carry_height_ ? F[g].area * (p_depth / q_depth)
-                                                                          : facet_area(nf);
+          nf.area =
+              p_depth >= carry_height_ && q_depth >= carry_height_ ? F[g].area * (p_depth / q_depth) : facet_area(nf);
         }
         ws_.horizon.push_back({t, apex, static_cast<int>(F.size()) - 1});
       }

@@ -40,7 +40,7 @@ QualityResult hull_quality(const Wrenches& w) {
   // coplanar wrenches span 6-D exactly, which says nothing about the grasp.
   out.rank = detail::numerical_rank(w, 1e-10 * scale);
   Triangulation t(6);
-  t.insert(points.begin(), points.end());  // spatially sorted insertion; exact predicates (Epick_d)
+  t.insert(points.begin(), points.end());     // spatially sorted insertion; exact predicates (Epick_d)
   if (t.current_dimension() < 6) return out;  // exactly lower-dimensional: no interior, epsilon and volume 0
 
   // A facet plane computed in double from a sliver simplex can be far off (condition ~1e16; a naive
@@ -84,7 +84,7 @@ QualityResult hull_quality(const Wrenches& w) {
     heights.array() -= offset;
     if (heights.maxCoeff() > support_tol) {
       if (heights.minCoeff() < -support_tol) continue;  // not a supporting plane: a garbage sliver plane
-      normal = -normal;  // every wrench on the other side: the normal pointed inward
+      normal = -normal;                                 // every wrench on the other side: the normal pointed inward
       offset = -offset;
     }
     ++kept;

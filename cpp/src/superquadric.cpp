@@ -123,10 +123,11 @@ Eigen::Vector3d Superquadric::ray_point(const Eigen::Vector3d& u) const {
 
 TriangleMesh Superquadric::mesh(int resolution) const {
   if (resolution < 4) {
-    throw std::invalid_argument("resolution = " + std::to_string(resolution) + " is out of range: allowed resolution >= 4 (3 gives a flat, zero-volume mesh)");
+    throw std::invalid_argument("resolution = " + std::to_string(resolution) +
+                                " is out of range: allowed resolution >= 4 (3 gives a flat, zero-volume mesh)");
   }
   const int n = resolution;
-  const int cols = n - 1;  // omega = pi merges into omega = -pi
+  const int cols = n - 1;   // omega = pi merges into omega = -pi
   const int rings = n - 2;  // the two pole rows become one vertex each
   TriangleMesh m;
   m.vertices.resize(2 + rings * cols, 3);

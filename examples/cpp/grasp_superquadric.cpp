@@ -52,8 +52,8 @@ int main() {
                   hand->bodies()[static_cast<size_t>(c.body)].name.c_str(), c.position.x(), c.position.y(),
                   c.position.z(), c.normal.x(), c.normal.y(), c.normal.z(), c.mu);
     std::printf("dofs (deg):");
-    for (int i = 0; i < r.dofs.size(); ++i) std::printf(" %s %.6f", hand->dofs()[static_cast<size_t>(i)].name.c_str(),
-                                                      r.dofs[i] * 180.0 / kPi);
+    for (int i = 0; i < r.dofs.size(); ++i)
+      std::printf(" %s %.6f", hand->dofs()[static_cast<size_t>(i)].name.c_str(), r.dofs[i] * 180.0 / kPi);
     std::printf("\n");
     std::printf("quality (L1 epsilon): %.17g\n", r.quality);
     std::printf("volume: %.17g\n", r.volume);

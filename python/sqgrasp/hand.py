@@ -183,7 +183,7 @@ def load_hand(path: str | os.PathLike[str]) -> Hand:
     return Hand(_core.HandModel.load(os.fspath(path)))
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def barrett_hand() -> Hand:
     """The Barrett hand (GraspIt!'s kinematics, our own geometry) from the shipped barrett.json."""
     return load_hand(hands_dir() / "barrett.json")

@@ -22,7 +22,9 @@ constexpr double kPi = 3.14159265358979323846;
 std::vector<RawContact> resting_on_polygon(int k, double r, double gap, bool one_face = false) {
   std::vector<RawContact> raw;
   const Eigen::Vector3d up(0, 0, 1);
-  auto add = [&](const Eigen::Vector3d& p, int face) { raw.push_back({p, p + gap * up, gap, up, one_face ? 0 : face}); };
+  auto add = [&](const Eigen::Vector3d& p, int face) {
+    raw.push_back({p, p + gap * up, gap, up, one_face ? 0 : face});
+  };
   for (int i = 0; i < k; ++i) {
     const double a = 2 * kPi * i / k;
     const Eigen::Vector3d corner(r * std::cos(a), r * std::sin(a), 0.0);

@@ -117,7 +117,8 @@ double brute_triangle_triangle(const Eigen::Vector3d* P, const Eigen::Vector3d* 
   for (int i = 0; i < 3; ++i)
     for (int k = 0; k < 3; ++k) {
       Eigen::Vector3d c1, c2;
-      best = std::min(best, std::sqrt(detail::closest_points_segments(P[i], P[(i + 1) % 3], Q[k], Q[(k + 1) % 3], c1, c2)));
+      best = std::min(best,
+                      std::sqrt(detail::closest_points_segments(P[i], P[(i + 1) % 3], Q[k], Q[(k + 1) % 3], c1, c2)));
     }
   return best;
 }
@@ -153,15 +154,16 @@ bool inside_convex(const TriangleMesh& part, const Eigen::Isometry3d& pose, cons
 }
 
 double point_triangle(const TriangleMesh& m, int f, const Eigen::Vector3d& p) {
-  const Eigen::Vector3d a = m.vertices.row(m.faces(f, 0)), b = m.vertices.row(m.faces(f, 1)), c = m.vertices.row(m.faces(f, 2));
+  const Eigen::Vector3d a = m.vertices.row(m.faces(f, 0)), b = m.vertices.row(m.faces(f, 1)),
+                        c = m.vertices.row(m.faces(f, 2));
   return (detail::closest_point_on_triangle(p, a, b, c) - p).norm();
 }
 
 // A pose of `mesh` (in its frame) near the object: random orientation, placed along a random
 // direction, then slid along the measured separating direction to a target gap (the real gap then
 // is near it; FCL's value is what is compared). kind 0: near-touching, 1: overlapping, 2: far.
-Eigen::Isometry3d sample_pose(std::mt19937_64& rng, const ConvexPart& shape_sphere, const std::vector<ConvexPart>& parts,
-                              const Object& obj, int kind) {
+Eigen::Isometry3d sample_pose(std::mt19937_64& rng, const ConvexPart& shape_sphere,
+                              const std::vector<ConvexPart>& parts, const Object& obj, int kind) {
   std::uniform_real_distribution<double> U(0.0, 1.0);
   std::normal_distribution<double> N(0.0, 1.0);
   Eigen::Isometry3d T = random_rotation(rng);
@@ -172,9 +174,12 @@ Eigen::Isometry3d sample_pose(std::mt19937_64& rng, const ConvexPart& shape_sphe
   if (!(h.distance > 0.0) || h.overlap) return T;
   const Eigen::Vector3d u = (h.on_mesh - h.on_part) / h.distance;
   double target;
-  if (kind == 0) target = std::pow(10.0, -4.0 + 4.0 * U(rng));  // 1e-4 .. 1 mm
-  else if (kind == 1) target = -std::pow(10.0, -3.0 + 4.0 * U(rng));  // 1e-3 .. 10 mm deep
-  else target = 5.0 + 100.0 * U(rng);
+  if (kind == 0)
+    target = std::pow(10.0, -4.0 + 4.0 * U(rng));  // 1e-4 .. 1 mm
+  else if (kind == 1)
+    target = -std::pow(10.0, -3.0 + 4.0 * U(rng));  // 1e-3 .. 10 mm deep
+  else
+    target = 5.0 + 100.0 * U(rng);
   T.translation() += (h.distance - target) * u;
   return T;
 }
@@ -217,8 +222,8 @@ Stats check_against_fcl(const TriangleMesh& mesh, const std::vector<ConvexPart>&
     (ref < 1.0 ? st.near : st.far)++;
     const double err = std::abs(mine.distance - ref);
     st.max_err = std::max(st.max_err, err / std::max(1.0, ref));
-    EXPECT_TRUE(close_enough(mine.distance, ref))
-        << what << " vs " << obj.name << " pose " << i << ": " << mine.distance << " vs FCL " << ref << " (diff " << err << ")";
+    EXPECT_TRUE(close_enough(mine.distance, ref)) << what << " vs " << obj.name << " pose " << i << ": "
+                                                  << mine.distance << " vs FCL " << ref << " (diff " << err << ")";
     // Witness points: as far apart as the distance, on the object face named, inside a part.
     EXPECT_NEAR((mine.on_part - mine.on_mesh).norm(), mine.distance, 1e-9 * std::max(1.0, ref));
     EXPECT_LT(point_triangle(obj.mesh, mine.face, mine.on_mesh), 1e-9 * std::max(1.0, ref));
@@ -233,7 +238,8 @@ std::vector<std::pair<std::string, int>> distinct_bodies() {
   // palm, one knuckle, one proximal, one distal (the other fingers are copies)
   const HandModel& h = barrett();
   std::vector<std::pair<std::string, int>> out;
-  for (const char* name : {"palm", "finger1_knuckle", "finger1_proximal", "finger1_distal"}) out.emplace_back(name, h.body_index(name));
+  for (const char* name : {"palm", "finger1_knuckle", "finger1_proximal", "finger1_distal"})
+    out.emplace_back(name, h.body_index(name));
   return out;
 }
 
@@ -259,8 +265,12 @@ TEST(Gjk, ParallelFacesAndEdgesExact) {
     for (int i = 0; i < 8; ++i) {
       const Eigen::Vector3d a = R * Eigen::Vector3d(x[i] * 10, y[i] * 10, z[i] * 10);
       const Eigen::Vector3d b = R * Eigen::Vector3d((x[i] + 1 + g / 10) * 10, (y[i] + oy) * 10, (z[i] + oz) * 10);
-      ax[i] = a.x(); ay[i] = a.y(); az[i] = a.z();
-      bx[i] = b.x(); by[i] = b.y(); bz[i] = b.z();
+      ax[i] = a.x();
+      ay[i] = a.y();
+      az[i] = a.z();
+      bx[i] = b.x();
+      by[i] = b.y();
+      bz[i] = b.z();
     }
     const detail::PointSet A{ax.data(), ay.data(), az.data(), 8}, B{bx.data(), by.data(), bz.data(), 8};
     const auto r = detail::gjk_distance(A, B);
@@ -345,7 +355,8 @@ TEST(Gjk, BarrettPartsAgainstFclAndBruteForce) {
     fcl::distance(bvhs[i].get(), Ta, bvhs[j].get(), Tb, dreq, dres);
     ++compared;
     max_err = std::max(max_err, std::abs(r.distance - dres.min_distance) / std::max(1.0, dres.min_distance));
-    EXPECT_TRUE(close_enough(r.distance, dres.min_distance)) << trial << ": " << r.distance << " vs " << dres.min_distance;
+    EXPECT_TRUE(close_enough(r.distance, dres.min_distance))
+        << trial << ": " << r.distance << " vs " << dres.min_distance;
     EXPECT_NEAR((r.pa - r.pb).norm(), r.distance, 1e-9);
     if (trial % 40 == 0) {
       ++brute;
@@ -400,7 +411,8 @@ TEST(Gjk, WarmSimplexStartGivesTheColdDistance) {
     M.rotate(Eigen::AngleAxisd(step * 0.05 * N(rng), Eigen::Vector3d(N(rng), N(rng), N(rng)).normalized()));
     M.translation() = step * Eigen::Vector3d(N(rng), N(rng), N(rng));
     A.set(cp, M * T);
-    const double cutoff = trial % 3 == 0 ? std::max(0.0, first.distance + (U(rng) - 0.5)) : std::numeric_limits<double>::infinity();
+    const double cutoff =
+        trial % 3 == 0 ? std::max(0.0, first.distance + (U(rng) - 0.5)) : std::numeric_limits<double>::infinity();
     const auto cold = detail::gjk_distance(A.points(), Bs, 0, 0, std::numeric_limits<double>::infinity());
     const auto warm = detail::gjk_distance(A.points(), Bs, first.simplex, first.ia, first.ib, cutoff);
     ++warm_starts;

@@ -167,7 +167,8 @@ TEST(GraspTester, ObjectFarSmallerThanTheHandIsNoFingerContact) {
   // A 0.18 mm superquadric (a 0.18 m object read as mm): the palm lands on it, the fingers close on
   // air. The status says so; a hand-sized copy of the same shape is grasped by its fingers.
   for (double extent : {0.18, 180.0}) {
-    auto object = std::make_shared<GraspObject>(Superquadric(1.0, 1.0, Eigen::Vector3d::Ones(), extent).mesh(25), Material::Metal);
+    auto object = std::make_shared<GraspObject>(Superquadric(1.0, 1.0, Eigen::Vector3d::Ones(), extent).mesh(25),
+                                                Material::Metal);
     GraspTester t(barrett(), object);
     const GraspResult r = t.test({Eigen::Vector3d(extent / 2, 0, 0), Eigen::Vector3d(1, 0, 0), 0.0, 60 * kDeg});
     if (extent < 1.0) {

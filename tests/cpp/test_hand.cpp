@@ -53,7 +53,8 @@ Eigen::Vector3d origin(const HandModel& h, const std::vector<Eigen::Isometry3d>&
   return p[b].translation();
 }
 
-#define EXPECT_VEC_NEAR(a, b, tol) EXPECT_LT(((a) - (b)).norm(), tol) << "got " << (a).transpose() << ", want " << (b).transpose()
+#define EXPECT_VEC_NEAR(a, b, tol) \
+  EXPECT_LT(((a) - (b)).norm(), tol) << "got " << (a).transpose() << ", want " << (b).transpose()
 
 std::string error_of(const std::string& text) {
   try {
@@ -83,8 +84,9 @@ TEST(Barrett, DofsJointsBodiesAndLimits) {
   ASSERT_EQ(h.num_dofs(), 4);
   ASSERT_EQ(h.num_joints(), 8);
   ASSERT_EQ(h.num_bodies(), 9);
-  const char* bodies[] = {"palm",           "finger1_knuckle",  "finger1_proximal", "finger1_distal", "finger2_knuckle",
-                          "finger2_proximal", "finger2_distal", "thumb_proximal",   "thumb_distal"};
+  const char* bodies[] = {"palm",           "finger1_knuckle", "finger1_proximal",
+                          "finger1_distal", "finger2_knuckle", "finger2_proximal",
+                          "finger2_distal", "thumb_proximal",  "thumb_distal"};
   for (int i = 0; i < 9; ++i) EXPECT_EQ(h.bodies()[i].name, bodies[i]);
   EXPECT_EQ(h.dofs()[0].type, DofType::Rigid);
   for (int d = 1; d < 4; ++d) EXPECT_EQ(h.dofs()[d].type, DofType::Breakaway);
@@ -186,10 +188,13 @@ TEST(Kinematics, DhTransformIsTheElementaryProduct) {
 TEST(Kinematics, ThumbMatchesFactsTable) {
   // graspit-facts.md §1.4: distal joint (= origin of the proximal link's frame) and the distal-link
   // frame origin, palm frame, for the thumb DOF f (any spread).
-  struct Row { double f; Eigen::Vector3d joint, tip; };
-  const Row rows[] = {{0, {0, -119.7, 5.1}, {0, -158.6, 44.0}},   {30, {0, -107.3, 39.2}, {0, -112.1, 93.9}},
-                      {60, {0, -79.6, 62.4}, {0, -48.0, 107.5}},  {90, {0, -43.9, 68.7}, {0, 9.2, 83.0}},
-                      {120, {0, -9.8, 56.3}, {0, 40.0, 33.1}},    {144, {0, 10.0, 35.1}, {0, 40.0, -11.1}}};
+  struct Row {
+    double f;
+    Eigen::Vector3d joint, tip;
+  };
+  const Row rows[] = {{0, {0, -119.7, 5.1}, {0, -158.6, 44.0}},  {30, {0, -107.3, 39.2}, {0, -112.1, 93.9}},
+                      {60, {0, -79.6, 62.4}, {0, -48.0, 107.5}}, {90, {0, -43.9, 68.7}, {0, 9.2, 83.0}},
+                      {120, {0, -9.8, 56.3}, {0, 40.0, 33.1}},   {144, {0, 10.0, 35.1}, {0, 40.0, -11.1}}};
   const HandModel& h = barrett();
   for (const Row& r : rows) {
     for (double spread : {0.0, 75.0}) {
@@ -212,10 +217,12 @@ TEST(Kinematics, SpreadMovesTheProximalJointsMirrorWise) {
   // Derived by hand from §1.3: the proximal joint (= knuckle frame origin) circles the spread axis
   // at (+-25, 0) with radius 50, finger 1 toward +x, finger 2 toward -x.
   const double s3 = 50 * std::sqrt(3.0) / 2;  // 50 sin 60
-  struct Row { double s; Eigen::Vector3d f1, f2; };
-  const Row rows[] = {{0, {25, 50, -1}, {-25, 50, -1}},
-                      {60, {25 + s3, 25, -1}, {-25 - s3, 25, -1}},
-                      {90, {75, 0, -1}, {-75, 0, -1}}};
+  struct Row {
+    double s;
+    Eigen::Vector3d f1, f2;
+  };
+  const Row rows[] = {
+      {0, {25, 50, -1}, {-25, 50, -1}}, {60, {25 + s3, 25, -1}, {-25 - s3, 25, -1}}, {90, {75, 0, -1}, {-75, 0, -1}}};
   for (const Row& r : rows) {
     const auto p = poses_for(h, deg(r.s, 0, 0, 0));
     EXPECT_VEC_NEAR(origin(h, p, "finger1_knuckle"), r.f1, 0.1) << "s = " << r.s;
@@ -395,7 +402,8 @@ TEST(Breakaway, LimitsAreNeverExceeded) {
         // A joint neither stopped nor left behind is rigidly coupled.
         if (!s.stopped[j] && !s.breakaway[j]) {
           const bool dof_blocked = [&] {
-            for (int k : h.dof_joints(jm.dof)) if (s.stopped[k]) return true;
+            for (int k : h.dof_joints(jm.dof))
+              if (s.stopped[k]) return true;
             return false;
           }();
           if (!dof_blocked) EXPECT_NEAR(s.joints[j], jm.ratio * s.dofs[jm.dof], 1e-12);
@@ -461,7 +469,10 @@ TEST(Geometry, PartsAreClosedOutwardConvexAndModest) {
 
 TEST(Geometry, BoundingBoxesMatchFacts) {
   // graspit-facts.md §1.7, each body in its own frame.
-  struct Box { const char* body; Eigen::Vector3d lo, hi; };
+  struct Box {
+    const char* body;
+    Eigen::Vector3d lo, hi;
+  };
   const Box boxes[] = {{"palm", {-44.5, -64.4, -82.9}, {44.5, 44.5, 12.8}},
                        {"finger1_knuckle", {-61.9, -33.5, -12.4}, {14.4, 13.8, 12.4}},
                        {"finger2_knuckle", {-61.9, -33.5, -12.4}, {14.4, 13.8, 12.4}},
@@ -638,7 +649,9 @@ TEST(HandFile, BadFilesNameTheField) {
   const std::string ok = read(std::string(SQGRASP_TEST_DATA_DIR) + "/two_finger.json");
   ASSERT_NO_THROW(HandModel::from_json_text(ok));
   const std::string barrett_text = read(std::string(SQGRASP_HANDS_DIR) + "/barrett.json");
-  struct Case { std::string text, expect; };
+  struct Case {
+    std::string text, expect;
+  };
   const Case cases[] = {
       {with(barrett_text, "\"a\": 50, \"alpha_deg\": 90", "\"a\": \"x\", \"alpha_deg\": 90"),
        "chains[1].joints[0].a: expected a number, got \"x\""},
@@ -649,8 +662,9 @@ TEST(HandFile, BadFilesNameTheField) {
        "chains[0].joints[0].d: missing required field"},
       {with(ok, "\"name\": \"tip\", \"type\": \"rigid\"", "\"name\": \"tip\", \"type\": \"soft\""),
        "dofs[1].type: DOF type \"soft\" is unknown"},
-      {with(ok, "{\"name\": \"tip\",", "{\"name\": \"unused\", \"type\": \"rigid\", \"min_deg\": 0, \"max_deg\": 1, "
-                                      "\"close_velocity\": 0},\n    {\"name\": \"tip\","),
+      {with(ok, "{\"name\": \"tip\",",
+            "{\"name\": \"unused\", \"type\": \"rigid\", \"min_deg\": 0, \"max_deg\": 1, "
+            "\"close_velocity\": 0},\n    {\"name\": \"tip\","),
        "dofs[1]: DOF \"unused\" is driven by no joint"},
       {with(ok, "\"min_deg\": 0, \"max_deg\": 45,", "\"min_deg\": 50, \"max_deg\": 45,"),
        "chains[1].joints[1]: min_deg = 50 > max_deg = 45"},
@@ -660,14 +674,18 @@ TEST(HandFile, BadFilesNameTheField) {
        "chains[1].joints[0].dof: DOF \"grap\" is not in dofs"},
       {with(ok, "\"dof\": \"grip\", \"ratio\": -1", "\"dof\": \"grip\", \"ratio\": 0"),
        "chains[0].joints[0].ratio: expected a non-zero coupling ratio"},
-      {with(ok, "\"dof\": \"grip\", \"ratio\": -1, \"theta_offset_deg\"", "\"dof\": \"grip\", \"ratio\": -1, \"theta_ofset_deg\""),
+      {with(ok, "\"dof\": \"grip\", \"ratio\": -1, \"theta_offset_deg\"",
+            "\"dof\": \"grip\", \"ratio\": -1, \"theta_ofset_deg\""),
        "chains[0].joints[0].theta_ofset_deg: unknown field"},
       {with(ok, "[[-30, -5], [0, -5], [4, 0], [0, 5], [-30, 5]]}]}}\n     ]},\n    {\"name\": \"right\"",
             "[[-30, -5], [0, -5], [-4, 0], [0, 5], [-30, 5]]}]}}\n     ]},\n    {\"name\": \"right\""),
        "chains[0].joints[1].link.parts[0].polygon: polygon (5 points) is not a convex polygon"},
       {with(ok, "\"radius\": 30", "\"radius\": -30"), "palm.parts[0]: radius = -30 is out of range"},
-      {with(ok, "{\"type\": \"box\", \"min\": [-40, -5, -8], \"max\": [0, 5, 8]}]}},\n       {\"dof\": \"tip\", \"ratio\": 0.5",
-            "{\"type\": \"sphere\", \"min\": [-40, -5, -8], \"max\": [0, 5, 8]}]}},\n       {\"dof\": \"tip\", \"ratio\": 0.5"),
+      {with(ok,
+            "{\"type\": \"box\", \"min\": [-40, -5, -8], \"max\": [0, 5, 8]}]}},\n       {\"dof\": \"tip\", \"ratio\": "
+            "0.5",
+            "{\"type\": \"sphere\", \"min\": [-40, -5, -8], \"max\": [0, 5, 8]}]}},\n       {\"dof\": \"tip\", "
+            "\"ratio\": 0.5"),
        "chains[1].joints[0].link.parts[0].type: part type \"sphere\" is unknown"},
       {with(ok, "\"name\": \"right_distal\"", "\"name\": \"left_distal\""),
        "chains[1].joints[1].link.name: body name \"left_distal\" is used twice"},
@@ -676,8 +694,10 @@ TEST(HandFile, BadFilesNameTheField) {
       {with(ok, "\"rule\": \"all\"", "\"rule\": \"some\""), "self_collision.rule: rule \"some\" is unknown"},
       {with(ok, "\"min_deg\": 0, \"max_deg\": 120", "\"min_deg\": 100, \"max_deg\": 120"),
        "dofs[1]: DOF \"tip\" has no range left"},
-      {with(ok, "\"direction\": [0, 0, 2]", "\"direction\": [0, 0, 0]"), "approach.direction: expected a non-zero direction"},
-      {with(barrett_text, "\"shape\": \"knuckle\"}},\n       {\"dof\": \"finger2\"", "\"shape\": \"knuckel\"}},\n       {\"dof\": \"finger2\""),
+      {with(ok, "\"direction\": [0, 0, 2]", "\"direction\": [0, 0, 0]"),
+       "approach.direction: expected a non-zero direction"},
+      {with(barrett_text, "\"shape\": \"knuckle\"}},\n       {\"dof\": \"finger2\"",
+            "\"shape\": \"knuckel\"}},\n       {\"dof\": \"finger2\""),
        "chains[1].joints[0].link.shape: shape \"knuckel\" is not defined in shapes"},
       {with(ok, "{\"translate\": [20, 0, 0]}", "{\"translate\": [20, 0]}"),
        "chains[1].base[0].translate: expected an array of 3 numbers, got [20,0]"},

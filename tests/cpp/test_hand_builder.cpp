@@ -87,18 +87,39 @@ HandDescription barrett_description() {
   h.approach_direction = Eigen::Vector3d(0, 0, 1);
   h.dofs = {dof("spread", DofType::Rigid, 0, 180, 0), dof("finger1", DofType::Breakaway, 0, 144, 1),
             dof("finger2", DofType::Breakaway, 0, 144, 1), dof("thumb", DofType::Breakaway, 0, 144, 1)};
-  const std::vector<TriangleMesh> knuckle = {
-      box_mesh({-61.9, -33.5, -12.4}, {-10.0, 0.0, 12.4}), cylinder(2, {0.6, 0}, 13.8, 24, -12.4, 12.4),
-      box_mesh({-10.0, -33.5, -12.4}, {14.4, 0.0, 12.4})};
-  const std::vector<TriangleMesh> proximal = {prism_mesh(
-      2, {{-84.0, -6.0}, {-78.0, -11.75}, {2.0, -11.75}, {7.7, -6.0}, {7.7, 8.0}, {-13.66, 13.0}, {-55.26, 15.0}, {-84.0, 9.0}},
-      -9.45, 9.45)};
-  const std::vector<TriangleMesh> distal = {prism_mesh(
-      2, {{-65.5, -9.1}, {-2, -9.1}, {-0.965, -8.964}, {0, -8.564}, {0.828, -7.928}, {1.464, -7.1}, {1.864, -6.135},
-          {2, -5.1}, {2, 6.73}, {1.864, 7.765}, {1.464, 8.73}, {0.828, 9.558}, {0, 10.194}, {-0.965, 10.594},
-          {-2, 10.73}, {-65.5, 10.73}},
-      -11.5, 11.5)};
-  h.palm = {"palm", Material::Plastic,
+  const std::vector<TriangleMesh> knuckle = {box_mesh({-61.9, -33.5, -12.4}, {-10.0, 0.0, 12.4}),
+                                             cylinder(2, {0.6, 0}, 13.8, 24, -12.4, 12.4),
+                                             box_mesh({-10.0, -33.5, -12.4}, {14.4, 0.0, 12.4})};
+  const std::vector<TriangleMesh> proximal = {prism_mesh(2,
+                                                         {{-84.0, -6.0},
+                                                          {-78.0, -11.75},
+                                                          {2.0, -11.75},
+                                                          {7.7, -6.0},
+                                                          {7.7, 8.0},
+                                                          {-13.66, 13.0},
+                                                          {-55.26, 15.0},
+                                                          {-84.0, 9.0}},
+                                                         -9.45, 9.45)};
+  const std::vector<TriangleMesh> distal = {prism_mesh(2,
+                                                       {{-65.5, -9.1},
+                                                        {-2, -9.1},
+                                                        {-0.965, -8.964},
+                                                        {0, -8.564},
+                                                        {0.828, -7.928},
+                                                        {1.464, -7.1},
+                                                        {1.864, -6.135},
+                                                        {2, -5.1},
+                                                        {2, 6.73},
+                                                        {1.864, 7.765},
+                                                        {1.464, 8.73},
+                                                        {0.828, 9.558},
+                                                        {0, 10.194},
+                                                        {-0.965, 10.594},
+                                                        {-2, 10.73},
+                                                        {-65.5, 10.73}},
+                                                       -11.5, 11.5)};
+  h.palm = {"palm",
+            Material::Plastic,
             {cylinder(2, {0, 0}, 44.5, 32, -82.9, -34.5), cylinder(2, {0, 0}, 44.5, 32, -34.5, 0.0, -26.5, 26.5),
              cylinder(0, {-50.6, -1.0}, 13.8, 24, -12.4, 12.4), box_mesh({-12.4, -64.4, -34.5}, {12.4, -36.8, -1.0})}};
   auto link = [](const std::string& name, Material m, const std::vector<TriangleMesh>& parts) {
@@ -140,12 +161,16 @@ HandDescription two_finger_description() {
     ChainDescription c;
     c.name = n;
     c.base = rotate(translate(20 * s, 0, 0), 90, Eigen::Vector3d(1, 0, 0));
-    c.joints = {joint("grip", s, 90, 40, 0, side == 0 ? -90 : 0, side == 0 ? 0 : 90, {n + "_proximal", Material::Wood, {proximal}}),
-                joint("tip", 0.5 * s, 0, 30, 0, side == 0 ? -45 : 0, side == 0 ? 0 : 45, {n + "_distal", Material::Rubber, {distal}})};
+    c.joints = {joint("grip", s, 90, 40, 0, side == 0 ? -90 : 0, side == 0 ? 0 : 90,
+                      {n + "_proximal", Material::Wood, {proximal}}),
+                joint("tip", 0.5 * s, 0, 30, 0, side == 0 ? -45 : 0, side == 0 ? 0 : 45,
+                      {n + "_distal", Material::Rubber, {distal}})};
     h.chains.push_back(c);
   }
   h.self_collision.rule = SelfCollisionRule::All;
-  h.self_collision.disable = {{"palm", "left_proximal"}, {"palm", "right_proximal"}, {"left_proximal", "left_distal"},
+  h.self_collision.disable = {{"palm", "left_proximal"},
+                              {"palm", "right_proximal"},
+                              {"left_proximal", "left_distal"},
                               {"right_proximal", "right_distal"}};
   return h;
 }
@@ -212,10 +237,12 @@ TEST(HandBuilder, TheL_ShapedPartIsNamedAndRefused) {
   HandDescription d = two_finger_description();
   d.chains[0].joints[1].link.parts.push_back(l);
   const std::string e = build_error(d);
-  EXPECT_NE(e.find("chains[0].joints[1].link.parts[1] (body \"left_distal\", part 1): not convex"), std::string::npos) << e;
+  EXPECT_NE(e.find("chains[0].joints[1].link.parts[1] (body \"left_distal\", part 1): not convex"), std::string::npos)
+      << e;
   d = two_finger_description();
   d.palm.parts = {l};
-  EXPECT_NE(build_error(d).find("palm.parts[0] (body \"palm\", part 0): not convex"), std::string::npos) << build_error(d);
+  EXPECT_NE(build_error(d).find("palm.parts[0] (body \"palm\", part 0): not convex"), std::string::npos)
+      << build_error(d);
   EXPECT_THROW(check_convex_part(l, "l"), std::invalid_argument);
 }
 
@@ -234,7 +261,8 @@ TEST(HandBuilder, OpenInsideOutAndLooseVertexPartsAreRefused) {
   };
   TriangleMesh open = box;
   open.faces.conservativeResize(open.faces.rows() - 1, 3);
-  EXPECT_NE(error(open).find("right_proximal\", part 0): expected a closed, outward mesh"), std::string::npos) << error(open);
+  EXPECT_NE(error(open).find("right_proximal\", part 0): expected a closed, outward mesh"), std::string::npos)
+      << error(open);
   TriangleMesh inside_out = box;
   inside_out.faces.col(1).swap(inside_out.faces.col(2));
   EXPECT_NE(error(inside_out).find("expected a closed, outward mesh"), std::string::npos) << error(inside_out);
@@ -271,10 +299,13 @@ TEST(HandBuilder, BadDescriptionsNameTheField) {
       {[](HandDescription& d) { d.dofs.push_back(dof("wrist", DofType::Rigid, 0, 1, 0)); },
        "dofs[2]: DOF \"wrist\" is driven by no joint"},
       {[](HandDescription& d) { std::swap(d.dofs[1].min, d.dofs[1].max); }, "dofs[1]: min = 2.0944 > max = 0 rad"},
-      {[](HandDescription& d) { d.chains[1].joints[1].min = 1.0; }, "chains[1].joints[1]: min = 1 > max = 0.785398 rad"},
-      {[nan](HandDescription& d) { d.chains[0].joints[0].max = nan; }, "chains[0].joints[0].max: expected a finite number"},
+      {[](HandDescription& d) { d.chains[1].joints[1].min = 1.0; },
+       "chains[1].joints[1]: min = 1 > max = 0.785398 rad"},
+      {[nan](HandDescription& d) { d.chains[0].joints[0].max = nan; },
+       "chains[0].joints[0].max: expected a finite number"},
       {[](HandDescription& d) { d.dofs[1].min = 100 * kDeg; }, "dofs[1]: DOF \"tip\" has no range left"},
-      {[](HandDescription& d) { d.chains[0].joints[0].ratio = 0; }, "chains[0].joints[0].ratio: expected a non-zero coupling ratio"},
+      {[](HandDescription& d) { d.chains[0].joints[0].ratio = 0; },
+       "chains[0].joints[0].ratio: expected a non-zero coupling ratio"},
       {[nan](HandDescription& d) { d.chains[0].joints[1].a = nan; }, "chains[0].joints[1].a: expected a finite number"},
       {[](HandDescription& d) { d.dofs.clear(); }, "dofs: expected at least one DOF"},
       {[](HandDescription& d) { d.chains.clear(); }, "chains: expected at least one chain"},
@@ -284,11 +315,17 @@ TEST(HandBuilder, BadDescriptionsNameTheField) {
        "chains[0].joints[1].link.material: material 7 is not a Material"},
       {[](HandDescription& d) { d.approach_direction.setZero(); }, "approach.direction: expected a non-zero direction"},
       {[](HandDescription& d) { d.chains[0].base.linear() *= 2.0; }, "chains[0].base: expected a rigid transform"},
-      {[](HandDescription& d) { d.self_collision.enable = {{"palm", "left_thumb"}}; },
+      {[](HandDescription& d) {
+         d.self_collision.enable = {{"palm", "left_thumb"}};
+       },
        "self_collision.enable[0][1]: body \"left_thumb\" is not a body of this hand"},
-      {[](HandDescription& d) { d.self_collision.enable = {{"palm", "palm"}}; },
+      {[](HandDescription& d) {
+         d.self_collision.enable = {{"palm", "palm"}};
+       },
        "self_collision.enable[0]: expected two different bodies"},
-      {[](HandDescription& d) { d.self_collision.enable = {{"left_proximal", "palm"}}; },
+      {[](HandDescription& d) {
+         d.self_collision.enable = {{"left_proximal", "palm"}};
+       },
        "self_collision.enable[0]: pair [\"left_proximal\", \"palm\"] is listed twice"},
   };
   ASSERT_EQ(build_error(two_finger_description()), "(no error)");
@@ -312,7 +349,8 @@ TEST(HandBuilder, JsonErrorsFromTheBuilderNameTheFile) {
     HandModel::from_json_text(bad, "two.json");
     ADD_FAILURE() << "accepted a joint driven by an unknown DOF";
   } catch (const std::invalid_argument& e) {
-    EXPECT_NE(std::string(e.what()).find("chains[1].joints[0].dof: DOF \"grap\" is not in dofs"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("chains[1].joints[0].dof: DOF \"grap\" is not in dofs"), std::string::npos)
+        << e.what();
     EXPECT_NE(std::string(e.what()).find("(in two.json)"), std::string::npos) << e.what();
   }
 }

@@ -147,7 +147,8 @@ TEST(EmbeddedHand, DefaultHandsDirNamesWhereItLooked) {
     ADD_FAILURE() << "found hand files in a build tree: " << dir;
   } catch (const std::runtime_error& e) {
     const std::string what = e.what();
-    EXPECT_NE(what.find("SQGRASP_HANDS_DIR = \"/nonexistent/sqgrasp-hands\" (not a folder)"), std::string::npos) << what;
+    EXPECT_NE(what.find("SQGRASP_HANDS_DIR = \"/nonexistent/sqgrasp-hands\" (not a folder)"), std::string::npos)
+        << what;
     // share/sqgrasp/hands beside a shared core's lib/, data/hands beside the Python module.
     EXPECT_NE(what.find("hands\" does not exist"), std::string::npos) << what;
   }

@@ -29,14 +29,16 @@ inline void expect_same_poses(const sqgrasp::HandModel& a, const sqgrasp::HandMo
     a.body_poses(palm, q, pa);
     b.body_poses(palm, q, pb);
     ASSERT_EQ(pa.size(), pb.size());
-    for (size_t k = 0; k < pa.size(); ++k) EXPECT_TRUE(pa[k].matrix() == pb[k].matrix()) << "trial " << trial << " body " << k;
+    for (size_t k = 0; k < pa.size(); ++k)
+      EXPECT_TRUE(pa[k].matrix() == pb[k].matrix()) << "trial " << trial << " body " << k;
     // Through the DOFs too: initial_state's clamping and coupling.
     Eigen::VectorXd dofs(a.num_dofs());
     for (int d = 0; d < dofs.size(); ++d) dofs[d] = 0.3 * (d + 1) + 0.2 * trial;
     const sqgrasp::HandState sa = a.initial_state(dofs), sb = b.initial_state(dofs);
     EXPECT_TRUE(sa.dofs == sb.dofs) << trial;
     EXPECT_TRUE(sa.joints == sb.joints) << trial;
-    palm = palm * Eigen::Translation3d(10.0 * trial, -3.0, 7.5) * Eigen::AngleAxisd(0.4 + trial, Eigen::Vector3d(1, 2, 3).normalized());
+    palm = palm * Eigen::Translation3d(10.0 * trial, -3.0, 7.5) *
+           Eigen::AngleAxisd(0.4 + trial, Eigen::Vector3d(1, 2, 3).normalized());
   }
 }
 
@@ -78,7 +80,8 @@ inline void expect_same_hand(const sqgrasp::HandModel& a, const sqgrasp::HandMod
     EXPECT_EQ(x.joint, y.joint) << x.name;
     EXPECT_EQ(x.material, y.material) << x.name;
     ASSERT_EQ(x.parts.size(), y.parts.size()) << x.name;
-    for (size_t p = 0; p < x.parts.size(); ++p) expect_same_mesh(x.parts[p], y.parts[p], x.name + " part " + std::to_string(p));
+    for (size_t p = 0; p < x.parts.size(); ++p)
+      expect_same_mesh(x.parts[p], y.parts[p], x.name + " part " + std::to_string(p));
     expect_same_mesh(x.mesh, y.mesh, x.name);
     for (int m = 0; m < kNumMaterials; ++m)
       EXPECT_EQ(a.friction(k, static_cast<Material>(m)), b.friction(k, static_cast<Material>(m))) << x.name;

@@ -37,8 +37,7 @@ Contact contact(const Eigen::Vector3d& p, const Eigen::Vector3d& n, double mu) {
 
 // Random contacts on a random superellipsoid, normals into the object; R = |semi-axes|.
 Contacts random_grasp(std::mt19937& rng, int k, double* r) {
-  std::uniform_real_distribution<double> e(0.2, 1.8), a(0.5, 1.0), eta(-kPi / 2, kPi / 2), om(-kPi, kPi),
-      mu(0.2, 1.0);
+  std::uniform_real_distribution<double> e(0.2, 1.8), a(0.5, 1.0), eta(-kPi / 2, kPi / 2), om(-kPi, kPi), mu(0.2, 1.0);
   const Superquadric sq(e(rng), e(rng), Eigen::Vector3d(a(rng), a(rng), a(rng)));
   *r = sq.semi_axes().norm();
   Contacts c;
@@ -122,7 +121,7 @@ TEST(Quality, SixLinesOfFrictionlessContactsByHand) {
                         {{1, 0, 0}, {0, h, 0}}, {{0, 1, 0}, {0, 0, h}}, {{0, 0, 1}, {h, 0, 0}}};
   Contacts contacts;
   for (const Line& l : lines) {
-    const double t = std::sqrt(1.0 - l.through.squaredNorm());  // where the line leaves the unit ball
+    const double t = std::sqrt(1.0 - l.through.squaredNorm());        // where the line leaves the unit ball
     contacts.push_back(contact(l.through - t * l.dir, l.dir, 0.0));   // pushes along +dir
     contacts.push_back(contact(l.through + t * l.dir, -l.dir, 0.0));  // and back
   }
@@ -187,7 +186,8 @@ TEST(Quality, DegenerateSetsGiveZeroQuietly) {
   Contacts planar;  // all forces in z = 0 and torques about z only: rank 3
   for (int j = 0; j < 5; ++j) {
     const double a = 2 * kPi * j / 5;
-    planar.push_back(contact(Eigen::Vector3d(std::cos(a), std::sin(a), 0), -Eigen::Vector3d(std::cos(a), std::sin(a), 0), 0.0));
+    planar.push_back(
+        contact(Eigen::Vector3d(std::cos(a), std::sin(a), 0), -Eigen::Vector3d(std::cos(a), std::sin(a), 0), 0.0));
   }
   sets.push_back({"planar frictionless", planar});
   for (const auto& [name, c] : sets) {

@@ -12,8 +12,8 @@ using namespace sqgrasp;
 
 namespace {
 constexpr double kPi = 3.14159265358979323846;
-const std::vector<std::pair<double, double>> kShapes = {
-    {0.3, 0.3}, {0.3, 1.0}, {1.0, 0.3}, {1.0, 1.0}, {1.7, 1.7}, {0.3, 1.7}, {1.7, 0.3}, {1.0, 0.2}, {2.0, 2.0}, {0.1, 0.5}};
+const std::vector<std::pair<double, double>> kShapes = {{0.3, 0.3}, {0.3, 1.0}, {1.0, 0.3}, {1.0, 1.0}, {1.7, 1.7},
+                                                        {0.3, 1.7}, {1.7, 0.3}, {1.0, 0.2}, {2.0, 2.0}, {0.1, 0.5}};
 
 Superquadric shape(double e1, double e2) { return Superquadric(e1, e2, Eigen::Vector3d(1.0, 0.8, 1.3), 180.0); }
 }  // namespace

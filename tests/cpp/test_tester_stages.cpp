@@ -33,8 +33,8 @@ std::shared_ptr<const HandModel> barrett() {
 }
 
 std::shared_ptr<const GraspObject> box_object(double half) {
-  return std::make_shared<const GraspObject>(box_mesh(Eigen::Vector3d::Constant(-half), Eigen::Vector3d::Constant(half)),
-                                             Material::Metal);
+  return std::make_shared<const GraspObject>(
+      box_mesh(Eigen::Vector3d::Constant(-half), Eigen::Vector3d::Constant(half)), Material::Metal);
 }
 
 std::shared_ptr<const GraspObject> superquadric_object(double e1, double e2) {
@@ -49,7 +49,8 @@ std::unique_ptr<TesterModel> model_for(std::shared_ptr<const GraspObject> object
 
 // FCL's distance and collide between hand body b at ws.poses[b] and the object, on the meshes.
 double fcl_gap(const TesterModel& m, const Workspace& ws, int b) {
-  return detail::distance(*m.bodies[b].bvh, ws.poses[b], *m.object.collision().bvh, Eigen::Isometry3d::Identity()).distance;
+  return detail::distance(*m.bodies[b].bvh, ws.poses[b], *m.object.collision().bvh, Eigen::Isometry3d::Identity())
+      .distance;
 }
 bool fcl_collides(const TesterModel& m, const Workspace& ws, int b) {
   return detail::overlap(*m.bodies[b].bvh, ws.poses[b], *m.object.collision().bvh, Eigen::Isometry3d::Identity());
@@ -95,7 +96,8 @@ TEST(TesterStages, ApproachOntoABoxFaceStopsAtTheAnalyticDistance) {
         double reach = -std::numeric_limits<double>::infinity();  // hand's farthest point along the approach
         for (int b = 0; b < m->hand.num_bodies(); ++b)
           for (Eigen::Index i = 0; i < m->bodies[b].vertices.rows(); ++i)
-            reach = std::max(reach, (ws.poses[b] * Eigen::Vector3d(m->bodies[b].vertices.row(i).transpose())).dot(ws.approach));
+            reach = std::max(
+                reach, (ws.poses[b] * Eigen::Vector3d(m->bodies[b].vertices.row(i).transpose())).dot(ws.approach));
         // The approach is -x, the face is x = half: the gap is reach - (-half) measured along -x.
         const double analytic = -half - reach;
         ASSERT_GT(analytic, 0.0);
@@ -164,7 +166,8 @@ TEST(TesterStages, CloseStopsEachFingerWhereFclSaysItTouches) {
     const HandModel& h = m->hand;
     for (int k = 0; k < 12; ++k) {
       const double eta = (U(rng) - 0.5) * 1.2, omega = (U(rng) * 2 - 1) * kPi;
-      const Eigen::Vector3d n = Eigen::Vector3d(std::cos(eta) * std::cos(omega), std::cos(eta) * std::sin(omega), std::sin(eta));
+      const Eigen::Vector3d n =
+          Eigen::Vector3d(std::cos(eta) * std::cos(omega), std::cos(eta) * std::sin(omega), std::sin(eta));
       const Eigen::Isometry3d start = palm_pose_on_surface(40.0 * n, n, U(rng) * 2 * kPi, 50.0);
       GraspResult r;
       Workspace ws = approached(*m, start, U(rng) * kPi / 2, r);
@@ -208,7 +211,8 @@ TEST(TesterStages, BackendsAgreeStageByStage) {
   int compared = 0;
   for (int k = 0; k < 30; ++k) {
     const double eta = (U(rng) - 0.5) * kPi, omega = (U(rng) * 2 - 1) * kPi;
-    const Eigen::Isometry3d start = palm_pose_on_surface(sq.surface_point(eta, omega), sq.normal(eta, omega), U(rng) * 2 * kPi, 50.0);
+    const Eigen::Isometry3d start =
+        palm_pose_on_surface(sq.surface_point(eta, omega), sq.normal(eta, omega), U(rng) * 2 * kPi, 50.0);
     const double spread = U(rng) * kPi / 2;
     Workspace we(*exact, start, spread), wf(*fcl, start, spread);
     GraspResult re, rf;
@@ -251,7 +255,8 @@ TEST(ContactSearch, PartMasksAndSkipsLoseNoFeaturePair) {
   size_t pairs = 0;
   for (int k = 0; k < 20; ++k) {
     const double eta = (U(rng) - 0.5) * kPi, omega = (U(rng) * 2 - 1) * kPi;
-    const Eigen::Isometry3d start = palm_pose_on_surface(sq.surface_point(eta, omega), sq.normal(eta, omega), U(rng) * 2 * kPi, 50.0);
+    const Eigen::Isometry3d start =
+        palm_pose_on_surface(sq.surface_point(eta, omega), sq.normal(eta, omega), U(rng) * 2 * kPi, 50.0);
     GraspResult r;
     Workspace ws(*m, start, U(rng) * kPi / 2);
     if (detail::place(*m, ws, r) || detail::approach(*m, ws, r) || detail::close(*m, ws, r)) continue;

@@ -69,14 +69,20 @@ TEST(WrenchSpace, BadInputNamesTheArgument) {
     }
     return std::string("no exception");
   };
-  EXPECT_NE(message([&] { contact_wrenches({contact(z, n, 0.5)}, z, 1.0, 2); }).find("cone_edges = 2"), std::string::npos);
-  EXPECT_NE(message([&] { contact_wrenches({contact(z, n, 0.5)}, z, 0.0); }).find("torque_scale = 0"), std::string::npos);
-  EXPECT_NE(message([&] { contact_wrenches({contact(z, n, 0.5)}, z, NAN); }).find("torque_scale"), std::string::npos);
-  EXPECT_NE(message([&] { contact_wrenches({contact(z, z, 0.5)}, z, 1.0); }).find("contacts[0].normal"), std::string::npos);
-  EXPECT_NE(message([&] { contact_wrenches({contact(z, n, 0.5), contact(z, n, -0.1)}, z, 1.0); }).find("contacts[1].mu = -0.1"),
+  EXPECT_NE(message([&] { contact_wrenches({contact(z, n, 0.5)}, z, 1.0, 2); }).find("cone_edges = 2"),
             std::string::npos);
-  EXPECT_NE(message([&] { contact_wrenches({contact(Eigen::Vector3d(INFINITY, 0, 0), n, 0.5)}, z, 1.0); })
-                .find("contacts[0].position"),
+  EXPECT_NE(message([&] { contact_wrenches({contact(z, n, 0.5)}, z, 0.0); }).find("torque_scale = 0"),
+            std::string::npos);
+  EXPECT_NE(message([&] { contact_wrenches({contact(z, n, 0.5)}, z, NAN); }).find("torque_scale"), std::string::npos);
+  EXPECT_NE(message([&] { contact_wrenches({contact(z, z, 0.5)}, z, 1.0); }).find("contacts[0].normal"),
+            std::string::npos);
+  EXPECT_NE(message([&] {
+              contact_wrenches({contact(z, n, 0.5), contact(z, n, -0.1)}, z, 1.0);
+            }).find("contacts[1].mu = -0.1"),
+            std::string::npos);
+  EXPECT_NE(message([&] {
+              contact_wrenches({contact(Eigen::Vector3d(INFINITY, 0, 0), n, 0.5)}, z, 1.0);
+            }).find("contacts[0].position"),
             std::string::npos);
   EXPECT_NE(message([&] { contact_wrenches({contact(z, n, 0.5)}, Eigen::Vector3d(0, NAN, 0), 1.0); }).find("center"),
             std::string::npos);

@@ -31,12 +31,18 @@ double weird(std::mt19937_64& rng, double typical) {
   std::uniform_int_distribution<int> pick(0, 19);
   std::uniform_real_distribution<double> U(-1.0, 1.0);
   switch (pick(rng)) {
-    case 0: return std::numeric_limits<double>::quiet_NaN();
-    case 1: return std::numeric_limits<double>::infinity();
-    case 2: return 1e300;
-    case 3: return -1e-300;
-    case 4: return 0.0;
-    default: return typical * U(rng);
+    case 0:
+      return std::numeric_limits<double>::quiet_NaN();
+    case 1:
+      return std::numeric_limits<double>::infinity();
+    case 2:
+      return 1e300;
+    case 3:
+      return -1e-300;
+    case 4:
+      return 0.0;
+    default:
+      return typical * U(rng);
   }
 }
 }  // namespace
@@ -53,11 +59,21 @@ int main(int argc, char** argv) {
   for (int k = 0; k < 50; ++k) {
     TriangleMesh m = Superquadric(0.2 + 1.8 * U(rng), 0.2 + 1.8 * U(rng)).mesh(4 + k % 10);
     switch (k % 5) {
-      case 0: m.faces.conservativeResize(m.faces.rows() - 1, 3); break;          // open
-      case 1: m.faces(0, 1) = m.faces(0, 0); break;                               // degenerate
-      case 2: m.vertices(0, 0) = std::nan(""); break;                             // NaN
-      case 3: m.faces(0, 2) = static_cast<int>(m.vertices.rows()) + 5; break;    // bad index
-      case 4: m.faces.col(1).swap(m.faces.col(2)); break;                        // inside out
+      case 0:
+        m.faces.conservativeResize(m.faces.rows() - 1, 3);
+        break;  // open
+      case 1:
+        m.faces(0, 1) = m.faces(0, 0);
+        break;  // degenerate
+      case 2:
+        m.vertices(0, 0) = std::nan("");
+        break;  // NaN
+      case 3:
+        m.faces(0, 2) = static_cast<int>(m.vertices.rows()) + 5;
+        break;  // bad index
+      case 4:
+        m.faces.col(1).swap(m.faces.col(2));
+        break;  // inside out
     }
     try {
       GraspObject o(m, Material::Metal);

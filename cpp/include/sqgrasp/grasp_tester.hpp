@@ -46,15 +46,15 @@ enum class DistanceBackendKind : int {
 const char* distance_backend_name(DistanceBackendKind k);
 
 struct TesterOptions {
-  double contact_threshold = 0.2;   ///< mm: bodies closer than this are in contact (GraspIt!'s THRESHOLD)
-  double start_distance = 50.0;     ///< mm the palm starts out along the surface normal (the oracle's 50)
-  double backoff_step = 10.0;       ///< mm per back-off step when the start pose collides
-  double max_backoff = 500.0;       ///< mm; beyond it the status is StartInCollision
-  double merge_distance = 3.0;      ///< mm: GraspIt!'s duplicate-contact radius
-  int cone_edges = 8;               ///< friction pyramid edges for the quality
-  bool compute_quality = true;      ///< epsilon (and volume, below) from the final contacts
-  bool compute_volume = true;       ///< the hull volume (costly: a full 6-D hull)
-  int max_iterations = 20000;       ///< cap per sweep (approach, close)
+  double contact_threshold = 0.2;  ///< mm: bodies closer than this are in contact (GraspIt!'s THRESHOLD)
+  double start_distance = 50.0;    ///< mm the palm starts out along the surface normal (the oracle's 50)
+  double backoff_step = 10.0;      ///< mm per back-off step when the start pose collides
+  double max_backoff = 500.0;      ///< mm; beyond it the status is StartInCollision
+  double merge_distance = 3.0;     ///< mm: GraspIt!'s duplicate-contact radius
+  int cone_edges = 8;              ///< friction pyramid edges for the quality
+  bool compute_quality = true;     ///< epsilon (and volume, below) from the final contacts
+  bool compute_volume = true;      ///< the hull volume (costly: a full 6-D hull)
+  int max_iterations = 20000;      ///< cap per sweep (approach, close)
   /// Run the original path: gaps from FCL's mesh-mesh distance and contact candidates from the body's
   /// box (about 25x slower), instead of the exact convex-part queries (GJK on each convex part of a
   /// body against a box tree of the object's triangles) and the per-part contact search. Both give the
@@ -76,17 +76,17 @@ struct StageTimes {
 
 struct GraspResult {
   GraspStatus status = GraspStatus::InvalidInput;
-  double quality = 0.0;  ///< L1 epsilon (0 without force closure)
-  double volume = 0.0;   ///< L1 grasp wrench space volume
-  Contacts contacts;     ///< object-side contacts, normals into the object
-  std::uint64_t bodies_in_contact = 0;  ///< bit b set when hand body b touches the object
-  Eigen::VectorXd dofs;                 ///< final DOF values, rad
-  Eigen::VectorXd joints;               ///< final joint values, rad
-  std::vector<char> breakaway;          ///< per joint
+  double quality = 0.0;                                         ///< L1 epsilon (0 without force closure)
+  double volume = 0.0;                                          ///< L1 grasp wrench space volume
+  Contacts contacts;                                            ///< object-side contacts, normals into the object
+  std::uint64_t bodies_in_contact = 0;                          ///< bit b set when hand body b touches the object
+  Eigen::VectorXd dofs;                                         ///< final DOF values, rad
+  Eigen::VectorXd joints;                                       ///< final joint values, rad
+  std::vector<char> breakaway;                                  ///< per joint
   Eigen::Isometry3d palm_pose = Eigen::Isometry3d::Identity();  ///< after the approach (object frame)
-  double approach_distance = 0.0;  ///< mm travelled from the start pose
-  double backoff = 0.0;            ///< mm backed off from the requested start
-  double min_gap = 0.0;            ///< smallest hand-object gap at the end, mm
+  double approach_distance = 0.0;                               ///< mm travelled from the start pose
+  double backoff = 0.0;                                         ///< mm backed off from the requested start
+  double min_gap = 0.0;                                         ///< smallest hand-object gap at the end, mm
   int close_iterations = 0;
   int distance_queries = 0;
   StageTimes times;

@@ -42,14 +42,14 @@ struct JointModel {
   double ratio = 1.0;
   double theta_offset = 0.0, d = 0.0, a = 0.0, alpha = 0.0;  ///< rad and mm
   double min = 0.0, max = 0.0;                               ///< rad
-  int chain = 0;  ///< chain it belongs to
+  int chain = 0;                                             ///< chain it belongs to
 };
 
 /// \brief A rigid body of the hand: the palm (chain -1) or the link after one joint of a chain.
 struct BodyModel {
-  std::string name;   ///< e.g. "palm", "finger1_proximal"
-  int chain = -1;     ///< -1 for the palm
-  int joint = -1;     ///< index into HandModel::joints of the joint this link follows (-1 for the palm)
+  std::string name;  ///< e.g. "palm", "finger1_proximal"
+  int chain = -1;    ///< -1 for the palm
+  int joint = -1;    ///< index into HandModel::joints of the joint this link follows (-1 for the palm)
   Material material = Material::Plastic;
   /// Closed, outward, convex pieces in the body frame (for a link: origin at its distal joint, the
   /// link along -x). Convex pieces let the tester use exact convex distance queries, which see a
@@ -187,7 +187,7 @@ class HandModel {
   std::string source_;
   std::vector<std::vector<int>> dof_joints_;  // per DOF, the joints it drives
   std::vector<std::pair<int, int>> self_pairs_;
-  std::vector<char> collide_matrix_;  // num_bodies^2
+  std::vector<char> collide_matrix_;                 // num_bodies^2
   std::vector<std::pair<double, double>> alpha_cs_;  // per joint: cos and sin of its fixed alpha
 };
 

@@ -70,7 +70,7 @@ struct JointDescription {
 
 /// \brief A serial chain (finger): its base in the palm frame and its joints from the base outward.
 struct ChainDescription {
-  std::string name;  ///< unique among the chains
+  std::string name;                                        ///< unique among the chains
   Eigen::Isometry3d base = Eigen::Isometry3d::Identity();  ///< palm frame -> frame of the first joint
   std::vector<JointDescription> joints;                    ///< at least one
 };

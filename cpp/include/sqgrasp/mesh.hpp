@@ -20,16 +20,15 @@ struct TriangleMesh {
 
 /// \brief What check_mesh found; `ok()` when the mesh is a closed, outward, non-degenerate solid.
 struct MeshReport {
-  bool finite = true;            ///< every vertex finite
-  bool indices_valid = true;     ///< every face index in [0, V)
-  bool closed = true;            ///< every edge shared by exactly two faces
+  bool finite = true;                 ///< every vertex finite
+  bool indices_valid = true;          ///< every face index in [0, V)
+  bool closed = true;                 ///< every edge shared by exactly two faces
   bool consistently_oriented = true;  ///< each shared edge traversed in opposite directions
-  int degenerate_faces = 0;      ///< faces with a repeated index or zero area
-  double signed_volume = 0.0;    ///< mm^3, positive when outward oriented
-  int euler_characteristic = 0;  ///< V - E + F
+  int degenerate_faces = 0;           ///< faces with a repeated index or zero area
+  double signed_volume = 0.0;         ///< mm^3, positive when outward oriented
+  int euler_characteristic = 0;       ///< V - E + F
   bool ok() const {
-    return finite && indices_valid && closed && consistently_oriented && degenerate_faces == 0 &&
-           signed_volume > 0.0;
+    return finite && indices_valid && closed && consistently_oriented && degenerate_faces == 0 && signed_volume > 0.0;
   }
   /// The first failing property in words ("" when ok()).
   std::string problem() const;

@@ -183,7 +183,7 @@ std::vector<int> thin_patches(const Contacts& contacts, int limit) {
 
   // The patches, as reduce_contacts groups them (same body and mu, normal within 1e-3 of the first).
   struct Patch {
-    std::vector<int> members;        // contact indices, increasing
+    std::vector<int> members;         // contact indices, increasing
     std::vector<Eigen::Vector2d> uv;  // in the patch plane, per contact index (only members used)
   };
   std::vector<Patch> patches;

@@ -31,7 +31,7 @@ bool overlap(const Bvh& a, const Eigen::Isometry3d& pose_a, const Bvh& b, const 
 
 namespace sqgrasp {
 struct GraspObject::Collision {
-  std::shared_ptr<detail::Bvh> bvh;  ///< FCL (start-state overlap; the reference distance path)
+  std::shared_ptr<detail::Bvh> bvh;   ///< FCL (start-state overlap; the reference distance path)
   detail::AabbTree tree;              ///< triangles near a box (contact generation)
   detail::TriangleBvh distance_tree;  ///< exact convex-part distance queries
 };

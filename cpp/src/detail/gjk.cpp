@@ -159,8 +159,7 @@ GjkResult gjk_distance(const PointSet& a, const PointSet& b, int ia0, int ib0, d
   return gjk_distance(a, b, GjkSimplex{}, ia0, ib0, cutoff);
 }
 
-GjkResult gjk_distance(const PointSet& a, const PointSet& b, const GjkSimplex& start, int ia0, int ib0,
-                       double cutoff) {
+GjkResult gjk_distance(const PointSet& a, const PointSet& b, const GjkSimplex& start, int ia0, int ib0, double cutoff) {
   V3 w[4];
   int ia[4], ib[4];
   double lam[4];

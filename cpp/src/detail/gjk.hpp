@@ -49,10 +49,12 @@ struct PointSet {
       const __m128d dx = _mm_set1_pd(d.x()), dy = _mm_set1_pd(d.y()), dz = _mm_set1_pd(d.z());
       __m128d m0 = _mm_set1_pd(m), m1 = m0;
       for (; i + 4 <= n; i += 4) {
-        m0 = _mm_min_pd(m0, _mm_add_pd(_mm_add_pd(_mm_mul_pd(_mm_loadu_pd(x + i), dx), _mm_mul_pd(_mm_loadu_pd(y + i), dy)),
-                                       _mm_mul_pd(_mm_loadu_pd(z + i), dz)));
-        m1 = _mm_min_pd(m1, _mm_add_pd(_mm_add_pd(_mm_mul_pd(_mm_loadu_pd(x + i + 2), dx), _mm_mul_pd(_mm_loadu_pd(y + i + 2), dy)),
-                                       _mm_mul_pd(_mm_loadu_pd(z + i + 2), dz)));
+        m0 = _mm_min_pd(m0,
+                        _mm_add_pd(_mm_add_pd(_mm_mul_pd(_mm_loadu_pd(x + i), dx), _mm_mul_pd(_mm_loadu_pd(y + i), dy)),
+                                   _mm_mul_pd(_mm_loadu_pd(z + i), dz)));
+        m1 = _mm_min_pd(
+            m1, _mm_add_pd(_mm_add_pd(_mm_mul_pd(_mm_loadu_pd(x + i + 2), dx), _mm_mul_pd(_mm_loadu_pd(y + i + 2), dy)),
+                           _mm_mul_pd(_mm_loadu_pd(z + i + 2), dz)));
       }
       double l[2];
       _mm_storeu_pd(l, _mm_min_pd(m0, m1));
@@ -76,7 +78,9 @@ struct PointSet {
       return _mm_add_pd(_mm_add_pd(_mm_mul_pd(_mm_loadu_pd(x + i), dx), _mm_mul_pd(_mm_loadu_pd(y + i), dy)),
                         _mm_mul_pd(_mm_loadu_pd(z + i), dz));
     };
-    auto pick = [](__m128d take, __m128d a, __m128d b) { return _mm_or_pd(_mm_and_pd(take, a), _mm_andnot_pd(take, b)); };
+    auto pick = [](__m128d take, __m128d a, __m128d b) {
+      return _mm_or_pd(_mm_and_pd(take, a), _mm_andnot_pd(take, b));
+    };
     __m128d b0 = dot(0), b1 = dot(2);
     __m128d i0 = _mm_set_pd(1.0, 0.0), i1 = _mm_set_pd(3.0, 2.0);  // indices, exact as doubles
     __m128d c0 = i0, c1 = i1;
@@ -120,9 +124,9 @@ struct GjkSimplex {
 struct GjkResult {
   double distance = 0.0;  ///< >= 0; 0 when the polytopes touch or overlap
   Eigen::Vector3d pa = Eigen::Vector3d::Zero(), pb = Eigen::Vector3d::Zero();  ///< closest points on A and B
-  int ia = 0, ib = 0;     ///< a vertex pair of the final simplex (a warm start for the next query)
-  bool overlap = false;   ///< the polytopes intersect (or touch within rounding)
-  bool cut = false;       ///< stopped early: the distance is proven to be >= the cutoff given
+  int ia = 0, ib = 0;    ///< a vertex pair of the final simplex (a warm start for the next query)
+  bool overlap = false;  ///< the polytopes intersect (or touch within rounding)
+  bool cut = false;      ///< stopped early: the distance is proven to be >= the cutoff given
   int iterations = 0;
   /// The last search direction (from B toward A; on a cut the separating one), zero when none.
   Eigen::Vector3d v = Eigen::Vector3d::Zero();

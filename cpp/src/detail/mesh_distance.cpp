@@ -19,7 +19,8 @@ ConvexPart::ConvexPart(const TriangleMesh& mesh) {
     box.extend(Eigen::Vector3d(mesh.vertices.row(i).transpose()));
   }
   center = n > 0 ? Eigen::Vector3d(box.center()) : Eigen::Vector3d::Zero();
-  for (Eigen::Index i = 0; i < n; ++i) radius = std::max(radius, (Eigen::Vector3d(mesh.vertices.row(i).transpose()) - center).norm());
+  for (Eigen::Index i = 0; i < n; ++i)
+    radius = std::max(radius, (Eigen::Vector3d(mesh.vertices.row(i).transpose()) - center).norm());
   if (n > 0) {
     box_center = box.center();
     box_half = 0.5 * box.sizes();
@@ -81,7 +82,8 @@ inline double box_lower_bound(const double* c, const double* h, const PosedPart&
   double o2 = 0.0;
   for (int k = 0; k < 3; ++k) {
     const double ax = part.axes(0, k), ay = part.axes(1, k), az = part.axes(2, k);
-    const double proj = ax * (c[0] - part.obb_center.x()) + ay * (c[1] - part.obb_center.y()) + az * (c[2] - part.obb_center.z());
+    const double proj =
+        ax * (c[0] - part.obb_center.x()) + ay * (c[1] - part.obb_center.y()) + az * (c[2] - part.obb_center.z());
     const double ext = std::abs(ax) * h[0] + std::abs(ay) * h[1] + std::abs(az) * h[2] + part.obb_half[k];
     const double d = std::abs(proj) - ext;
     if (d > 0.0) o2 += d * d;
@@ -209,7 +211,7 @@ TriangleBvh::TriangleBvh(const TriangleMesh& mesh, int leaf_size) {
 }
 
 void TriangleBvh::build(int begin, int end, std::vector<int>& order, const std::vector<Eigen::Vector3d>& centers,
-                       const std::vector<Tri>& tris, int leaf_size) {
+                        const std::vector<Tri>& tris, int leaf_size) {
   // Iterative over an explicit work list: node id and its triangle range.
   struct Work {
     int id, begin, end;
@@ -384,7 +386,8 @@ bool TriangleBvh::nearest(const PosedPart& part, PartWarmStart& warm, MeshHit& h
         const PartWarmStart::Axis* own = e.triangle == i ? &e : nullptr;
         if (known_farther(t, own)) continue;
         if (stats) ++stats->triangles;
-        const GjkResult r = gjk_distance(ps, tri_points(i), own ? own->simplex : GjkSimplex{}, slab.ui, tv, hit.distance);
+        const GjkResult r =
+            gjk_distance(ps, tri_points(i), own ? own->simplex : GjkSimplex{}, slab.ui, tv, hit.distance);
         count_gjk(r);
         remember_axis(i, r);
         if (r.cut || !(r.distance < hit.distance)) continue;

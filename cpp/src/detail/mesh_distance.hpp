@@ -50,7 +50,8 @@ struct DistanceStats {
 struct PartWarmStart {
   int triangle = -1;    ///< position in the tree's triangle order (-1: none yet)
   int part_vertex = 0;  ///< a vertex of the part in the last closest simplex
-  GjkSimplex simplex;   ///< that GJK simplex (part vertex, triangle vertex pairs): where the next run on `triangle` starts
+  GjkSimplex
+      simplex;  ///< that GJK simplex (part vertex, triangle vertex pairs): where the next run on `triangle` starts
   /// Unit directions (from the triangle toward the part) that GJK ended on for triangles of earlier
   /// queries, direct-mapped by position in the triangle order. The gap between the triangle's and the
   /// part's projections on any unit direction is a lower bound of their distance, so an entry only
@@ -68,7 +69,7 @@ struct PartWarmStart {
 struct MeshHit {
   double distance = std::numeric_limits<double>::infinity();
   Eigen::Vector3d on_part = Eigen::Vector3d::Zero(), on_mesh = Eigen::Vector3d::Zero();
-  int face = -1;        ///< mesh face index
+  int face = -1;  ///< mesh face index
   bool overlap = false;
 };
 
@@ -106,7 +107,7 @@ class TriangleBvh {
   static bool triangle_beyond(const Tri& t, const PosedPart& part, double bound);
   double axis_slack(const PosedPart& part) const;
   void build(int begin, int end, std::vector<int>& order, const std::vector<Eigen::Vector3d>& centers,
-            const std::vector<Tri>& tris, int leaf_size);
+             const std::vector<Tri>& tris, int leaf_size);
   std::vector<Node> nodes_;
   std::vector<Tri> tris_;  // in leaf order
 };

@@ -17,7 +17,8 @@ namespace {
 // turn is about an axis through that origin). Joints further up add the constant origin-to-origin
 // offsets sqrt(d^2 + a^2) of the joints in between.
 using Vertices = Eigen::Matrix<double, Eigen::Dynamic, 3, Eigen::RowMajor>;
-std::vector<std::pair<int, double>> chain_levers(const HandModel& hand, const BodyModel& body, const Vertices& vertices) {
+std::vector<std::pair<int, double>> chain_levers(const HandModel& hand, const BodyModel& body,
+                                                 const Vertices& vertices) {
   std::vector<std::pair<int, double>> out;
   if (body.chain < 0) return out;
   const auto& joints = hand.joints();

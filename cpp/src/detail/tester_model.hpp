@@ -68,13 +68,13 @@ struct Workspace {
   Workspace(const TesterModel& m, const Eigen::Isometry3d& start, double spread);
 
   HandState state;
-  Eigen::Isometry3d start;  ///< the requested palm pose
-  Eigen::Isometry3d palm;   ///< the current palm pose
-  Eigen::Vector3d approach;  ///< unit approach direction in the object frame
+  Eigen::Isometry3d start;               ///< the requested palm pose
+  Eigen::Isometry3d palm;                ///< the current palm pose
+  Eigen::Vector3d approach;              ///< unit approach direction in the object frame
   std::vector<Eigen::Isometry3d> poses;  ///< per body, at `palm` and `state.joints`
-  int queries = 0;                        ///< distance queries so far
-  int version = 0;                        ///< counts update_poses()
-  ExactPartsScratch parts;                ///< the exact back-end's per-call state (unused by FCL)
+  int queries = 0;                       ///< distance queries so far
+  int version = 0;                       ///< counts update_poses()
+  ExactPartsScratch parts;               ///< the exact back-end's per-call state (unused by FCL)
 
   /// Recomputes `poses` after `palm` or `state` changed (only the chains that moved).
   void update_poses(const HandModel& hand);

@@ -89,7 +89,8 @@ bool closing_room(const HandModel& hand, const Workspace& ws, std::vector<char>&
 
 // A body's motion per unit of the close parameter: the sum over its moving joints of
 // |ratio * velocity| times its lever about that joint (a chord is shorter than its arc).
-void motion_bounds(const TesterModel& m, const Workspace& ws, const std::vector<char>& done, std::vector<double>& bound) {
+void motion_bounds(const TesterModel& m, const Workspace& ws, const std::vector<char>& done,
+                   std::vector<double>& bound) {
   const auto& dof_models = m.hand.dofs();
   const auto& joint_models = m.hand.joints();
   for (size_t b = 0; b < bound.size(); ++b) {
