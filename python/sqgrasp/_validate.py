@@ -69,3 +69,14 @@ def finite_array(name: str, value: Any, *, dtype: type = np.float64, shape: tupl
         bad = np.argwhere(~np.isfinite(arr))[0]
         raise ValueError(f"{name} must be finite, got {arr[tuple(bad)]!r} at index {tuple(int(i) for i in bad)}")
     return arr
+
+
+def available_cores() -> int:
+    """Cores this process may run on (its CPU affinity; every core off Linux): the one default for thread
+    counts and worker pools."""
+    import os
+
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except AttributeError:  # pragma: no cover - not Linux
+        return os.cpu_count() or 1

@@ -15,7 +15,6 @@ from __future__ import annotations
 
 import datetime
 import json
-import os
 import platform
 import subprocess
 import time
@@ -25,7 +24,7 @@ from typing import Any, Callable
 
 import numpy as np
 
-from ._validate import integer
+from ._validate import available_cores, integer
 from .graspit_oracle import compare_graspit, graspit_rows, oracle_dir  # noqa: F401 - re-exported
 from .report import PAPER, PAPER_SOURCES, _fig3_grid, _plot_by_shape, table_rows, write_figures, write_html  # noqa: F401
 
@@ -38,13 +37,6 @@ HAND_DIFFERENCES = (
     "The tester backs the palm off along the normal until the open hand is clear before the approach "
     "(GraspIt!'s reference runs have no back-off-and-retry loop), and a grasp that is not force closure "
     "scores 0 (GraspIt! reports -1).")
-def _cores() -> int:
-    try:
-        return len(os.sched_getaffinity(0))
-    except AttributeError:  # pragma: no cover - not Linux
-        return os.cpu_count() or 1
-
-
 def _split_test_error(X: np.ndarray, q: np.ndarray, seed: int, n_best: int, n_test: int) -> float:
     """The test error std of the paper's SVR on the paper's selection drawn with split `seed`."""
     from .learn import train_model
@@ -84,7 +76,7 @@ def provenance() -> dict[str, Any]:
 
     from . import __version__
 
-    cores = _cores()
+    cores = available_cores()
     return {"sqgrasp": __version__, **_git_commit(Path(__file__).resolve().parent),
             "date_utc": datetime.datetime.now(datetime.timezone.utc).strftime("%Y-%m-%d %H:%M UTC"),
             "cpu": _cpu_model(), "cores": cores, "platform": platform.platform(),

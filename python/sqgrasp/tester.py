@@ -7,7 +7,6 @@ and score them with the Ferrari-Canny L1 epsilon. One C++ call per batch; the GI
 
 from __future__ import annotations
 
-import os
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -15,7 +14,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from . import _core
-from ._validate import finite_array, integer, real
+from ._validate import available_cores, finite_array, integer, real
 from .mesh import Mesh, as_mesh
 
 STATUS_NAMES: tuple[str, ...] = tuple(
@@ -24,7 +23,8 @@ STATUS_NAMES: tuple[str, ...] = tuple(
 ok, no_contact (the approach missed the object), start_in_collision, invalid_input, step_limit, and
 no_finger_contact (the hand closed on nothing graspable: only the palm touches)."""
 
-MATERIALS: tuple[str, ...] = ("frictionless", "glass", "metal", "plastic", "wood", "rubber", "stone")
+MATERIALS: tuple[str, ...] = tuple(_core.material_names())
+"""GraspIt!'s materials, in its friction table's order (from the core)."""
 
 _CORE_DEFAULTS = _core.TesterOptions()
 
@@ -289,8 +289,5 @@ class GraspTester:
 
 
 def default_threads() -> int:
-    """Cores available to this process."""
-    try:
-        return len(os.sched_getaffinity(0))
-    except AttributeError:  # pragma: no cover - not Linux
-        return os.cpu_count() or 1
+    """Cores available to this process (test_many's default thread count)."""
+    return available_cores()

@@ -13,6 +13,7 @@ from pathlib import Path
 from typing import Any, Protocol
 from collections.abc import Iterable
 
+from .._validate import available_cores
 from ..sampling import ChunkSpec
 from .config import TesterConfig
 from .worker import task
@@ -38,13 +39,6 @@ class Runner(Protocol):
 
 class UnguardedMainError(RuntimeError):
     """A spawned worker found the caller's main script calling generate() at import time."""
-
-
-def _default_workers() -> int:
-    try:
-        return max(1, len(os.sched_getaffinity(0)))
-    except AttributeError:  # pragma: no cover - not Linux
-        return os.cpu_count() or 1
 
 
 def _watch_parent(parent: int) -> None:
@@ -267,7 +261,7 @@ def make_runner(workers: int | None, executor: Any, scheduler: Any, run_key: str
         except ImportError:
             pass
         return _ExecutorRunner(executor)
-    n = _default_workers() if workers is None else workers
+    n = available_cores() if workers is None else workers
     return _InlineRunner() if n == 0 else _PoolRunner(n)
 
 
