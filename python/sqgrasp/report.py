@@ -67,15 +67,8 @@ def write_figures(out: Path, fig3: dict[str, Any], paper_q: np.ndarray, train: d
     fig.savefig(out / files["fig3"], dpi=110)
     plt.close(fig)
     # Fig. 4: histogram of all qualities.
-    fig, ax = plt.subplots(figsize=(5.5, 3.6))
-    ax.hist(paper_q, bins=50, color="#4472c4")
-    ax.set_xlabel("grasp quality (epsilon)")
-    ax.set_ylabel("grasps")
-    ax.set_title(f"{len(paper_q):,} grasps of {len(train['groups'])} superquadrics", fontsize=9)
-    fig.tight_layout()
-    files["fig4"] = "fig4_quality_histogram.png"
-    fig.savefig(out / files["fig4"], dpi=110)
-    plt.close(fig)
+    files["fig4"] = _histogram(plt, out / "fig4_quality_histogram.png", paper_q, 50, "#4472c4", "grasp quality (epsilon)",
+                               f"{len(paper_q):,} grasps of {len(train['groups'])} superquadrics")
     # Figs. 5 and 6: simulated (blue) vs predicted (red), shape by shape, each sorted by simulated quality.
     for key, data, label in (("fig5", train, "training"), ("fig6", test, "test")):
         fig, ax = plt.subplots(figsize=(8, 3.6))
@@ -88,16 +81,22 @@ def write_figures(out: Path, fig3: dict[str, Any], paper_q: np.ndarray, train: d
         fig.savefig(out / files[key], dpi=110)
         plt.close(fig)
     # Fig. 7: noise on the polygonal sphere.
-    fig, ax = plt.subplots(figsize=(5.5, 3.6))
-    ax.hist(noise_q, bins=20, color="#70ad47")
-    ax.set_xlabel("quality (sphere, spread 60 deg)")
-    ax.set_ylabel("grasps")
-    ax.set_title(f"{len(noise_q)} grasps: std {np.std(noise_q):.4f} (paper 0.0192)", fontsize=9)
-    fig.tight_layout()
-    files["fig7"] = "fig7_noise.png"
-    fig.savefig(out / files["fig7"], dpi=110)
-    plt.close(fig)
+    files["fig7"] = _histogram(plt, out / "fig7_noise.png", noise_q, 20, "#70ad47", "quality (sphere, spread 60 deg)",
+                               f"{len(noise_q)} grasps: std {np.std(noise_q):.4f} (paper 0.0192)")
     return files
+
+
+def _histogram(plt: Any, path: Path, values: np.ndarray, bins: int, color: str, xlabel: str, title: str) -> str:
+    """A histogram of `values` saved to `path` (Figs. 4 and 7); returns the file name."""
+    fig, ax = plt.subplots(figsize=(5.5, 3.6))
+    ax.hist(values, bins=bins, color=color)
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel("grasps")
+    ax.set_title(title, fontsize=9)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path.name
 
 
 def shape_label(key: str) -> str:
