@@ -183,7 +183,24 @@ def load_hand(path: str | os.PathLike[str]) -> Hand:
     return Hand(_core.HandModel.load(os.fspath(path)))
 
 
+HANDS_DIR_ENV = "SQGRASP_HANDS_DIR"
+"""An environment variable naming a folder whose barrett.json replaces the shipped one (as in C++)."""
+
+
+def barrett_file() -> Path:
+    """The Barrett hand file in use: $SQGRASP_HANDS_DIR/barrett.json when that file exists (the same rule as
+    the C++ HandModel::barrett()), else the one shipped with the package."""
+    override = os.environ.get(HANDS_DIR_ENV)
+    if override and (Path(override) / "barrett.json").is_file():
+        return Path(override) / "barrett.json"
+    return hands_dir() / "barrett.json"
+
+
 @functools.cache
+def _cached_hand(path: str) -> Hand:
+    return load_hand(path)
+
+
 def barrett_hand() -> Hand:
-    """The Barrett hand (GraspIt!'s kinematics, our own geometry) from the shipped barrett.json."""
-    return load_hand(hands_dir() / "barrett.json")
+    """The Barrett hand (GraspIt!'s kinematics, our own geometry) from `barrett_file()`; loaded once per file."""
+    return _cached_hand(str(barrett_file().resolve()))

@@ -52,3 +52,20 @@ def test_override_folder(tmp_path, monkeypatch):
     assert _core.HandModel.default_hands_dir() == str(tmp_path)
     monkeypatch.setenv("SQGRASP_HANDS_DIR", str(tmp_path / "nowhere"))
     assert _core.HandModel.barrett().source == "<embedded barrett.json>"
+
+
+def test_python_barrett_hand_follows_the_same_override(tmp_path, monkeypatch):
+    import sqgrasp
+    from sqgrasp.generation import tester_config
+
+    text = (hands_dir() / "barrett.json").read_text()
+    (tmp_path / "barrett.json").write_text(text.replace('"name": "barrett"', '"name": "barrett-override"', 1))
+    monkeypatch.delenv("SQGRASP_HANDS_DIR", raising=False)
+    shipped = sqgrasp.barrett_hand()
+    assert shipped.name == "barrett" and sqgrasp.barrett_hand() is shipped  # loaded once
+    sha_shipped = tester_config().hand_sha256
+    monkeypatch.setenv("SQGRASP_HANDS_DIR", str(tmp_path))
+    assert sqgrasp.barrett_hand().name == "barrett-override" == _core.HandModel.barrett().name
+    assert tester_config().hand_sha256 != sha_shipped  # a dataset records the hand file it used
+    monkeypatch.setenv("SQGRASP_HANDS_DIR", str(tmp_path / "nowhere"))
+    assert sqgrasp.barrett_hand() is shipped

@@ -145,11 +145,11 @@ def tester_config(*, resolution: int = 25, hand: str | os.PathLike[str] = "barre
 
 
 def hand_file(spec: str) -> str:
-    """The hand file a TesterConfig's `hand` names ('barrett': the shipped one)."""
+    """The hand file a TesterConfig's `hand` names ('barrett': sqgrasp.hand.barrett_file())."""
     if spec == "barrett":
-        from ..hand import hands_dir
+        from ..hand import barrett_file
 
-        return str(hands_dir() / "barrett.json")
+        return str(barrett_file())
     return spec
 
 
