@@ -25,7 +25,7 @@ def _output_file(path: str, flag: str) -> Path:
     p = Path(path)
     if p.is_dir():
         raise ValueError(f"{flag} {path!r} is a folder: allowed a file path")
-    _output_folder(str(p.parent) if str(p.parent) else ".", flag, of=path)
+    _output_folder(str(p.parent), flag, of=path)  # a bare name's parent is "."
     if p.exists() and not os.access(p, os.W_OK):
         raise ValueError(f"{flag} {path!r} cannot be written: permission denied")
     return p
