@@ -195,6 +195,10 @@ def _cmd_show(args: argparse.Namespace) -> int:
     import json
     import math
 
+    if args.source is not None:
+        return _show_source(args)
+    if args.shape is None:
+        raise ValueError("give a SOURCE (dataset folder, report or model file) or --shape E1 E2 for one grasp")
     from .hand import barrett_hand
     from .shapes import Superquadric
     from .tester import GraspTester
@@ -208,9 +212,12 @@ def _cmd_show(args: argparse.Namespace) -> int:
     for flag, v in (("--width", args.width), ("--height", args.height)):
         if not 16 <= v <= 8192:
             raise ValueError(f"{flag} {v} is not a picture size: allowed 16 to 8192 (pixels)")
+    args.out = args.out or "grasp.png"
     _output_file(args.out, "--out")
     if args.scene:
         _output_file(args.scene, "--scene")
+    if args.html:
+        _output_file(args.html, "--html")
     sq = Superquadric(e1, e2)
     eta, omega = math.radians(args.eta), math.radians(args.omega)
     tester = GraspTester(barrett_hand(), sq.mesh(args.resolution), object_material=args.material)
@@ -221,11 +228,59 @@ def _cmd_show(args: argparse.Namespace) -> int:
     out = render_grasp(r, args.out, width=args.width, height=args.height, title=title)
     if args.scene:
         export_scene(r, args.scene)
-    print(json.dumps({"status": r.status, "quality": r.quality, "volume": r.volume,
-                      "links_in_contact": list(r.links_in_contact), "num_contacts": r.num_contacts,
-                      "dofs_deg": [round(math.degrees(d), 3) for d in r.dofs], "picture": str(out),
-                      "scene": args.scene}, indent=1))
+    info = {"status": r.status, "quality": r.quality, "volume": r.volume,
+            "links_in_contact": list(r.links_in_contact), "num_contacts": r.num_contacts,
+            "dofs_deg": [round(math.degrees(d), 3) for d in r.dofs], "picture": str(out), "scene": args.scene}
+    if args.html:
+        from .scene import scene_spec, write_page
+
+        info["html"] = str(_show_page(args, write_page, {title: scene_spec(r, title=title)}))
+    print(json.dumps(info, indent=1))
     return 0
+
+
+def _show_source(args: argparse.Namespace) -> int:
+    """`sqgrasp show SOURCE`: a dataset row, a report's planned grasps or a model's plans, as a page."""
+    import json
+
+    from . import viewer
+    from .scene import write_page
+
+    kind = viewer.source_kind(args.source)
+    html_out = args.html or f"{Path(args.source).resolve().name or 'sqgrasp'}_{kind}.html"
+    _output_file(html_out, "--html")
+    args.html = html_out
+    if args.out:
+        _output_file(args.out, "--out")
+    if kind == "dataset":
+        shown = viewer.dataset_grasp(args.source, args.row)
+    elif kind == "report":
+        shown = viewer.report_scenes(args.source)
+    else:
+        if args.shape is None:
+            raise ValueError("a model needs --shape E1 E2: the shape to plan grasps for")
+        shown = viewer.plan_scenes(args.source, args.shape[0], args.shape[1], args.candidates)
+    info = dict(shown.info)
+    info["html"] = str(_show_page(args, write_page, shown.scenes))
+    if args.out and shown.result is not None:
+        from .viz import render_grasp
+
+        info["picture"] = str(render_grasp(shown.result, args.out, width=args.width, height=args.height,
+                                           title=next(iter(shown.scenes))))
+    print(json.dumps(info, indent=1))
+    return 0
+
+
+def _show_page(args: argparse.Namespace, write_page: Any, scenes: dict[str, Any]) -> Path:
+    """Write the page of `scenes` to --html (plotly.js inline: it opens offline) and open it when --open."""
+    path = write_page(args.html, scenes, title="sqgrasp show")
+    _say(f"wrote {path}")
+    if args.open:
+        import webbrowser
+
+        if not webbrowser.open(path.resolve().as_uri()):
+            _say("no web browser to open it with here; open the file above")
+    return path
 
 
 def build_parser() -> tuple[argparse.ArgumentParser, dict[str, Command]]:
@@ -272,8 +327,12 @@ def build_parser() -> tuple[argparse.ArgumentParser, dict[str, Command]]:
     p.add_argument("--quiet", action="store_true", help="no progress bars")
     commands["reproduce"] = _cmd_reproduce
 
-    p = sub.add_parser("show", help="test one grasp on a superquadric and write its picture and numbers")
-    p.add_argument("--shape", type=float, nargs=2, required=True, metavar=("E1", "E2"),
+    p = sub.add_parser("show", help="test one grasp on a superquadric and write its picture and numbers; or show a "
+                       "dataset row, a report's planned grasps or a model's plans as an interactive page")
+    p.add_argument("source", nargs="?", default=None, metavar="SOURCE",
+                   help="a dataset folder (shows --row), a report folder or its results.json (its planned grasps), "
+                        "or a model file (plans for --shape); without it, the grasp given by --shape and the angles")
+    p.add_argument("--shape", type=float, nargs=2, default=None, metavar=("E1", "E2"),
                    help="the superquadric's exponents, 0 < E1, E2 <= 2 (e.g. --shape 1 0.3)")
     p.add_argument("--eta", type=float, default=0.0, help="latitude, deg (default 0)")
     p.add_argument("--omega", type=float, default=0.0, help="longitude, deg (default 0)")
@@ -281,8 +340,15 @@ def build_parser() -> tuple[argparse.ArgumentParser, dict[str, Command]]:
     p.add_argument("--spread", type=float, default=60.0, help="finger spread, deg (default 60)")
     p.add_argument("--material", default="metal", help="object material (default metal)")
     p.add_argument("--resolution", type=int, default=25, help="mesh resolution (default 25)")
-    p.add_argument("--out", default="grasp.png", help="picture to write (default grasp.png; folders are made)")
+    p.add_argument("--out", default=None, help="picture to write (default grasp.png without SOURCE, none with "
+                                               "one; folders are made)")
     p.add_argument("--scene", default=None, help="also export the scene (.glb or .ply)")
+    p.add_argument("--html", default=None, help="write the interactive 3-D page here (plotly.js inline, opens "
+                                                "offline; default with SOURCE: <name>_<kind>.html)")
+    p.add_argument("--open", action="store_true", help="open the page in a web browser, when there is one")
+    p.add_argument("--row", type=int, default=None, help="with a dataset: the row to show (default: the best "
+                                                         "quality)")
+    p.add_argument("--candidates", type=int, default=5, help="with a model: planned maxima to show (default 5)")
     p.add_argument("--width", type=int, default=640, help="picture width, pixels (default 640)")
     p.add_argument("--height", type=int, default=480, help="picture height, pixels (default 480)")
     commands["show"] = _cmd_show

@@ -15,6 +15,9 @@
 - `export_scene` writes the scene as GLB (glTF 2.0 binary: one node per body — `object`, each hand link by
   its name, `contact_<k>_<link>` per contact marker — each with its own named material colour, in metres,
   glTF's unit) or as one coloured PLY mesh (millimetres unless `units` says otherwise).
+- `scene` (from `sqgrasp.scene`) returns the interactive plotly Figure of a grasp, plan, hand or object;
+  `fig.write_html(path)` writes a page that opens offline. Grasp results, plans, plan candidates and hands
+  display that scene by themselves in Jupyter (`_repr_mimebundle_`, attached below; plotly needed).
 """
 
 from __future__ import annotations
@@ -31,7 +34,10 @@ from numpy.typing import NDArray
 from ._validate import finite_array, integer, real
 from .mesh import Mesh
 
-__all__ = ["GraspView", "Image", "export_scene", "grasp_image", "grasp_view", "render_grasp", "render_hand"]
+from .scene import repr_mimebundle, scene, write_page
+
+__all__ = ["GraspView", "Image", "export_scene", "grasp_image", "grasp_view", "render_grasp", "render_hand", "scene",
+           "write_page"]
 
 _HAND_COLORS = {"plastic": (0.55, 0.58, 0.62), "rubber": (0.18, 0.18, 0.2), "wood": (0.6, 0.45, 0.3),
                 "metal": (0.7, 0.7, 0.75)}
@@ -53,7 +59,8 @@ class GraspView:
     """One grasp's final state as pictures and scenes need it (object frame, mm, rad).
 
     `contact_positions` (K, 3) and `contact_bodies` (K,) (hand body index per contact) are empty when
-    `contacts_known` is False (a batch run without `contacts=True`)."""
+    `contacts_known` is False (a batch run without `contacts=True`); `contact_normals` (K, 3, unit, into
+    the object) and `contact_mu` (K,) are None when not known."""
 
     hand: Any
     mesh: Mesh
@@ -65,6 +72,8 @@ class GraspView:
     contacts_known: bool
     quality: float
     status: str
+    contact_normals: NDArray[np.float64] | None = None
+    contact_mu: NDArray[np.float64] | None = None
 
     def link_meshes(self) -> list[Mesh]:
         """The hand's link meshes moved to their final poses (object frame, mm), palm first."""
@@ -97,7 +106,8 @@ def grasp_view(result: Any, index: int | None = None, tester: Any = None) -> Gra
         return GraspView(own.hand, own.mesh, np.asarray(result.palm_pose), np.asarray(result.joints),
                          np.asarray(result.dofs), np.asarray(result.contact_positions).reshape(-1, 3),
                          np.asarray(result.contact_bodies, dtype=np.int32), True, float(result.quality),
-                         str(result.status))
+                         str(result.status), np.asarray(result.contact_normals).reshape(-1, 3),
+                         np.asarray(result.contact_mu, dtype=np.float64).ravel())
     if isinstance(result, BatchResult):
         n = len(result)
         if index is None:
@@ -118,17 +128,22 @@ def grasp_view(result: Any, index: int | None = None, tester: Any = None) -> Gra
                              f"holds {result.joints.shape[1:]} joints and {result.dofs.shape[1:]} DOFs per grasp: "
                              "pass the tester that ran the batch")
         c = result.contacts
+        nrm = mu = None
         if c is None:
             pos, bodies, known = np.zeros((0, 3)), np.zeros(0, dtype=np.int32), False
         else:
             rows = np.flatnonzero(np.asarray(c["grasp"]) == i)
             pos = np.asarray(c["position"])[rows].reshape(-1, 3)
             bodies = np.asarray(c["body"], dtype=np.int32)[rows]
+            if "normal" in c and "mu" in c:
+                nrm = np.asarray(c["normal"])[rows].reshape(-1, 3)
+                mu = np.asarray(c["mu"], dtype=np.float64)[rows]
             known = True
         code = int(result.status[i])
         status = STATUS_NAMES[code] if 0 <= code < len(STATUS_NAMES) else str(code)
         return GraspView(hand, tester.mesh, np.asarray(result.palm_pose[i]), np.asarray(result.joints[i]),
-                         np.asarray(result.dofs[i]), pos, bodies, known, float(result.quality[i]), status)
+                         np.asarray(result.dofs[i]), pos, bodies, known, float(result.quality[i]), status,
+                         nrm, mu)
     raise TypeError("result must be a GraspResult (GraspTester.test/test_pose), a BatchResult "
                     f"(GraspTester.test_many, with index and tester) or a GraspView, got {type(result).__name__}")
 
@@ -462,3 +477,19 @@ def export_scene(result: Any, path: str | os.PathLike[str], *, index: int | None
     scene.metadata.update({"units": units, "quality": view.quality, "status": view.status})
     scene.export(p)
     return p
+
+
+# ----------------------------------------------------------------------------------------------------
+# Notebooks: the objects that have a scene show it by themselves (plotly's renderers decide the format).
+
+
+def _attach_notebook_reprs() -> None:
+    from .hand import Hand
+    from .tester import GraspResult
+
+    for cls in (GraspResult, GraspView, Hand):
+        if "_repr_mimebundle_" not in cls.__dict__:
+            cls._repr_mimebundle_ = repr_mimebundle  # type: ignore[attr-defined]
+
+
+_attach_notebook_reprs()
