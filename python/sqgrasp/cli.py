@@ -110,7 +110,17 @@ def _cmd_train(args: argparse.Namespace) -> int:
     if args.threshold is not None and args.selection != "threshold":
         raise ValueError(f"--threshold is only used with --selection threshold, got --selection {args.selection}")
     out = _output_file(args.out, "--out")
-    model = GraspQualityModel(epsilon=args.epsilon, gamma=args.gamma, C=args.C, scale_features=args.scale)
+    if args.learner == "svr":
+        if args.learner_param:
+            raise ValueError("--learner-param is for the other learners: the SVR takes --epsilon, --gamma, --C, --scale")
+        model = GraspQualityModel(epsilon=args.epsilon, gamma=args.gamma, C=args.C, scale_features=args.scale)
+    else:
+        from .learn import make_learner
+
+        if (args.epsilon, args.gamma, args.C, args.scale) != (0.02, 0.1, 600.0, False):
+            raise ValueError(f"--epsilon, --gamma, --C and --scale set the SVR: with --learner {args.learner} "
+                             f"pass its parameters as --learner-param NAME=VALUE")
+        model = make_learner(args.learner, **_learner_params(args.learner_param))
     t0 = time.perf_counter()
     _say(f"reading {args.data} ...")
     try:
@@ -118,7 +128,7 @@ def _cmd_train(args: argparse.Namespace) -> int:
     except FileNotFoundError as exc:
         raise ValueError(str(exc)) from None
     _say(f"read {len(y):,} grasps in {time.perf_counter() - t0:.1f} s; selecting ({args.selection}) and fitting "
-         f"the SVR ...")
+         f"the {'SVR' if args.learner == 'svr' else args.learner} ...")
     t1 = time.perf_counter()
     result = train_model(X, y, selection=args.selection, seed=args.seed, n_best=args.n_best, n_test=args.n_test,
                          test_fraction=args.test_fraction, threshold=args.threshold, model=model, dataset_id=digest,
@@ -129,6 +139,24 @@ def _cmd_train(args: argparse.Namespace) -> int:
     print(format_metrics(result))
     print(f"model: {path}")
     return 0
+
+
+def _learner_params(items: Sequence[str] | None) -> dict[str, Any]:
+    """--learner-param NAME=VALUE pairs as a dict, each VALUE read as JSON (a number, true, [64, 64], ...)
+    or else kept as a string."""
+    import json
+
+    params: dict[str, Any] = {}
+    for item in items or ():
+        name, sep, value = item.partition("=")
+        if not sep or not name:
+            raise ValueError(f"--learner-param {item!r} is not NAME=VALUE")
+        try:
+            v = json.loads(value)
+        except ValueError:
+            v = value
+        params[name] = tuple(v) if isinstance(v, list) else v
+    return params
 
 
 def _cmd_plan(args: argparse.Namespace) -> int:
@@ -370,6 +398,10 @@ def build_parser() -> tuple[argparse.ArgumentParser, dict[str, Command]]:
     p.add_argument("--gamma", type=float, default=0.1, help="RBF gamma, the paper's sigma (default 0.1)")
     p.add_argument("--C", type=float, default=600.0, help="SVR C (default 600)")
     p.add_argument("--scale", action="store_true", help="standardise features (the paper did not)")
+    p.add_argument("--learner", default="svr",
+                   help="svr (the paper's, default), gp, gbt, mlp or two_stage (see sqgrasp.learn.learners())")
+    p.add_argument("--learner-param", action="append", metavar="NAME=VALUE",
+                   help="a parameter of a --learner other than svr, VALUE as JSON (repeatable), e.g. max_iter=200")
     p.add_argument("--allow-duplicates", action="store_true",
                    help="accept test grasps that repeat training grasps (refused by default: the test error "
                         "would not measure generalisation)")

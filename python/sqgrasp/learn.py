@@ -11,7 +11,10 @@ support vector regressor f(X) of eq. (10) with its exact gradient, metrics, and 
 - `regression_metrics`: error mean and standard deviation (the paper's measure: 0.0412 on its test set
   against the simulator's own noise of 0.0192), RMSE, MAE, Spearman rank correlation.
 - `train_model` runs selection, fit and metrics and records the training metadata; it refuses a split
-  whose test grasps repeat training grasps.
+  whose test grasps repeat training grasps. `train_model(..., learner=name)` fits another learner.
+- Other learners (`sqgrasp.learners`): `learners()` lists their names ("svr", "gp", "gbt", "mlp",
+  "two_stage"), `make_learner(name, **params)` makes one; shape-grouped cross-validation of their
+  hyper-parameters is in `sqgrasp.model_selection`, active learning in `sqgrasp.active`.
 - Re-exported here: the selections and metrics of `sqgrasp.selection`, and the model files and training
   tables of `sqgrasp.model_io` (`save_model`, `load_model`: a JSON header checked before anything is
   unpickled; load only files you trust, unpickling runs code).
@@ -21,7 +24,7 @@ from __future__ import annotations
 
 import datetime
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, ClassVar
 
 import numpy as np
 from numpy.typing import NDArray
@@ -40,7 +43,7 @@ except ImportError:  # pragma: no cover - older scikit-learn
 __all__ = [
     "GraspQualityModel", "MODEL_FORMAT", "MODEL_FORMAT_VERSION", "RBFExpansion", "Selection", "TrainingResult", "dataset_hash",
     "duplicated_across", "format_metrics",
-    "kfold",
+    "kfold", "learners", "make_learner",
     "load_model", "model_info", "read_grasp_table", "regression_metrics", "save_model", "select_all", "select_paper",
     "select_threshold", "shape_groups", "spearman", "train_model",
 ]
@@ -164,7 +167,11 @@ class GraspQualityModel(RegressorMixin, BaseEstimator):
     `cache_size` (MB) and `max_iter` (-1: no limit). Fitted attributes: `svr_`, `n_features_in_`,
     `support_vectors_` (in the input space), `dual_coef_` (n_sv,), `intercept_`, `feature_offset_` and
     `feature_scale_` (0 and 1 without scaling), `n_iter_` (libsvm iterations).
+    It is the learner "svr" of `sqgrasp.learners` (gradient_kind "exact").
     """
+
+    gradient_kind: ClassVar[str] = "exact"
+    learner_name: ClassVar[str] = "svr"
 
     def __init__(self, epsilon: float = 0.02, gamma: float = 0.1, C: float = 600.0, scale_features: bool = False,
                  tol: float = 1e-3, cache_size: float = 200.0, max_iter: int = -1) -> None:
@@ -257,7 +264,7 @@ class TrainingResult:
     """A trained model, the selection it was trained on, train and test metrics, and the metadata that
     save_model stores with it."""
 
-    model: GraspQualityModel
+    model: Any
     selection: Selection
     train_metrics: dict[str, float]
     test_metrics: dict[str, float] | None
@@ -266,12 +273,14 @@ class TrainingResult:
 
 def train_model(X: Any, y: Any, groups: Any = None, *, selection: str | Selection = "paper", seed: int = 0,
                 n_best: int = 150, n_test: int = 15, test_fraction: float = 0.1, threshold: float | None = None,
-                model: GraspQualityModel | None = None, dataset_id: str | None = None,
-                allow_duplicates: bool = False) -> TrainingResult:
+                model: Any = None, dataset_id: str | None = None,
+                allow_duplicates: bool = False, learner: str | None = None,
+                learner_params: dict[str, Any] | None = None) -> TrainingResult:
     """Select, fit and score: X (N, 9) features, y (N,) qualities, groups the shape of each row (default:
     X's (e1, e2) columns); selection 'paper' (select_paper with n_best, n_test), 'all' (select_all with
     test_fraction), 'threshold' (select_threshold) or a ready Selection; `model` defaults to
-    GraspQualityModel(). `dataset_id` (e.g. a dataset manifest hash) defaults to dataset_hash(X, y).
+    GraspQualityModel(), or with `learner` (a name of learners()) to make_learner(learner, **learner_params)
+    (pass one of model and learner). `dataset_id` (e.g. a dataset manifest hash) defaults to dataset_hash(X, y).
 
     A test grasp whose features equal a training grasp's would make the test error meaningless (it is
     what a dataset read twice gives), so such a split raises ValueError unless allow_duplicates=True."""
@@ -303,7 +312,15 @@ def train_model(X: Any, y: Any, groups: Any = None, *, selection: str | Selectio
             raise ValueError(f"{shared} of {len(sel.test)} test grasps repeat a training grasp's features (the data "
                              f"holds repeated rows, e.g. one dataset read twice): the test error would not measure "
                              f"generalisation; remove the duplicates or pass allow_duplicates=True")
-    est = GraspQualityModel() if model is None else model
+    if learner is not None:
+        if model is not None:
+            raise ValueError(f"pass model or learner, not both: got model = {type(model).__name__} and "
+                             f"learner = {learner!r}")
+        est = make_learner(learner, **dict(learner_params or {}))
+    elif learner_params is not None:
+        raise ValueError("learner_params needs learner (a name of learners()), got learner = None")
+    else:
+        est = GraspQualityModel() if model is None else model
     est.fit(x[sel.train], q[sel.train])
     train_metrics = regression_metrics(q[sel.train], est.predict(x[sel.train]))
     test_metrics = regression_metrics(q[sel.test], est.predict(x[sel.test])) if len(sel.test) else None
@@ -311,10 +328,12 @@ def train_model(X: Any, y: Any, groups: Any = None, *, selection: str | Selectio
         "dataset": dataset_id if dataset_id is not None else dataset_hash(x, q),
         "n_rows": int(len(x)), "n_train": int(len(sel.train)), "n_test": int(len(sel.test)),
         "selection": dict(sel.description), "hyperparameters": est.get_params(),
-        "n_support": est.n_support_, "train_metrics": train_metrics, "test_metrics": test_metrics,
+        "n_support": getattr(est, "n_support_", None), "train_metrics": train_metrics, "test_metrics": test_metrics,
         "sqgrasp_version": _version(), "feature_layout": FEATURE_LAYOUT, "feature_names": list(FEATURE_NAMES),
         "created": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
     }
+    if not isinstance(est, GraspQualityModel):
+        metadata["learner"] = getattr(type(est), "learner_name", type(est).__name__)
     est.training_metadata_ = metadata
     return TrainingResult(est, sel, train_metrics, test_metrics, metadata)
 
@@ -329,5 +348,21 @@ def _describe(metrics: dict[str, float] | None) -> str:
 def format_metrics(result: TrainingResult) -> str:
     """Two lines summarising train and test metrics."""
     return (f"train: {_describe(result.train_metrics)}\n"
-            f"test:  {_describe(result.test_metrics)}\n"
-            f"support vectors: {result.model.n_support_}")
+            f"test:  {_describe(result.test_metrics)}\n" +
+            (f"support vectors: {result.model.n_support_}" if isinstance(result.model, GraspQualityModel) else
+             f"learner: {getattr(type(result.model), 'learner_name', type(result.model).__name__)}"))
+
+
+def learners() -> tuple[str, ...]:
+    """Names of the grasp-quality learners make_learner knows: ("svr", "gp", "gbt", "mlp", "two_stage")."""
+    from .learners import learner_names
+
+    return learner_names()
+
+
+def make_learner(name: str, **params: Any) -> Any:
+    """A new, unfitted learner by name (see learners() and sqgrasp.learners); "svr" is the paper's
+    GraspQualityModel. Unknown names or parameters and bad values raise ValueError / TypeError naming them."""
+    from .learners import make_learner as _make
+
+    return _make(name, **params)

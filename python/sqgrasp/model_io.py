@@ -1,5 +1,5 @@
 """Model files and training tables: `save_model` / `load_model` / `model_info` (a JSON header checked
-before anything is unpickled, then the joblib payload) and `read_grasp_table` (a dataset folder through
+before anything is unpickled, then the joblib payload; any learner of `sqgrasp.learners`) and `read_grasp_table` (a dataset folder through
 its manifest, a Parquet file, or a folder of them, as X and y for training)."""
 
 from __future__ import annotations
@@ -8,7 +8,7 @@ import hashlib
 import json
 import os
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -16,9 +16,6 @@ from sklearn.utils.validation import check_is_fitted
 
 from ._validate import finite_array
 from .features import FEATURE_LAYOUT, FEATURE_NAMES
-
-if TYPE_CHECKING:
-    from .learn import GraspQualityModel
 
 __all__ = ["MODEL_FORMAT", "MODEL_FORMAT_VERSION", "load_model", "model_info", "read_grasp_table", "save_model"]
 
@@ -31,6 +28,17 @@ def _model_class() -> Any:
     from .learn import GraspQualityModel  # learn imports this module: resolved on use
 
     return GraspQualityModel
+
+
+def _learner_classes() -> tuple[type, ...]:
+    """Every class save_model writes and load_model accepts: the paper's SVR and sqgrasp.learners' others."""
+    from .learners import LEARNERS
+
+    return tuple(LEARNERS.values())
+
+
+def _is_learner(model: Any) -> bool:
+    return any(type(model) is cls for cls in _learner_classes())
 
 
 def _version() -> str:
@@ -60,12 +68,16 @@ def _json_safe(obj: Any) -> Any:
     return json.loads(json.dumps(obj, default=lambda v: v.item() if hasattr(v, "item") else str(v)))
 
 
-def save_model(model: GraspQualityModel, path: str | os.PathLike[str], metadata: dict[str, Any] | None = None) -> Path:
-    """Write a fitted model with its metadata (default: its training_metadata_, if any) to `path`: a
-    JSON header (format, feature layout, metadata, the payload's SHA-256), then the model (joblib)."""
-    if not isinstance(model, _model_class()):
-        raise TypeError(f"model must be a GraspQualityModel, got {type(model).__name__}")
-    check_is_fitted(model, "svr_")
+def save_model(model: Any, path: str | os.PathLike[str], metadata: dict[str, Any] | None = None) -> Path:
+    """Write a fitted model (the paper's GraspQualityModel or any learner of sqgrasp.learners) with its
+    metadata (default: its training_metadata_, if any) to `path`: a JSON header (format, feature layout,
+    metadata, the payload's SHA-256; for a learner other than the SVR also its name under "learner"), then
+    the model (joblib)."""
+    if not _is_learner(model):
+        names = ", ".join(c.__name__ for c in _learner_classes())
+        raise TypeError(f"model must be a GraspQualityModel or another sqgrasp learner ({names}), got "
+                        f"{type(model).__name__}")
+    check_is_fitted(model, "svr_" if isinstance(model, _model_class()) else "n_features_in_")
     import io
 
     import joblib
@@ -83,6 +95,8 @@ def save_model(model: GraspQualityModel, path: str | os.PathLike[str], metadata:
     header = {"format": MODEL_FORMAT, "format_version": MODEL_FORMAT_VERSION, "feature_layout": layout,
               "payload_sha256": hashlib.sha256(body).hexdigest(), "payload_bytes": len(body),
               "metadata": _json_safe(meta)}
+    if not isinstance(model, _model_class()):  # the SVR's header stays as it was
+        header["learner"] = type(model).learner_name
     out = Path(path)
     from .dataset import write_atomic
 
@@ -120,8 +134,9 @@ def model_info(path: str | os.PathLike[str]) -> dict[str, Any]:
     return _read_header(Path(path))[0]
 
 
-def load_model(path: str | os.PathLike[str], feature_layout: str | None = FEATURE_LAYOUT) -> GraspQualityModel:
-    """Read a model written by save_model; its metadata is in `model.training_metadata_`.
+def load_model(path: str | os.PathLike[str], feature_layout: str | None = FEATURE_LAYOUT) -> Any:
+    """Read a model written by save_model (a GraspQualityModel, or the sqgrasp learner the header names);
+    its metadata is in `model.training_metadata_`.
 
     Model files are pickles, and unpickling runs code: load only files you trust. The header is checked
     first (sqgrasp marker, format version, feature layout, the payload's size and SHA-256), so a file
@@ -144,8 +159,12 @@ def load_model(path: str | os.PathLike[str], feature_layout: str | None = FEATUR
     if not isinstance(payload, dict) or payload.get("format") != MODEL_FORMAT:
         raise ValueError(f"model file {str(p)!r} is not a sqgrasp model (no {MODEL_FORMAT!r} marker)")
     model = payload.get("model")
-    if not isinstance(model, _model_class()):
-        raise ValueError(f"model file {str(p)!r} holds a {type(model).__name__}, not a GraspQualityModel")
+    if not _is_learner(model):
+        raise ValueError(f"model file {str(p)!r} holds a {type(model).__name__}, not a GraspQualityModel or "
+                         f"another sqgrasp learner")
+    if getattr(type(model), "learner_name", "svr") != header.get("learner", "svr"):
+        raise ValueError(f"model file {str(p)!r} holds a {type(model).__name__} but its header names learner "
+                         f"{header.get('learner', 'svr')!r}")
     layout = payload.get("feature_layout")
     if layout == FEATURE_LAYOUT and getattr(model, "n_features_in_", None) != len(FEATURE_NAMES):
         raise ValueError(f"model file {str(p)!r} claims layout {layout!r} but its model takes "
