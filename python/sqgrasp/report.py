@@ -243,8 +243,12 @@ def _table(head: list[str], rows: list[tuple[str, ...]]) -> str:
     return f"<table><tr>{h}</tr>{body}</table>"
 
 
-def write_html(root: Path, results: dict[str, Any]) -> None:
+def write_html(root: Path, results: dict[str, Any], interactive: dict[str, str] | None = None) -> None:
+    """Write root/index.html. `interactive` (report_interactive.interactive_report's sections) adds the
+    interactive Figs. 3-7, the planned grasps' and the gallery's 3-D viewers; the static PNGs stay (behind
+    each interactive figure, under "static picture")."""
     f = results["figures"]
+    iv = interactive or {}
     main = _table(["quantity", "sqgrasp", "paper (GraspIt!), where"], table_rows(results))
     setup = _table(["setting", "sqgrasp", "paper, where"], setup_rows(results))
     planned_rows = []
@@ -275,10 +279,27 @@ def write_html(root: Path, results: dict[str, Any]) -> None:
         return (f'<figure><img src="{html.escape(f[key])}" alt="{html.escape(caption)}">'
                 f"<figcaption>{html.escape(caption)}</figcaption></figure>") if key in f else ""
 
+    def fig(key: str, caption: str, chart: str | None = None) -> str:
+        """The interactive chart of figure `key` with its static picture folded away, or the picture."""
+        chart = iv.get(key) if chart is None else chart
+        if not chart:
+            return img(key, caption)
+        return f'{chart}<details class="sq-static"><summary>static picture</summary>{img(key, caption)}</details>'
+
+    if iv:
+        viewers = (f"<h2>Planned grasps in 3-D</h2>{iv['planned']}<h2>Gallery: typical grasps of each training shape</h2>"
+                   f"{iv['gallery']}")
+        fig3_viewer = iv["fig3_viewer"]
+    else:
+        viewers = fig3_viewer = ""
+
     body = f"""<!doctype html><html><head><meta charset="utf-8"><title>sqgrasp: the SVM grasping paper reproduced</title>
 <style>body{{font-family:sans-serif;max-width:1100px;margin:2em auto;color:#222}}table{{border-collapse:collapse;margin-bottom:1em}}
 td,th{{border:1px solid #ccc;padding:4px 8px;font-size:14px;vertical-align:top}}th{{background:#f4f4f4}}figure{{display:inline-block;margin:8px;vertical-align:top}}
-img{{max-width:520px;border:1px solid #eee}}figcaption{{font-size:13px;max-width:520px}}</style></head><body>
+img{{max-width:520px;border:1px solid #eee}}figcaption{{font-size:13px;max-width:520px}}
+.sq-figure{{display:block;margin:8px 0}}.sq-figure figcaption{{max-width:none}}.sq-viewer{{border:1px solid #ddd;padding:6px;margin:8px 0}}
+.sq-caption{{margin:4px 0;font-weight:bold;font-size:14px}}.sq-note{{font-size:13px;margin:4px 0}}details.sq-static{{margin:0 0 1em 0;font-size:13px}}</style>
+{iv.get('head', '')}</head><body>
 <h1>An SVM Learning Approach to Robotic Grasping — reproduced by sqgrasp</h1>
 <p>{'<b>Quick run</b> (reduced sizes: a smoke test, not the paper). ' if results['quick'] else ''}{html.escape(prov_txt)}.</p>
 <h2>Ours beside the paper</h2>{main}
@@ -286,14 +307,15 @@ img{{max-width:520px;border:1px solid #eee}}figcaption{{font-size:13px;max-width
 "Best of k planned maxima" is sqgrasp's extension: up to k distinct local maxima, each simulated, the best kept; the paper's
 ascent is always one of them, so it is never worse. It has no counterpart in the paper.</p>
 <h2>Setting</h2>{setup}
-<h2>Data (§III, §V)</h2>{img('fig3', 'Fig. 3: mean quality of the grasps at each of the 16 x 9 positions, sphere and rounded diamond (e1 = 1, e2 = 0.2)')}
-{img('fig4', 'Fig. 4: quality histogram of the training dataset')}{img('fig7', 'Fig. 7: qualities of fixed-spread grasps on the polygonal sphere (simulator noise)')}
-<h2>Learning (§IV, §V)</h2>{img('fig5', 'Fig. 5: training grasps, simulated (blue) and predicted (red), grouped by shape (e1, e2)')}{img('fig6', 'Fig. 6: test grasps, simulated (blue) and predicted (red), grouped by shape (e1, e2)')}
+<h2>Data (§III, §V)</h2>{fig('fig3', 'Fig. 3: mean quality of the grasps at each of the 16 x 9 positions, sphere and rounded diamond (e1 = 1, e2 = 0.2)')}{fig3_viewer}
+{fig('fig4', 'Fig. 4: quality histogram of the training dataset')}{fig('fig7', 'Fig. 7: qualities of fixed-spread grasps on the polygonal sphere (simulator noise)')}
+<h2>Learning (§IV, §V)</h2>{fig('fig5', 'Fig. 5: training grasps, simulated (blue) and predicted (red), grouped by shape (e1, e2)')}{fig('fig6', 'Fig. 6: test grasps, simulated (blue) and predicted (red), grouped by shape (e1, e2)')}
 <p>The test error of one split depends on which 15 of each shape's best 150 grasps are held out; the same SVR on
 {len(sp.get('seeds', []))} random splits of the same selection:</p>{splits}
 <h2>Planned grasps (Figs. 8-10)</h2><p>Each picture shows the best simulated of the planner's distinct local maxima; the paper's single ascent is
 its own row in the table above. The planned grasp parameters (degrees):</p>{planned}
 {img('fig8', 'Fig. 8: planned grasp of (1.0, 0.3), seen in training')}{img('fig9', 'Fig. 9: planned grasp of the novel (0.6, 0.5)')}{img('fig10', 'Fig. 10: planned grasp of the novel (1.3, 0.2)')}
+{viewers}
 {graspit}
-<p>Every number is in <a href="results.json">results.json</a> (angles in radians, lengths in mm, times in s).</p></body></html>"""
+<p>Every number is in <a href="results.json">results.json</a> (angles in radians, lengths in mm, times in s).</p>{iv.get('script', '')}</body></html>"""
     (root / "index.html").write_text(body, encoding="utf-8")

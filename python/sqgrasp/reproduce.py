@@ -143,16 +143,44 @@ def reproduce(out: str | Path = "report", *, quick: bool = False, workers: int |
         results["graspit"] = {"shapes": compare_graspit(), "source": "sqgrasp/data/graspit_oracle (PROVENANCE.md)"}
         results["graspit"]["time_s"] = done()
     done = _stage("figures and report", log)
-    files = write_figures(root, _fig3_grids(tables["fig3"]), q, data["train"], data["test"],
-                          tables["noise"].column("quality").to_numpy())
+    grids = _fig3_grids(tables["fig3"])
+    noise_q = tables["noise"].column("quality").to_numpy()
+    files = write_figures(root, grids, q, data["train"], data["test"], noise_q)
     files.update(pictures)
     results["figures"] = files
     results["paper"] = PAPER
     results["paper_sources"] = PAPER_SOURCES
+    interactive = _interactive(root, results, tables, grids, noise_q, data, log)
     (root / "results.json").write_text(json.dumps(results, indent=2, default=float))
-    write_html(root, results)
+    write_html(root, results, interactive)
     log(f"[reproduce]   report written to {root / 'index.html'} ({done():.1f} s)")
     return results
+
+
+def _interactive(root: Path, results: dict[str, Any], tables: dict[str, Any], grids: dict[str, Any],
+                 noise_q: np.ndarray, data: dict[str, Any], log: Callable[[str], None]) -> dict[str, str] | None:
+    """The report's interactive figures and 3-D viewers (report_interactive), or None without plotly;
+    what they simulated again is recorded in results["interactive"]."""
+    try:
+        import plotly  # noqa: F401
+    except ImportError:
+        log("[reproduce]   plotly is not installed: the report has its static figures only (pip install 'sqgrasp[viz]')")
+        results["interactive"] = None
+        return None
+    from .dataset import read_manifest
+    from .report_interactive import interactive_report
+
+    try:
+        dcfg = read_manifest(root / "data" / "paper").get("config", {})
+    except (OSError, ValueError):  # pragma: no cover - the dataset was just written
+        dcfg = {}
+    parts, stats = interactive_report(root, results, paper=tables["paper"], fig3=tables["fig3"], fig3_grids=grids,
+                                      noise_q=noise_q, train=data["train"], test=data["test"],
+                                      resolution=int((dcfg.get("mesh") or {}).get("resolution", 25)),
+                                      material=dcfg.get("object_material", "metal"))
+    results["interactive"] = {"grasps_simulated_again": stats["simulated"], "mismatches": stats["mismatches"],
+                              "time_s": stats["time_s"]}
+    return parts
 
 
 def _datasets(root: Path, cfg: ReproduceConfig, seed: int, workers: int | None, progress: bool,
@@ -237,7 +265,7 @@ def _training(root: Path, cfg: ReproduceConfig, seed: int, splits: int, tables: 
 
     def split(idx: np.ndarray) -> dict[str, Any]:
         return {"y": q[idx], "pred": trained.model.predict(X[idx]), "group": gid[idx],
-                "groups": sorted(set(gid[idx].tolist()))}
+                "groups": sorted(set(gid[idx].tolist())), "rows": np.asarray(idx)}
 
     return trained, X, q, {"train": split(trained.selection.train), "test": split(trained.selection.test)}
 

@@ -167,7 +167,7 @@ def load_page(url: str, *, chromium: str | None = None, check: str = "null", rea
               screenshot: bool = False, settle: float = 0.5) -> PageReport:
     """Open `url` in headless Chromium, wait for the load event and for the JavaScript expression `ready`
     to be true (up to `timeout` s), let it run `settle` s more, evaluate the expression `check` (its JSON
-    value comes back as `check`), and, when `regions` is given (an expression whose value is a list of
+    value comes back as `check`; a promise is awaited first), and, when `regions` is given (an expression whose value is a list of
     element ids), take a picture of each element's box (`regions`). Returns the PageReport."""
     exe = chromium or find_chromium()
     if exe is None:
@@ -199,7 +199,8 @@ def load_page(url: str, *, chromium: str | None = None, check: str = "null", rea
         rep.ready_s = t["ready"] / 1000.0 if t["ready"] else float("nan")
         if not is_ready:
             rep.exceptions.append(f"the page was not ready ({ready}) within {timeout:g} s")
-        res = pipe.send("Runtime.evaluate", {"expression": f"JSON.stringify({check})", "returnByValue": True,
+        res = pipe.send("Runtime.evaluate", {"expression": f"Promise.resolve({check}).then(function (v) {{ return "
+                                                           "JSON.stringify(v); })", "returnByValue": True,
                                              "awaitPromise": True}, session=sid)
         if "exceptionDetails" in res:
             rep.exceptions.append(f"check script: {res['exceptionDetails'].get('text')}")
@@ -261,3 +262,17 @@ def drawn_fraction(png: bytes) -> float:
         return 0.0
     a = mpimg.imread(io.BytesIO(png), format="png")[..., :3]
     return float(np.mean(np.any(a < 0.94, axis=-1)))
+
+
+def coloured_fraction(png: bytes) -> float:
+    """The share of a picture's pixels with a clear colour (channel spread above 0.15): the object, the
+    cones and the approach arrow of a scene; plotly's grey grid, axis text and toolbar have none."""
+    import io
+
+    import matplotlib.image as mpimg
+    import numpy as np
+
+    if not png:
+        return 0.0
+    a = mpimg.imread(io.BytesIO(png), format="png")[..., :3]
+    return float(np.mean(a.max(axis=-1) - a.min(axis=-1) > 0.15))

@@ -1,0 +1,259 @@
+"""The interactive report: its sections hold what they say (the gallery's picks, the planned grasps, Fig.
+3's cells and hovers), it stays offline and small, and — in headless Chromium, when one is installed
+(Debian: `apt-get install chromium`; scripts/setup.sh installs it) — it loads without a console error or
+a failed request and every 3-D scene draws.
+
+The quick report is built here (about 15 s on 2 cores). The full report is too slow to build in a test
+(about 40 s of datasets and SVR fits beyond the quick one): its browser test loads an existing one named
+by $SQGRASP_FULL_REPORT (a report folder), or `report/` in the checkout when that is a full run, and is
+skipped otherwise.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import re
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+pytest.importorskip("plotly")
+
+import browser  # noqa: E402 - tests/python/browser.py, beside this file
+
+ROOT = Path(__file__).resolve().parents[2]
+MAX_FULL_REPORT_BYTES = 20_000_000
+NEEDS_CHROMIUM = ("no headless Chromium on this machine: install Debian's `chromium` (scripts/setup.sh does) or set "
+                  "SQGRASP_CHROMIUM to a Chromium-family browser")
+
+
+@pytest.fixture(scope="module")
+def quick(tmp_path_factory):
+    from sqgrasp.reproduce import reproduce
+
+    out = tmp_path_factory.mktemp("report")
+    results = reproduce(out, quick=True, progress=False, log=lambda s: None, workers=0)
+    return out, results
+
+
+def _json_block(text: str, eid: str) -> dict:
+    return json.loads(re.search(rf'id="{eid}-data">(.*?)</script>', text, re.S).group(1))
+
+
+def _merged(viewer: dict, k: int) -> list[dict]:
+    """What the page's script draws for variant k (the deltas merged onto their base)."""
+    v = viewer["variants"][k]
+    base = viewer["bases"][v["b"]]["data"]
+    return [{**base[t["_b"]], **{a: b for a, b in t.items() if a != "_b"}} if "_b" in t else t for t in v["data"]]
+
+
+def test_report_sections_offline_and_static_pictures_kept(quick) -> None:
+    out, results = quick
+    text = (out / "index.html").read_text()
+    assert '<script src="assets/plotly.min.js"></script>' in text
+    assert not re.search(r'<script[^>]+src="(?!assets/plotly\.min\.js)', text)  # no other script, no CDN
+    assert not re.search(r'(src|href)="(https?:)?//', text)  # nothing fetched from the network
+    from plotly.offline import get_plotlyjs
+
+    assert (out / "assets" / "plotly.min.js").read_text() == get_plotlyjs()
+    assert get_plotlyjs()[:200] not in text  # plotly.js once, in the assets folder only
+    for cid in ("c-fig3-0", "c-fig3-1", "c-fig4", "c-fig5", "c-fig6", "c-fig7", "v-fig3", "v-planned", "v-gallery"):
+        assert f'id="{cid}-data"' in text, cid
+    assert text.count("<img") == 8 and all((out / f).stat().st_size > 1000 for f in results["figures"].values())
+    assert results["interactive"]["mismatches"] == []  # every grasp simulated again matched its dataset row
+
+
+def test_gallery_shows_best_median_and_zero_of_each_shape(quick) -> None:
+    import sqgrasp
+
+    out, _ = quick
+    g = _json_block((out / "index.html").read_text(), "v-gallery")
+    t = sqgrasp.load_dataset(out / "data" / "paper")
+    e1, e2, q = (t.column(c).to_numpy() for c in ("e1", "e2", "quality"))
+    shapes = sorted(set(zip(e1.tolist(), e2.tolist())))
+    labels = [v["label"] for v in g["variants"]]
+    assert len(g["bases"]) == len(shapes) == 9  # one object per shape, stored once
+    for a, b in shapes:
+        mine = [v for v in g["variants"] if v["label"].startswith(f"({a:.1f}, {b:.1f}) ")]
+        qs = q[(e1 == a) & (e2 == b)]
+        best = mine[0]["layout"]["title"]["text"]
+        assert "best" in mine[0]["label"] and f"epsilon {qs.max():.3f}" in best
+        median = np.sort(qs)[(len(qs) - 1) // 2]
+        assert "median" in mine[1]["label"] and f"epsilon {median:.3f}" in mine[1]["layout"]["title"]["text"]
+        if (qs <= 0).any():
+            assert "zero quality" in mine[2]["label"] and "epsilon 0.000" in mine[2]["layout"]["title"]["text"]
+    assert len(labels) == len(set(labels))
+
+
+def test_viewer_deltas_rebuild_full_scenes(quick) -> None:
+    """A variant merged onto its base is the scene of that grasp: the object is its shape's, the links
+    moved, the hand's faces are the base's."""
+    out, _ = quick
+    g = _json_block((out / "index.html").read_text(), "v-gallery")
+    first, second = _merged(g, 0), _merged(g, 1)
+    assert first[0] == g["bases"][0]["data"][0] == second[0]  # same shape: the object is shared
+    assert set(g["variants"][1]["data"][0]) == {"_b"}  # ... and not stored again
+    assert second[1]["i"] == first[1]["i"] and second[1]["x"] != first[1]["x"]  # palm moved, same faces
+    assert [t["type"] for t in first] == [t["type"] for t in second]
+    other = _merged(g, 3)  # the next shape
+    assert other[0]["x"] != first[0]["x"]
+
+
+def test_planned_viewer_matches_the_results(quick) -> None:
+    out, results = quick
+    p = _json_block((out / "index.html").read_text(), "v-planned")
+    assert len(p["variants"]) == 2 * len(results["planned"])
+    titles = [v["layout"]["title"]["text"] for v in p["variants"]]
+    for key, entry in results["planned"].items():
+        e1, e2 = (float(s) for s in key.split(","))
+        for label in ("candidates", "paper"):
+            sim = entry[label]["simulated"]
+            assert any(t.startswith(f"({e1:g}, {e2:g})") and f"simulated {sim:.3f}" in t
+                       and f"predicted {entry[label]['predicted']:.3f}" in t for t in titles), (key, label)
+
+
+def test_fig3_cells_hover_and_click_targets(quick) -> None:
+    import sqgrasp
+
+    out, _ = quick
+    text = (out / "index.html").read_text()
+    v = _json_block(text, "v-fig3")
+    t = sqgrasp.load_dataset(out / "data" / "fig3")
+    n_cells = 0
+    for n in (0, 1):
+        c = _json_block(text, f"c-fig3-{n}")
+        h = c["data"][0]
+        z, cells = np.array(h["z"], dtype=float), c["cells"]
+        assert z.shape == (len(h["y"]), len(h["x"])) == (len(cells), len(cells[0]))
+        assert "eta %{y}°" in h["hovertemplate"] and "customdata" in h["hovertemplate"]
+        for i in range(z.shape[0]):
+            for j in range(z.shape[1]):
+                k = cells[i][j]
+                title = v["variants"][k]["layout"]["title"]["text"]
+                eta, omega = (float(re.search(rf"{a} (-?[0-9.]+)", title).group(1)) for a in ("eta", "omega"))
+                assert abs(eta - h["y"][i]) < 0.11 and abs((omega - h["x"][j] + 180) % 360 - 180) < 0.11  # 0.1° text
+                best = h["customdata"][i][j][1]  # the hover's best quality is that of the grasp shown
+                assert abs(float(re.search(r"epsilon ([0-9.]+)", title).group(1)) - best) <= 6e-4
+                n_cells += 1
+    assert n_cells == len(v["variants"]) == 2 * 16 * 9 and t.num_rows == n_cells  # quick: one grasp per cell
+
+
+def test_fig5_fig6_hover_gives_grasp_parameters(quick) -> None:
+    import sqgrasp
+
+    out, _ = quick
+    text = (out / "index.html").read_text()
+    t = sqgrasp.load_dataset(out / "data" / "paper")
+    eta, q = np.degrees(t.column("eta").to_numpy()), t.column("quality").to_numpy()
+    for cid in ("c-fig5", "c-fig6"):
+        sim = _json_block(text, cid)["data"][0]
+        pts = [(y, cd) for y, cd in zip(sim["y"], sim["customdata"]) if y is not None]
+        assert len(pts) > 9
+        for y, cd in pts[:40]:  # each point's eta and quality are those of a dataset row
+            assert np.any((np.abs(eta - cd[1]) < 0.051) & (np.abs(q - y) < 5.1e-5))
+
+
+def _chromium_or_skip() -> str:
+    exe = browser.find_chromium()
+    if exe is None:
+        pytest.skip(NEEDS_CHROMIUM)
+    return exe
+
+
+CHECK = ("Array.from(document.querySelectorAll('.sq-3d')).map(function (d) { var s = d._fullLayout && "
+         "d._fullLayout.scene && d._fullLayout.scene._scene; return [d.id, !!s, (d._fullData || []).length, "
+         "d.querySelectorAll('canvas').length]; })")
+REGIONS = "Array.from(document.querySelectorAll('.sq-3d')).map(function (d) { return d.id; })"
+
+
+def _assert_page_ok(rep: browser.PageReport, n_scenes: int) -> None:
+    assert rep.errors == [], "\n".join(rep.errors)
+    local = ("file://", "data:")  # plotly draws heatmaps through data: images
+    assert all(u.startswith(local) for u in rep.requests), [u for u in rep.requests if not u.startswith(local)]
+    assert len(rep.check) == n_scenes
+    for eid, has_scene, n_traces, canvases in rep.check:
+        assert has_scene and n_traces >= 10 and canvases >= 1, eid
+    assert set(rep.regions) == {c[0] for c in rep.check}
+    for eid, png in rep.regions.items():  # the WebGL canvas drew the object and the hand: coloured pixels
+        assert browser.coloured_fraction(png) > 0.02, f"{eid} looks blank"
+
+
+def test_quick_report_in_headless_chromium(quick, tmp_path) -> None:
+    exe = _chromium_or_skip()
+    out, _ = quick
+    rep = browser.load_page((out / "index.html").as_uri(), chromium=exe, check=CHECK, regions=REGIONS,
+                            height=1200)
+    _assert_page_ok(rep, 3)
+    # Interactions: a gallery choice and a click on a Fig. 3 cell redraw their viewers without an error.
+    act = ("(async function () { var v = window.sqgraspViewers; await v['v-gallery'].show(4); "
+           "var gd = document.getElementById('c-fig3-1'); gd.emit('plotly_click', {points: [{pointNumber: [2, 3]}]});"
+           "await new Promise(function (r) { setTimeout(r, 300); });"
+           "return [document.getElementById('v-gallery').getAttribute('data-shown'), "
+           "document.getElementById('v-fig3').getAttribute('data-shown'), "
+           "document.querySelector('#v-fig3 .sq-caption').textContent]; })()")
+    rep2 = browser.load_page((out / "index.html").as_uri(), chromium=exe, check=act, height=1200)
+    assert rep2.errors == [], "\n".join(rep2.errors)
+    c = _json_block((out / "index.html").read_text(), "c-fig3-1")
+    assert rep2.check[0] == "4" and rep2.check[1] == str(c["cells"][2][3])
+    assert "eta" in rep2.check[2] and "rounded diamond" in rep2.check[2]
+
+
+def _full_report() -> Path | None:
+    env = os.environ.get("SQGRASP_FULL_REPORT")
+    for cand in ([Path(env)] if env else []) + [ROOT / "report"]:
+        r = cand / "results.json"
+        if r.is_file() and (cand / "assets" / "plotly.min.js").is_file():
+            try:
+                if json.loads(r.read_text()).get("quick") is False:
+                    return cand
+            except ValueError:
+                continue
+    return None
+
+
+def test_full_report_in_headless_chromium() -> None:
+    full = _full_report()
+    if full is None:
+        pytest.skip("no full interactive report here: run `sqgrasp reproduce --out report` (about 40 s) or set "
+                    "SQGRASP_FULL_REPORT to a report folder; the test only loads an existing one")
+    size = sum(p.stat().st_size for p in full.iterdir() if p.is_file() and p.suffix in (".html", ".png", ".json"))
+    size += (full / "assets" / "plotly.min.js").stat().st_size
+    assert size < MAX_FULL_REPORT_BYTES, f"the full report is {size / 1e6:.1f} MB"
+    exe = _chromium_or_skip()
+    rep = browser.load_page((full / "index.html").as_uri(), chromium=exe, check=CHECK, regions=REGIONS, height=1200)
+    _assert_page_ok(rep, 3)
+
+
+def test_standalone_scene_page_in_headless_chromium(tmp_path) -> None:
+    """fig.write_html (plotly's own page, plotly.js inline) and write_page both draw offline."""
+    import sqgrasp
+    from sqgrasp import Superquadric
+    from sqgrasp.scene import scene_spec, write_page
+
+    exe = _chromium_or_skip()
+    sq = Superquadric(1.0, 1.0)
+    tester = sqgrasp.GraspTester(sqgrasp.barrett_hand(), sq.mesh())
+    r = tester.test(sq.surface_point(0.2, 0.3), sq.normal(0.2, 0.3), 0.5, 1.0)
+    own = tmp_path / "own.html"
+    sqgrasp.viz.scene(r).write_html(own)
+    regions = "Array.from(document.querySelectorAll('.js-plotly-plot')).map(function (d) { return d.id; })"
+    rep = browser.load_page(own.as_uri(), chromium=exe, ready=browser.PLOTLY_READY, regions=regions)
+    assert rep.errors == [] and rep.requests == [own.as_uri()]
+    assert [browser.coloured_fraction(p) > 0.02 for p in rep.regions.values()] == [True]
+    page = write_page(tmp_path / "p.html", {"grasp": scene_spec(r), "object": scene_spec(sq)})
+    rep = browser.load_page(page.as_uri(), chromium=exe, regions=regions)
+    assert rep.errors == [] and len(rep.regions) == 2
+    assert all(browser.coloured_fraction(p) > 0.02 for p in rep.regions.values())
+
+
+def test_blank_region_is_detected(tmp_path) -> None:
+    """The drawn-scene check can fail: an empty plot has no coloured pixels."""
+    from sqgrasp.scene import write_page
+
+    exe = _chromium_or_skip()
+    page = write_page(tmp_path / "empty.html", [{"data": [], "layout": {"height": 300, "scene": {}}}])
+    regions = "Array.from(document.querySelectorAll('.js-plotly-plot')).map(function (d) { return d.id; })"
+    rep = browser.load_page(page.as_uri(), chromium=exe, regions=regions)
+    assert len(rep.regions) == 1 and browser.coloured_fraction(next(iter(rep.regions.values()))) < 0.005
