@@ -212,14 +212,16 @@ def load_page(url: str, *, chromium: str | None = None, check: str = "null", rea
                             session=sid)["result"]["value"]
             for eid in json.loads(ids):
                 box = pipe.send("Runtime.evaluate", {"expression": (
-                    f"(function(){{var r=document.getElementById({json.dumps(eid)}).getBoundingClientRect();"
+                    f"(function(){{var e=document.getElementById({json.dumps(eid)}); e.scrollIntoView();"
+                    "var r=e.getBoundingClientRect();"
                     "return JSON.stringify({x:r.left+window.scrollX,y:r.top+window.scrollY,w:r.width,h:r.height});})()"),
                     "returnByValue": True}, session=sid)["result"]["value"]
                 b = json.loads(box)
                 if b["w"] < 1 or b["h"] < 1:
                     rep.regions[eid] = b""
                     continue
-                shot = pipe.send("Page.captureScreenshot", {"format": "png", "captureBeyondViewport": True, "clip": {
+                # In view and without captureBeyondViewport, which resizes the page (and moves what it shows).
+                shot = pipe.send("Page.captureScreenshot", {"format": "png", "captureBeyondViewport": False, "clip": {
                     "x": b["x"], "y": b["y"], "width": b["w"], "height": b["h"], "scale": 1}}, session=sid)
                 rep.regions[eid] = base64.b64decode(shot["data"])
         if screenshot:

@@ -183,21 +183,21 @@ def _assert_page_ok(rep: browser.PageReport, n_scenes: int) -> None:
 def test_quick_report_in_headless_chromium(quick, tmp_path) -> None:
     exe = _chromium_or_skip()
     out, _ = quick
-    rep = browser.load_page((out / "index.html").as_uri(), chromium=exe, check=CHECK, regions=REGIONS,
-                            height=1200)
-    _assert_page_ok(rep, 3)
-    # Interactions: a gallery choice and a click on a Fig. 3 cell redraw their viewers without an error.
-    act = ("(async function () { var v = window.sqgraspViewers; await v['v-gallery'].show(4); "
-           "var gd = document.getElementById('c-fig3-1'); gd.emit('plotly_click', {points: [{pointNumber: [2, 3]}]});"
+    # After the first drawing: a gallery choice and a click on a Fig. 3 cell redraw their viewers (no error).
+    act = ("(async function () { var scenes = " + CHECK + "; var v = window.sqgraspViewers; "
+           "await v['v-gallery'].show(4); var gd = document.getElementById('c-fig3-1');"
+           "gd.emit('plotly_click', {points: [{pointNumber: [2, 3]}]});"
            "await new Promise(function (r) { setTimeout(r, 300); });"
-           "return [document.getElementById('v-gallery').getAttribute('data-shown'), "
+           "return [scenes, document.getElementById('v-gallery').getAttribute('data-shown'), "
            "document.getElementById('v-fig3').getAttribute('data-shown'), "
            "document.querySelector('#v-fig3 .sq-caption').textContent]; })()")
-    rep2 = browser.load_page((out / "index.html").as_uri(), chromium=exe, check=act, height=1200)
-    assert rep2.errors == [], "\n".join(rep2.errors)
+    rep = browser.load_page((out / "index.html").as_uri(), chromium=exe, check=act, regions=REGIONS, height=1200)
+    scenes, gallery, fig3, caption = rep.check
+    rep.check = scenes
+    _assert_page_ok(rep, 3)
     c = _json_block((out / "index.html").read_text(), "c-fig3-1")
-    assert rep2.check[0] == "4" and rep2.check[1] == str(c["cells"][2][3])
-    assert "eta" in rep2.check[2] and "rounded diamond" in rep2.check[2]
+    assert gallery == "4" and fig3 == str(c["cells"][2][3])
+    assert "eta" in caption and "rounded diamond" in caption
 
 
 def _full_report() -> Path | None:
@@ -226,8 +226,9 @@ def test_full_report_in_headless_chromium() -> None:
     _assert_page_ok(rep, 3)
 
 
-def test_standalone_scene_page_in_headless_chromium(tmp_path) -> None:
-    """fig.write_html (plotly's own page, plotly.js inline) and write_page both draw offline."""
+def test_standalone_scene_pages_in_headless_chromium(tmp_path) -> None:
+    """fig.write_html (plotly's own page, plotly.js inline) and write_page both draw offline; the drawn
+    check can fail: the empty plot on the second page has no coloured pixels."""
     import sqgrasp
     from sqgrasp import Superquadric
     from sqgrasp.scene import scene_spec, write_page
@@ -242,18 +243,9 @@ def test_standalone_scene_page_in_headless_chromium(tmp_path) -> None:
     rep = browser.load_page(own.as_uri(), chromium=exe, ready=browser.PLOTLY_READY, regions=regions)
     assert rep.errors == [] and rep.requests == [own.as_uri()]
     assert [browser.coloured_fraction(p) > 0.02 for p in rep.regions.values()] == [True]
-    page = write_page(tmp_path / "p.html", {"grasp": scene_spec(r), "object": scene_spec(sq)})
+    empty = {"data": [], "layout": {"height": 300, "scene": {}}}
+    page = write_page(tmp_path / "p.html", {"grasp": scene_spec(r), "object": scene_spec(sq), "empty": empty})
     rep = browser.load_page(page.as_uri(), chromium=exe, regions=regions)
-    assert rep.errors == [] and len(rep.regions) == 2
-    assert all(browser.coloured_fraction(p) > 0.02 for p in rep.regions.values())
-
-
-def test_blank_region_is_detected(tmp_path) -> None:
-    """The drawn-scene check can fail: an empty plot has no coloured pixels."""
-    from sqgrasp.scene import write_page
-
-    exe = _chromium_or_skip()
-    page = write_page(tmp_path / "empty.html", [{"data": [], "layout": {"height": 300, "scene": {}}}])
-    regions = "Array.from(document.querySelectorAll('.js-plotly-plot')).map(function (d) { return d.id; })"
-    rep = browser.load_page(page.as_uri(), chromium=exe, regions=regions)
-    assert len(rep.regions) == 1 and browser.coloured_fraction(next(iter(rep.regions.values()))) < 0.005
+    assert rep.errors == [] and len(rep.regions) == 3
+    drawn = [browser.coloured_fraction(rep.regions[f"fig{k}"]) for k in range(3)]
+    assert drawn[0] > 0.02 and drawn[1] > 0.02 and drawn[2] < 0.005, drawn
