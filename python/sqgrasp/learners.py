@@ -138,7 +138,8 @@ class GPLearner(_Base):
     `noise_level`, plus `n_restarts_optimizer` random restarts; `optimize=False` keeps them).
 
     GP training is cubic in the number of grasps: at most `max_train` rows (a random subset, drawn from
-    `random_state`) are used. The mean is an RBF expansion over those rows (`expansion()`); its gradient is
+    `random_state`) are used. `kernel` (a ConstantKernel * RBF + WhiteKernel, e.g. another fit's `kernel_`)
+    replaces the starting kernel; with optimize=False it is used as it is. The mean is an RBF expansion over those rows (`expansion()`); its gradient is
     exact. `predict_std` is the predictive standard deviation of an observation (white noise included).
     Fitted: `gp_` (sklearn GaussianProcessRegressor), `kernel_`, `y_mean_`, `y_scale_`, `n_train_used_`.
     """
@@ -148,7 +149,8 @@ class GPLearner(_Base):
 
     def __init__(self, length_scale: float = 1.0, constant: float = 1.0, noise_level: float = 0.1,
                  optimize: bool = True, n_restarts_optimizer: int = 0, max_train: int = 2000,
-                 random_state: int = 0) -> None:
+                 random_state: int = 0, kernel: Any = None) -> None:
+        self.kernel = kernel
         self.length_scale = length_scale
         self.constant = constant
         self.noise_level = noise_level
@@ -165,10 +167,20 @@ class GPLearner(_Base):
         integer("n_restarts_optimizer", self.n_restarts_optimizer, low=0)
         integer("max_train", self.max_train, low=1)
         _seed("random_state", self.random_state)
+        if self.kernel is not None:
+            from sklearn.gaussian_process.kernels import RBF, ConstantKernel, Product, Sum, WhiteKernel
+
+            k = self.kernel
+            if not (isinstance(k, Sum) and isinstance(k.k1, Product) and isinstance(k.k1.k1, ConstantKernel)
+                    and isinstance(k.k1.k2, RBF) and isinstance(k.k2, WhiteKernel)):
+                raise ValueError(f"kernel = {k!r} is not allowed: None, or ConstantKernel * RBF + WhiteKernel "
+                                 f"(e.g. a fitted GPLearner's kernel_)")
 
     def _kernel(self, d: int) -> Any:
         from sklearn.gaussian_process.kernels import RBF, ConstantKernel, WhiteKernel
 
+        if self.kernel is not None:
+            return clone(self.kernel)
         return (ConstantKernel(float(self.constant), (1e-3, 1e3))
                 * RBF(np.full(d, float(self.length_scale)), (1e-2, 1e3))
                 + WhiteKernel(float(self.noise_level), (1e-6, 1e1)))
