@@ -16,8 +16,9 @@
   its name, `contact_<k>_<link>` per contact marker — each with its own named material colour, in metres,
   glTF's unit) or as one coloured PLY mesh (millimetres unless `units` says otherwise).
 - `scene` (from `sqgrasp.scene`) returns the interactive plotly Figure of a grasp, plan, hand or object;
-  `fig.write_html(path)` writes a page that opens offline. Grasp results, plans, plan candidates and hands
-  display that scene by themselves in Jupyter (`_repr_mimebundle_`, attached below; plotly needed).
+  `fig.write_html(path)` writes a page that opens offline. Grasp results, GraspViews and hands display that
+  scene by themselves in Jupyter (`_repr_mimebundle_`, attached below; plotly needed), and so do plans
+  (PlanTestResult, CandidateResult, PlannedGrasp) in IPython (a printer registered by type name).
 """
 
 from __future__ import annotations
@@ -483,6 +484,11 @@ def export_scene(result: Any, path: str | os.PathLike[str], *, index: int | None
 # Notebooks: the objects that have a scene show it by themselves (plotly's renderers decide the format).
 
 
+# Plans live in sqgrasp.plan, which imports scikit-learn (about a second), so it is not imported here: in
+# IPython the plan types get a printer registered by name, used once sqgrasp.plan is imported.
+_PLAN_TYPES = ("PlanTestResult", "CandidateResult", "PlannedGrasp")
+
+
 def _attach_notebook_reprs() -> None:
     from .hand import Hand
     from .tester import GraspResult
@@ -490,6 +496,23 @@ def _attach_notebook_reprs() -> None:
     for cls in (GraspResult, GraspView, Hand):
         if "_repr_mimebundle_" not in cls.__dict__:
             cls._repr_mimebundle_ = repr_mimebundle  # type: ignore[attr-defined]
+    register_ipython()
+
+
+def register_ipython(shell: Any = None) -> bool:
+    """Register the plan types' scene with the IPython `shell` (default: the running one, if any); returns
+    whether there was one. Called on import; call it again for a shell started after sqgrasp was imported."""
+    import sys
+
+    if shell is None:
+        ip = sys.modules.get("IPython")
+        shell = ip.get_ipython() if ip is not None else None
+    formatter = getattr(getattr(shell, "display_formatter", None), "mimebundle_formatter", None)
+    if formatter is None:
+        return False
+    for name in _PLAN_TYPES:
+        formatter.for_type_by_name("sqgrasp.plan", name, repr_mimebundle)
+    return True
 
 
 _attach_notebook_reprs()

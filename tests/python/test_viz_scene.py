@@ -229,3 +229,27 @@ def test_cli_show_one_grasp_with_html(tmp_path, capsys) -> None:
     assert info["html"] == str(html) and info["status"] in sqgrasp.STATUS_NAMES
     text = html.read_text()
     assert text.count('class="sq-plot"') == 1 and f"epsilon {info['quality']:.3f}" in text
+
+
+def test_plans_register_with_ipython_by_name() -> None:
+    """Plans get their scene in IPython without sqgrasp importing sqgrasp.plan (and scikit-learn) itself."""
+    from sqgrasp.scene import repr_mimebundle
+    from sqgrasp.viz import register_ipython
+
+    class Formatter:
+        def __init__(self):
+            self.seen = []
+
+        def for_type_by_name(self, module, name, fn):
+            self.seen.append((module, name, fn))
+
+    class Shell:
+        class display_formatter:  # noqa: N801 - IPython's attribute names
+            mimebundle_formatter = Formatter()
+
+    assert register_ipython(Shell()) is True
+    seen = Shell.display_formatter.mimebundle_formatter.seen
+    assert {(m, n) for m, n, _ in seen} == {("sqgrasp.plan", n) for n in ("PlanTestResult", "CandidateResult",
+                                                                          "PlannedGrasp")}
+    assert all(fn is repr_mimebundle for _, _, fn in seen)
+    assert register_ipython(object()) is False  # not a shell: nothing to do
