@@ -249,3 +249,42 @@ def test_standalone_scene_pages_in_headless_chromium(tmp_path) -> None:
     assert rep.errors == [] and len(rep.regions) == 3
     drawn = [browser.coloured_fraction(rep.regions[f"fig{k}"]) for k in range(3)]
     assert drawn[0] > 0.02 and drawn[1] > 0.02 and drawn[2] < 0.005, drawn
+
+
+def test_cli_show_report_and_model(quick, tmp_path, capsys) -> None:
+    from sqgrasp.cli import main
+
+    out, results = quick
+    page = tmp_path / "planned.html"
+    assert main(["show", str(out), "--html", str(page)]) == 0
+    info = json.loads(capsys.readouterr().out)
+    assert info["kind"] == "report" and len(info["planned"]) == 2 * len(results["planned"])
+    for row in info["planned"]:  # simulated again at the recorded parameters: the recorded quality
+        assert abs(row["simulated"] - row["recorded"]) < 1e-9, row
+    assert page.read_text().count('class="sq-plot"') == len(info["planned"])
+    page = tmp_path / "plan.html"
+    assert main(["show", str(out / "model.joblib"), "--shape", "0.6", "0.5", "--candidates", "2", "--html",
+                 str(page)]) == 0
+    info = json.loads(capsys.readouterr().out)
+    assert info["kind"] == "plan" and info["candidates"][0]["chosen"]
+    assert info["candidates"][0]["simulated"] == max(c["simulated"] for c in info["candidates"])
+    assert main(["show", str(out / "model.joblib"), "--html", str(page)]) == 2  # a model needs --shape
+    assert "--shape" in capsys.readouterr().err
+
+
+def test_report_without_plotly_keeps_its_static_page(quick, tmp_path, monkeypatch) -> None:
+    import sys
+
+    from sqgrasp.reproduce import _interactive
+    from sqgrasp.report import write_html
+
+    out, results = quick
+    monkeypatch.setitem(sys.modules, "plotly", None)  # as if not installed
+    r = dict(results)
+    logs: list[str] = []
+    assert _interactive(tmp_path, r, {}, {}, np.zeros(1), {}, logs.append) is None
+    assert r["interactive"] is None and "plotly is not installed" in logs[0]
+    write_html(tmp_path, r, None)
+    text = (tmp_path / "index.html").read_text()
+    assert "<script" not in text, text[text.find("<script") - 200:text.find("<script") + 100]
+    assert text.count("<img") == 8 and 'class="sq-viewer"' not in text
