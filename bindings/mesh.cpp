@@ -16,8 +16,37 @@ void expose_mesh(py::module_& m) {
       .def_readonly("degenerate_faces", &MeshReport::degenerate_faces)
       .def_readonly("signed_volume", &MeshReport::signed_volume)
       .def_readonly("euler_characteristic", &MeshReport::euler_characteristic)
+      .def_readonly("boundary_edges", &MeshReport::boundary_edges)
+      .def_readonly("nonmanifold_edges", &MeshReport::nonmanifold_edges)
+      .def_readonly("components", &MeshReport::components)
+      .def_readonly("faces", &MeshReport::faces)
+      .def_readonly("vertices", &MeshReport::vertices)
+      .def_property_readonly("usable", &MeshReport::usable)
       .def_property_readonly("ok", &MeshReport::ok)
       .def_property_readonly("problem", &MeshReport::problem);
+
+  py::class_<SurfaceRepairs>(m, "SurfaceRepairs", "What prepare_surface changed.")
+      .def_readonly("merged_vertices", &SurfaceRepairs::merged_vertices)
+      .def_readonly("dropped_faces", &SurfaceRepairs::dropped_faces)
+      .def_readonly("unreferenced_vertices", &SurfaceRepairs::unreferenced_vertices)
+      .def_readonly("flipped_faces", &SurfaceRepairs::flipped_faces)
+      .def_readonly("merge_tolerance", &SurfaceRepairs::merge_tolerance);
+
+  m.def(
+      "prepare_surface",
+      [](const Vertices& v, const Faces& f, double tol) {
+        SurfaceRepairs repairs;
+        TriangleMesh out = prepare_surface(TriangleMesh{v, f}, tol, &repairs);
+        return py::make_tuple(std::move(out.vertices), std::move(out.faces), repairs);
+      },
+      py::arg("vertices"), py::arg("faces"), py::arg("merge_tolerance") = -1.0,
+      "The surface the tester uses from any triangle mesh: (vertices, faces, SurfaceRepairs).");
+  m.def(
+      "volume_centroid",
+      [](const Vertices& v, const Faces& f) {
+        return volume_centroid(TriangleMesh{v, f});
+      },
+      py::arg("vertices"), py::arg("faces"), "Centroid of the solid a closed, outward mesh encloses.");
 
   m.def(
       "check_mesh",

@@ -124,6 +124,11 @@ void expose_tester(py::module_& m) {
            py::arg("center") = py::none(), py::arg("torque_scale") = py::none())
       .def_property_readonly("object_center", [](const GraspTester& t) { return t.object().center(); })
       .def_property_readonly("object_max_radius", [](const GraspTester& t) { return t.object().max_radius(); })
+      .def_property_readonly("object_input_report", [](const GraspTester& t) { return t.object().input_report(); })
+      .def_property_readonly("object_repairs", [](const GraspTester& t) { return t.object().repairs(); })
+      .def_property_readonly("object_solid", [](const GraspTester& t) { return t.object().solid(); })
+      .def_property_readonly("object_vertices", [](const GraspTester& t) { return t.object().mesh().vertices; })
+      .def_property_readonly("object_faces", [](const GraspTester& t) { return t.object().mesh().faces; })
       .def_property_readonly("body_friction", &GraspTester::body_friction)
       .def_property_readonly(
           "distance_backend",

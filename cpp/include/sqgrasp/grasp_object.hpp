@@ -1,10 +1,14 @@
 /// \file grasp_object.hpp
-/// \brief The object to grasp: a closed triangle mesh with its material, centre of mass, torque
+/// \brief The object to grasp: a triangle mesh (closed or not) with its material, centre of mass, torque
 /// scale and collision structures, built once and shared read-only by every grasp test.
 ///
 /// Whatever the object is (a superquadric, a mesh file, later fitted or composite superquadrics), the
 /// tester sees only this: its mesh (world frame, mm), the centre torques are taken about and the torque
 /// scale R. Both default to GraspIt!'s (surface centroid; largest centre-to-vertex distance) or are given.
+///
+/// Any triangle mesh is an object, as in GraspIt!: a closed, outward mesh is used exactly as given; any
+/// other (open, a soup, duplicate vertices, degenerate faces, several pieces) goes through
+/// prepare_surface first, and what was found and changed stays readable (input_report(), repairs()).
 #pragma once
 
 #include "sqgrasp/materials.hpp"
@@ -18,8 +22,8 @@ namespace sqgrasp {
 
 class GraspObject {
  public:
-  /// \throws std::invalid_argument when the mesh is not closed, outward, finite and non-degenerate
-  /// (the message names the failing property).
+  /// \throws std::invalid_argument when the mesh cannot be a surface (non-finite vertices, indices out
+  /// of range, no faces or only degenerate ones; the message says which).
   explicit GraspObject(TriangleMesh mesh, Material material = Material::Metal);
   /// A user-given centre of mass (mm); R is the largest distance from it to a vertex.
   /// \throws std::invalid_argument as above, or when `center` is not finite.
@@ -43,8 +47,16 @@ class GraspObject {
   double torque_scale() const { return max_radius_; }  ///< the same as max_radius()
   /// Unit outward normal of each face.
   const Eigen::Matrix<double, Eigen::Dynamic, 3, Eigen::RowMajor>& face_normals() const { return face_normals_; }
-  /// Winding-number inside test (robust for any closed mesh).
+  /// Inside test by the generalised winding number thresholded at 1/2 (Jacobson et al. 2013): exact for
+  /// a closed mesh, and the natural extension to open ones (a sphere missing a cap still has an inside).
   bool contains(const Eigen::Vector3d& point) const;
+  /// What check_mesh found in the mesh as given.
+  const MeshReport& input_report() const { return input_report_; }
+  /// What prepare_surface changed (all zero when the mesh was closed and outward as given).
+  const SurfaceRepairs& repairs() const { return repairs_; }
+  /// True when the mesh used is closed and outward (a solid): face normals then point out of it. On any
+  /// other mesh a face has no outside, and contact normals are taken from the side the hand is on.
+  bool solid() const { return solid_; }
 
   struct Collision;  ///< FCL model and triangle tree (private to the core)
   const Collision& collision() const { return *collision_; }
@@ -53,6 +65,9 @@ class GraspObject {
   void build();  // checks the mesh, face normals and collision structures
 
   TriangleMesh mesh_;
+  MeshReport input_report_;
+  SurfaceRepairs repairs_;
+  bool solid_ = true;
   Material material_;
   Eigen::Vector3d center_;
   double max_radius_;

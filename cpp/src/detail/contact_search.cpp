@@ -15,6 +15,9 @@ void find_feature_pairs(const BodyGeometry& g, const Eigen::Isometry3d& pose, co
   const auto& of = object.mesh().faces;
   const bool masked = !candidates.part_mask.empty();
   const bool skip = candidates.skip_apart;
+  // A face of a mesh that is not a solid has no outside: its normal is turned to face the hand's
+  // triangle (they face each other at a contact), the side the hand pushes from.
+  const bool two_sided = !object.solid();
   Eigen::Matrix<double, Eigen::Dynamic, 3, Eigen::RowMajor> wv(g.vertices.rows(), 3);
   for (Eigen::Index i = 0; i < wv.rows(); ++i)
     wv.row(i) = (pose * Eigen::Vector3d(g.vertices.row(i).transpose())).transpose();
@@ -49,9 +52,11 @@ void find_feature_pairs(const BodyGeometry& g, const Eigen::Isometry3d& pose, co
           if (std::min({o0, o1, o2}) > reach || std::max({o0, o1, o2}) < -reach) continue;
         }
       }
+      Eigen::Vector3d facing = fn;
+      if (two_sided && (pose.linear() * Eigen::Vector3d(g.face_normals.row(t).transpose())).dot(fn) > 0.0) facing = -fn;
       auto keep = [&](const Eigen::Vector3d& on_obj, const Eigen::Vector3d& on_hand) {
         const double gap = (on_obj - on_hand).norm();
-        if (gap < thr) raw.push_back({on_obj, on_hand, gap, fn, f});
+        if (gap < thr) raw.push_back({on_obj, on_hand, gap, facing, f});
       };
       for (int k = 0; k < 3; ++k) keep(closest_point_on_triangle(H[k], A, B, C), H[k]);
       for (int k = 0; k < 3; ++k) keep(O[k], closest_point_on_triangle(O[k], H[0], H[1], H[2]));

@@ -9,6 +9,7 @@
 #include <memory>
 
 #include "detail/aabb_tree.hpp"
+#include "detail/winding_tree.hpp"
 #include "detail/mesh_distance.hpp"
 #include "sqgrasp/grasp_object.hpp"
 #include "sqgrasp/mesh.hpp"
@@ -34,5 +35,6 @@ struct GraspObject::Collision {
   std::shared_ptr<detail::Bvh> bvh;   ///< FCL (start-state overlap; the reference distance path)
   detail::AabbTree tree;              ///< triangles near a box (contact generation)
   detail::TriangleBvh distance_tree;  ///< exact convex-part distance queries
+  detail::WindingTree winding;        ///< inside test (start-state overlap)
 };
 }  // namespace sqgrasp
