@@ -80,3 +80,18 @@ def available_cores() -> int:
         return max(1, len(os.sched_getaffinity(0)))
     except AttributeError:  # pragma: no cover - not Linux
         return os.cpu_count() or 1
+
+
+LENGTH_UNITS: dict[str, float] = {"mm": 1.0, "cm": 10.0, "m": 1000.0}
+"""Millimetres per unit of each length unit a mesh or a point cloud may come in (sqgrasp works in mm)."""
+
+
+def length_factor(units: Any, scale: Any = None) -> float:
+    """The factor that takes coordinates in `units` ("mm", "cm" or "m"), first multiplied by `scale`
+    (a positive number, None for 1), to millimetres."""
+    if not isinstance(units, str) or units not in LENGTH_UNITS:
+        raise ValueError(f"units = {units!r} is not a length unit: allowed {', '.join(repr(u) for u in LENGTH_UNITS)}")
+    factor = LENGTH_UNITS[units]
+    if scale is not None:
+        factor *= real("scale", scale, low=0.0, low_open=True)
+    return factor

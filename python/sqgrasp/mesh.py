@@ -1,5 +1,6 @@
 """Triangle meshes: the object geometry the grasp tester takes, with file input and output through
-trimesh (OFF, OBJ, STL, PLY, GLB) and the closedness checks the tester relies on."""
+trimesh (OFF, OBJ, STL, PLY, GLB, ...), the core's report of what a mesh is (closed or not, pieces, rims,
+degenerate faces) and its preparation of any triangle soup into the surface the tester uses."""
 
 from __future__ import annotations
 
@@ -11,7 +12,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from . import _core
-from ._validate import finite_array
+from ._validate import finite_array, real
 
 
 class Mesh:
@@ -28,6 +29,7 @@ class Mesh:
         f.setflags(write=False)
         self._vertices: NDArray[np.float64] = v
         self._faces: NDArray[np.int32] = f
+        self._report: Any = None  # the arrays are read-only, so the check is made once
 
     @property
     def vertices(self) -> NDArray[np.float64]:
@@ -43,8 +45,35 @@ class Mesh:
         return f"Mesh({len(self._vertices)} vertices, {len(self._faces)} faces)"
 
     def check(self) -> Any:
-        """The core's MeshReport: finite, closed, consistently oriented, degenerate faces, signed volume."""
-        return _core.check_mesh(self._vertices, self._faces)
+        """The core's MeshReport: `ok` (a closed, outward solid), `usable` (a surface at all: finite, at least
+        one non-degenerate face), `closed`, `consistently_oriented`, `components`, `boundary_edges`,
+        `nonmanifold_edges`, `degenerate_faces`, `signed_volume` (mm^3), `faces`, `vertices`, and
+        `problem` (the first property short of `ok`, in words)."""
+        if self._report is None:
+            self._report = _core.check_mesh(self._vertices, self._faces)
+        return self._report
+
+    def prepared(self, merge_tolerance: float | None = None) -> tuple[Mesh, Any]:
+        """The surface the tester uses and what was changed to get it: (mesh, SurfaceRepairs). Vertices within
+        `merge_tolerance` mm (None: 1e-6 of the bounding-box diagonal) are merged, degenerate faces and unused
+        vertices dropped, faces turned to agree with their neighbours and face outward. A closed, outward
+        mesh comes back as it is. Raises ValueError when the mesh cannot be a surface."""
+        tol = -1.0 if merge_tolerance is None else real("merge_tolerance", merge_tolerance, low=0.0)
+        try:
+            v, f, repairs = _core.prepare_surface(self._vertices, self._faces, tol)
+        except ValueError as e:
+            raise ValueError(f"mesh cannot be a surface: {e}") from None
+        return (self if self.check().ok else Mesh(v, f)), repairs
+
+    def scaled(self, factor: float) -> Mesh:
+        """The mesh with every coordinate multiplied by `factor` (> 0); itself when the factor is 1."""
+        factor = real("factor", factor, low=0.0, low_open=True)
+        return self if factor == 1.0 else Mesh(self._vertices * factor, self._faces)
+
+    @property
+    def extents(self) -> NDArray[np.float64]:
+        """Size of the axis-aligned bounding box along x, y, z (mm)."""
+        return np.ptp(self._vertices, axis=0) if len(self._vertices) else np.zeros(3)
 
     @property
     def volume(self) -> float:
@@ -81,15 +110,32 @@ class Mesh:
 
     @classmethod
     def load(cls, path: str | os.PathLike[str]) -> Mesh:
-        """Read a triangle mesh file (anything trimesh reads); duplicate STL vertices are merged."""
+        """Read a triangle mesh file (anything trimesh reads) as it is, in the file's own units; duplicate STL
+        vertices are merged. `sqgrasp.load_mesh` is the user's entry (units, scenes, URDF, repair)."""
         import trimesh
         p = Path(path)
+        if not p.exists():
+            raise FileNotFoundError(f"path = {str(path)!r} does not exist")
         if not p.is_file():
             raise ValueError(f"path = {str(path)!r} is not a file")
         loaded = trimesh.load(p, force="mesh", process=False)
         if p.suffix.lower() == ".stl":
             loaded.merge_vertices()  # STL stores every triangle's corners separately
         return cls(np.asarray(loaded.vertices, dtype=np.float64), np.asarray(loaded.faces, dtype=np.int32))
+
+
+def require_surface(report: Any) -> None:
+    """Raise ValueError saying why, unless the MeshReport `report` describes something that can be a surface
+    (finite, valid indices, at least one non-degenerate face)."""
+    if report.usable:
+        return
+    if not report.finite or not report.indices_valid:
+        why = report.problem
+    elif report.faces == 0:
+        why = "no faces"
+    else:
+        why = f"all {report.faces} faces are degenerate (zero area or a repeated vertex)"
+    raise ValueError(f"mesh cannot be a surface: {why}")
 
 
 def as_mesh(obj: Any, name: str = "mesh") -> Mesh:

@@ -1,5 +1,5 @@
 """The object abstraction every stage takes: a `GraspObject` (a family of shapes behind one interface),
-its hashable, picklable `ObjectSpec`, the registry of families, and `MeshObject` (any closed mesh).
+its hashable, picklable `ObjectSpec`, the registry of families, and `MeshObject` (any triangle mesh).
 
 A GraspObject gives the tester what it needs: a mesh at a resolution (world frame, mm), the centre of
 mass torques are taken about and the torque scale R (by default GraspIt!'s: the mesh's area-weighted
@@ -27,7 +27,7 @@ from numpy.typing import NDArray
 
 from . import _core
 from ._validate import finite_array
-from .mesh import Mesh, as_mesh
+from .mesh import Mesh, as_mesh, require_surface
 
 __all__ = ["GraspObject", "MeshObject", "ObjectSpec", "families", "register_family", "rigid_pose"]
 
@@ -167,7 +167,7 @@ class GraspObject(ABC):
 
     @abstractmethod
     def mesh(self, resolution: int = 25) -> Mesh:
-        """The closed, outward triangle mesh the tester collides with (world frame, mm)."""
+        """The triangle mesh the tester collides with (world frame, mm)."""
 
     @property
     @abstractmethod
@@ -227,60 +227,124 @@ def _build(spec: ObjectSpec) -> GraspObject:
 
 @register_family
 class MeshObject(GraspObject):
-    """A closed, outward triangle mesh as a grasp object: `mesh` (anything sqgrasp.mesh.as_mesh takes) in
-    its own frame, in mm (`units` must be "mm" for now), placed by `pose` (4x4, own frame -> world), with an
-    optional `center` (own frame, mm) and `torque_scale` R (mm); by default GraspIt!'s (surface centroid;
-    largest distance from the centre to a vertex). `resolution` is ignored: the mesh is what it is."""
+    """Any triangle mesh as a grasp object, as people have them (scanned or modelled: open, several pieces,
+    a triangle soup, in metres, anywhere in space).
+
+    `mesh` is anything sqgrasp.mesh.as_mesh takes, in its own frame, its coordinates multiplied by `scale`
+    (None: 1) and read in `units` ("mm", "cm" or "m"); `pose` (4x4, own frame -> world, mm) places it. The
+    surface the tester uses is the mesh prepared by the core (`Mesh.prepared`: duplicate vertices merged,
+    degenerate faces dropped, faces turned to agree and face outward); a closed, outward mesh is used as
+    it is. `input_report` is what the mesh was, `repairs` what preparing it changed, `notes` what else
+    happened on the way in (a scene concatenated, a repair).
+
+    `center`: the centre of mass torques are taken about. "auto" (the default): the centroid of the enclosed
+    volume when the surface is closed, the area-weighted surface centroid when it is not (there is no
+    volume); "volume" or "surface" to choose; or a point (own frame, in the mesh's units). `center_source`
+    says which was used. `torque_scale` R (mm; None: the largest distance from the centre to a vertex).
+    Bad input raises ValueError or TypeError; a mesh that cannot be a surface (no faces, NaN or inf, only
+    degenerate faces) raises ValueError saying why. `resolution` arguments are ignored: a mesh is what it is.
+    """
 
     kind: ClassVar[str] = "mesh"
 
-    def __init__(self, mesh: Any, *, pose: Any = None, center: Any = None, torque_scale: float | None = None,
-                 units: str = "mm") -> None:
-        if units != "mm":
-            raise ValueError(f"units = {units!r} is not supported yet: allowed 'mm' (scale the mesh first)")
-        m = as_mesh(mesh)
-        report = m.check()
-        if not report.ok:
-            raise ValueError(f"mesh is not a closed, outward triangle mesh: {report.problem}")
-        self._local = m
-        self._pose = rigid_pose("pose", pose)
-        self._center = None if center is None else finite_array("center", center, shape=(3,)).copy()
-        if torque_scale is not None:
-            from ._validate import real
+    def __init__(self, mesh: Any, *, units: str = "mm", scale: float | None = None, pose: Any = None,
+                 center: Any = "auto", torque_scale: float | None = None, notes: Any = ()) -> None:
+        from ._validate import length_factor, real
 
+        factor = length_factor(units, scale)
+        raw = as_mesh(mesh)
+        raw = raw.scaled(factor)
+        self.input_report = raw.check()
+        require_surface(self.input_report)
+        self._local, self.repairs = raw.prepared()
+        self.notes: tuple[str, ...] = tuple(str(n) for n in notes)
+        self._pose = rigid_pose("pose", pose)
+        self._center_request = self._center_arg(center, factor)
+        if torque_scale is not None:
             torque_scale = real("torque_scale", torque_scale, low=0.0, low_open=True)
         self._torque_scale = torque_scale
         if self._pose is None:
-            self._world = m
+            self._world = self._local
         else:
             r, t = self._pose[:3, :3], self._pose[:3, 3]
-            self._world = Mesh(m.vertices @ r.T + t, m.faces)
+            self._world = Mesh(self._local.vertices @ r.T + t, self._local.faces)
+        self._center_local, self.center_source = self._resolve_center()
+
+    @staticmethod
+    def _center_arg(center: Any, factor: float) -> Any:
+        if isinstance(center, str):
+            if center not in ("auto", "volume", "surface"):
+                raise ValueError(f"center = {center!r} is not allowed: allowed 'auto', 'volume', 'surface' or a point")
+            return center
+        if center is None:
+            return "auto"
+        return tuple((finite_array("center", center, shape=(3,)) * factor).tolist())
+
+    def _resolve_center(self) -> tuple[NDArray[np.float64], str]:
+        m, req = self._local, self._center_request
+        closed = bool(m.check().ok)
+        if not isinstance(req, str):
+            return np.array(req, dtype=np.float64), "given"
+        if req == "volume" and not closed:
+            raise ValueError("center = 'volume' needs a closed mesh: this one is open "
+                             f"({m.check().problem}); use 'surface', 'auto' or a point")
+        if req == "volume" or (req == "auto" and closed):
+            return np.asarray(_core.volume_centroid(m.vertices, m.faces)), "volume"
+        return np.asarray(_core.surface_centroid(m.vertices, m.faces)), "surface"
 
     def __repr__(self) -> str:
-        return f"MeshObject({self._local!r}, posed={self._pose is not None})"
+        r = self.input_report
+        shape = "closed" if self.is_closed else f"open, {r.boundary_edges} boundary edges"
+        return (f"MeshObject({len(self._local.faces)} faces, {shape}, {r.components} components, "
+                f"extent {float(self._local.extents.max()):.4g} mm, posed={self._pose is not None})")
+
+    @property
+    def is_closed(self) -> bool:
+        """True when the surface used is a closed, outward solid."""
+        return bool(self._local.check().ok)
 
     def mesh(self, resolution: int = 25) -> Mesh:
-        """The mesh in the world frame (the given one when unposed); `resolution` is ignored."""
+        """The prepared surface in the world frame, mm; `resolution` is ignored."""
         return self._world
 
     def center_of_mass(self, resolution: int = 25) -> NDArray[np.float64]:
-        """The given centre (posed into the world frame) or the world mesh's surface centroid, mm."""
-        if self._center is None:
-            return super().center_of_mass(resolution)
-        if self._pose is None:
-            return self._center.copy()
-        return self._pose[:3, :3] @ self._center + self._pose[:3, 3]
+        """The centre of mass in the world frame, mm (see the class's `center`)."""
+        c = self._center_local
+        return c.copy() if self._pose is None else self._pose[:3, :3] @ c + self._pose[:3, 3]
 
     def torque_scale(self, resolution: int = 25) -> float:
         """The given R, or the largest distance from the centre of mass to a vertex, mm."""
-        return self._torque_scale if self._torque_scale is not None else super().torque_scale(resolution)
+        if self._torque_scale is not None:
+            return self._torque_scale
+        m = self._world
+        return float(_core.max_radius(m.vertices, m.faces, self.center_of_mass()))
+
+    def sample_surface(self, count: int, *, seed: int = 0) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """`count` points uniform on the surface (area-weighted faces, uniform in each) with their faces'
+        outward unit normals, world frame; deterministic for a seed. The grasps of a mesh start there."""
+        from ._validate import integer
+
+        count = integer("count", count, low=0, high=10**9)
+        m = self._world
+        tri = m.vertices[m.faces]
+        cross = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+        area = np.linalg.norm(cross, axis=1)
+        rng = np.random.default_rng(integer("seed", seed, low=0))
+        face = rng.choice(len(area), size=count, p=area / area.sum())
+        u, v = rng.random(count), rng.random(count)
+        flip = u + v > 1.0
+        u[flip], v[flip] = 1.0 - u[flip], 1.0 - v[flip]
+        t = tri[face]
+        points = t[:, 0] + u[:, None] * (t[:, 1] - t[:, 0]) + v[:, None] * (t[:, 2] - t[:, 0])
+        return points, cross[face] / area[face, None]
 
     @property
     def spec(self) -> ObjectSpec:
-        """kind "mesh": vertices (flat, row-major), faces (flat), center and torque_scale (or None)."""
+        """kind "mesh": the prepared surface's vertices (flat, row-major, mm) and faces (flat), the centre
+        request ("auto", "volume", "surface" or a point in mm) and torque_scale (or None)."""
         return ObjectSpec("mesh", (("vertices", tuple(self._local.vertices.ravel().tolist())),
                                    ("faces", tuple(self._local.faces.ravel().tolist())),
-                                   ("center", None if self._center is None else tuple(self._center.tolist())),
+                                   ("center", self._center_request),
                                    ("torque_scale", self._torque_scale)),
                           None if self._pose is None else tuple(self._pose.ravel().tolist()))
 
@@ -289,4 +353,5 @@ class MeshObject(GraspObject):
         """The MeshObject of a kind "mesh" spec."""
         v = np.asarray(spec.param("vertices", ()), dtype=np.float64).reshape(-1, 3)
         f = np.asarray(spec.param("faces", ()), dtype=np.int32).reshape(-1, 3)
-        return cls(Mesh(v, f), pose=spec.pose, center=spec.param("center"), torque_scale=spec.param("torque_scale"))
+        return cls(Mesh(v, f), pose=spec.pose, center=spec.param("center", "auto"),
+                   torque_scale=spec.param("torque_scale"))

@@ -1,4 +1,4 @@
-"""The grasp tester: GraspIt!'s kinematic test of a Barrett-hand grasp on any closed mesh.
+"""The grasp tester: GraspIt!'s kinematic test of a Barrett-hand grasp on any triangle mesh.
 
 Place the palm on the surface (approach = -normal), back off until the open hand is clear, approach
 until the first contact, close the fingers with breakaway until each is stopped, collect the contacts
@@ -14,8 +14,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from . import _core
-from ._validate import available_cores, finite_array, integer, real
-from .mesh import Mesh, as_mesh
+from ._validate import LENGTH_UNITS, available_cores, finite_array, integer, length_factor, real
+from .mesh import Mesh, as_mesh, require_surface
 
 STATUS_NAMES: tuple[str, ...] = tuple(
     name for name, _ in sorted(_core.GraspStatus.__members__.items(), key=lambda kv: int(kv[1])))
@@ -151,7 +151,13 @@ class GraspTester:
     Parameters
     ----------
     hand : sqgrasp.Hand (e.g. `sqgrasp.barrett_hand()`)
-    mesh : a Mesh, a (vertices, faces) pair, a trimesh.Trimesh or a mesh file path; closed and outward.
+    mesh : the object: a GraspObject (a Superquadric, a MeshObject from `sqgrasp.load_mesh`, ...), or a bare
+        Mesh, (vertices, faces) pair, trimesh.Trimesh or mesh file path. Any triangle mesh works (open, a
+        soup, several pieces): the core prepares its surface (`mesh_report` is what it was, `repairs` what
+        changed). A bare mesh is GraspIt!'s object: torques about its area-weighted surface centroid.
+    units : the bare mesh's length unit, "mm" (default), "cm" or "m"; a GraspObject is in mm already.
+        A warning says when the object's largest extent is outside what the hand can grasp (10-1,000 mm for
+        the Barrett hand), with the units that would fix it.
     object_material : one of MATERIALS (the paper: "metal").
     contact_threshold : mm; bodies closer than this touch (GraspIt!'s 0.2).
     start_distance : mm the palm starts out along the normal (50, as the GraspIt! reference runs).
@@ -160,7 +166,7 @@ class GraspTester:
         the exact convex-part queries; the results agree (benchmarks and equivalence tests use it).
     """
 
-    def __init__(self, hand: Any, mesh: Any, object_material: str = "metal", *,
+    def __init__(self, hand: Any, mesh: Any, object_material: str = "metal", *, units: str = "mm",
                  contact_threshold: float = TesterOptions.contact_threshold,
                  start_distance: float = TesterOptions.start_distance,
                  max_backoff: float = TesterOptions.max_backoff, cone_edges: int = TesterOptions.cone_edges,
@@ -170,7 +176,16 @@ class GraspTester:
         opt = TesterOptions(contact_threshold=contact_threshold, start_distance=start_distance, max_backoff=max_backoff,
                             cone_edges=cone_edges, compute_quality=compute_quality, compute_volume=compute_volume,
                             reference_distances=reference_distances)
-        self._setup(hand, as_mesh(mesh), object_material, opt, None)
+        from .objects import GraspObject
+
+        factor = length_factor(units)
+        if isinstance(mesh, GraspObject):
+            if factor != 1.0:
+                raise ValueError(f"units = {units!r} does not apply to a GraspObject (already in mm): give the "
+                                 "units where the object is made (MeshObject(..., units=...), load_mesh(..., units=...))")
+            self._setup(hand, mesh.mesh(), object_material, opt, mesh)
+        else:
+            self._setup(hand, as_mesh(mesh).scaled(factor), object_material, opt, None)
 
     def _setup(self, hand: Any, mesh: Mesh, object_material: str, options: TesterOptions, obj: Any,
                resolution: int = 25) -> None:
@@ -183,8 +198,9 @@ class GraspTester:
         self.mesh: Mesh = mesh
         self.object: Any = obj  # the GraspObject (None when built from a bare mesh)
         report = self.mesh.check()
-        if not report.ok:
-            raise ValueError(f"mesh is not a closed, outward triangle mesh: {report.problem}")
+        require_surface(report)
+        self.mesh_report: Any = report
+        """What the object's mesh was when it came in (the core's MeshReport)."""
         opt = options.core()
         self.object_material = object_material
         if obj is None:
@@ -193,6 +209,11 @@ class GraspTester:
             center = finite_array("center_of_mass", obj.center_of_mass(resolution), shape=(3,))
             scale = real("torque_scale", obj.torque_scale(resolution), low=0.0, low_open=True)
             self._core = _core.GraspTester(core_hand, mesh.vertices, mesh.faces, object_material, opt, center, scale)
+        self.repairs: Any = self._core.object_repairs
+        """What preparing the surface changed (the core's SurfaceRepairs; all zero for a closed, outward mesh)."""
+        if not report.ok:
+            self.mesh = Mesh(self._core.object_vertices, self._core.object_faces)
+        _warn_if_out_of_scale(hand, self.mesh)
 
     @classmethod
     def for_object(cls, hand: Any, obj: Any, resolution: int = 25, object_material: str = "metal",
@@ -213,6 +234,12 @@ class GraspTester:
         self = cls.__new__(cls)
         self._setup(hand, obj.mesh(resolution), object_material, TesterOptions(**options), obj, resolution)
         return self
+
+    @property
+    def object_is_solid(self) -> bool:
+        """True when the surface used is closed and outward; on any other, contact normals are taken from the
+        side the hand touches."""
+        return bool(self._core.object_solid)
 
     @property
     def distance_backend(self) -> str:
@@ -291,3 +318,33 @@ class GraspTester:
 def default_threads() -> int:
     """Cores available to this process (test_many's default thread count)."""
     return available_cores()
+
+
+def graspable_extent(hand: Any) -> tuple[float, float]:
+    """The range of object sizes (largest bounding-box extent, mm) a hand can sensibly grasp: 10-1,000 mm
+    for the Barrett hand, scaled by the open hand's size for any other."""
+    span = _open_hand_span(hand)
+    return 10.0 * span / _BARRETT_SPAN, 1000.0 * span / _BARRETT_SPAN
+
+
+_BARRETT_SPAN = 366.875  # the open Barrett hand's bounding-box diagonal, mm (graspable_extent's unit)
+
+
+def _open_hand_span(hand: Any) -> float:
+    meshes = hand.world_meshes(np.zeros(hand.num_dofs))
+    v = np.concatenate([m.vertices for m in meshes])
+    return float(np.linalg.norm(np.ptp(v, axis=0)))
+
+
+def _warn_if_out_of_scale(hand: Any, mesh: Mesh) -> None:
+    import warnings
+
+    extent = float(mesh.extents.max())
+    low, high = graspable_extent(hand)
+    if low <= extent <= high:
+        return
+    fixes = [f"units={u!r} (-> {extent * LENGTH_UNITS[u]:.4g} mm)" for u in LENGTH_UNITS if u != "mm"
+             and low <= extent * LENGTH_UNITS[u] <= high]
+    hint = ("if the mesh is not in mm, pass " + " or ".join(fixes)) if fixes else "check the mesh's units"
+    warnings.warn(f"the object's largest extent is {extent:.4g} mm, outside the {low:.4g}-{high:.4g} mm the hand "
+                  f"{hand.name!r} can grasp: {hint}", UserWarning, stacklevel=4)

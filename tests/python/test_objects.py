@@ -159,7 +159,8 @@ def test_mesh_object_and_superquadric_give_the_same_tester_results() -> None:
     hand = sqgrasp.barrett_hand()
     sq = Superquadric(1.0, 0.3, pose=_pose(0.4, (0.0, 1.0, 1.0), (10.0, 20.0, -30.0)))
     by_sq = sqgrasp.GraspTester.for_object(hand, sq, 25, compute_volume=True)
-    by_mesh = sqgrasp.GraspTester.for_object(hand, MeshObject(sq.mesh(25)), compute_volume=True)
+    # "surface" is GraspIt!'s centre, the superquadric family's; a closed MeshObject defaults to its volume's
+    by_mesh = sqgrasp.GraspTester.for_object(hand, MeshObject(sq.mesh(25), center="surface"), compute_volume=True)
     plain = sqgrasp.GraspTester(hand, sq.mesh(25), compute_volume=True)
     eta = np.repeat([0.0, 0.6, 1.2, math.pi / 2], 6)
     omega = np.tile([0.0, 0.5, 1.0, 1.5, 2.5, -2.0], 4)
@@ -207,7 +208,7 @@ def test_generation_worker_builds_the_tester_from_the_spec() -> None:
     (lambda: ObjectSpec("superquadric", (("e1", 1.0), ("e2", 1.0)), [1.0] * 16), r"pose"),
     (lambda: ObjectSpec("superquadric", (("e1", 1.0), ("e2", 1.0), ("b", 2.0))).build(), r"takes params e1, e2"),
     (lambda: ObjectSpec("superquadric", (("e1", 3.0), ("e2", 1.0))).build(), r"e1 = 3.0 is out of range"),
-    (lambda: MeshObject(Superquadric(1.0, 1.0).mesh(8), units="m"), r"units = 'm' is not supported yet: allowed 'mm'"),
+    (lambda: MeshObject(Superquadric(1.0, 1.0).mesh(8), units="inch"), r"units = 'inch' is not a length unit: allowed 'mm', 'cm', 'm'"),
     (lambda: MeshObject(Superquadric(1.0, 1.0).mesh(8), torque_scale=-2.0), r"torque_scale = -2.0 is out of range"),
     (lambda: SamplingProtocol("t", [MeshObject(Superquadric(1.0, 1.0).mesh(8))], [[0.0, 0.0]], 1),
      r"shapes\[0\] is a 'mesh' object: .* surface parameters"),

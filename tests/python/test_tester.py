@@ -122,8 +122,10 @@ def test_bad_input(hand, sphere_tester) -> None:
     with pytest.raises(ValueError, match="object_material"):
         sqgrasp.GraspTester(hand, Superquadric(1.0, 1.0).mesh(), object_material="cheese")
     v, f = Superquadric(1.0, 1.0).mesh(8).vertices, Superquadric(1.0, 1.0).mesh(8).faces
-    with pytest.raises(ValueError, match="not closed"):
-        sqgrasp.GraspTester(hand, (v, f[:-1]))
+    with pytest.raises(ValueError, match="cannot be a surface: all 1 faces are degenerate"):
+        sqgrasp.GraspTester(hand, (v, np.array([[0, 0, 1]])))  # its one face repeats a vertex
+    with pytest.raises(ValueError, match="units = 'ft' is not a length unit"):
+        sqgrasp.GraspTester(hand, (v, f), units="ft")
     with pytest.raises(TypeError, match="hand must be"):
         sqgrasp.GraspTester("barrett", Superquadric(1.0, 1.0).mesh())
     with pytest.raises(ValueError, match="palm_pose"):
@@ -140,8 +142,9 @@ def _box(size: float):
 
 def test_a_box_far_smaller_than_the_hand_is_no_grasp(hand) -> None:
     # A 0.1 m box read as mm (0.1 mm): the palm touches and the fingers close on air. That is no grasp,
-    # and the status must say so instead of 'ok' with quality 0.
-    tester = sqgrasp.GraspTester(hand, _box(0.1), object_material="metal")
+    # and the status must say so instead of 'ok' with quality 0. Building the tester warns, naming the fix.
+    with pytest.warns(UserWarning, match=r"largest extent is 0.1 mm, outside the 10-1000 mm .* units='m' \(-> 100 mm\)"):
+        tester = sqgrasp.GraspTester(hand, _box(0.1), object_material="metal")
     normals = np.repeat([[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]], 4, axis=0)
     points = 0.05 * normals
     rolls = np.tile(np.linspace(0, 1.5, 4), 3)

@@ -23,7 +23,7 @@ PROTOCOLS: tuple[str, ...] = ("paper", "fig3", "noise")
 """Names accepted by make_protocol, `generate(protocol=...)` and `sqgrasp generate --protocol`."""
 
 _OWN_OPTIONS = ("object_material", "contact_threshold")
-_NOT_OPTIONS = ("self", "hand", "mesh") + _OWN_OPTIONS
+_NOT_OPTIONS = ("self", "hand", "mesh", "units") + _OWN_OPTIONS
 _DEFAULT_OPTIONS = {"compute_volume": True}
 
 
