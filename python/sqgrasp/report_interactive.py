@@ -231,19 +231,30 @@ def _gallery(table: Any, testers: _Testers, stats: dict[str, Any]) -> str:
                   "and the approach on and off. Each grasp is simulated again from its dataset row.")
 
 
-def _planned(results: dict[str, Any], testers: _Testers) -> str:
+def _planned(results: dict[str, Any], testers: _Testers, paper: Any, stats: dict[str, Any]) -> str:
+    """Every planned grasp and, for a shape of the training set, the best grasp the sampling found on it."""
     from .viewer import planned_scene
 
+    e1s, e2s = paper.column("e1").to_numpy(), paper.column("e2").to_numpy()
+    q = paper.column("quality").to_numpy()
     v = _Viewer("v-planned")
     for key, entry in results["planned"].items():
         e1, e2 = (float(s) for s in key.split(","))
+        group = f"({e1:g}, {e2:g}){' novel' if entry.get('novel') else ''}"
         for label in ("candidates", "paper"):
             caption, spec, res = planned_scene(key, entry, label, tester=testers(e1, e2))
             what = "best of the planned maxima" if label == "candidates" else "the paper's single ascent"
-            v.add((e1, e2), spec["data"], caption, f"({e1:g}, {e2:g}) {what}",
-                  f"({e1:g}, {e2:g}){' novel' if entry.get('novel') else ''}")
+            v.add((e1, e2), spec["data"], caption, f"({e1:g}, {e2:g}) {what}", group)
+        m = np.flatnonzero(np.isclose(e1s, e1) & np.isclose(e2s, e2))
+        if len(m):  # a training shape: the best grasp found by sampling, for comparison
+            row = np.array([m[np.argmax(q[m])]])
+            view = _simulate(testers, paper, row, stats)[0]
+            what = f"best of the {len(m):,} sampled training grasps"
+            v.add((e1, e2), grasp_traces(view), _title(_rows_of(paper, row), 0, view, what),
+                  f"({e1:g}, {e2:g}) {what} (search)", group)
     return v.html("Every planned grasp of Figs. 8-10: the best simulated of sqgrasp's planned maxima and the paper's "
-                  "single gradient ascent, simulated again at the planned parameters.")
+                  "single gradient ascent, simulated again at the planned parameters; for a shape of the training "
+                  "set also the best grasp its sampled dataset holds, to compare planning with search.")
 
 
 def _fig3(table: Any, grids: dict[str, Any], testers: _Testers, stats: dict[str, Any], png: str | None
@@ -332,7 +343,7 @@ def interactive_report(root: Path, results: dict[str, Any], *, paper: Any, fig3:
                             f.get("fig5"))
     out["fig6"] = _by_shape("c-fig6", test, params, "test", "Fig. 6: test grasps, simulated (blue) and predicted "
                             "(red); hover a point for the grasp's shape, parameters and qualities.", f.get("fig6"))
-    out["planned"] = _planned(results, testers)
+    out["planned"] = _planned(results, testers, paper, stats)
     out["gallery"] = _gallery(paper, testers, stats)
     out["script"] = f"<script>{REPORT_JS}</script>"
     stats["time_s"] = time.perf_counter() - t0

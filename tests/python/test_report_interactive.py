@@ -103,9 +103,18 @@ def test_viewer_deltas_rebuild_full_scenes(quick) -> None:
 
 def test_planned_viewer_matches_the_results(quick) -> None:
     out, results = quick
+    import sqgrasp
+
     p = _json_block((out / "index.html").read_text(), "v-planned")
-    assert len(p["variants"]) == 2 * len(results["planned"])
+    seen = [k for k, e in results["planned"].items() if not e["novel"]]
+    assert len(p["variants"]) == 2 * len(results["planned"]) + len(seen)  # + the best sampled grasp of a seen shape
     titles = [v["layout"]["title"]["text"] for v in p["variants"]]
+    t = sqgrasp.load_dataset(out / "data" / "paper")
+    e1, e2, q = (t.column(c).to_numpy() for c in ("e1", "e2", "quality"))
+    for key in seen:
+        a, b = (float(s) for s in key.split(","))
+        best = q[np.isclose(e1, a) & np.isclose(e2, b)].max()
+        assert any("sampled training grasps" in x and f"epsilon {best:.3f}" in x for x in titles), key
     for key, entry in results["planned"].items():
         e1, e2 = (float(s) for s in key.split(","))
         for label in ("candidates", "paper"):
