@@ -418,7 +418,81 @@ def build_parser() -> tuple[argparse.ArgumentParser, dict[str, Command]]:
     p.add_argument("--simulate", action="store_true", help="re-simulate the candidates with the grasp tester")
     p.add_argument("--json", action="store_true", help="print JSON instead of a table")
     commands["plan"] = _cmd_plan
+
+    p = sub.add_parser("test", help="test random grasps on your own object (a mesh file, URDF or SDF) and print "
+                                    "what the mesh is, the status counts and the best grasps")
+    p.add_argument("object", help="a mesh file (OBJ, STL, PLY, OFF, GLB, ...), or a URDF/SDF object's collision geometry")
+    p.add_argument("--units", choices=("mm", "cm", "m"), default=None,
+                   help="the file's length unit (default: m for URDF/SDF, mm otherwise); a warning says when the "
+                        "object's size suggests other units")
+    p.add_argument("--scale", type=float, default=None, help="multiply the coordinates first (default 1)")
+    p.add_argument("--repair", action="store_true", help="close small holes and fix winding (trimesh) first")
+    p.add_argument("--grasps", type=int, default=200, help="random grasps on the surface (default 200)")
+    p.add_argument("--seed", type=int, default=0, help="seed of the grasps (default 0)")
+    p.add_argument("--material", default="metal", help="the object's material (default metal)")
+    p.add_argument("--out", default=None, help="write every grasp as CSV (point, normal, roll, spread, status, quality)")
+    p.add_argument("--json", action="store_true", help="print JSON instead of a table")
+    commands["test"] = _cmd_test
     return parser, commands
+
+
+def _cmd_test(args: argparse.Namespace) -> int:
+    import json
+    import math
+    import warnings
+
+    import numpy as np
+
+    from .hand import barrett_hand
+    from .loading import load_mesh
+    from .tester import STATUS_NAMES, GraspTester
+
+    if not 1 <= args.grasps <= 10**7:
+        raise ValueError(f"--grasps {args.grasps} is out of range: allowed 1 to 10,000,000")
+    if args.out:
+        _output_file(args.out, "--out")
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        obj = load_mesh(args.object, units=args.units, scale=args.scale, repair=args.repair)
+        tester = GraspTester(barrett_hand(), obj, object_material=args.material)
+    for w in caught:
+        print(f"sqgrasp test: warning: {w.message}", file=sys.stderr)
+    points, normals = obj.sample_surface(args.grasps, seed=args.seed)
+    rng = np.random.default_rng(args.seed + 1)
+    rolls, spreads = rng.uniform(0.0, 2.0 * math.pi, args.grasps), rng.uniform(0.0, math.pi / 2, args.grasps)
+    batch = tester.test_many(points, normals, rolls, spreads)
+    r = obj.input_report
+    counts = {name: int(np.count_nonzero(batch.status == i)) for i, name in enumerate(STATUS_NAMES)}
+    best = np.argsort(-batch.quality, kind="stable")[:5]
+    info = {
+        "object": str(args.object), "faces": int(len(obj.mesh().faces)), "extent_mm": obj.mesh().extents.tolist(),
+        "closed": obj.is_closed, "components": int(r.components), "boundary_edges": int(r.boundary_edges),
+        "nonmanifold_edges": int(r.nonmanifold_edges), "degenerate_faces": int(r.degenerate_faces),
+        "merged_vertices": int(obj.repairs.merged_vertices), "center_mm": obj.center_of_mass().tolist(),
+        "center_source": obj.center_source, "notes": list(obj.notes), "status": counts,
+        "force_closure": int(np.count_nonzero(batch.quality > 0)), "best": [
+            {"quality": float(batch.quality[i]), "point": points[i].round(3).tolist(), "normal": normals[i].round(6).tolist(),
+             "roll_deg": round(math.degrees(rolls[i]), 3), "spread_deg": round(math.degrees(spreads[i]), 3)} for i in best]}
+    if args.out:
+        table = np.column_stack([points, normals, rolls, spreads, batch.status, batch.quality])
+        np.savetxt(args.out, table, delimiter=",", header="x,y,z,nx,ny,nz,roll,spread,status,quality", comments="",
+                   fmt=["%.6f"] * 8 + ["%d", "%.6f"])
+    if args.json:
+        print(json.dumps(info, indent=2))
+        return 0
+    ext = "x".join(f"{e:.1f}" for e in info["extent_mm"])
+    print(f"{args.object}: {info['faces']} faces, {ext} mm; as given {info['components']} pieces, "
+          f"{info['boundary_edges']} boundary edges, {info['degenerate_faces']} degenerate faces; prepared "
+          f"({info['merged_vertices']} vertices merged): {'closed' if obj.is_closed else 'open'}")
+    print(f"centre of mass {np.round(obj.center_of_mass(), 2).tolist()} mm ({obj.center_source}); torque scale "
+          f"{tester.object_max_radius:.1f} mm" + "".join(f"\nnote: {n}" for n in obj.notes))
+    print(f"{args.grasps} grasps: " + ", ".join(f"{k} {v}" for k, v in counts.items() if v) +
+          f"; force closure {info['force_closure']}")
+    for k, b in enumerate(info["best"], 1):
+        print(f"  best {k}: epsilon {b['quality']:.3f} at {b['point']} roll {b['roll_deg']:.1f} spread {b['spread_deg']:.1f} deg")
+    if args.out:
+        print(f"wrote {args.out}")
+    return 0
 
 
 def main(argv: Sequence[str] | None = None) -> int:

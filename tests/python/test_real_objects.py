@@ -349,3 +349,27 @@ def test_estimated_normals_and_reconstruction() -> None:
     np.testing.assert_allclose(obj.center_of_mass(), [0, 0, 0], atol=1.0)
     with pytest.raises(ValueError, match="method = 'magic' is not a reconstruction"):
         sqgrasp.PointCloud(pts).reconstruct("magic")
+
+
+def test_the_test_command_on_a_mesh_file(tmp_path, capsys) -> None:
+    from sqgrasp.cli import main
+
+    sq = Superquadric(1.0, 0.3)
+    mesh = sq.mesh(16)
+    path = tmp_path / "part.stl"
+    sqgrasp.Mesh(mesh.vertices / 1000.0, mesh.faces).save(path)  # an STL in metres: a triangle soup
+    out = tmp_path / "grasps.csv"
+    assert main(["test", str(path), "--units", "m", "--grasps", "30", "--out", str(out), "--json"]) == 0
+    import json
+
+    info = json.loads(capsys.readouterr().out)
+    assert info["closed"] and info["center_source"] == "volume" and sum(info["status"].values()) == 30
+    np.testing.assert_allclose(info["extent_mm"], mesh.extents, rtol=1e-6)
+    table = np.loadtxt(out, delimiter=",", skiprows=1)
+    assert table.shape == (30, 10) and info["best"][0]["quality"] == pytest.approx(table[:, 9].max(), abs=1e-6)
+    assert main(["test", str(path), "--grasps", "5"]) == 0  # metres read as mm: it runs, and warns
+    assert "pass units='m' (-> 180 mm)" in capsys.readouterr().err
+    assert main(["test", str(tmp_path / "missing.obj")]) == 2
+    assert "does not exist" in capsys.readouterr().err
+    assert main(["test", str(path), "--grasps", "0"]) == 2
+    assert "--grasps 0 is out of range" in capsys.readouterr().err
