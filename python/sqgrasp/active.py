@@ -143,14 +143,16 @@ def _acquisition(model: Any, X: NDArray[np.float64], strategy: str, beta: float,
 def active_learning(X_pool: Any, simulate: Callable[[NDArray[np.intp]], Any], *, strategy: str = "ucb",
                     learner: str = "gp", learner_params: dict[str, Any] | None = None, initial: int = 300,
                     batch: int = 100, budget: int = 1500, beta: float = 2.0, seed: int = 0,
-                    kernel_refit_max: int = 1500, train_on: str = "all", evaluate: Callable[[Any, int], dict[str, Any]] | None = None,
+                    kernel_refit_max: int = 1500, train_on: str = "all", balance_shapes: bool = False, evaluate: Callable[[Any, int], dict[str, Any]] | None = None,
                     log: Callable[[str], None] | None = None) -> ActiveResult:
     """Simulate `budget` grasps of the pool X_pool (N, d): `initial` at random, then rounds of `batch` chosen
     by `strategy` (see STRATEGIES; "random" is the baseline), refitting `learner` (a name of
     sqgrasp.learn.learners(), with `learner_params`) after each round. `simulate(indices)` returns the
     qualities of those pool rows. `train_on` "all" fits on every simulated grasp, "positive" on those with
     quality > 0 only (force-closure grasps: a zero says nothing about how good the good grasps are; the
-    acquisition then ranks grasps by the quality they would have if they held). `evaluate(model, n_simulated)` (optional) is called after each fit, its
+    acquisition then ranks grasps by the quality they would have if they held). `balance_shapes` splits
+    each batch evenly over the shapes (X_pool's (e1, e2) columns): round-robin over the shapes, each shape's
+    grasps by acquisition. `evaluate(model, n_simulated)` (optional) is called after each fit, its
     dict stored in the curve. Deterministic for a seed. See the module docstring."""
     from .learners import make_learner
 
@@ -211,7 +213,17 @@ def active_learning(X_pool: Any, simulate: Callable[[NDArray[np.intp]], Any], *,
             pick = perm[n_sim:n_sim + k]  # the pool's fixed random order after the initial draw
         else:
             a = _acquisition(model, x[rest], strategy, beta, float(q_all.max()))
-            pick = rest[np.lexsort((rest, -a))[:k]]  # highest first, ties to the lower index
+            if balance_shapes:  # rank within each shape first, then acquisition: round-robin over shapes
+                _, shape = np.unique(x[rest, :2], axis=0, return_inverse=True)
+                shape = shape.ravel()
+                by = np.lexsort((rest, -a, shape))
+                rank = np.empty(len(rest), dtype=np.intp)
+                starts = np.r_[0, np.flatnonzero(np.diff(shape[by])) + 1]
+                for lo, hi in zip(starts, np.r_[starts[1:], len(by)]):
+                    rank[by[lo:hi]] = np.arange(hi - lo)
+                pick = rest[np.lexsort((rest, -a, rank))[:k]]
+            else:
+                pick = rest[np.lexsort((rest, -a))[:k]]  # highest first, ties to the lower index
         row["select_s"] = time.perf_counter() - t1
         curve.append(row)
         if log is not None:
@@ -227,4 +239,5 @@ def active_learning(X_pool: Any, simulate: Callable[[NDArray[np.intp]], Any], *,
     return ActiveResult(np.array(order, dtype=np.intp), np.array(labels), curve, model,
                         {"strategy": strategy, "learner": learner, "learner_params": params, "initial": initial,
                          "batch": batch, "budget": budget, "beta": beta, "seed": seed,
-                         "kernel_refit_max": kernel_refit_max, "train_on": train_on})
+                         "kernel_refit_max": kernel_refit_max, "train_on": train_on,
+                         "balance_shapes": bool(balance_shapes)})

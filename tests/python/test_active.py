@@ -71,6 +71,16 @@ def test_random_baseline_shares_the_initial_draw(pool) -> None:
     assert len(e.order) == 100
 
 
+def test_balance_shapes_splits_each_batch_evenly(pool) -> None:
+    X, y = pool
+    r = run(X, y, strategy="ucb", batch=45, budget=150, balance_shapes=True)
+    for lo in (60, 105):
+        _, counts = np.unique(X[r.order[lo:lo + 45], :2], axis=0, return_counts=True)
+        assert len(counts) == 9 and np.all(counts == 5)
+    plain = run(X, y, strategy="ucb", batch=45, budget=150)
+    np.testing.assert_array_equal(plain.order[:60], r.order[:60])
+
+
 def test_positive_training_and_evaluate(pool) -> None:
     X, y = pool
     seen = []
