@@ -8,6 +8,7 @@ void expose_mesh(py::module_& m);
 void expose_superquadric(py::module_& m);
 void expose_hand(py::module_& m);
 void expose_quality(py::module_& m);
+void expose_grasp_object(py::module_& m);
 void expose_tester(py::module_& m);
 
 PYBIND11_MODULE(_core, m) {
@@ -16,5 +17,6 @@ PYBIND11_MODULE(_core, m) {
   expose_superquadric(m);
   expose_hand(m);
   expose_quality(m);
+  expose_grasp_object(m);
   expose_tester(m);
 }

@@ -105,30 +105,14 @@ void expose_tester(py::module_& m) {
       "normal.");
 
   py::class_<GraspTester, std::shared_ptr<GraspTester>>(m, "GraspTester")
-      .def(py::init([](std::shared_ptr<const HandModel> hand, const Vertices& v, const Faces& f,
-                       const std::string& material, const TesterOptions& options, std::optional<Eigen::Vector3d> center,
-                       std::optional<double> torque_scale) {
-             const Material mat = material_from_name(material);
-             std::shared_ptr<GraspObject> object;
-             if (torque_scale && !center) throw py::value_error("torque_scale needs a center");
-             if (center && torque_scale) {
-               object = std::make_shared<GraspObject>(TriangleMesh{v, f}, mat, *center, *torque_scale);
-             } else if (center) {
-               object = std::make_shared<GraspObject>(TriangleMesh{v, f}, mat, *center);
-             } else {
-               object = std::make_shared<GraspObject>(TriangleMesh{v, f}, mat);
-             }
+      .def(py::init([](std::shared_ptr<const HandModel> hand, std::shared_ptr<const GraspObject> object,
+                       const TesterOptions& options) {
+             if (!object) throw py::type_error("object must be a GraspObject, got None");
              return std::make_shared<GraspTester>(std::move(hand), std::move(object), options);
            }),
-           py::arg("hand"), py::arg("vertices"), py::arg("faces"), py::arg("object_material"), py::arg("options"),
-           py::arg("center") = py::none(), py::arg("torque_scale") = py::none())
-      .def_property_readonly("object_center", [](const GraspTester& t) { return t.object().center(); })
-      .def_property_readonly("object_max_radius", [](const GraspTester& t) { return t.object().max_radius(); })
-      .def_property_readonly("object_input_report", [](const GraspTester& t) { return t.object().input_report(); })
-      .def_property_readonly("object_repairs", [](const GraspTester& t) { return t.object().repairs(); })
-      .def_property_readonly("object_solid", [](const GraspTester& t) { return t.object().solid(); })
-      .def_property_readonly("object_vertices", [](const GraspTester& t) { return t.object().mesh().vertices; })
-      .def_property_readonly("object_faces", [](const GraspTester& t) { return t.object().mesh().faces; })
+           py::arg("hand"), py::arg("object"), py::arg("options"))
+      .def_property_readonly("object",
+                             [](const GraspTester& t) { return std::const_pointer_cast<GraspObject>(t.object_ptr()); })
       .def_property_readonly("body_friction", &GraspTester::body_friction)
       .def_property_readonly(
           "distance_backend",

@@ -44,6 +44,14 @@ class Mesh:
     def __repr__(self) -> str:
         return f"Mesh({len(self._vertices)} vertices, {len(self._faces)} faces)"
 
+    def __getstate__(self) -> dict[str, Any]:
+        # the arrays only: the cached report and core objects are rebuilt where the mesh lands
+        return {"_vertices": self._vertices, "_faces": self._faces}
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        self.__dict__.update(state)
+        self._report = None
+
     def check(self) -> Any:
         """The core's MeshReport: `ok` (a closed, outward solid), `usable` (a surface at all: finite, at least
         one non-degenerate face), `closed`, `consistently_oriented`, `components`, `boundary_edges`,

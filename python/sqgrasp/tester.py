@@ -203,16 +203,11 @@ class GraspTester:
         """What the object's mesh was when it came in (the core's MeshReport)."""
         opt = options.core()
         self.object_material = object_material
-        if obj is None:
-            self._core = _core.GraspTester(core_hand, mesh.vertices, mesh.faces, object_material, opt)
-        else:
-            center = finite_array("center_of_mass", obj.center_of_mass(resolution), shape=(3,))
-            scale = real("torque_scale", obj.torque_scale(resolution), low=0.0, low_open=True)
-            self._core = _core.GraspTester(core_hand, mesh.vertices, mesh.faces, object_material, opt, center, scale)
-        self.repairs: Any = self._core.object_repairs
+        self._core = _core.GraspTester(core_hand, _core_object(mesh, obj, object_material, resolution), opt)
+        self.repairs: Any = self._core.object.repairs
         """What preparing the surface changed (the core's SurfaceRepairs; all zero for a closed, outward mesh)."""
         if not report.ok:
-            self.mesh = Mesh(self._core.object_vertices, self._core.object_faces)
+            self.mesh = Mesh(self._core.object.vertices, self._core.object.faces)
         _warn_if_out_of_scale(hand, self.mesh)
 
     @classmethod
@@ -239,7 +234,7 @@ class GraspTester:
     def object_is_solid(self) -> bool:
         """True when the surface used is closed and outward; on any other, contact normals are taken from the
         side the hand touches."""
-        return bool(self._core.object_solid)
+        return bool(self._core.object.solid)
 
     @property
     def distance_backend(self) -> str:
@@ -251,12 +246,12 @@ class GraspTester:
     def object_center(self) -> NDArray[np.float64]:
         """The object's centre of mass torques are taken about (default: the area-weighted surface
         centroid), mm."""
-        return np.asarray(self._core.object_center)
+        return np.asarray(self._core.object.center)
 
     @property
     def object_max_radius(self) -> float:
         """The torque scale R (default: the largest centre-to-vertex distance), mm."""
-        return float(self._core.object_max_radius)
+        return float(self._core.object.torque_scale)
 
     def _wrap(self, r: Any, spread: float) -> GraspResult:
         c = r.contacts
@@ -318,6 +313,22 @@ class GraspTester:
 def default_threads() -> int:
     """Cores available to this process (test_many's default thread count)."""
     return available_cores()
+
+
+def _core_object(mesh: Mesh, obj: Any, material: str, resolution: int) -> Any:
+    """The core's GraspObject for a bare mesh or a GraspObject at a resolution, made once per material and
+    kept on the Python object: every tester on it, whatever its options, shares its collision trees."""
+    holder = mesh if obj is None else obj
+    cache = holder.__dict__.setdefault("_core_objects", {})
+    key = (material, resolution)
+    if key not in cache:
+        if obj is None:
+            cache[key] = _core.GraspObject(mesh.vertices, mesh.faces, material)
+        else:
+            center = finite_array("center_of_mass", obj.center_of_mass(resolution), shape=(3,))
+            scale = real("torque_scale", obj.torque_scale(resolution), low=0.0, low_open=True)
+            cache[key] = _core.GraspObject(mesh.vertices, mesh.faces, material, center, scale)
+    return cache[key]
 
 
 def graspable_extent(hand: Any) -> tuple[float, float]:

@@ -130,7 +130,7 @@ def test_volume_of_a_cap_grasp_is_bounded_and_epsilon_exact(hand) -> None:
     t = make_tester(hand, tm)
     r = t.test(**CAP_GRASP)
     assert r.status == "ok" and len(r.contact_positions) > 16 and r.quality > 0
-    c, radius = np.asarray(t._core.object_center), t._core.object_max_radius
+    c, radius = t.object_center, t.object_max_radius
     args = (r.contact_positions, r.contact_normals, r.contact_mu, c, radius, 8, _core.QualityMethod.Fast, True)
     bodies = r.contact_bodies.astype(int).tolist()
     bounded = _core.grasp_quality(*args, bodies)

@@ -174,3 +174,22 @@ def test_the_tester_says_which_distances_it_uses(hand) -> None:
     mesh = Superquadric(1.0, 1.0).mesh(13)
     assert sqgrasp.GraspTester(hand, mesh).distance_backend == "exact_parts"
     assert sqgrasp.GraspTester(hand, mesh, reference_distances=True).distance_backend == "fcl_reference"
+
+
+def test_testers_with_different_options_share_one_objects_trees(hand) -> None:
+    from sqgrasp.shapes import Superquadric
+
+    sq = Superquadric(1.0, 0.3)
+    exact = sqgrasp.GraspTester.for_object(hand, sq)
+    reference = sqgrasp.GraspTester.for_object(hand, sq, reference_distances=True, compute_volume=False)
+    assert exact._core.object is reference._core.object  # built once: the trees are shared
+    assert sqgrasp.GraspTester.for_object(hand, sq, object_material="rubber")._core.object is not exact._core.object
+    mesh = sq.mesh()
+    assert sqgrasp.GraspTester(hand, mesh)._core.object is sqgrasp.GraspTester(hand, mesh, max_backoff=10.0)._core.object
+    # sharing changes nothing: a tester on a fresh object gives the same bits
+    fresh = sqgrasp.GraspTester.for_object(hand, Superquadric(1.0, 0.3))
+    assert fresh._core.object is not exact._core.object
+    p, n = sq.surface_point([0.1, 0.5, -0.7], [0.3, 2.0, -1.0]), sq.normal([0.1, 0.5, -0.7], [0.3, 2.0, -1.0])
+    a, b = exact.test_many(p, n, np.zeros(3), np.ones(3)), fresh.test_many(p, n, np.zeros(3), np.ones(3))
+    np.testing.assert_array_equal(a.quality, b.quality)
+    np.testing.assert_array_equal(a.dofs, b.dofs)

@@ -106,6 +106,8 @@ class GraspTester {
 
   const HandModel& hand() const { return *hand_; }
   const GraspObject& object() const { return *object_; }
+  /// The object, shared: testers with different options built on it share its collision structures.
+  const std::shared_ptr<const GraspObject>& object_ptr() const { return object_; }
   const TesterOptions& options() const { return options_; }
   /// Friction coefficient of each hand body against the object's material.
   const std::vector<double>& body_friction() const { return mu_; }
