@@ -389,7 +389,8 @@ class TwoStageLearner(_Base):
     `learner_names()` but "two_stage", with `regressor_params`) fitted on the grasps above `threshold` only.
     With one class only in y the probability is that class's (1 or 0). gradient_kind is "exact" for an mlp
     classifier over a regressor with an exact gradient (the product rule), finite differences otherwise
-    (`fd_step`). Fitted: `classifier_` (None with one class), `p_constant_`, `regressor_`."""
+    (`fd_step`); the class says "exact" (its default), a fitted model's `gradient_kind_` says which it uses.
+    Fitted: `classifier_` (None with one class), `p_constant_`, `low_mean_`, `regressor_`, `gradient_kind_`."""
 
     gradient_kind: ClassVar[str] = "exact"
     learner_name: ClassVar[str] = "two_stage"
@@ -445,6 +446,7 @@ class TwoStageLearner(_Base):
             self.classifier_ = clf.fit((X - self.feature_offset_) / self.feature_scale_, label)
         rows = label if label.sum() >= 2 else np.ones(len(y), dtype=bool)
         self.regressor_ = _make(self.regressor, dict(self.regressor_params or {})).fit(X[rows], y[rows])
+        self.gradient_kind_ = "exact" if self._exact() else "finite_difference"
         return self
 
     def predict_proba_closure(self, X: Any) -> NDArray[np.float64]:
@@ -516,7 +518,7 @@ def make_learner(name: str, **params: Any) -> Any:
 def learner_name(model: Any) -> str:
     """The registry name of a learner instance ("svr", "gp", ...); TypeError for anything else."""
     for name, cls in LEARNERS.items():
-        if type(model) is cls:
+        if isinstance(model, cls):
             return name
     raise TypeError(f"model must be a sqgrasp learner ({', '.join(c.__name__ for c in LEARNERS.values())}), got "
                     f"{type(model).__name__}")
@@ -524,7 +526,7 @@ def learner_name(model: Any) -> str:
 
 def is_learner(model: Any) -> bool:
     """Whether `model` is an instance of one of the registered learner classes."""
-    return any(type(model) is cls for cls in LEARNERS.values())
+    return isinstance(model, tuple(LEARNERS.values()))
 
 
 # ----------------------------------------------------------------------------------------------------

@@ -38,7 +38,7 @@ def _learner_classes() -> tuple[type, ...]:
 
 
 def _is_learner(model: Any) -> bool:
-    return any(type(model) is cls for cls in _learner_classes())
+    return isinstance(model, _learner_classes())
 
 
 def _version() -> str:

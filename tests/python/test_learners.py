@@ -127,12 +127,17 @@ def test_exact_gradients_match_finite_differences(fitted, data, name) -> None:
 
 
 def test_declared_finite_differences(fitted, data) -> None:
-    X, _ = data
+    X, y = data
     m = fitted["gbt"]
     v, g = m.value_and_gradient(X[:20])
     v2, g2 = learners.finite_difference_gradient(m.predict, X[:20], m.fd_step)
     np.testing.assert_array_equal(v, m.predict(X[:20]))
     np.testing.assert_array_equal(g, g2)
+    ts = learn.make_learner("two_stage", classifier="gbt", regressor="gbt", regressor_params={"max_iter": 10},
+                            classifier_params={"max_iter": 10}).fit(X[:300], y[:300])
+    assert ts.gradient_kind_ == "finite_difference"
+    np.testing.assert_array_equal(ts.value_and_gradient(X[:5])[1],
+                                  learners.finite_difference_gradient(ts.predict, X[:5], ts.fd_step)[1])
 
 
 def test_gp_expansion_and_std(fitted, small) -> None:
@@ -152,6 +157,7 @@ def test_two_stage_product(fitted, small) -> None:
     m = fitted["two_stage"]
     p = m.predict_proba_closure(X)
     assert m.low_mean_ == 0.0  # every grasp below threshold scores 0 here
+    assert m.gradient_kind_ == "exact"
     np.testing.assert_allclose(m.predict(X), p * m.regressor_.predict(X), atol=1e-12)
     closure = y > 0
     assert p[closure].mean() > 0.8 and p[~closure].mean() < 0.3
