@@ -10,6 +10,7 @@ void expose_hand(py::module_& m);
 void expose_quality(py::module_& m);
 void expose_grasp_object(py::module_& m);
 void expose_tester(py::module_& m);
+void expose_fit(py::module_& m);
 
 PYBIND11_MODULE(_core, m) {
   m.doc() = "sqgrasp C++ core: superquadrics, the Barrett hand, the grasp tester and grasp quality.";
@@ -19,4 +20,5 @@ PYBIND11_MODULE(_core, m) {
   expose_quality(m);
   expose_grasp_object(m);
   expose_tester(m);
+  expose_fit(m);
 }
