@@ -13,10 +13,11 @@ from .features import FEATURE_LAYOUT, FEATURE_NAMES, grasp_features, grasp_from_
 from .sampling import GraspSet, SamplingProtocol, fig3_protocol, noise_protocol, paper_protocol
 from .tester import STATUS_NAMES, BatchResult, GraspResult, GraspTester
 from . import quality, viz
+from . import fit
 from .generation import generate
 from .dataset import load_dataset
 
-__all__ = ["quality", "viz", "Mesh", "GraspObject", "MeshObject", "ObjectSpec", "load_mesh", "load_points", "PointCloud", "Superquadric", "paper_training_set", "__version__",
+__all__ = ["quality", "viz", "fit", "Mesh", "GraspObject", "MeshObject", "ObjectSpec", "load_mesh", "load_points", "PointCloud", "Superquadric", "paper_training_set", "__version__",
            "MATERIALS", "Hand", "barrett_hand", "load_hand", "static_friction"]
 
 # Learning and planning import scikit-learn (about a second), so they load on first use.
