@@ -63,7 +63,10 @@ void expose_tester(py::module_& m) {
       .def_readwrite("compute_quality", &TesterOptions::compute_quality)
       .def_readwrite("compute_volume", &TesterOptions::compute_volume)
       .def_readwrite("max_iterations", &TesterOptions::max_iterations)
-      .def_readwrite("reference_distances", &TesterOptions::reference_distances);
+      .def_readwrite("reference_distances", &TesterOptions::reference_distances)
+      .def(
+          "validate", [](const TesterOptions& o) { validate(o); },
+          "Raise ValueError naming the first option out of its range (the core's rules).");
 
   py::class_<GraspResult>(m, "GraspResult")
       .def_property_readonly("status", [](const GraspResult& r) { return static_cast<int>(r.status); })

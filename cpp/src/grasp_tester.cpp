@@ -2,9 +2,12 @@
 
 #include <algorithm>
 #include <atomic>
+#include <charconv>
 #include <chrono>
+#include <cstdio>
 #include <cmath>
 #include <optional>
+#include <string>
 #include <stdexcept>
 #include <thread>
 
@@ -58,18 +61,52 @@ Eigen::Isometry3d palm_pose_on_surface(const Eigen::Vector3d& point, const Eigen
   return pose;
 }
 
+namespace {
+// Python's repr of a float (shortest round trip, "1.0" for whole numbers), so C++ and Python report a
+// value alike.
+std::string repr(double v) {
+  char buf[64];
+  const auto end = std::to_chars(buf, buf + sizeof buf, v).ptr;
+  std::string s(buf, end);
+  if (std::isfinite(v) && s.find_first_of(".e") == std::string::npos) s += ".0";
+  return s;
+}
+
+std::string bound(double v) {
+  char buf[32];
+  std::snprintf(buf, sizeof buf, "%g", v);
+  return buf;
+}
+
+void check_range(const char* name, double v, double low, bool low_open, double high, const char* unit) {
+  if (std::isfinite(v) && (low_open ? v > low : v >= low) && v <= high) return;
+  throw std::invalid_argument(std::string(name) + " = " + repr(v) + " is out of range: allowed " + bound(low) +
+                              (low_open ? " < " : " <= ") + name + " <= " + bound(high) + " (" + unit + ")");
+}
+
+void check_range(const char* name, int v, int low, int high) {
+  if (v >= low && v <= high) return;
+  throw std::invalid_argument(std::string(name) + " = " + std::to_string(v) + " is out of range: allowed " +
+                              std::to_string(low) + " <= " + name + " <= " + std::to_string(high));
+}
+}  // namespace
+
+void validate(const TesterOptions& o) {
+  check_range("contact_threshold", o.contact_threshold, 0.0, true, 100.0, "mm");
+  check_range("start_distance", o.start_distance, 0.0, false, 1e5, "mm");
+  check_range("backoff_step", o.backoff_step, 0.0, true, 1e5, "mm");
+  check_range("max_backoff", o.max_backoff, 0.0, false, 1e5, "mm");
+  check_range("merge_distance", o.merge_distance, 0.0, false, 1e3, "mm");
+  check_range("cone_edges", o.cone_edges, 3, 64);
+  check_range("max_iterations", o.max_iterations, 1, 1000000000);
+}
+
 GraspTester::GraspTester(std::shared_ptr<const HandModel> hand, std::shared_ptr<const GraspObject> object,
                          TesterOptions options)
     : hand_(std::move(hand)), object_(std::move(object)), options_(options) {
   if (!hand_) throw std::invalid_argument("hand must not be null");
   if (!object_) throw std::invalid_argument("object must not be null");
-  if (!(options_.contact_threshold > 0.0) || !std::isfinite(options_.contact_threshold))
-    throw std::invalid_argument("contact_threshold must be a positive finite distance (mm)");
-  if (!(options_.start_distance >= 0.0) || !std::isfinite(options_.start_distance))
-    throw std::invalid_argument("start_distance must be >= 0 and finite (mm)");
-  if (!(options_.backoff_step > 0.0) || !(options_.max_backoff >= 0.0) || !std::isfinite(options_.max_backoff))
-    throw std::invalid_argument("backoff_step must be > 0 and max_backoff >= 0 (mm)");
-  if (options_.cone_edges < 3) throw std::invalid_argument("cone_edges must be >= 3");
+  validate(options_);
   if (hand_->num_bodies() > 64) throw std::invalid_argument("hands with more than 64 bodies are not supported");
   model_ = std::make_unique<const detail::TesterModel>(hand_, object_, options_);
   mu_ = model_->mu;

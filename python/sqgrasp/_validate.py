@@ -29,6 +29,23 @@ def real(name: str, value: Any, *, low: float | None = None, high: float | None 
     return v
 
 
+def as_float(name: str, value: Any) -> float:
+    """`value` as a float (any real number, inf and nan included: a range rule elsewhere judges it), or
+    TypeError naming `name`."""
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (numbers.Real, np.floating, np.integer)):
+        raise TypeError(f"{name} must be a real number, got {type(value).__name__} {value!r}")
+    return float(value)
+
+
+def as_int(name: str, value: Any) -> int:
+    """`value` as an int that fits a C++ int, or TypeError (not an integer) / ValueError (too large) naming
+    `name`; its range rule is judged elsewhere."""
+    v = integer(name, value)
+    if not -2**31 <= v < 2**31:
+        raise ValueError(f"{name} = {v} is out of range: it does not fit a 32-bit int")
+    return v
+
+
 def integer(name: str, value: Any, *, low: int | None = None, high: int | None = None) -> int:
     """Return `value` as an int within [low, high], or raise naming `name`."""
     if isinstance(value, (bool, np.bool_)) or not isinstance(value, (numbers.Integral, np.integer)):

@@ -14,7 +14,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from . import _core
-from ._validate import LENGTH_UNITS, available_cores, finite_array, integer, length_factor, real
+from ._validate import LENGTH_UNITS, as_float, as_int, available_cores, finite_array, integer, length_factor, real
 from .mesh import Mesh, as_mesh, require_surface
 
 STATUS_NAMES: tuple[str, ...] = tuple(
@@ -46,18 +46,16 @@ class TesterOptions:
     reference_distances: bool = _CORE_DEFAULTS.reference_distances  # FCL's distances (the slow reference)
 
     def core(self) -> Any:
-        """The validated _core.TesterOptions."""
+        """The validated _core.TesterOptions: types are converted here, ranges are the core's rules
+        (`sqgrasp::validate(TesterOptions)`), so C++ and Python accept the same options."""
         opt = _core.TesterOptions()
-        opt.contact_threshold = real("contact_threshold", self.contact_threshold, low=0.0, low_open=True, high=100.0)
-        opt.start_distance = real("start_distance", self.start_distance, low=0.0, high=1e5)
-        opt.backoff_step = real("backoff_step", self.backoff_step, low=0.0, low_open=True, high=1e5)
-        opt.max_backoff = real("max_backoff", self.max_backoff, low=0.0, high=1e5)
-        opt.merge_distance = real("merge_distance", self.merge_distance, low=0.0, high=1e3)
-        opt.cone_edges = integer("cone_edges", self.cone_edges, low=3, high=64)
-        opt.compute_quality = bool(self.compute_quality)
-        opt.compute_volume = bool(self.compute_volume)
-        opt.max_iterations = integer("max_iterations", self.max_iterations, low=1, high=10**9)
-        opt.reference_distances = bool(self.reference_distances)
+        for name in ("contact_threshold", "start_distance", "backoff_step", "max_backoff", "merge_distance"):
+            setattr(opt, name, as_float(name, getattr(self, name)))
+        for name in ("cone_edges", "max_iterations"):
+            setattr(opt, name, as_int(name, getattr(self, name)))
+        for name in ("compute_quality", "compute_volume", "reference_distances"):
+            setattr(opt, name, bool(getattr(self, name)))
+        opt.validate()
         return opt
 
 

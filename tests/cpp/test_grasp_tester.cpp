@@ -255,3 +255,29 @@ TEST(GraspTester, StartInsideTheObjectBacksOffOrReports) {
   auto strict = tester_for(1.0, 1.0, opt);
   EXPECT_EQ(strict->test_pose(pose, 0.5).status, GraspStatus::StartInCollision);
 }
+
+TEST(TesterOptions, RangeRulesNameTheOptionItsValueAndTheRange) {
+  EXPECT_NO_THROW(validate(TesterOptions{}));
+  auto message = [](TesterOptions o) {
+    try {
+      validate(o);
+    } catch (const std::invalid_argument& e) {
+      return std::string(e.what());
+    }
+    return std::string("no throw");
+  };
+  TesterOptions o;
+  o.contact_threshold = 0.0;
+  EXPECT_EQ(message(o), "contact_threshold = 0.0 is out of range: allowed 0 < contact_threshold <= 100 (mm)");
+  o = TesterOptions{};
+  o.max_backoff = std::nan("");
+  EXPECT_EQ(message(o), "max_backoff = nan is out of range: allowed 0 <= max_backoff <= 100000 (mm)");
+  o = TesterOptions{};
+  o.merge_distance = 1e-5;  // in range
+  EXPECT_EQ(message(o), "no throw");
+  o.cone_edges = 65;
+  EXPECT_EQ(message(o), "cone_edges = 65 is out of range: allowed 3 <= cone_edges <= 64");
+  o = TesterOptions{};
+  o.start_distance = 2.5e5;
+  EXPECT_EQ(message(o), "start_distance = 250000.0 is out of range: allowed 0 <= start_distance <= 100000 (mm)");
+}

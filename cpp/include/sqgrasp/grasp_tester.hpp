@@ -62,6 +62,12 @@ struct TesterOptions {
   bool reference_distances = false;
 };
 
+/// \brief The range rules of the options, the one place they are written (Python converts types and
+/// leaves the ranges to this): contact_threshold in (0, 100], start_distance, max_backoff in [0, 1e5],
+/// backoff_step in (0, 1e5], merge_distance in [0, 1e3] (mm), cone_edges in [3, 64], max_iterations in
+/// [1, 1e9]. \throws std::invalid_argument naming the first option out of range, its value and the range.
+void validate(const TesterOptions& options);
+
 /// A grasp on the surface: point p with outward normal n, roll about the approach, and spread (rad).
 struct GraspRequest {
   Eigen::Vector3d point = Eigen::Vector3d::Zero();
