@@ -17,7 +17,8 @@ Sections (each a table, all in benchmarks/results/learners.json):
    superquadrics, against the best of --random-grasps random grasps of each shape (the "random optimum");
 5. all data (selection "all", zero-quality grasps included): gbt and the two-stage model, test error on the
    paper's test grasps and planned quality, beside the paper-selection models;
-6. active learning (sqgrasp.active, GP-UCB on force-closure grasps) against random sampling at equal
+6. active learning (sqgrasp.active, GP-UCB on force-closure grasps, the GP kernel learned on the first random
+   draw and kept) against random sampling at equal
    numbers of simulations from a pool of the dataset minus the paper's test grasps (each label revealed is
    one simulation already run): the test error on the paper's test grasps and the planned quality on the
    three test shapes against simulations spent.
@@ -154,6 +155,10 @@ def main() -> int:
                     help="active learning fits the GP on the force-closure grasps (default) or on all simulated")
     ap.add_argument("--active-beta", type=float, default=2.0, help="GP-UCB's beta (mean + beta std)")
     ap.add_argument("--active-balance", action="store_true", help="split each active batch evenly over the shapes")
+    ap.add_argument("--active-kernel-refit-max", type=int, default=0,
+                    help="re-learn the GP kernel while at most this many grasps are fitted (default 0: the kernel "
+                         "learned on the first random draw is kept; re-learned on UCB's clustered picks its length "
+                         "scales shrink and the test error grows)")
     ap.add_argument("--skip", default="", help="comma-separated sections to skip (1-6)")
     ap.add_argument("--full", action="store_true", help="--random-grasps 10000 --grid default --active-budget 3600 "
                                                         "--active-batch 300")
@@ -301,7 +306,7 @@ def main() -> int:
             r = active.active_learning(Xp, active.dataset_pool(yp), strategy=strategy, learner="gp",
                                        initial=args.active_initial, batch=args.active_batch,
                                        budget=args.active_budget, train_on=args.active_train_on,
-                                       beta=args.active_beta, kernel_refit_max=600,
+                                       beta=args.active_beta, kernel_refit_max=args.active_kernel_refit_max,
                                        balance_shapes=args.active_balance,
                                        evaluate=evaluate, seed=0)
             results["active"]["curves"][strategy] = {"curve": r.curve, "time_s": time.perf_counter() - t0,
