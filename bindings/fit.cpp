@@ -23,7 +23,7 @@ void expose_fit(py::module_& m) {
   m.def(
       "fit_superquadric",
       [](const DoubleArray& points, double outlier_ratio, int max_em_iterations, double em_tolerance, int max_switches,
-         int max_lm_iterations, std::uint64_t seed) {
+         int max_lm_iterations, int max_search_points, std::uint64_t seed) {
         require_shape(points, "points", 3);
         // (N, 3) row-major is the 3 x N column-major layout of Eigen::Matrix3Xd: copied once, no transpose.
         const Eigen::Matrix3Xd p = Eigen::Map<const Eigen::Matrix3Xd>(points.data(), 3, points.shape(0));
@@ -33,11 +33,13 @@ void expose_fit(py::module_& m) {
         o.em_tolerance = em_tolerance;
         o.max_switches = max_switches;
         o.max_lm_iterations = max_lm_iterations;
+        o.max_search_points = max_search_points;
         o.seed = seed;
         py::gil_scoped_release release;
         return fit(p, o);
       },
       py::arg("points"), py::arg("outlier_ratio") = 0.1, py::arg("max_em_iterations") = 20,
       py::arg("em_tolerance") = 1e-3, py::arg("max_switches") = 2, py::arg("max_lm_iterations") = 10,
-      py::arg("seed") = 0, "Fit one superquadric to (N, 3) points; std::invalid_argument becomes ValueError.");
+      py::arg("max_search_points") = 500, py::arg("seed") = 0,
+      "Fit one superquadric to (N, 3) points; std::invalid_argument becomes ValueError.");
 }

@@ -44,18 +44,24 @@ double radial(const Model& m, const Eigen::Vector3d& x, Jacobian* jac) {
   const double e1 = m.e1, e2 = m.e2;
   const double ex = 2.0 / e2, ez = 2.0 / e1;
   const double ux = std::abs(p[0]) / m.a[0], uy = std::abs(p[1]) / m.a[1], uz = std::abs(p[2]) / m.a[2];
-  const double A = ux > 0.0 ? std::pow(ux, ex) : 0.0;
-  const double B = uy > 0.0 ? std::pow(uy, ex) : 0.0;
-  const double C = uz > 0.0 ? std::pow(uz, ez) : 0.0;
+  // Powers through exp(k log u): the logs are needed for the exponents' derivatives anyway, and one
+  // exp + one shared log is cheaper than a pow and a log (the per-point cost is these transcendentals).
+  const double lx = ux > 0.0 ? std::log(ux) : 0.0, ly = uy > 0.0 ? std::log(uy) : 0.0;
+  const double lz = uz > 0.0 ? std::log(uz) : 0.0;
+  const double A = ux > 0.0 ? std::exp(ex * lx) : 0.0;
+  const double B = uy > 0.0 ? std::exp(ex * ly) : 0.0;
+  const double C = uz > 0.0 ? std::exp(ez * lz) : 0.0;
   const double S = A + B;
-  const double W = S > 0.0 ? std::pow(S, e2 / e1) : 0.0;
+  const double lnS = S > 0.0 ? std::log(S) : 0.0;
+  const double W = S > 0.0 ? std::exp((e2 / e1) * lnS) : 0.0;
   const double F = W + C;
   if (!(F > 1e-300) || !std::isfinite(F)) {
     // At the centre the ray is undefined; count the point as one semi-axis inside, without a gradient.
     if (jac) jac->setZero();
     return F > 1e-300 ? n : -m.a.minCoeff();
   }
-  const double G = std::pow(F, -0.5 * e1);
+  const double lnF = std::log(F);
+  const double G = std::exp(-0.5 * e1 * lnF);
   const double r = n * (1.0 - G);
   if (!jac) return r;
 
@@ -64,16 +70,15 @@ double radial(const Model& m, const Eigen::Vector3d& x, Jacobian* jac) {
   const Eigen::Vector3d dF_dp(p[0] != 0.0 ? dW_dS * ex * A / p[0] : 0.0, p[1] != 0.0 ? dW_dS * ex * B / p[1] : 0.0,
                               p[2] != 0.0 ? ez * C / p[2] : 0.0);
   const Eigen::Vector3d dF_da(-dW_dS * ex * A / m.a[0], -dW_dS * ex * B / m.a[1], -ez * C / m.a[2]);
-  const double dA_de2 = A > 0.0 ? A * std::log(ux) * (-2.0 / (e2 * e2)) : 0.0;
-  const double dB_de2 = B > 0.0 ? B * std::log(uy) * (-2.0 / (e2 * e2)) : 0.0;
-  const double lnS = S > 0.0 ? std::log(S) : 0.0;
+  const double dA_de2 = A * lx * (-2.0 / (e2 * e2));
+  const double dB_de2 = B * ly * (-2.0 / (e2 * e2));
   const double dF_de2 = W * lnS / e1 + dW_dS * (dA_de2 + dB_de2);
-  const double dF_de1 = -W * lnS * e2 / (e1 * e1) + (C > 0.0 ? C * std::log(uz) * (-2.0 / (e1 * e1)) : 0.0);
+  const double dF_de1 = -W * lnS * e2 / (e1 * e1) + C * lz * (-2.0 / (e1 * e1));
   // G = F^(-e1/2): dG = k dF with k = -(e1/2) G / F, plus the explicit -(ln F / 2) G for e1.
   const double k = -0.5 * e1 * G / F;
   const Eigen::Vector3d dr_dp = (n > 0.0 ? (1.0 - G) / n : 0.0) * p - n * k * dF_dp;
   jac->segment<3>(0) = -n * k * dF_da;
-  (*jac)[3] = -n * (k * dF_de1 - 0.5 * std::log(F) * G);
+  (*jac)[3] = -n * (k * dF_de1 - 0.5 * lnF * G);
   (*jac)[4] = -n * k * dF_de2;
   // r -> r exp([w]): p -> p + p x w, so dr/dw = dr_dp x p; p = r^T (x - t): dr/dt = -r dr_dp.
   jac->segment<3>(5) = dr_dp.cross(p);
@@ -204,7 +209,7 @@ constexpr double kSigma2Floor = 1e-18;
 constexpr double kExactCost = 1e-18;
 
 EmOutcome run_em(const Model& start, const Eigen::Matrix3Xd& x, const Mixture& mix, const Bounds& b,
-                 const FitOptions& o) {
+                 const FitOptions& o, double sigma2 = 0.0) {
   const Eigen::Index n = x.cols();
   EmOutcome out;
   out.model = start;
@@ -212,7 +217,8 @@ EmOutcome run_em(const Model& start, const Eigen::Matrix3Xd& x, const Mixture& m
   residuals(out.model, x, r);
   out.z = Eigen::VectorXd::Ones(n);
   // The first variance from all points equally: wide enough that the E-step keeps most of the cloud.
-  out.sigma2 = std::max(r.squaredNorm() / (3.0 * double(n)), kSigma2Floor);
+  // (or the caller's, when refining a solution found on a subset).
+  out.sigma2 = std::max(sigma2 > 0.0 ? sigma2 : r.squaredNorm() / (3.0 * double(n)), kSigma2Floor);
   double previous = std::numeric_limits<double>::infinity();
   for (int it = 0; it < o.max_em_iterations; ++it) {
     Eigen::VectorXd z(n);
@@ -261,6 +267,31 @@ std::vector<Model> switch_candidates(const Model& m, const Bounds& b) {
   return out;
 }
 
+// The search subset: the m points with the smallest pseudo-random key. The key hashes functions of the
+// normalised point that a sign flip or a reordering of the principal axes leaves unchanged (sum |x_k|,
+// |x|^2, |x1 x2 x3|), so the subset is a function of the point set, not of its frame or order; the seed
+// shifts the hash. Ties at the cut are broken by index, which only matters for duplicated points.
+std::vector<Eigen::Index> search_subset(const Eigen::Matrix3Xd& x, int m, std::uint64_t seed) {
+  const Eigen::Index n = x.cols();
+  std::vector<Eigen::Index> idx(n);
+  for (Eigen::Index i = 0; i < n; ++i) idx[i] = i;
+  if (m <= 0 || n <= m) return idx;
+  const double shift = double(seed % 1000003) * 0.6180339887498949;
+  std::vector<double> key(n);
+  for (Eigen::Index i = 0; i < n; ++i) {
+    const Eigen::Vector3d p = x.col(i);
+    const double h =
+        std::sin(12.9898 * p.cwiseAbs().sum() + 78.233 * p.squaredNorm() + 37.719 * std::abs(p.prod()) + shift) *
+        43758.5453;
+    key[i] = h - std::floor(h);
+  }
+  std::nth_element(idx.begin(), idx.begin() + m, idx.end(),
+                   [&](Eigen::Index a, Eigen::Index b) { return key[a] < key[b] || (key[a] == key[b] && a < b); });
+  idx.resize(m);
+  std::sort(idx.begin(), idx.end());
+  return idx;
+}
+
 void require_option(bool ok, const char* name, double value, const char* allowed) {
   if (ok) return;
   std::ostringstream s;
@@ -280,6 +311,7 @@ FitResult fit(const Eigen::Matrix3Xd& points, const FitOptions& o) {
                  "0 <= max_switches <= 100");
   require_option(o.max_lm_iterations >= 1 && o.max_lm_iterations <= 100000, "max_lm_iterations", o.max_lm_iterations,
                  "1 <= max_lm_iterations <= 100000");
+  require_option(o.max_search_points >= 0, "max_search_points", o.max_search_points, "0 <= max_search_points");
   require_option(o.min_exponent > 0.0 && o.min_exponent <= 1.0, "min_exponent", o.min_exponent,
                  "0 < min_exponent <= 1");
 
@@ -341,16 +373,20 @@ FitResult fit(const Eigen::Matrix3Xd& points, const FitOptions& o) {
   for (int k = 0; k < 3; ++k) {
     start.a[k] = std::clamp(std::sqrt(3.0 * x.row(k).squaredNorm() / double(n)), bounds.a_min, bounds.a_max);
   }
-  EmOutcome best = run_em(start, x, mix, bounds, o);
+  const std::vector<Eigen::Index> subset = search_subset(x, o.max_search_points, o.seed);
+  const bool searched_all = Eigen::Index(subset.size()) == n;
+  Eigen::Matrix3Xd xs(3, Eigen::Index(subset.size()));
+  for (std::size_t i = 0; i < subset.size(); ++i) xs.col(Eigen::Index(i)) = x.col(subset[i]);
+  EmOutcome best = run_em(start, xs, mix, bounds, o);
   int total_steps = best.lm_steps, switches = 0;
   for (int round = 0; round < o.max_switches && best.sigma2 * 3.0 > kExactCost; ++round) {
     bool improved = false;
     EmOutcome round_best = best;
     for (const Model& c : switch_candidates(best.model, bounds)) {
-      EmOutcome e = run_em(c, x, mix, bounds, o);
+      EmOutcome e = run_em(c, xs, mix, bounds, o);
       total_steps += e.lm_steps;
       // A clear gain only (relative to the number of points): equal likelihoods are the same solid.
-      if (e.loglik > round_best.loglik + 1e-6 * double(n)) {
+      if (e.loglik > round_best.loglik + 1e-6 * double(xs.cols())) {
         round_best = std::move(e);
         improved = true;
       }
@@ -358,6 +394,13 @@ FitResult fit(const Eigen::Matrix3Xd& points, const FitOptions& o) {
     if (!improved) break;
     best = std::move(round_best);
     ++switches;
+  }
+  if (!searched_all) {
+    // Refine on every point from the subset's solution and its noise level.
+    const int em_subset = best.em_iterations;
+    best = run_em(best.model, x, mix, bounds, o, best.sigma2);
+    total_steps += best.lm_steps;
+    best.em_iterations += em_subset;
   }
 
   // Back to the input frame and units.

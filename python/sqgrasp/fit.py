@@ -53,14 +53,17 @@ class SuperquadricFit:
 
 def superquadric(points: Any, normals: Any = None, *, outlier_ratio: float = 0.1, seed: int = 0,
                  units: str = "mm", max_em_iterations: int = 20, em_tolerance: float = 1e-3,
-                 max_switches: int = 2, max_lm_iterations: int = 10) -> SuperquadricFit:
+                 max_switches: int = 2, max_lm_iterations: int = 10,
+                 max_search_points: int = 500) -> SuperquadricFit:
     """Fit one superquadric (pose, semi-axes, 0 < e1, e2 <= 2) to `points` (N, 3) or a `PointCloud`.
 
     `units` ("mm", "cm", "m") is the points' unit; the result is in mm. `outlier_ratio` is the prior
     fraction of outliers (EMS's default 0.1; 0 for a plain least-squares fit of the radial distance).
     `normals` (N, 3) are checked but not used: the radial residual needs none (kept so a cloud's normals
-    can be passed as they come). The fit is deterministic: `seed` is recorded for reproducible calls and
-    currently changes nothing. Raises ValueError naming the parameter on bad input: fewer than 10 points,
+    can be passed as they come). The search (EM from the principal axes, then switching among equivalent
+    parameterisations) runs on at most `max_search_points` points (0: all), a subset that `seed` picks as
+    a function of the point set (not of its frame, scale or order); the solution is then refined by EM on
+    all points. Deterministic for a seed. Raises ValueError naming the parameter on bad input: fewer than 10 points,
     a non-finite value, all points equal, or points on a plane or a line.
     """
     if isinstance(points, PointCloud):
@@ -80,9 +83,10 @@ def superquadric(points: Any, normals: Any = None, *, outlier_ratio: float = 0.1
     tol = real("em_tolerance", em_tolerance, low=0.0, high=1.0, low_open=True, high_open=True)
     switches = integer("max_switches", max_switches, low=0, high=100)
     max_lm = integer("max_lm_iterations", max_lm_iterations, low=1, high=100000)
+    search = integer("max_search_points", max_search_points, low=0)
     mm = np.ascontiguousarray(p * factor, dtype=np.float64)
     try:
-        r = _core.fit_superquadric(mm, ratio, max_em, tol, switches, max_lm, seed)
+        r = _core.fit_superquadric(mm, ratio, max_em, tol, switches, max_lm, search, seed)
     except ValueError as exc:
         # The core's messages say "fit: points ..."; name the parameter as Python callers know it.
         raise ValueError(str(exc).replace("fit: ", "", 1)) from None

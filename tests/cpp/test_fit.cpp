@@ -121,7 +121,7 @@ TEST(Fit, InvariantToRigidTransformScaleAndOrder) {
 TEST(Fit, DeterministicForASeed) {
   std::mt19937 g(9);
   const Superquadric truth = Superquadric::with_axes(1.1, 0.7, {40, 60, 80}, random_pose(g, 10.0));
-  Eigen::Matrix3Xd p = sample(truth, 500, g);
+  Eigen::Matrix3Xd p = sample(truth, 1500, g);  // more than max_search_points: the seed picks the subset
   std::normal_distribution<double> n(0.0, 1.0);
   for (Eigen::Index i = 0; i < p.cols(); ++i) p.col(i) += Eigen::Vector3d(n(g), n(g), n(g));
   FitOptions o;
@@ -133,6 +133,11 @@ TEST(Fit, DeterministicForASeed) {
   EXPECT_EQ(a.shape.pose().matrix(), b.shape.pose().matrix());
   EXPECT_EQ(a.inlier_probability, b.inlier_probability);
   EXPECT_EQ(a.iterations, b.iterations);
+  // Another seed searches another subset and refines on all points: the same solid to the noise level.
+  o.seed = 43;
+  EXPECT_LT(surface_gap(a.shape, fit(p, o).shape), 0.01);
+  o.max_search_points = 0;
+  EXPECT_LT(surface_gap(a.shape, fit(p, o).shape), 0.01);
 }
 
 TEST(Fit, RobustToOutliers) {

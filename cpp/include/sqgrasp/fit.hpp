@@ -33,8 +33,12 @@ struct FitOptions {
   /// Lower bound of e1 and e2 (upper bound 2: convex superquadrics). Below ~0.1 the powers 2/e reach
   /// 20 and more and the residual's curvature is too stiff for a stable fit at any sampling density.
   double min_exponent = 0.1;
-  /// Kept for a stable API and reproducible records: the fit is deterministic and uses no random numbers
-  /// (every choice is a function of the points as a set), so every seed gives the same result.
+  /// The search (EM from the principal axes and every switching candidate) runs on at most this many
+  /// points; the best solution is then refined by EM on all points (0: search on all points). The subset
+  /// is a pseudo-random function of each point's position in the normalised frame that is symmetric under
+  /// the frame's axis signs and order, so it does not depend on the input's frame, scale or order.
+  int max_search_points = 500;
+  /// Picks that subset (different seeds, different subsets); unused when every point is searched.
   std::uint64_t seed = 0;
 };
 
@@ -56,7 +60,7 @@ struct FitResult {
   double sigma = 0.0;
 };
 
-/// \brief Fits one superquadric to `points` (3 x N, any units and frame).
+/// \brief Fits one superquadric to `points` (3 x N, any units and frame); deterministic for a seed.
 ///
 /// The fit runs in normalised units (centroid at the origin, principal axes as the frame, unit RMS
 /// radius), so it is invariant to a rigid transform and a uniform scaling of the cloud, and to the points'
