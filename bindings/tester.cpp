@@ -7,6 +7,7 @@
 #include <optional>
 
 #include "arrays.hpp"
+#include "sqgrasp/grasp_batch.hpp"
 #include "sqgrasp/grasp_tester.hpp"
 
 namespace py = pybind11;
@@ -158,73 +159,35 @@ void expose_tester(py::module_& m) {
             auto S = spreads.unchecked<1>();
             for (py::ssize_t i = 0; i < n; ++i)
               req[i] = GraspRequest{{P(i, 0), P(i, 1), P(i, 2)}, {N(i, 0), N(i, 1), N(i, 2)}, R(i), S(i)};
-            std::vector<GraspResult> res;
+            GraspBatch b;
             {
               py::gil_scoped_release release;
-              res = t.test_many(req, threads);
-            }
-            const py::ssize_t nd = t.hand().num_dofs(), nj = t.hand().num_joints();
-            py::array_t<int> status(n), ncon(n), iters(n), queries(n);
-            py::array_t<double> quality(n), volume(n), approach(n), backoff(n), gap(n);
-            py::array_t<std::uint64_t> bodies(n);
-            DoubleArray dofs({n, nd}), joints({n, nj}), poses({n, py::ssize_t(4), py::ssize_t(4)}),
-                times({n, py::ssize_t(5)});
-            py::array_t<bool> brk({n, nj});
-            auto D = dofs.mutable_unchecked<2>();
-            auto J = joints.mutable_unchecked<2>();
-            auto B = brk.mutable_unchecked<2>();
-            auto T = poses.mutable_unchecked<3>();
-            auto TM = times.mutable_unchecked<2>();
-            for (py::ssize_t i = 0; i < n; ++i) {
-              const GraspResult& r = res[i];
-              status.mutable_at(i) = static_cast<int>(r.status);
-              ncon.mutable_at(i) = static_cast<int>(r.contacts.size());
-              iters.mutable_at(i) = r.close_iterations;
-              queries.mutable_at(i) = r.distance_queries;
-              quality.mutable_at(i) = r.quality;
-              volume.mutable_at(i) = r.volume;
-              approach.mutable_at(i) = r.approach_distance;
-              backoff.mutable_at(i) = r.backoff;
-              gap.mutable_at(i) = r.min_gap;
-              bodies.mutable_at(i) = r.bodies_in_contact;
-              const bool valid = r.dofs.size() == nd;
-              for (py::ssize_t k = 0; k < nd; ++k) D(i, k) = valid ? r.dofs[k] : std::nan("");
-              for (py::ssize_t k = 0; k < nj; ++k) {
-                J(i, k) = valid ? r.joints[k] : std::nan("");
-                B(i, k) = valid && r.breakaway[k];
-              }
-              const Eigen::Matrix4d M = r.palm_pose.matrix();
-              for (int a = 0; a < 4; ++a)
-                for (int b = 0; b < 4; ++b) T(i, a, b) = M(a, b);
-              const double tt[5] = {r.times.place, r.times.approach, r.times.close, r.times.contacts, r.times.quality};
-              for (int k = 0; k < 5; ++k) TM(i, k) = tt[k];
+              b = test_batch(t, req, threads, with_contacts);
             }
             py::dict out;
-            out["status"] = status;
-            out["quality"] = quality;
-            out["volume"] = volume;
-            out["num_contacts"] = ncon;
-            out["bodies_in_contact"] = bodies;
-            out["dofs"] = dofs;
-            out["joints"] = joints;
-            out["breakaway"] = brk;
-            out["palm_pose"] = poses;
-            out["approach_distance"] = approach;
-            out["backoff"] = backoff;
-            out["min_gap"] = gap;
-            out["close_iterations"] = iters;
-            out["distance_queries"] = queries;
-            out["times"] = times;
+            out["status"] = std::move(b.status);
+            out["quality"] = std::move(b.quality);
+            out["volume"] = std::move(b.volume);
+            out["num_contacts"] = std::move(b.num_contacts);
+            out["bodies_in_contact"] = py::array_t<std::uint64_t>(n, b.bodies_in_contact.data());
+            out["dofs"] = std::move(b.dofs);
+            out["joints"] = std::move(b.joints);
+            out["breakaway"] = std::move(b.breakaway);
+            out["palm_pose"] = py::cast(std::move(b.palm_pose)).attr("reshape")(n, 4, 4);
+            out["approach_distance"] = std::move(b.approach_distance);
+            out["backoff"] = std::move(b.backoff);
+            out["min_gap"] = std::move(b.min_gap);
+            out["close_iterations"] = std::move(b.close_iterations);
+            out["distance_queries"] = std::move(b.distance_queries);
+            out["times"] = std::move(b.times);
             if (with_contacts) {
-              Contacts all;
-              std::vector<int> owner;
-              for (py::ssize_t i = 0; i < n; ++i)
-                for (const Contact& c : res[i].contacts) {
-                  all.push_back(c);
-                  owner.push_back(static_cast<int>(i));
-                }
-              py::dict c = contacts_dict(all);
-              c["grasp"] = py::array_t<int>(static_cast<py::ssize_t>(owner.size()), owner.data());
+              py::dict c;
+              c["position"] = std::move(b.contact_position);
+              c["normal"] = std::move(b.contact_normal);
+              c["mu"] = std::move(b.contact_mu);
+              c["gap"] = std::move(b.contact_gap);
+              c["body"] = std::move(b.contact_body);
+              c["grasp"] = std::move(b.contact_grasp);
               out["contacts"] = c;
             }
             return out;

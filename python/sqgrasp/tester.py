@@ -83,6 +83,11 @@ class GraspResult:
     tester: Any = field(default=None, repr=False, compare=False)  # the GraspTester that produced it
 
     @property
+    def status_code(self) -> int:
+        """The status as its code into STATUS_NAMES, as a BatchResult's `status` holds it."""
+        return STATUS_NAMES.index(self.status)
+
+    @property
     def ok(self) -> bool:
         """True when the grasp ran to the end (approach touched, fingers closed, a finger touches)."""
         return self.status == "ok"

@@ -14,6 +14,7 @@
 #include <sstream>
 #include <string>
 
+#include "sqgrasp/grasp_batch.hpp"
 #include "sqgrasp/grasp_tester.hpp"
 #include "sqgrasp/superquadric.hpp"
 
@@ -280,4 +281,35 @@ TEST(TesterOptions, RangeRulesNameTheOptionItsValueAndTheRange) {
   o = TesterOptions{};
   o.start_distance = 2.5e5;
   EXPECT_EQ(message(o), "start_distance = 250000.0 is out of range: allowed 0 <= start_distance <= 100000 (mm)");
+}
+
+TEST(GraspBatch, ArraysHoldWhatTheResultsHold) {
+  const Superquadric sq(1.0, 0.3);
+  auto tester = tester_for(1.0, 0.3);
+  std::vector<GraspRequest> req;
+  for (int i = 0; i < 6; ++i)
+    req.push_back({sq.surface_point(0.3 * i - 0.8, 1.1 * i), sq.normal(0.3 * i - 0.8, 1.1 * i), 0.4 * i, 0.2 * i});
+  req.push_back({Eigen::Vector3d(std::nan(""), 0, 0), Eigen::Vector3d::UnitX(), 0.0, 0.0});  // invalid: recorded
+  const auto results = tester->test_many(req, 2);
+  const GraspBatch b = test_batch(*tester, req, 1, true);
+  ASSERT_EQ(b.status.size(), 7);
+  int row_contacts = 0;
+  for (int i = 0; i < 7; ++i) {
+    const GraspResult& r = results[i];
+    EXPECT_EQ(b.status[i], static_cast<int>(r.status));
+    EXPECT_EQ(b.quality[i], r.quality);
+    EXPECT_EQ(b.bodies_in_contact[i], r.bodies_in_contact);
+    EXPECT_EQ(b.num_contacts[i], static_cast<int>(r.contacts.size()));
+    for (int a = 0; a < 4; ++a)
+      for (int c = 0; c < 4; ++c) EXPECT_EQ(b.palm_pose(i, 4 * a + c), r.palm_pose.matrix()(a, c));
+    for (size_t k = 0; k < r.contacts.size(); ++k, ++row_contacts) {
+      EXPECT_EQ(b.contact_grasp[row_contacts], i);
+      EXPECT_EQ(b.contact_position.row(row_contacts), r.contacts[k].position.transpose());
+      EXPECT_EQ(b.contact_body[row_contacts], r.contacts[k].body);
+    }
+  }
+  EXPECT_EQ(b.contact_grasp.size(), row_contacts);
+  EXPECT_EQ(b.status[6], static_cast<int>(GraspStatus::InvalidInput));
+  EXPECT_TRUE(std::isnan(b.dofs(6, 0)));
+  EXPECT_EQ(to_batch(results, 4, 8, false).contact_grasp.size(), 0);
 }
