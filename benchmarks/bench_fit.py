@@ -1,0 +1,190 @@
+"""Superquadric recovery (issue 17): accuracy and speed of sqgrasp.fit.superquadric beside a plain
+Solina-Bajcsy least-squares fit (scipy), in one run (medians).
+
+Random superquadrics (e1, e2 uniform in [0.1, 2], semi-axes uniform in [10, 100] mm, i.e. axes 20-200 mm,
+random pose) x conditions {clean; noise 1 % of the largest extent; 20 % outliers + 1 % noise; one-view
+partial (the points a far camera sees from one random direction, no noise)}, 1,000 points each.
+
+Accuracy: the symmetric Chamfer distance between the true and fitted surfaces as a fraction of the true
+largest extent (mean of both directions; each distance point-to-plane against the nearest of 20,000
+area-spread samples of the other surface with their exact normals, so a perfect fit scores ~0 rather
+than the sample spacing); |de1|, |de2| (when the fit's e1 axis is the true one; see `_exponent_errors`);
+centre error / extent. Time: one single-threaded fit per shape at 1,000, 5,000 and 50,000 points
+(noise 1 %); the baseline at 1,000 and 5,000.
+
+    .venv/bin/python benchmarks/bench_fit.py [--shapes 40] [--json out.json]   # ~3 min here
+    .venv/bin/python benchmarks/bench_fit.py --shapes 200                        # the issue's count, ~12 min
+    .venv/bin/python benchmarks/bench_fit.py --timing-only
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+
+import numpy as np
+from scipy.optimize import least_squares
+from scipy.spatial import cKDTree
+from scipy.spatial.transform import Rotation
+
+import sqgrasp
+from sqgrasp.cloud_sampling import sample_superquadric
+from sqgrasp.shapes import Superquadric
+
+CONDITIONS = ("clean", "noise 1%", "20% outliers + noise", "one-view partial")
+
+
+def random_shape(rng: np.random.Generator) -> Superquadric:
+    pose = np.eye(4)
+    pose[:3, :3] = Rotation.random(random_state=rng).as_matrix()
+    pose[:3, 3] = rng.uniform(-200.0, 200.0, 3)
+    return Superquadric(rng.uniform(0.1, 2.0), rng.uniform(0.1, 2.0), axes=rng.uniform(10.0, 100.0, 3), pose=pose)
+
+
+def cloud(shape: Superquadric, condition: str, n: int, seed: int) -> np.ndarray:
+    if condition == "clean":
+        return sample_superquadric(shape, n, seed=seed).points
+    if condition == "noise 1%":
+        return sample_superquadric(shape, n, noise=0.01, seed=seed).points
+    if condition == "20% outliers + noise":
+        return sample_superquadric(shape, int(n * 0.8), noise=0.01, outliers=0.2, seed=seed).points
+    view = np.random.default_rng(seed).normal(size=3)
+    return sample_superquadric(shape, n, view=view, seed=seed).points
+
+
+def chamfer(truth: Superquadric, fitted: Superquadric, samples: int = 20000) -> float:
+    """Symmetric point-to-plane Chamfer distance / the true largest extent."""
+    a = sample_superquadric(truth, samples, seed=1)
+    b = sample_superquadric(fitted, samples, seed=2)
+
+    def one_way(q: np.ndarray, ref) -> float:
+        _, idx = cKDTree(ref.points).query(q)
+        return float(np.mean(np.abs(np.einsum("ij,ij->i", q - ref.points[idx], ref.normals[idx]))))
+
+    return 0.5 * (one_way(b.points, a) + one_way(a.points, b)) / truth.extent
+
+
+def _exponent_errors(truth: Superquadric, fitted: Superquadric) -> tuple[float, float]:
+    """|de1|, |de2| where the fitted e1 axis (own z) is the true one (|cos| > 0.9); when the fit put its
+    e1 axis on a true x or y axis, e1 and e2 are compared crosswise (that parameterisation describes the
+    true solid with the exponents exchanged only approximately, so these count as they are)."""
+    zt, rf = truth.pose[:3, 2], fitted.pose[:3, :3]
+    if abs(zt @ rf[:, 2]) > 0.9:
+        return abs(fitted.e1 - truth.e1), abs(fitted.e2 - truth.e2)
+    return abs(fitted.e2 - truth.e1), abs(fitted.e1 - truth.e2)
+
+
+def solina_bajcsy(points: np.ndarray) -> Superquadric:
+    """The baseline: least squares on sqrt(a1 a2 a3) (F^e1 - 1) (Solina & Bajcsy 1990), scipy's
+    trust-region-reflective solver with e1, e2 in [0.1, 2], started as our fit is (principal axes,
+    sqrt(3 var) semi-axes, e1 = e2 = 1); no outlier model."""
+    c = points.mean(axis=0)
+    w, v = np.linalg.eigh(np.cov((points - c).T))
+    v = v[:, ::-1]
+    if np.linalg.det(v) < 0:
+        v[:, 2] *= -1
+    proj = (points - c) @ v
+    a0 = np.sqrt(3.0 * np.mean(proj**2, axis=0))
+    x0 = np.r_[a0, 1.0, 1.0, Rotation.from_matrix(v).as_rotvec(), c]
+
+    def residual(x: np.ndarray) -> np.ndarray:
+        a, e1, e2 = x[:3], x[3], x[4]
+        p = (points - x[8:11]) @ Rotation.from_rotvec(x[5:8]).as_matrix()
+        f = (np.abs(p[:, 0] / a[0]) ** (2 / e2) + np.abs(p[:, 1] / a[1]) ** (2 / e2)) ** (e2 / e1) + \
+            np.abs(p[:, 2] / a[2]) ** (2 / e1)
+        return np.sqrt(a[0] * a[1] * a[2]) * (f**e1 - 1.0)
+
+    size = float(np.max(a0))
+    lo = np.r_[1e-3 * size * np.ones(3), 0.1, 0.1, -np.inf * np.ones(6)]
+    hi = np.r_[1e3 * size * np.ones(3), 2.0, 2.0, np.inf * np.ones(6)]
+    r = least_squares(residual, np.clip(x0, lo + 1e-12, hi - 1e-12), bounds=(lo, hi), method="trf", max_nfev=200)
+    x = r.x
+    pose = np.eye(4)
+    pose[:3, :3] = Rotation.from_rotvec(x[5:8]).as_matrix()
+    pose[:3, 3] = x[8:11]
+    return Superquadric(float(x[3]), float(x[4]), axes=x[:3], pose=pose)
+
+
+def ours(points: np.ndarray) -> Superquadric:
+    return sqgrasp.fit.superquadric(points).shape
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--shapes", type=int, default=40, help="random superquadrics (the issue: 200)")
+    ap.add_argument("--points", type=int, default=1000, help="points per cloud for accuracy")
+    ap.add_argument("--timing-shapes", type=int, default=20, help="shapes timed at each size")
+    ap.add_argument("--timing-only", action="store_true", help="skip the accuracy table")
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--json", help="write the results here too")
+    args = ap.parse_args(argv)
+    rng = np.random.default_rng(args.seed)
+    shapes = [random_shape(rng) for _ in range(args.shapes)]
+
+    results: dict = {"shapes": args.shapes, "points": args.points, "accuracy": {}, "time_ms": {}}
+    if not args.timing_only:
+        accuracy(shapes, args.points, results)
+    timing(shapes, args.timing_shapes, results)
+    print(json.dumps(results))
+    if args.json:
+        with open(args.json, "w") as fh:
+            json.dump(results, fh, indent=1)
+    return 0
+
+
+def accuracy(shapes: list[Superquadric], points: int, results: dict) -> None:
+    """The accuracy table: every condition, both methods, medians over `shapes`."""
+    print(f"accuracy on {len(shapes)} random superquadrics, {points} points (medians; p90 of Chamfer)")
+    print(f"{'condition':<22} {'method':<14} {'chamfer %':>10} {'p90 %':>7} {'|de1|':>7} {'|de2|':>7} "
+          f"{'centre %':>9} {'ms/fit':>8}")
+    for condition in CONDITIONS:
+        for name, method in (("sqgrasp.fit", ours), ("solina-bajcsy", solina_bajcsy)):
+            ch, d1, d2, ce, ms = [], [], [], [], []
+            for i, s in enumerate(shapes):
+                pts = cloud(s, condition, points, seed=1000 + i)
+                t = time.perf_counter()
+                f = method(pts)
+                ms.append(1e3 * (time.perf_counter() - t))
+                ch.append(chamfer(s, f))
+                e1, e2 = _exponent_errors(s, f)
+                d1.append(e1)
+                d2.append(e2)
+                ce.append(np.linalg.norm(f.pose[:3, 3] - s.pose[:3, 3]) / s.extent)
+            row = {"chamfer_median": float(np.median(ch)), "chamfer_p90": float(np.percentile(ch, 90)),
+                   "de1_median": float(np.median(d1)), "de2_median": float(np.median(d2)),
+                   "centre_median": float(np.median(ce)), "ms_median": float(np.median(ms))}
+            results["accuracy"].setdefault(condition, {})[name] = row
+            print(f"{condition:<22} {name:<14} {100 * row['chamfer_median']:>10.4f} {100 * row['chamfer_p90']:>7.3f} "
+                  f"{row['de1_median']:>7.4f} {row['de2_median']:>7.4f} {100 * row['centre_median']:>9.4f} "
+                  f"{row['ms_median']:>8.1f}", flush=True)
+    out = results["accuracy"]["20% outliers + noise"]
+    ratio = out["solina-bajcsy"]["chamfer_median"] / max(out["sqgrasp.fit"]["chamfer_median"], 1e-300)
+    results["outlier_accuracy_ratio"] = ratio
+    print(f"20% outliers + noise: the baseline's median Chamfer is {ratio:.1f}x ours")
+
+
+def timing(shapes: list[Superquadric], count: int, results: dict) -> None:
+    """Time per fit at 1,000, 5,000 and 50,000 points (the baseline up to 5,000), medians over `count` shapes."""
+    print(f"\ntime per fit (noise 1 %, median of {count} shapes, single thread)")
+    print(f"{'points':>8} {'sqgrasp.fit ms':>15} {'solina-bajcsy ms':>17}")
+    for n in (1000, 5000, 50000):
+        row = {}
+        for name, method in (("sqgrasp.fit", ours), ("solina-bajcsy", solina_bajcsy)):
+            if name == "solina-bajcsy" and n > 5000:
+                continue
+            ms = []
+            for i, s in enumerate(shapes[:count]):
+                pts = cloud(s, "noise 1%", n, seed=2000 + i)
+                t = time.perf_counter()
+                method(pts)
+                ms.append(1e3 * (time.perf_counter() - t))
+            row[name] = float(np.median(ms))
+        results["time_ms"][str(n)] = row
+        base = f"{row['solina-bajcsy']:>17.1f}" if "solina-bajcsy" in row else f"{'-':>17}"
+        print(f"{n:>8} {row['sqgrasp.fit']:>15.1f} {base}", flush=True)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
