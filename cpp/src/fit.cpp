@@ -207,6 +207,8 @@ struct EmOutcome {
 constexpr double kSigma2Floor = 1e-18;
 // Mean squared residual (normalised units) of a fit counted as exact: no candidate can beat it.
 constexpr double kExactCost = 1e-18;
+// Principal variances within this ratio count as equal (the turn between those axes is not determined).
+constexpr double kEqualSpreads = 0.7;
 
 EmOutcome run_em(const Model& start, const Eigen::Matrix3Xd& x, const Mixture& mix, const Bounds& b,
                  const FitOptions& o, double sigma2 = 0.0) {
@@ -379,6 +381,18 @@ FitResult fit(const Eigen::Matrix3Xd& points, const FitOptions& o) {
   for (std::size_t i = 0; i < subset.size(); ++i) xs.col(Eigen::Index(i)) = x.col(subset[i]);
   EmOutcome best = run_em(start, xs, mix, bounds, o);
   int total_steps = best.lm_steps, switches = 0;
+  // Two nearly equal principal spreads leave the frame's turn about the third axis undetermined (a square
+  // box's cross-section has isotropic covariance), and a start 45 degrees off its faces converges to a
+  // rounded, wrong solid. Such pairs also start from the frame turned 45 degrees about the third axis.
+  for (int k = 0; k < 3; ++k) {
+    const double si = x.row((k + 1) % 3).squaredNorm(), sj = x.row((k + 2) % 3).squaredNorm();
+    if (std::min(si, sj) < kEqualSpreads * std::max(si, sj)) continue;
+    Model turned = start;
+    turned.r = Eigen::AngleAxisd(kPi / 4.0, Eigen::Vector3d::Unit(k)).toRotationMatrix();
+    EmOutcome e = run_em(turned, xs, mix, bounds, o);
+    total_steps += e.lm_steps;
+    if (e.loglik > best.loglik + 1e-6 * double(xs.cols())) best = std::move(e);
+  }
   for (int round = 0; round < o.max_switches && best.sigma2 * 3.0 > kExactCost; ++round) {
     bool improved = false;
     EmOutcome round_best = best;

@@ -200,6 +200,7 @@ TEST(Fit, IterationLimitsBoundTheWork) {
   o.max_switches = 1;
   const FitResult r = fit(p, o);
   EXPECT_LE(r.em_iterations, 3);
-  EXPECT_LE(r.iterations, 4 * 3 * 4);  // the first fit and three candidates
+  // The principal-axes start, three turned starts (all spreads are equal here), three candidates.
+  EXPECT_LE(r.iterations, (1 + 3 + 3) * 3 * 4);
   EXPECT_TRUE(r.shape.semi_axes().allFinite());
 }

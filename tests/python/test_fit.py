@@ -60,6 +60,14 @@ def test_recovers_noise_free_clouds_exactly(e1, e2, axes):
     assert fit.iterations > 0 and fit.em_iterations >= 1
 
 
+@pytest.mark.parametrize("e1, e2, axes", [(0.2, 0.2, (50.0, 50.0, 50.0)), (0.5, 0.2, (60.0, 60.0, 30.0))])
+def test_recovers_boxes_whose_principal_axes_are_not_determined(e1, e2, axes):
+    # A cube's (or square box's) covariance is isotropic (in a plane): the start's turn is arbitrary.
+    truth = Superquadric(e1, e2, axes=axes, pose=_random_pose(np.random.default_rng(6), 30.0))
+    fit = sqgrasp.fit.superquadric(sample_superquadric(truth, 1500, seed=2).points)
+    assert _surface_gap(truth, fit.shape) < 1e-6
+
+
 def test_recovers_a_noise_free_one_view_partial_cloud():
     truth = Superquadric(0.5, 1.4, axes=(70.0, 40.0, 55.0), pose=_random_pose(np.random.default_rng(4), 50.0))
     cloud = sample_superquadric(truth, 1500, view=(1.0, 0.5, 0.2), seed=5)

@@ -7,7 +7,9 @@
 /// least-squares fit of the 11 parameters (M-step, here a bounded Levenberg-Marquardt with an analytic
 /// Jacobian); after convergence, "switching" tries equivalent or near-equivalent parameterisations (the
 /// e1 axis moved to another principal axis with e1 and e2 exchanged, a 45-degree turn about the e1 axis
-/// with e2 -> 2 - e2) and keeps one when its likelihood is higher, to leave local optima.
+/// with e2 -> 2 - e2) and keeps one when its likelihood is higher, to leave local optima. Where two
+/// principal spreads are nearly equal (a square cross-section), the start turned 45 degrees between those
+/// axes is tried as well, since the principal axes do not fix that turn.
 #pragma once
 
 #include "sqgrasp/superquadric.hpp"
