@@ -26,6 +26,18 @@ void expose_grasp_object(py::module_& m) {
            }),
            py::arg("vertices"), py::arg("faces"), py::arg("object_material") = "metal", py::arg("center") = py::none(),
            py::arg("torque_scale") = py::none(), py::call_guard<py::gil_scoped_release>())
+      .def_static(
+          "from_prepared",
+          [](const Vertices& v, const Faces& f, const MeshReport& input_report, const SurfaceRepairs& repairs,
+             bool solid, const std::string& material, const Eigen::Vector3d& center, double torque_scale) {
+            const Material mat = material_from_name(material);
+            py::gil_scoped_release release;
+            return std::make_shared<GraspObject>(PreparedSurface{TriangleMesh{v, f}, input_report, repairs, solid}, mat,
+                                                 center, torque_scale);
+          },
+          py::arg("vertices"), py::arg("faces"), py::arg("input_report"), py::arg("repairs"), py::arg("solid"),
+          py::arg("object_material"), py::arg("center"), py::arg("torque_scale"),
+          "From prepare_surface's output (unchanged or moved rigidly) and what the mesh was: skips preparing again.")
       .def_property_readonly("material", [](const GraspObject& o) { return std::string(material_name(o.material())); })
       .def_property_readonly("center", &GraspObject::center)
       .def_property_readonly("torque_scale", &GraspObject::torque_scale)

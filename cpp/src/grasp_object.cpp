@@ -31,6 +31,28 @@ GraspObject::GraspObject(TriangleMesh mesh, Material material, const Eigen::Vect
   build();
 }
 
+GraspObject::GraspObject(PreparedSurface surface, Material material, const Eigen::Vector3d& center, double torque_scale)
+    : mesh_(std::move(surface.mesh)),
+      input_report_(surface.input_report),
+      repairs_(surface.repairs),
+      solid_(surface.solid),
+      material_(material),
+      center_(center),
+      max_radius_(torque_scale) {
+  if (!center.allFinite()) throw std::invalid_argument("center must be finite (mm)");
+  if (!(torque_scale > 0.0) || !std::isfinite(torque_scale)) {
+    throw std::invalid_argument("torque_scale = " + std::to_string(torque_scale) +
+                                " is out of range: allowed 0 < torque_scale < inf (mm)");
+  }
+  // What cannot be trusted without a look costs one pass: finite vertices, indices in range.
+  if (!mesh_.vertices.allFinite())
+    throw std::invalid_argument("object mesh is not usable: vertices are not all finite");
+  if (mesh_.faces.rows() == 0) throw std::invalid_argument("object mesh is not usable: mesh has no faces");
+  if (mesh_.faces.minCoeff() < 0 || mesh_.faces.maxCoeff() >= mesh_.vertices.rows())
+    throw std::invalid_argument("object mesh is not usable: face indices are out of range");
+  build_structures();
+}
+
 void GraspObject::build() {
   input_report_ = check_mesh(mesh_);
   if (!input_report_.ok()) {
@@ -41,6 +63,10 @@ void GraspObject::build() {
     }
     solid_ = check_mesh(mesh_).ok();
   }
+  build_structures();
+}
+
+void GraspObject::build_structures() {
   face_normals_.resize(mesh_.faces.rows(), 3);
   for (Eigen::Index f = 0; f < mesh_.faces.rows(); ++f) {
     const Eigen::Vector3d a = mesh_.vertices.row(mesh_.faces(f, 0));

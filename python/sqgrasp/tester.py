@@ -202,14 +202,14 @@ class GraspTester:
         self.object: Any = obj  # the GraspObject (None when built from a bare mesh)
         report = self.mesh.check()
         require_surface(report)
-        self.mesh_report: Any = report
+        self.mesh_report: Any = getattr(obj, "input_report", report)
         """What the object's mesh was when it came in (the core's MeshReport)."""
         opt = options.core()
         self.object_material = object_material
         self._core = _core.GraspTester(core_hand, _core_object(mesh, obj, object_material, resolution), opt)
         self.repairs: Any = self._core.object.repairs
         """What preparing the surface changed (the core's SurfaceRepairs; all zero for a closed, outward mesh)."""
-        if not report.ok:
+        if not report.ok and obj is None:  # the core prepared the surface: this is the mesh it uses
             self.mesh = Mesh(self._core.object.vertices, self._core.object.faces)
         _warn_if_out_of_scale(hand, self.mesh)
 
@@ -325,12 +325,18 @@ def _core_object(mesh: Mesh, obj: Any, material: str, resolution: int) -> Any:
     cache = holder.__dict__.setdefault("_core_objects", {})
     key = (material, resolution)
     if key not in cache:
+        from .objects import MeshObject
+
         if obj is None:
             cache[key] = _core.GraspObject(mesh.vertices, mesh.faces, material)
         else:
             center = finite_array("center_of_mass", obj.center_of_mass(resolution), shape=(3,))
             scale = real("torque_scale", obj.torque_scale(resolution), low=0.0, low_open=True)
-            cache[key] = _core.GraspObject(mesh.vertices, mesh.faces, material, center, scale)
+            if isinstance(obj, MeshObject):  # its surface is prepared already: the core need not again
+                cache[key] = _core.GraspObject.from_prepared(mesh.vertices, mesh.faces, obj.input_report, obj.repairs,
+                                                             obj.is_closed, material, center, scale)
+            else:
+                cache[key] = _core.GraspObject(mesh.vertices, mesh.faces, material, center, scale)
     return cache[key]
 
 

@@ -158,3 +158,23 @@ TEST(WindingTree, EqualsTheBruteForceSumOnClosedAndOpenMeshes) {
   EXPECT_FALSE(obj.contains(Eigen::Vector3d(0, 0, 200)));  // outside
   EXPECT_FALSE(obj.contains(Eigen::Vector3d(150, 0, 0)));
 }
+
+TEST(SurfacePrep, AnObjectFromAPreparedSurfaceIsTheObjectBuiltFromTheRawMesh) {
+  TriangleMesh raw = cut_below(sphere(), 60.0);
+  raw.faces.col(1).swap(raw.faces.col(2));
+  const GraspObject direct(raw, Material::Metal);
+  PreparedSurface s;
+  s.input_report = check_mesh(raw);
+  s.mesh = prepare_surface(raw, -1.0, &s.repairs);
+  s.solid = check_mesh(s.mesh).ok();
+  const GraspObject prepared(s, Material::Metal, direct.center(), direct.max_radius());
+  EXPECT_TRUE(prepared.mesh().vertices == direct.mesh().vertices);
+  EXPECT_TRUE(prepared.mesh().faces == direct.mesh().faces);
+  EXPECT_TRUE(prepared.face_normals() == direct.face_normals());
+  EXPECT_EQ(prepared.solid(), direct.solid());
+  EXPECT_EQ(prepared.repairs().flipped_faces, direct.repairs().flipped_faces);
+  EXPECT_EQ(prepared.input_report().boundary_edges, direct.input_report().boundary_edges);
+  PreparedSurface bad = s;
+  bad.mesh.faces(0, 0) = static_cast<int>(bad.mesh.vertices.rows());
+  EXPECT_THROW(GraspObject(bad, Material::Metal, direct.center(), 1.0), std::invalid_argument);
+}

@@ -20,6 +20,16 @@
 
 namespace sqgrasp {
 
+/// \brief A surface prepare_surface already made, with what the mesh was before: building an object from
+/// it skips checking and preparing again (a fifth of building a 100k-face object). Only for
+/// prepare_surface's output, unchanged or moved rigidly: anything else would get wrong normals.
+struct PreparedSurface {
+  TriangleMesh mesh;        ///< prepare_surface's output (or the mesh itself when it was ok())
+  MeshReport input_report;  ///< check_mesh of the mesh before preparing
+  SurfaceRepairs repairs;   ///< what preparing changed
+  bool solid = false;       ///< check_mesh(mesh).ok()
+};
+
 class GraspObject {
  public:
   /// \throws std::invalid_argument when the mesh cannot be a surface (non-finite vertices, indices out
@@ -31,6 +41,10 @@ class GraspObject {
   /// A user-given centre of mass (mm) and torque scale R (mm, finite, > 0).
   /// \throws std::invalid_argument as above, or naming torque_scale when it is out of range.
   GraspObject(TriangleMesh mesh, Material material, const Eigen::Vector3d& center, double torque_scale);
+  /// From an already prepared surface (see PreparedSurface), with its centre and torque scale.
+  /// \throws std::invalid_argument on non-finite vertices, indices out of range, no faces, or a centre or
+  /// torque scale out of range.
+  GraspObject(PreparedSurface surface, Material material, const Eigen::Vector3d& center, double torque_scale);
   ~GraspObject();
   GraspObject(const GraspObject&) = delete;
   GraspObject& operator=(const GraspObject&) = delete;
@@ -62,7 +76,8 @@ class GraspObject {
   const Collision& collision() const { return *collision_; }
 
  private:
-  void build();  // checks the mesh, face normals and collision structures
+  void build();             // checks (and prepares) the mesh, then build_structures()
+  void build_structures();  // face normals and collision structures
 
   TriangleMesh mesh_;
   MeshReport input_report_;
