@@ -240,7 +240,10 @@ TEST(GraspTester, RejectsBadRequests) {
   EXPECT_EQ(batch[0].status, GraspStatus::InvalidInput);
   TriangleMesh open = Superquadric(1.0, 1.0).mesh(8);
   open.faces.conservativeResize(open.faces.rows() - 1, 3);
-  EXPECT_THROW(GraspObject(open, Material::Metal), std::invalid_argument);
+  EXPECT_FALSE(GraspObject(open, Material::Metal).solid());  // an open mesh is an object
+  TriangleMesh none = open;
+  none.faces.resize(0, 3);
+  EXPECT_THROW(GraspObject(none, Material::Metal), std::invalid_argument);
 }
 
 TEST(GraspTester, StartInsideTheObjectBacksOffOrReports) {

@@ -55,10 +55,12 @@ int main(int argc, char** argv) {
   auto hand = std::make_shared<const HandModel>(HandModel::barrett());
   long tested = 0, ok = 0, invalid = 0, bad = 0, meshes_rejected = 0;
 
-  // Broken meshes must be refused with invalid_argument, never crash.
-  for (int k = 0; k < 50; ++k) {
+  // Meshes that cannot be a surface must be refused with invalid_argument; any other mesh (open,
+  // inside out, with a degenerate face) is an object. Never a crash.
+  for (int k = 0; k < 60; ++k) {
     TriangleMesh m = Superquadric(0.2 + 1.8 * U(rng), 0.2 + 1.8 * U(rng)).mesh(4 + k % 10);
-    switch (k % 5) {
+    const bool refuse = k % 6 == 2 || k % 6 == 3 || k % 6 == 5;
+    switch (k % 6) {
       case 0:
         m.faces.conservativeResize(m.faces.rows() - 1, 3);
         break;  // open
@@ -74,13 +76,22 @@ int main(int argc, char** argv) {
       case 4:
         m.faces.col(1).swap(m.faces.col(2));
         break;  // inside out
+      case 5:
+        m.faces.col(1) = m.faces.col(0);
+        break;  // every face degenerate
     }
     try {
       GraspObject o(m, Material::Metal);
-      std::printf("broken mesh %d accepted\n", k);
-      ++bad;
+      if (refuse) {
+        std::printf("mesh %d that cannot be a surface accepted\n", k);
+        ++bad;
+      }
     } catch (const std::invalid_argument&) {
       ++meshes_rejected;
+      if (!refuse) {
+        std::printf("usable mesh %d refused\n", k);
+        ++bad;
+      }
     }
   }
 
@@ -89,6 +100,7 @@ int main(int argc, char** argv) {
     const Superquadric sq(e1, e2, Eigen::Vector3d(0.3 + U(rng), 0.3 + U(rng), 0.3 + U(rng)), 60.0 + 240.0 * U(rng));
     TriangleMesh mesh = sq.mesh(6 + static_cast<int>(30 * U(rng)));
     if (U(rng) < 0.25) mesh = bumpy(rng, mesh);
+    if (U(rng) < 0.15) mesh.faces.conservativeResize(mesh.faces.rows() * 3 / 4, 3);  // open: a quarter missing
     std::shared_ptr<GraspObject> object;
     try {
       object = std::make_shared<GraspObject>(mesh, static_cast<Material>(static_cast<int>(7 * U(rng)) % 7));
