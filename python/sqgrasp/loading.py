@@ -179,10 +179,8 @@ def _geometry(geo: ET.Element, base: Path, file: Path, sdf: bool) -> Any:
         el = geo.find(kind)
         if el is None:
             continue
-        if sdf:
-            dims = [v for a in attrs for v in _numbers(el.findtext(a), 3 if a == "size" else 1, f"{file}: {kind} {a}")]
-        else:
-            dims = [v for a in attrs for v in _numbers(el.get(a), 3 if a == "size" else 1, f"{file}: {kind} {a}")]
+        read = el.findtext if sdf else el.get  # SDF sizes are child elements, URDF's attributes
+        dims = [v for a in attrs for v in _numbers(read(a), 3 if a == "size" else 1, f"{file}: {kind} {a}")]
         return _primitive(kind, dims)
     return None
 

@@ -351,9 +351,12 @@ _BARRETT_SPAN = 366.875  # the open Barrett hand's bounding-box diagonal, mm (gr
 
 
 def _open_hand_span(hand: Any) -> float:
-    meshes = hand.world_meshes(np.zeros(hand.num_dofs))
-    v = np.concatenate([m.vertices for m in meshes])
-    return float(np.linalg.norm(np.ptp(v, axis=0)))
+    # posing every link costs more than the check it serves: measured once per hand, kept on it
+    span = hand.__dict__.get("_open_span")
+    if span is None:
+        v = np.concatenate([m.vertices for m in hand.world_meshes(np.zeros(hand.num_dofs))])
+        span = hand.__dict__["_open_span"] = float(np.linalg.norm(np.ptp(v, axis=0)))
+    return span
 
 
 def _warn_if_out_of_scale(hand: Any, mesh: Mesh) -> None:
