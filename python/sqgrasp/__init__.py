@@ -23,7 +23,7 @@ __all__ = ["quality", "viz", "fit", "Mesh", "GraspObject", "MeshObject", "Object
 # Learning and planning import scikit-learn (about a second), so they load on first use.
 _LAZY = {
     "GraspQualityModel": "learn", "load_model": "learn", "save_model": "learn", "train_model": "learn",
-    "PlannedGrasp": "plan", "plan_grasp": "plan", "plan_grasps": "plan", "plan_and_test": "plan",
+    "PlannedGrasp": "planner", "plan_grasp": "planner", "plan_grasps": "planner", "plan_and_test": "planner",
 }
 __all__ += ["FEATURE_LAYOUT", "FEATURE_NAMES", "grasp_features", "grasp_from_features", "GraspSet",
             "SamplingProtocol", "fig3_protocol", "noise_protocol", "paper_protocol",

@@ -165,7 +165,7 @@ def _cmd_plan(args: argparse.Namespace) -> int:
     import numpy as np
 
     from .learn import load_model
-    from .plan import plan_and_test, plan_grasps
+    from .planner import plan_and_test, plan_grasps
 
     try:
         model = load_model(args.model)  # its header is checked before the pickle is read

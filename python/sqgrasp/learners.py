@@ -8,7 +8,7 @@
   "svr" `sqgrasp.learn.GraspQualityModel` (the paper's RBF SVR, unchanged; exact gradient),
   "gp" `GPLearner` (Gaussian-process regression, kernel C * RBF(ARD) + white noise, hyper-parameters by
   marginal likelihood; exact gradient of the mean, `predict_std`, and `expansion()` as an RBF expansion so
-  the paper's planner `sqgrasp.plan.plan_grasps` runs on it unchanged),
+  the paper's planner `sqgrasp.planner.plan_grasps` runs on it unchanged),
   "gbt" `GBTLearner` (HistGradientBoostingRegressor; piecewise constant, so its gradient is declared
   finite-difference and is zero almost everywhere),
   "mlp" `MLPLearner` (a small tanh MLP on standardised features and targets; exact gradient by
@@ -218,7 +218,7 @@ class GPLearner(_Base):
 
     def expansion(self) -> RBFExpansion:
         """The posterior mean as an RBF expansion (gamma 1/2, scale = the length scales), equal to predict up
-        to rounding; `sqgrasp.plan.plan_grasps(model.expansion(), e1, e2)` plans with it."""
+        to rounding; `sqgrasp.planner.plan_grasps(model.expansion(), e1, e2)` plans with it."""
         check_is_fitted(self, "gp_")
         c, ls = self._parts()
         alpha = np.ravel(self.gp_.alpha_)
@@ -562,15 +562,15 @@ def _octant_seeds(n: int, seed: int) -> NDArray[np.float64]:
 
 def plan_grasp_any(model: Any, e1: float, e2: float, *, n_seeds: int = 2000, seed: int = 0, step: float = 0.01,
                    tol: float = 1e-9, max_iter: int = 2000, extent: float = 180.0) -> Any:
-    """One planned grasp (a `sqgrasp.plan.PlannedGrasp`) for Superquadric(e1, e2) with any fitted learner.
+    """One planned grasp (a `sqgrasp.planner.PlannedGrasp`) for Superquadric(e1, e2) with any fitted learner.
 
-    A model with an RBF expansion (svr, gp) is planned exactly as the paper (`sqgrasp.plan.plan_grasp`, seeds
+    A model with an RBF expansion (svr, gp) is planned exactly as the paper (`sqgrasp.planner.plan_grasp`, seeds
     the support vectors / training rows). Any other learner: f at `n_seeds` random grasp parts in the octant
-    (a stream keyed by `seed`), then the projected, adaptive gradient ascent of plan.py from the best of them
+    (a stream keyed by `seed`), then the projected, adaptive gradient ascent of planner.py from the best of them
     with the learner's value_and_gradient (finite differences for gbt, where it rarely moves)."""
     import time
 
-    from . import plan
+    from . import planner as plan
 
     if isinstance(model, GraspQualityModel):
         return plan.plan_grasp(model, e1, e2, step=step, tol=tol, max_iter=max_iter, extent=extent)

@@ -314,7 +314,7 @@ def _planning(root: Path, trained: Any, log: Callable[[str], None]) -> tuple[dic
     """Figs. 8-10: the paper's single ascent and ours with several candidates, each simulated; the
     pictures show the grasp sqgrasp would execute."""
     from .hand import barrett_hand
-    from .plan import plan_and_test
+    from .planner import plan_and_test
     from .shapes import Superquadric
     from .tester import GraspTester
     from .viz import render_grasp

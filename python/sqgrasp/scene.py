@@ -109,7 +109,7 @@ def _layout(title: str | None, height: int) -> dict[str, Any]:
 
 def _view_of(x: Any, index: int | None, tester: Any) -> tuple[Any, str]:
     """A GraspView and a title for a grasp result, batch row, view or plan."""
-    from .plan import CandidateResult, PlannedGrasp, PlanTestResult, default_tester_factory
+    from .planner import CandidateResult, PlannedGrasp, PlanTestResult, default_tester_factory
     from .viz import grasp_view
 
     grasp, extra = None, ""

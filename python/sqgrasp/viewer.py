@@ -140,7 +140,7 @@ def planned_scene(key: str, entry: dict[str, Any], label: str, tester: Any = Non
 def plan_scenes(model_path: str | Path, e1: float, e2: float, candidates: int = 5) -> Shown:
     """The grasps a saved model plans for Superquadric(e1, e2), each simulated, best simulated first."""
     from .learn import load_model
-    from .plan import plan_and_test
+    from .planner import plan_and_test
 
     model = load_model(model_path)
     tester = _tester(e1, e2)

@@ -484,8 +484,8 @@ def export_scene(result: Any, path: str | os.PathLike[str], *, index: int | None
 # Notebooks: the objects that have a scene show it by themselves (plotly's renderers decide the format).
 
 
-# Plans live in sqgrasp.plan, which imports scikit-learn (about a second), so it is not imported here: in
-# IPython the plan types get a printer registered by name, used once sqgrasp.plan is imported.
+# Plans live in sqgrasp.planner, which imports scikit-learn (about a second), so it is not imported here: in
+# IPython the plan types get a printer registered by name, used once sqgrasp.planner is imported.
 _PLAN_TYPES = ("PlanTestResult", "CandidateResult", "PlannedGrasp")
 
 
@@ -511,7 +511,7 @@ def register_ipython(shell: Any = None) -> bool:
     if formatter is None:
         return False
     for name in _PLAN_TYPES:
-        formatter.for_type_by_name("sqgrasp.plan", name, repr_mimebundle)
+        formatter.for_type_by_name("sqgrasp.planner", name, repr_mimebundle)
     return True
 
 

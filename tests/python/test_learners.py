@@ -268,7 +268,7 @@ def test_select_hyperparameters_has_the_papers_candidate(small) -> None:
 
 @pytest.mark.parametrize("name", ["gp", "gbt", "mlp"])
 def test_plan_grasp_any(fitted, name) -> None:
-    from sqgrasp.plan import project_grasp_part
+    from sqgrasp.planner import project_grasp_part
 
     m = fitted[name]
     g = learners.plan_grasp_any(m, 0.6, 0.5, n_seeds=300)

@@ -127,7 +127,7 @@ def test_hand_object_and_layers() -> None:
 
 def test_planned_grasp_is_simulated_again() -> None:
     from sqgrasp.learn import GraspQualityModel
-    from sqgrasp.plan import plan_and_test
+    from sqgrasp.planner import plan_and_test
 
     rng = np.random.default_rng(0)
     X = np.column_stack([np.full(60, 1.0), np.full(60, 0.3), rng.normal(size=(60, 7))])
@@ -232,7 +232,7 @@ def test_cli_show_one_grasp_with_html(tmp_path, capsys) -> None:
 
 
 def test_plans_register_with_ipython_by_name() -> None:
-    """Plans get their scene in IPython without sqgrasp importing sqgrasp.plan (and scikit-learn) itself."""
+    """Plans get their scene in IPython without sqgrasp importing sqgrasp.planner (and scikit-learn) itself."""
     from sqgrasp.scene import repr_mimebundle
     from sqgrasp.viz import register_ipython
 
@@ -249,7 +249,7 @@ def test_plans_register_with_ipython_by_name() -> None:
 
     assert register_ipython(Shell()) is True
     seen = Shell.display_formatter.mimebundle_formatter.seen
-    assert {(m, n) for m, n, _ in seen} == {("sqgrasp.plan", n) for n in ("PlanTestResult", "CandidateResult",
+    assert {(m, n) for m, n, _ in seen} == {("sqgrasp.planner", n) for n in ("PlanTestResult", "CandidateResult",
                                                                           "PlannedGrasp")}
     assert all(fn is repr_mimebundle for _, _, fn in seen)
     assert register_ipython(object()) is False  # not a shell: nothing to do
