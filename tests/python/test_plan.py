@@ -9,7 +9,8 @@ import numpy as np
 import pytest
 
 import sqgrasp
-from sqgrasp import learn, plan, sampling
+from sqgrasp import learn, sampling
+from sqgrasp import planner as plan
 from sqgrasp.cli import main
 from sqgrasp.learn import GraspQualityModel, RBFExpansion
 
