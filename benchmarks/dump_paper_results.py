@@ -23,23 +23,27 @@ import sqgrasp
 from sqgrasp import Superquadric
 
 
+# Keys of dumps written before the hand's parts were called links.
+LEGACY_KEYS = {"bodies_in_contact": "link_mask", "contact_body": "contact_link"}
+
+
 def run(threads: int = 2) -> dict:
     hand = sqgrasp.barrett_hand()
     gs = sqgrasp.paper_protocol().sample()
-    cols: dict[str, list] = {k: [] for k in ("index", "status", "bodies_in_contact", "num_contacts", "quality",
+    cols: dict[str, list] = {k: [] for k in ("index", "status", "link_mask", "num_contacts", "quality",
                                              "volume")}
-    con: dict[str, list] = {k: [] for k in ("grasp", "body", "position", "normal", "gap")}
+    con: dict[str, list] = {k: [] for k in ("grasp", "link", "position", "normal", "gap")}
     for e1, e2 in sqgrasp.paper_training_set():
         idx = np.nonzero((gs.e1 == e1) & (gs.e2 == e2))[0]
         t = sqgrasp.GraspTester(hand, Superquadric(e1, e2).mesh(25))
         out = t._core.test_many(np.ascontiguousarray(gs.points[idx]), np.ascontiguousarray(gs.normals[idx]),
                                 np.ascontiguousarray(gs.roll[idx]), np.ascontiguousarray(gs.spread[idx]), threads, True)
         cols["index"].append(idx)
-        for k in ("status", "bodies_in_contact", "num_contacts", "quality", "volume"):
+        for k in ("status", "link_mask", "num_contacts", "quality", "volume"):
             cols[k].append(np.asarray(out[k]))
         c = out["contacts"]
         con["grasp"].append(idx[np.asarray(c["grasp"])])
-        for k in ("body", "position", "normal", "gap"):
+        for k in ("link", "position", "normal", "gap"):
             con[k].append(np.asarray(c[k]))
     res = {k: np.concatenate(v) for k, v in cols.items()}
     res.update({"contact_" + k: np.concatenate(v) for k, v in con.items()})
@@ -52,7 +56,7 @@ def compare(new: dict, old: dict) -> bool:
     if not np.array_equal(new["index"], old["index"]):
         print("the grasp sets differ")
         return False
-    for k in ("status", "bodies_in_contact", "num_contacts"):
+    for k in ("status", "link_mask", "num_contacts"):
         bad = np.nonzero(new[k] != old[k])[0]
         print(f"{k:>18}: {len(bad)} of {len(new[k])} grasps differ" + (f" (first {new['index'][bad[:10]].tolist()})"
                                                                        if len(bad) else ""))
@@ -67,7 +71,7 @@ def compare(new: dict, old: dict) -> bool:
         same &= len(bad) == 0
     if len(new["contact_grasp"]) == len(old["contact_grasp"]) and np.array_equal(new["contact_grasp"],
                                                                                  old["contact_grasp"]):
-        for k in ("body", "position", "normal", "gap"):
+        for k in ("link", "position", "normal", "gap"):
             d = np.abs(np.asarray(new["contact_" + k], float) - np.asarray(old["contact_" + k], float))
             print(f"{'contact ' + k:>18}: largest |diff| {d.max() if d.size else 0.0:.3g}")
             same &= bool(d.size == 0 or d.max() <= 1e-9)
@@ -89,7 +93,7 @@ def main() -> None:
     print(f"{len(res['status'])} grasps, {len(res['contact_grasp'])} contacts -> {args.out} "
           f"({time.perf_counter() - t0:.1f} s)")
     if args.compare:
-        sys.exit(0 if compare(res, dict(np.load(args.compare))) else 1)
+        sys.exit(0 if compare(res, {LEGACY_KEYS.get(k, k): v for k, v in np.load(args.compare).items()}) else 1)
 
 
 if __name__ == "__main__":

@@ -60,13 +60,23 @@ def shapes_and_requests():
     return out
 
 
+# Dumps written before the hand's parts were called links (the committed tester baseline among them) use
+# these keys; `with_current_keys` reads them under today's.
+LEGACY_KEYS = {"bodies_in_contact": "link_mask", "contact_body": "contact_link"}
+
+
+def with_current_keys(dump: dict) -> dict:
+    """A loaded dump with any pre-rename key under its current name."""
+    return {LEGACY_KEYS.get(k, k): v for k, v in dump.items()}
+
+
 def run(threads: int = 1, **tester_kwargs):
     """Results of every shape's requests, concatenated, as a dict of arrays."""
     hand = sqgrasp.barrett_hand()
     cols: dict[str, list] = {k: [] for k in (
-        "shape", "points", "normals", "rolls", "spreads", "status", "bodies_in_contact", "num_contacts", "dofs",
+        "shape", "points", "normals", "rolls", "spreads", "status", "link_mask", "num_contacts", "dofs",
         "joints", "palm_position", "approach_distance", "min_gap", "close_iterations", "distance_queries")}
-    con: dict[str, list] = {k: [] for k in ("grasp", "body", "position", "normal", "gap")}
+    con: dict[str, list] = {k: [] for k in ("grasp", "link", "position", "normal", "gap")}
     base = 0
     for shape_id, (_name, mesh, p, n, r, s) in enumerate(shapes_and_requests()):
         t = sqgrasp.GraspTester(hand, mesh, compute_quality=False, **tester_kwargs)
@@ -75,13 +85,13 @@ def run(threads: int = 1, **tester_kwargs):
         cols["shape"].append(np.full(len(p), shape_id))
         for k, v in (("points", p), ("normals", n), ("rolls", r), ("spreads", s)):
             cols[k].append(np.asarray(v))
-        for k in ("status", "bodies_in_contact", "num_contacts", "dofs", "joints", "approach_distance", "min_gap",
+        for k in ("status", "link_mask", "num_contacts", "dofs", "joints", "approach_distance", "min_gap",
                   "close_iterations", "distance_queries"):
             cols[k].append(np.asarray(out[k]))
         cols["palm_position"].append(np.asarray(out["palm_pose"])[:, :3, 3])
         c = out["contacts"]
         con["grasp"].append(np.asarray(c["grasp"]) + base)
-        for k in ("body", "position", "normal", "gap"):
+        for k in ("link", "position", "normal", "gap"):
             con[k].append(np.asarray(c[k]))
         base += len(p)
     res = {k: np.concatenate(v) for k, v in cols.items()}

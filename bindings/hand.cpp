@@ -18,11 +18,11 @@ using sqgrasp_py::DoubleArray;
 namespace {
 py::tuple mesh_tuple(const TriangleMesh& m) { return py::make_tuple(m.vertices, m.faces); }
 
-const BodyModel& body_at(const HandModel& h, int i) {
-  if (i < 0 || i >= h.num_bodies())
-    throw py::value_error("body = " + std::to_string(i) + " is out of range: allowed 0 <= body < " +
-                          std::to_string(h.num_bodies()));
-  return h.bodies()[static_cast<size_t>(i)];
+const LinkModel& link_at(const HandModel& h, int i) {
+  if (i < 0 || i >= h.num_links())
+    throw py::value_error("link = " + std::to_string(i) + " is out of range: allowed 0 <= link < " +
+                          std::to_string(h.num_links()));
+  return h.links()[static_cast<size_t>(i)];
 }
 
 Eigen::Isometry3d isometry(const Eigen::Matrix4d& m) {
@@ -81,7 +81,7 @@ void expose_hand(py::module_& m) {
       .def_property_readonly("source", &HandModel::source)
       .def_property_readonly("num_dofs", &HandModel::num_dofs)
       .def_property_readonly("num_joints", &HandModel::num_joints)
-      .def_property_readonly("num_bodies", &HandModel::num_bodies)
+      .def_property_readonly("num_links", &HandModel::num_links)
       .def_property_readonly("dof_names",
                              [](const HandModel& h) {
                                std::vector<std::string> v;
@@ -140,41 +140,41 @@ void expose_hand(py::module_& m) {
             return l;
           },
           "(J, 4) [theta_offset rad, d mm, a mm, alpha rad].")
-      .def_property_readonly("body_names",
+      .def_property_readonly("link_names",
                              [](const HandModel& h) {
                                std::vector<std::string> v;
-                               for (const auto& b : h.bodies()) v.push_back(b.name);
+                               for (const auto& b : h.links()) v.push_back(b.name);
                                return v;
                              })
-      .def_property_readonly("body_materials",
+      .def_property_readonly("link_materials",
                              [](const HandModel& h) {
                                std::vector<std::string> v;
-                               for (const auto& b : h.bodies()) v.push_back(material_name(b.material));
+                               for (const auto& b : h.links()) v.push_back(material_name(b.material));
                                return v;
                              })
-      .def_property_readonly("body_chains",
+      .def_property_readonly("link_chains",
                              [](const HandModel& h) {
                                std::vector<int> v;
-                               for (const auto& b : h.bodies()) v.push_back(b.chain);
+                               for (const auto& b : h.links()) v.push_back(b.chain);
                                return v;
                              })
-      .def_property_readonly("body_joints",
+      .def_property_readonly("link_joints",
                              [](const HandModel& h) {
                                std::vector<int> v;
-                               for (const auto& b : h.bodies()) v.push_back(b.joint);
+                               for (const auto& b : h.links()) v.push_back(b.joint);
                                return v;
                              })
       .def(
-          "body_mesh", [](const HandModel& h, int i) { return mesh_tuple(body_at(h, i).mesh); }, py::arg("body"),
-          "(vertices, faces) of all the body's parts, in the body frame.")
+          "link_mesh", [](const HandModel& h, int i) { return mesh_tuple(link_at(h, i).mesh); }, py::arg("link"),
+          "(vertices, faces) of all the link's parts, in the link frame.")
       .def(
-          "body_parts",
+          "link_parts",
           [](const HandModel& h, int i) {
             py::list out;
-            for (const auto& p : body_at(h, i).parts) out.append(mesh_tuple(p));
+            for (const auto& p : link_at(h, i).parts) out.append(mesh_tuple(p));
             return out;
           },
-          py::arg("body"), "The body's convex parts as (vertices, faces) pairs, in the body frame.")
+          py::arg("link"), "The link's convex parts as (vertices, faces) pairs, in the link frame.")
       .def_property_readonly("chain_names",
                              [](const HandModel& h) {
                                std::vector<std::string> v;
@@ -187,22 +187,22 @@ void expose_hand(py::module_& m) {
                                for (const auto& c : h.chains()) v.push_back(c.base);
                                return stack(v);
                              })
-      .def_property_readonly("chain_bodies",
+      .def_property_readonly("chain_links",
                              [](const HandModel& h) {
                                std::vector<std::vector<int>> v;
-                               for (const auto& c : h.chains()) v.push_back(c.bodies);
+                               for (const auto& c : h.chains()) v.push_back(c.links);
                                return v;
                              })
       .def_property_readonly("approach_direction", &HandModel::approach_direction)
       .def_property_readonly("approach_point", &HandModel::approach_point)
       .def_property_readonly("self_collision_pairs", &HandModel::self_collision_pairs)
-      .def("collides", &HandModel::collides, py::arg("body_a"), py::arg("body_b"))
+      .def("collides", &HandModel::collides, py::arg("link_a"), py::arg("link_b"))
       .def(
           "friction",
-          [](const HandModel& h, int body, const std::string& material) {
-            return h.friction(body, material_from_name(material));
+          [](const HandModel& h, int link, const std::string& material) {
+            return h.friction(link, material_from_name(material));
           },
-          py::arg("body"), py::arg("material"))
+          py::arg("link"), py::arg("material"))
       .def("initial_state", &HandModel::initial_state, py::arg("dof_values"))
       .def(
           "joints_for",
@@ -213,15 +213,15 @@ void expose_hand(py::module_& m) {
           },
           py::arg("state"), py::arg("dof_values"))
       .def("advance", &HandModel::advance, py::arg("state"), py::arg("dof_values"))
-      .def("stop_from_body", &HandModel::stop_from_body, py::arg("state"), py::arg("body"))
+      .def("stop_from_link", &HandModel::stop_from_link, py::arg("state"), py::arg("link"))
       .def("dof_can_close", &HandModel::dof_can_close, py::arg("state"), py::arg("dof"))
       .def("clear_stops", &HandModel::clear_stops, py::arg("state"))
       .def(
-          "body_poses",
+          "link_poses",
           [](const HandModel& h, const Eigen::Matrix4d& palm, const Eigen::VectorXd& joints) {
             std::vector<Eigen::Isometry3d> poses;
-            h.body_poses(isometry(palm), joints, poses);
+            h.link_poses(isometry(palm), joints, poses);
             return stack(poses);
           },
-          py::arg("palm_pose"), py::arg("joints"), "(B, 4, 4) world pose of every body, palm first.");
+          py::arg("palm_pose"), py::arg("joints"), "(B, 4, 4) world pose of every link, palm first.");
 }

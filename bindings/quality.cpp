@@ -114,14 +114,14 @@ void expose_quality(py::module_& m) {
   m.def(
       "grasp_quality",
       [](const DoubleArray& points, const DoubleArray& normals, const DoubleArray& mu, const Eigen::Vector3d& center,
-         double torque_scale, int cone_edges, QualityMethod method, bool compute_volume, const std::vector<int>& bodies,
+         double torque_scale, int cone_edges, QualityMethod method, bool compute_volume, const std::vector<int>& links,
          int volume_max_contacts, int volume_exact_fallback_wrenches) {
         Contacts c = to_contacts(points, normals, mu);
-        if (!bodies.empty()) {
-          if (bodies.size() != c.size())
-            throw py::value_error("bodies must have one entry per contact (" + std::to_string(c.size()) + "), got " +
-                                  std::to_string(bodies.size()));
-          for (std::size_t i = 0; i < c.size(); ++i) c[i].body = bodies[i];
+        if (!links.empty()) {
+          if (links.size() != c.size())
+            throw py::value_error("links must have one entry per contact (" + std::to_string(c.size()) + "), got " +
+                                  std::to_string(links.size()));
+          for (std::size_t i = 0; i < c.size(); ++i) c[i].link = links[i];
         }
         QualityOptions o = options_for(method, compute_volume, cone_edges);
         o.volume_max_contacts = volume_max_contacts;
@@ -131,10 +131,10 @@ void expose_quality(py::module_& m) {
       },
       py::arg("points"), py::arg("normals"), py::arg("friction"), py::arg("center"), py::arg("torque_scale"),
       py::arg("cone_edges") = 8, py::arg("method") = QualityMethod::Fast, py::arg("compute_volume") = true,
-      py::arg("bodies") = std::vector<int>{}, py::arg("volume_max_contacts") = QualityOptions{}.volume_max_contacts,
+      py::arg("links") = std::vector<int>{}, py::arg("volume_max_contacts") = QualityOptions{}.volume_max_contacts,
       py::arg("volume_exact_fallback_wrenches") = QualityOptions{}.volume_exact_fallback_wrenches,
       "The grasp tester's entry point: contact wrenches and their L1 quality, the volume's cost bounded\n"
-      "(QualityOptions in quality.hpp): `bodies` (hand body per contact) groups the flat patches that\n"
+      "(QualityOptions in quality.hpp): `links` (hand link per contact) groups the flat patches that\n"
       "volume_max_contacts thins.");
 
   m.def(

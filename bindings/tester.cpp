@@ -21,7 +21,7 @@ py::dict contacts_dict(const Contacts& cs) {
   const py::ssize_t m = static_cast<py::ssize_t>(cs.size());
   DoubleArray pos({m, py::ssize_t(3)}), nrm({m, py::ssize_t(3)});
   py::array_t<double> mu(m), gap(m);
-  py::array_t<int> body(m);
+  py::array_t<int> link(m);
   auto p = pos.mutable_unchecked<2>();
   auto n = nrm.mutable_unchecked<2>();
   for (py::ssize_t i = 0; i < m; ++i) {
@@ -31,14 +31,14 @@ py::dict contacts_dict(const Contacts& cs) {
     }
     mu.mutable_at(i) = cs[i].mu;
     gap.mutable_at(i) = cs[i].gap;
-    body.mutable_at(i) = cs[i].body;
+    link.mutable_at(i) = cs[i].link;
   }
   py::dict d;
   d["position"] = pos;
   d["normal"] = nrm;
   d["mu"] = mu;
   d["gap"] = gap;
-  d["body"] = body;
+  d["link"] = link;
   return d;
 }
 
@@ -75,7 +75,7 @@ void expose_tester(py::module_& m) {
       .def_readonly("quality", &GraspResult::quality)
       .def_readonly("volume", &GraspResult::volume)
       .def_property_readonly("contacts", [](const GraspResult& r) { return contacts_dict(r.contacts); })
-      .def_readonly("bodies_in_contact", &GraspResult::bodies_in_contact)
+      .def_readonly("link_mask", &GraspResult::link_mask)
       .def_readonly("dofs", &GraspResult::dofs)
       .def_readonly("joints", &GraspResult::joints)
       .def_property_readonly("breakaway",
@@ -117,7 +117,7 @@ void expose_tester(py::module_& m) {
            py::arg("hand"), py::arg("object"), py::arg("options"))
       .def_property_readonly("object",
                              [](const GraspTester& t) { return std::const_pointer_cast<GraspObject>(t.object_ptr()); })
-      .def_property_readonly("body_friction", &GraspTester::body_friction)
+      .def_property_readonly("link_friction", &GraspTester::link_friction)
       .def_property_readonly(
           "distance_backend",
           [](const GraspTester& t) { return std::string(distance_backend_name(t.distance_backend())); },
@@ -169,7 +169,7 @@ void expose_tester(py::module_& m) {
             out["quality"] = std::move(b.quality);
             out["volume"] = std::move(b.volume);
             out["num_contacts"] = std::move(b.num_contacts);
-            out["bodies_in_contact"] = py::array_t<std::uint64_t>(n, b.bodies_in_contact.data());
+            out["link_mask"] = py::array_t<std::uint64_t>(n, b.link_mask.data());
             out["dofs"] = std::move(b.dofs);
             out["joints"] = std::move(b.joints);
             out["breakaway"] = std::move(b.breakaway);
@@ -186,7 +186,7 @@ void expose_tester(py::module_& m) {
               c["normal"] = std::move(b.contact_normal);
               c["mu"] = std::move(b.contact_mu);
               c["gap"] = std::move(b.contact_gap);
-              c["body"] = std::move(b.contact_body);
+              c["link"] = std::move(b.contact_link);
               c["grasp"] = std::move(b.contact_grasp);
               out["contacts"] = c;
             }

@@ -11,7 +11,7 @@ GraspBatch to_batch(const std::vector<GraspResult>& results, int num_dofs, int n
   b.quality.resize(n);
   b.volume.resize(n);
   b.num_contacts.resize(n);
-  b.bodies_in_contact.resize(static_cast<size_t>(n));
+  b.link_mask.resize(static_cast<size_t>(n));
   b.dofs.resize(n, num_dofs);
   b.joints.resize(n, num_joints);
   b.breakaway.resize(n, num_joints);
@@ -29,7 +29,7 @@ GraspBatch to_batch(const std::vector<GraspResult>& results, int num_dofs, int n
     b.quality[i] = r.quality;
     b.volume[i] = r.volume;
     b.num_contacts[i] = static_cast<int>(r.contacts.size());
-    b.bodies_in_contact[i] = r.bodies_in_contact;
+    b.link_mask[i] = r.link_mask;
     // An invalid request stops before the hand is posed: its DOFs are absent, shown as NaN.
     const bool posed = r.dofs.size() == num_dofs;
     for (int k = 0; k < num_dofs; ++k) b.dofs(i, k) = posed ? r.dofs[k] : std::nan("");
@@ -54,7 +54,7 @@ GraspBatch to_batch(const std::vector<GraspResult>& results, int num_dofs, int n
   b.contact_normal.resize(contacts, 3);
   b.contact_mu.resize(contacts);
   b.contact_gap.resize(contacts);
-  b.contact_body.resize(contacts);
+  b.contact_link.resize(contacts);
   Eigen::Index j = 0;
   for (Eigen::Index i = 0; i < n; ++i)
     for (const Contact& c : results[i].contacts) {
@@ -63,7 +63,7 @@ GraspBatch to_batch(const std::vector<GraspResult>& results, int num_dofs, int n
       b.contact_normal.row(j) = c.normal.transpose();
       b.contact_mu[j] = c.mu;
       b.contact_gap[j] = c.gap;
-      b.contact_body[j] = c.body;
+      b.contact_link[j] = c.link;
       ++j;
     }
   return b;

@@ -107,7 +107,7 @@ GraspTester::GraspTester(std::shared_ptr<const HandModel> hand, std::shared_ptr<
   if (!hand_) throw std::invalid_argument("hand must not be null");
   if (!object_) throw std::invalid_argument("object must not be null");
   validate(options_);
-  if (hand_->num_bodies() > 64) throw std::invalid_argument("hands with more than 64 bodies are not supported");
+  if (hand_->num_links() > 64) throw std::invalid_argument("hands with more than 64 links are not supported");
   model_ = std::make_unique<const detail::TesterModel>(hand_, object_, options_);
   mu_ = model_->mu;
 }

@@ -28,7 +28,7 @@ void check_dof_vector(const Eigen::VectorXd& v, int n, const char* name) {
 }  // namespace
 
 namespace {
-// dh_transform with cos and sin of alpha given (body_poses has them cached per joint).
+// dh_transform with cos and sin of alpha given (link_poses has them cached per joint).
 Eigen::Isometry3d dh_transform_cs(double theta, double d, double a, double ca, double sa) {
   const double ct = std::cos(theta), st = std::sin(theta);
   Eigen::Isometry3d t = Eigen::Isometry3d::Identity();
@@ -45,9 +45,9 @@ Eigen::Isometry3d dh_transform(double theta, double d, double a, double alpha) {
   return dh_transform_cs(theta, d, a, std::cos(alpha), std::sin(alpha));
 }
 
-int HandModel::body_index(const std::string& name) const {
-  for (size_t i = 0; i < bodies_.size(); ++i)
-    if (bodies_[i].name == name) return static_cast<int>(i);
+int HandModel::link_index(const std::string& name) const {
+  for (size_t i = 0; i < links_.size(); ++i)
+    if (links_[i].name == name) return static_cast<int>(i);
   return -1;
 }
 
@@ -58,18 +58,18 @@ int HandModel::dof_index(const std::string& name) const {
 }
 
 bool HandModel::collides(int a, int b) const {
-  const int n = num_bodies();
+  const int n = num_links();
   if (a < 0 || b < 0 || a >= n || b >= n)
-    throw std::invalid_argument("body pair (" + std::to_string(a) + ", " + std::to_string(b) +
-                                ") is out of range: allowed 0 <= body < " + std::to_string(n));
+    throw std::invalid_argument("link pair (" + std::to_string(a) + ", " + std::to_string(b) +
+                                ") is out of range: allowed 0 <= link < " + std::to_string(n));
   return collide_matrix_[static_cast<size_t>(a) * n + b] != 0;
 }
 
-double HandModel::friction(int body, Material object) const {
-  if (body < 0 || body >= num_bodies())
-    throw std::invalid_argument("body = " + std::to_string(body) + " is out of range: allowed 0 <= body < " +
-                                std::to_string(num_bodies()));
-  return static_friction(bodies_[body].material, object);
+double HandModel::friction(int link, Material object) const {
+  if (link < 0 || link >= num_links())
+    throw std::invalid_argument("link = " + std::to_string(link) + " is out of range: allowed 0 <= link < " +
+                                std::to_string(num_links()));
+  return static_friction(links_[link].material, object);
 }
 
 HandState HandModel::initial_state(const Eigen::VectorXd& dof_values) const {
@@ -136,12 +136,12 @@ void HandModel::advance(HandState& state, const Eigen::VectorXd& dof_values) con
   state.joints = next;
 }
 
-void HandModel::stop_from_body(HandState& state, int body) const {
+void HandModel::stop_from_link(HandState& state, int link) const {
   check_state(state, num_dofs(), num_joints());
-  if (body < 0 || body >= num_bodies())
-    throw std::invalid_argument("body = " + std::to_string(body) + " is out of range: allowed 0 <= body < " +
-                                std::to_string(num_bodies()));
-  const BodyModel& b = bodies_[body];
+  if (link < 0 || link >= num_links())
+    throw std::invalid_argument("link = " + std::to_string(link) + " is out of range: allowed 0 <= link < " +
+                                std::to_string(num_links()));
+  const LinkModel& b = links_[link];
   if (b.chain < 0) return;  // palm contacts stop nothing
   const ChainModel& c = chains_[b.chain];
   for (int j : c.joints) {
@@ -185,26 +185,26 @@ void HandModel::chain_poses(const ChainModel& c, const Eigen::Isometry3d& palm_p
     const int j = c.joints[k];
     const JointModel& jm = joints_[j];
     t = t * dh_transform_cs(joints[j] + jm.theta_offset, jm.d, jm.a, alpha_cs_[j].first, alpha_cs_[j].second);
-    poses[c.bodies[k]] = t;
+    poses[c.links[k]] = t;
   }
 }
 
-void HandModel::body_poses(const Eigen::Isometry3d& palm_pose, const Eigen::VectorXd& joints,
+void HandModel::link_poses(const Eigen::Isometry3d& palm_pose, const Eigen::VectorXd& joints,
                            std::vector<Eigen::Isometry3d>& poses) const {
   if (joints.size() != num_joints())
     throw std::invalid_argument("joints has " + std::to_string(joints.size()) + " values: expected " +
                                 std::to_string(num_joints()) + " (one per joint)");
-  poses.resize(bodies_.size());
+  poses.resize(links_.size());
   poses[0] = palm_pose;
   for (const ChainModel& c : chains_) chain_poses(c, palm_pose, joints, poses);
 }
 
-void HandModel::update_body_poses(const Eigen::Isometry3d& palm_pose, const Eigen::VectorXd& joints,
+void HandModel::update_link_poses(const Eigen::Isometry3d& palm_pose, const Eigen::VectorXd& joints,
                                   const Eigen::Isometry3d& previous_palm, const Eigen::VectorXd& previous_joints,
                                   std::vector<Eigen::Isometry3d>& poses) const {
-  if (previous_joints.size() != num_joints() || poses.size() != bodies_.size() ||
+  if (previous_joints.size() != num_joints() || poses.size() != links_.size() ||
       std::memcmp(palm_pose.data(), previous_palm.data(), sizeof(double) * 16) != 0) {
-    body_poses(palm_pose, joints, poses);
+    link_poses(palm_pose, joints, poses);
     return;
   }
   if (joints.size() != num_joints())

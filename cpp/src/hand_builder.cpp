@@ -92,7 +92,7 @@ class HandBuilder {
     h.name_ = d.name;
     add_approach(h, d);
     add_dofs(h, d);
-    add_body(h, body(d.palm, "palm", -1, -1), "palm");
+    add_link(h, link(d.palm, "palm", -1, -1), "palm");
     add_chains(h, d);
     index_joints(h);
     tighten_dof_limits(h, d);
@@ -134,7 +134,7 @@ class HandBuilder {
     }
   }
 
-  static BodyModel body(const BodyDescription& bd, const std::string& path, int chain, int joint) {
+  static LinkModel link(const LinkDescription& bd, const std::string& path, int chain, int joint) {
     check_name(bd.name, path);
     const int material = static_cast<int>(bd.material);
     if (material < 0 || material >= kNumMaterials)
@@ -142,8 +142,8 @@ class HandBuilder {
     const std::string pp = join(path, "parts");
     if (bd.parts.empty()) fail(pp, "expected at least one part");
     for (size_t i = 0; i < bd.parts.size(); ++i)
-      check_convex_part(bd.parts[i], at(pp, i) + " (body " + quoted(bd.name) + ", part " + std::to_string(i) + ")");
-    BodyModel b;
+      check_convex_part(bd.parts[i], at(pp, i) + " (link " + quoted(bd.name) + ", part " + std::to_string(i) + ")");
+    LinkModel b;
     b.name = bd.name;
     b.chain = chain;
     b.joint = joint;
@@ -153,10 +153,10 @@ class HandBuilder {
     return b;
   }
 
-  static int add_body(HandModel& h, BodyModel b, const std::string& path) {
-    if (h.body_index(b.name) >= 0) fail(join(path, "name"), "body name " + quoted(b.name) + " is used twice");
-    h.bodies_.push_back(std::move(b));
-    return static_cast<int>(h.bodies_.size()) - 1;
+  static int add_link(HandModel& h, LinkModel b, const std::string& path) {
+    if (h.link_index(b.name) >= 0) fail(join(path, "name"), "link name " + quoted(b.name) + " is used twice");
+    h.links_.push_back(std::move(b));
+    return static_cast<int>(h.links_.size()) - 1;
   }
 
   static void check_base(const Eigen::Isometry3d& base, const std::string& path) {
@@ -194,7 +194,7 @@ class HandBuilder {
     return jm;
   }
 
-  // Bodies in order: the palm (already added), then chain by chain the link after each joint.
+  // Links in order: the palm (already added), then chain by chain the link after each joint.
   static void add_chains(HandModel& h, const HandDescription& d) {
     if (d.chains.empty()) fail("chains", "expected at least one chain");
     for (size_t c = 0; c < d.chains.size(); ++c) {
@@ -214,14 +214,14 @@ class HandBuilder {
         const int j = static_cast<int>(h.joints_.size());
         chain.joints.push_back(j);
         const std::string lp = join(jp, "link");
-        chain.bodies.push_back(add_body(h, body(cd.joints[k].link, lp, static_cast<int>(c), j), lp));
+        chain.links.push_back(add_link(h, link(cd.joints[k].link, lp, static_cast<int>(c), j), lp));
         h.joints_.push_back(jm);
       }
       h.chains_.push_back(std::move(chain));
     }
   }
 
-  // Per DOF the joints it drives, and each joint's fixed twist for body_poses (the model never
+  // Per DOF the joints it drives, and each joint's fixed twist for link_poses (the model never
   // changes after building).
   static void index_joints(HandModel& h) {
     h.dof_joints_.assign(h.dofs_.size(), {});
@@ -256,8 +256,8 @@ class HandBuilder {
     if (rule == SelfCollisionRule::None) return false;
     if (rule == SelfCollisionRule::All) return true;
     // §1.8: palm vs link 0 of each chain off; links of one chain off; everything else on.
-    const BodyModel &A = h.bodies_[a], &B = h.bodies_[b];
-    if (A.chain < 0 && h.chains_[B.chain].bodies.front() == b) return false;
+    const LinkModel &A = h.links_[a], &B = h.links_[b];
+    if (A.chain < 0 && h.chains_[B.chain].links.front() == b) return false;
     if (A.chain >= 0 && A.chain == B.chain) return false;
     return true;
   }
@@ -268,7 +268,7 @@ class HandBuilder {
     if (sc.rule != SelfCollisionRule::GraspIt && sc.rule != SelfCollisionRule::All &&
         sc.rule != SelfCollisionRule::None)
       fail("self_collision.rule", "unknown rule");
-    const int nb = h.num_bodies();
+    const int nb = h.num_links();
     h.collide_matrix_.assign(static_cast<size_t>(nb) * nb, 0);
     auto set = [&](int a, int b, bool on) {
       h.collide_matrix_[static_cast<size_t>(a) * nb + b] = on;
@@ -286,10 +286,10 @@ class HandBuilder {
         const std::string names[2] = {list[i].first, list[i].second};
         int ids[2];
         for (size_t k = 0; k < 2; ++k) {
-          ids[k] = h.body_index(names[k]);
-          if (ids[k] < 0) fail(at(pp, k), "body " + quoted(names[k]) + " is not a body of this hand");
+          ids[k] = h.link_index(names[k]);
+          if (ids[k] < 0) fail(at(pp, k), "link " + quoted(names[k]) + " is not a link of this hand");
         }
-        if (ids[0] == ids[1]) fail(pp, "expected two different bodies, got " + shown);
+        if (ids[0] == ids[1]) fail(pp, "expected two different links, got " + shown);
         if (!listed.insert(std::minmax(ids[0], ids[1])).second)
           fail(pp, "pair " + shown + " is listed twice in enable/disable");
         set(ids[0], ids[1], pass == 1);

@@ -212,10 +212,10 @@ std::vector<TriangleMesh> parse_parts(const json& j, const std::string& path) {
 
 using Shapes = std::map<std::string, std::vector<TriangleMesh>>;
 
-BodyDescription parse_body(const json& j, const std::string& path, const Shapes& shapes) {
+LinkDescription parse_link(const json& j, const std::string& path, const Shapes& shapes) {
   object(j, path);
   only_keys(j, path, {"name", "material", "shape", "parts"});
-  BodyDescription b;
+  LinkDescription b;
   b.name = string(member(j, path, "name"), join(path, "name"));
   const std::string mpath = join(path, "material");
   try {
@@ -336,7 +336,7 @@ void read_dofs(const json& root, HandDescription& d) {
   }
 }
 
-// Named shapes that several bodies share (the three fingers' links).
+// Named shapes that several links share (the three fingers' links).
 Shapes read_shapes(const json& root) {
   Shapes shapes;
   if (root.contains("shapes")) {
@@ -362,7 +362,7 @@ JointDescription read_joint(const json& j, const std::string& jp, const Shapes& 
   const auto lim = limits_deg(j, jp);
   jd.min = lim.first;
   jd.max = lim.second;
-  jd.link = parse_body(member(j, jp, "link"), join(jp, "link"), shapes);
+  jd.link = parse_link(member(j, jp, "link"), join(jp, "link"), shapes);
   return jd;
 }
 
@@ -382,7 +382,7 @@ void read_chains(const json& root, const Shapes& shapes, HandDescription& d) {
   }
 }
 
-// Self-collision: a rule for the defaults, then explicit pairs by body name.
+// Self-collision: a rule for the defaults, then explicit pairs by link name.
 void read_self_collision(const json& root, SelfCollisionDescription& out) {
   if (!root.contains("self_collision")) return;
   const json& sc = object(root["self_collision"], "self_collision");
@@ -407,7 +407,7 @@ void read_self_collision(const json& root, SelfCollisionDescription& out) {
     auto& pairs = pass == 0 ? out.disable : out.enable;
     for (size_t i = 0; i < list.size(); ++i) {
       const std::string pp = at(lp, i);
-      if (!list[i].is_array() || list[i].size() != 2) fail(pp, "expected a pair of body names, got " + shown(list[i]));
+      if (!list[i].is_array() || list[i].size() != 2) fail(pp, "expected a pair of link names, got " + shown(list[i]));
       pairs.emplace_back(string(list[i][0], at(pp, 0)), string(list[i][1], at(pp, 1)));
     }
   }
@@ -437,7 +437,7 @@ HandDescription hand_description_from_json_text(const std::string& text, const s
     read_header(root, d);
     read_dofs(root, d);
     const Shapes shapes = read_shapes(root);
-    d.palm = parse_body(member(root, "", "palm"), "palm", shapes);
+    d.palm = parse_link(member(root, "", "palm"), "palm", shapes);
     read_chains(root, shapes, d);
     read_self_collision(root, d.self_collision);
     return d;

@@ -39,17 +39,17 @@ int main() {
                 request.point.z(), request.normal.x(), request.normal.y(), request.normal.z());
     // status is an enum; status_name() gives its name ("ok", "no_contact", ...).
     std::printf("status: %s\n", sqgrasp::status_name(r.status));
-    // bodies_in_contact has bit b set when hand body b touches; names come from the hand model.
+    // link_mask has bit b set when hand link b touches; names come from the hand model.
     std::printf("links in contact:");
-    for (int b = 0; b < hand->num_bodies(); ++b)
-      if ((r.bodies_in_contact >> b) & 1u) std::printf(" %s", hand->bodies()[static_cast<size_t>(b)].name.c_str());
+    for (int b = 0; b < hand->num_links(); ++b)
+      if ((r.link_mask >> b) & 1u) std::printf(" %s", hand->links()[static_cast<size_t>(b)].name.c_str());
     std::printf("\n");
-    // Contacts are object-side points with normals into the object, the body that made each one, and
+    // Contacts are object-side points with normals into the object, the link that made each one, and
     // the friction coefficient the quality used.
     std::printf("contacts: %zu\n", r.contacts.size());
     for (const sqgrasp::Contact& c : r.contacts)
       std::printf("  %-18s at %.17g %.17g %.17g mm, normal %.17g %.17g %.17g, mu %g\n",
-                  hand->bodies()[static_cast<size_t>(c.body)].name.c_str(), c.position.x(), c.position.y(),
+                  hand->links()[static_cast<size_t>(c.link)].name.c_str(), c.position.x(), c.position.y(),
                   c.position.z(), c.normal.x(), c.normal.y(), c.normal.z(), c.mu);
     std::printf("dofs (deg):");
     for (int i = 0; i < r.dofs.size(); ++i)

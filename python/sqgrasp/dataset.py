@@ -19,8 +19,8 @@ chunk_id, chunk_index, grasp_index; the shape e1, e2; the grasp parameters eta, 
 and longitude of the start position), roll, spread; the start point px, py, pz and its outward normal
 nx, ny, nz; the Table I features f0..f8 (e1, e2, Ux, Uy, Uz, cos roll, sin roll, cos spread, sin spread);
 quality (the Ferrari-Canny L1 epsilon, 0 when the grasp is not force-closure or did not run to the end)
-and volume; status (the tester's code) and status_name; num_contacts, bodies_in_contact (a bit per hand
-link, bit i = link i) and links_in_contact (those links' names joined by ';'); the final DOF values
+and volume; status (the tester's code) and status_name; num_contacts, link_mask (a bit per hand
+link, bit i = link i; named bodies_in_contact in format v1, renamed when a v1 dataset is read) and links_in_contact (those links' names joined by ';'); the final DOF values
 dof_<name> (one column per hand DOF, named in manifest["config"]["hand"]["dof_names"]); joints and
 breakaway (fixed-size lists, one value per joint); palm_pose (the final palm pose, a fixed-size list of 16,
 the 4x4 matrix row by row); approach_distance, min_gap; and the stage times time_place, time_approach,
@@ -42,11 +42,16 @@ import numpy as np
 import pyarrow as pa
 import pyarrow.parquet as pq
 
-__all__ = ["CHUNK_DIR", "FEATURE_COLUMNS", "FORMAT", "MANIFEST", "STAGES", "ChunkState", "FolderLock", "check_folder",
+__all__ = ["CHUNK_DIR", "FEATURE_COLUMNS", "FORMAT", "MANIFEST", "READABLE_FORMATS", "RENAMED_COLUMNS", "STAGES", "ChunkState", "FolderLock", "check_folder",
            "chunk_states", "new_manifest", "open_dataset",
            "config_differences", "load_dataset", "protocol_from_manifest", "read_manifest"]
 
-FORMAT = "sqgrasp.dataset.v1"
+FORMAT = "sqgrasp.dataset.v2"
+"""The format this version writes. v2 renamed the column bodies_in_contact to link_mask (one vocabulary:
+a hand's rigid parts are links); every other column and byte is as v1 wrote it."""
+READABLE_FORMATS: tuple[str, ...] = ("sqgrasp.dataset.v1", FORMAT)
+"""Formats load_dataset reads; a v1 dataset's columns are renamed to v2's as it is read (RENAMED_COLUMNS)."""
+RENAMED_COLUMNS: dict[str, dict[str, str]] = {"sqgrasp.dataset.v1": {"bodies_in_contact": "link_mask"}}
 """Identifier of this on-disk layout, stored in every manifest and sidecar."""
 MANIFEST = "manifest.json"
 CHUNK_DIR = "chunks"
@@ -254,9 +259,10 @@ def read_manifest(path: str | os.PathLike[str]) -> dict[str, Any]:
         manifest = json.loads(mf.read_text(encoding="utf-8"))
     except ValueError as exc:
         raise ValueError(f"{mf} is not valid JSON: {exc}") from None
-    if not isinstance(manifest, dict) or manifest.get("format") != FORMAT:
+    if not isinstance(manifest, dict) or manifest.get("format") not in READABLE_FORMATS:
         got = manifest.get("format") if isinstance(manifest, dict) else None
-        raise ValueError(f"{mf} is not a sqgrasp dataset manifest: format {got!r}, expected {FORMAT!r}")
+        raise ValueError(f"{mf} is not a sqgrasp dataset manifest: format {got!r}, expected one of "
+                         f"{', '.join(map(repr, READABLE_FORMATS))}")
     for key in ("config", "chunks", "rows_per_chunk", "config_sha256"):
         if key not in manifest:
             raise ValueError(f"{mf} lacks the field {key!r}")
@@ -358,7 +364,7 @@ def rows_table(grasps: Any, result: Any, *, link_names: Sequence[str], dof_names
     n = len(grasps)
     feats = grasps.features() if n else np.zeros((0, 9))
     status = np.asarray(result.status, dtype=np.int32)
-    bodies = np.asarray(result.bodies_in_contact, dtype=np.uint64)
+    masks = np.asarray(result.link_mask, dtype=np.uint64)
     link_cache: dict[int, str] = {}
 
     def links(mask: int) -> str:
@@ -388,8 +394,8 @@ def rows_table(grasps: Any, result: Any, *, link_names: Sequence[str], dof_names
     cols["status_name"] = _strings([status_names[s] if 0 <= s < len(status_names) else f"status_{s}"
                                     for s in status.tolist()])
     cols["num_contacts"] = _numeric(result.num_contacts, pa.int32())
-    cols["bodies_in_contact"] = _numeric(bodies, pa.uint64())
-    cols["links_in_contact"] = _strings([links(int(m)) for m in bodies.tolist()])
+    cols["link_mask"] = _numeric(masks, pa.uint64())
+    cols["links_in_contact"] = _strings([links(int(m)) for m in masks.tolist()])
     for i, name in enumerate(dof_columns(dof_names, dofs.shape[1])):
         cols[name] = dofs[:, i]
     cols["joints"] = _fixed_list(joints, joints.shape[1], pa.float64())
@@ -485,6 +491,10 @@ def open_dataset(root: Path, manifest: dict[str, Any]) -> None:
     path = root / MANIFEST
     if path.exists():
         existing = read_manifest(root)
+        if existing["format"] != FORMAT and any(not s.done for s in chunk_states(root, existing, verify=False)):
+            raise ValueError(f"out = {str(root)!r} holds an unfinished dataset of format {existing['format']!r}, "
+                             f"which this version ({FORMAT!r}) reads but does not extend (its chunks would differ in "
+                             "columns): finish it with the sqgrasp that started it, or generate into another folder")
         diffs = config_differences(existing["config"], manifest["config"])
         if not diffs and existing["chunks"] != manifest["chunks"]:
             diffs = ["chunks: the chunk ids differ"]
@@ -533,19 +543,23 @@ def load_dataset(path: str | os.PathLike[str], *, as_pandas: bool = False, allow
         raise ValueError(f"dataset {str(root)!r} is incomplete: {len(bad)} of {len(states)} chunks are not finished "
                          f"[{listed}]; rerun the same `sqgrasp generate` command to finish it, or pass "
                          f"allow_partial=True to read the finished chunks")
+    renamed = RENAMED_COLUMNS.get(manifest["format"], {})  # an older format's names -> today's
+    stored = {new: old for old, new in renamed.items()}
+    file_cols = None if cols is None else [stored.get(c, c) for c in cols]
     tables = []
     for s in states:
         if s.done:
             file = chunk_paths(root, s.id)[0]
             if cols is not None and not tables:  # checked against the first chunk (all share one schema)
-                names = pq.read_schema(file).names
+                names = [renamed.get(n, n) for n in pq.read_schema(file).names]
                 unknown = [c for c in cols if c not in names]
                 if unknown:
                     raise ValueError(f"columns {unknown} are not in dataset {str(root)!r}: allowed {', '.join(names)}")
             # ParquetFile reads one file directly; read_table goes through pyarrow.dataset (and its pandas
             # import), which took 4x as long on a 144-chunk dataset.
             with pq.ParquetFile(file) as pf:
-                tables.append(pf.read(columns=cols).replace_schema_metadata(None))
+                t = pf.read(columns=file_cols).replace_schema_metadata(None)
+            tables.append(t.rename_columns([renamed.get(n, n) for n in t.column_names]) if renamed else t)
     if tables:
         table = pa.concat_tables(tables)
     else:  # allow_partial and nothing finished yet

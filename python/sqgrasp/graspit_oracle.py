@@ -64,7 +64,7 @@ def compare_graspit(oracle: str | os.PathLike[str] | None = None, *, threads: in
         t0 = time.perf_counter()
         b = tester.test_many(pts, nrm, np.radians(f("roll_deg")), np.radians(f("spread_deg")), threads=threads)
         wall = time.perf_counter() - t0
-        ours_links = [frozenset(names[i] for i in range(len(names)) if (int(m) >> i) & 1) for m in b.bodies_in_contact]
+        ours_links = [frozenset(names[i] for i in range(len(names)) if (int(m) >> i) & 1) for m in b.link_mask]
         theirs_links = [frozenset(ORACLE_LINK[x.split(":")[0]] for x in r["contact_links"].split(";") if x) for r in rs]
         eps_g, eps_o = f("epsilon"), b.quality
         fc_g, fc_o = eps_g > 1e-6, eps_o > 1e-6

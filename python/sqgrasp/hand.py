@@ -2,7 +2,7 @@
 sqgrasp, or any serial-chain hand described in the same format. Forward kinematics, rigid DOF
 coupling, link geometry (convex parts, in each link's frame) and materials; mm and radians.
 
-Bodies ("links") are in the hand file's order with the palm first: for the Barrett hand `palm`,
+Links are in the hand file's order with the palm first: for the Barrett hand `palm`,
 then `finger1_knuckle`, `finger1_proximal`, `finger1_distal`, the same for `finger2`, then
 `thumb_proximal` and `thumb_distal` (the thumb's knuckle is part of the palm).
 """
@@ -53,7 +53,7 @@ def rigid_transform(name: str, value: Any, tol: float = 1e-6) -> NDArray[np.floa
 
 
 class Hand:
-    """A serial-chain robot hand: DOFs coupled to revolute DH joints, one rigid body after each joint,
+    """A serial-chain robot hand: DOFs coupled to revolute DH joints, one rigid link after each joint,
     and the palm. Immutable; `_core` is the C++ HandModel the grasp tester takes."""
 
     def __init__(self, core: Any) -> None:
@@ -74,7 +74,7 @@ class Hand:
     source = property(lambda self: self._core.source, doc="The file it was read from.")
     num_dofs = property(lambda self: self._core.num_dofs, doc="Number of DOFs (motors).")
     num_joints = property(lambda self: self._core.num_joints, doc="Number of revolute joints.")
-    num_links = property(lambda self: self._core.num_bodies, doc="Number of bodies, the palm included.")
+    num_links = property(lambda self: self._core.num_links, doc="Number of links, the palm included.")
 
     @property
     def dof_names(self) -> list[str]:
@@ -99,13 +99,13 @@ class Hand:
 
     @property
     def link_names(self) -> list[str]:
-        """Body names, palm first, in the order of link_poses and link_meshes."""
-        return list(self._core.body_names)
+        """Link names, palm first, in the order of link_poses and link_meshes."""
+        return list(self._core.link_names)
 
     @property
     def link_materials(self) -> list[str]:
-        """Material name per body (palm first)."""
-        return list(self._core.body_materials)
+        """Material name per link (palm first)."""
+        return list(self._core.link_materials)
 
     @property
     def approach_direction(self) -> NDArray[np.float64]:
@@ -119,11 +119,11 @@ class Hand:
 
     @property
     def self_collision_pairs(self) -> list[tuple[int, int]]:
-        """Body index pairs (i < j) whose collisions count; all other pairs are ignored."""
+        """Link index pairs (i < j) whose collisions count; all other pairs are ignored."""
         return [tuple(p) for p in self._core.self_collision_pairs]
 
     def friction(self, material: str) -> NDArray[np.float64]:
-        """(B,) static friction of each body against an object of `material` (a name from MATERIALS)."""
+        """(B,) static friction of each link against an object of `material` (a name from MATERIALS)."""
         if not isinstance(material, str):
             raise TypeError(f"material must be a material name (str), got {type(material).__name__} {material!r}")
         return np.array([self._core.friction(b, material) for b in range(self.num_links)])
@@ -145,28 +145,28 @@ class Hand:
         return np.asarray(self._core.initial_state(self._dofs(dofs)).joints, dtype=np.float64)
 
     def link_poses(self, dofs: Any, palm_pose: Any = None) -> NDArray[np.float64]:
-        """(B, 4, 4) pose of every body, palm first, for DOF values `dofs` (D,) rad and the palm's pose
+        """(B, 4, 4) pose of every link, palm first, for DOF values `dofs` (D,) rad and the palm's pose
         (a rigid (4, 4) transform, mm; default identity, i.e. the palm frame)."""
         palm = np.eye(4) if palm_pose is None else rigid_transform("palm_pose", palm_pose)
-        return np.asarray(self._core.body_poses(palm, self.joint_values(dofs)))
+        return np.asarray(self._core.link_poses(palm, self.joint_values(dofs)))
 
     def link_poses_from_joints(self, joints: Any, palm_pose: Any = None) -> NDArray[np.float64]:
-        """(B, 4, 4) pose of every body for joint values `joints` (J,) rad, e.g. a grasp's final joints
+        """(B, 4, 4) pose of every link for joint values `joints` (J,) rad, e.g. a grasp's final joints
         with breakaway, and the palm's pose (default identity)."""
         q = finite_array("joints", joints, shape=(self.num_joints,))
         palm = np.eye(4) if palm_pose is None else rigid_transform("palm_pose", palm_pose)
-        return np.asarray(self._core.body_poses(palm, q))
+        return np.asarray(self._core.link_poses(palm, q))
 
     def link_meshes(self) -> list[Mesh]:
-        """One closed, outward Mesh per body (all its parts), each in its own body frame."""
+        """One closed, outward Mesh per link (all its parts), each in its own link frame."""
         if self._meshes is None:
-            self._meshes = [Mesh(*self._core.body_mesh(b)) for b in range(self.num_links)]
+            self._meshes = [Mesh(*self._core.link_mesh(b)) for b in range(self.num_links)]
         return list(self._meshes)
 
     def link_parts(self) -> list[list[Mesh]]:
-        """Per body, its convex parts as Meshes in the body frame (their union is link_meshes()[b])."""
+        """Per link, its convex parts as Meshes in the link frame (their union is link_meshes()[b])."""
         if self._parts is None:
-            self._parts = [[Mesh(v, f) for v, f in self._core.body_parts(b)] for b in range(self.num_links)]
+            self._parts = [[Mesh(v, f) for v, f in self._core.link_parts(b)] for b in range(self.num_links)]
         return [list(p) for p in self._parts]
 
     def world_meshes(self, dofs: Any, palm_pose: Any = None) -> list[Mesh]:

@@ -7,6 +7,7 @@ and score them with the Ferrari-Canny L1 epsilon. One C++ call per batch; the GI
 
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -29,12 +30,17 @@ MATERIALS: tuple[str, ...] = tuple(_core.material_names())
 _CORE_DEFAULTS = _core.TesterOptions()
 
 
+def _renamed(old: str, new: str) -> None:
+    warnings.warn(f"{old} is deprecated: use {new} (the hand's rigid parts are links)", DeprecationWarning,
+                  stacklevel=3)
+
+
 @dataclass(frozen=True)
 class TesterOptions:
     """The grasp tester's options, mirroring the C++ struct sqgrasp::TesterOptions; every default is read
     from it, so C++ and Python cannot disagree. Lengths in mm. `core()` validates and converts."""
 
-    contact_threshold: float = _CORE_DEFAULTS.contact_threshold  # bodies closer than this touch
+    contact_threshold: float = _CORE_DEFAULTS.contact_threshold  # links closer than this touch
     start_distance: float = _CORE_DEFAULTS.start_distance  # the palm starts this far out along the normal
     backoff_step: float = _CORE_DEFAULTS.backoff_step  # per back-off step when the start pose collides
     max_backoff: float = _CORE_DEFAULTS.max_backoff  # beyond it: start_in_collision
@@ -69,7 +75,7 @@ class GraspResult:
     contact_positions: NDArray[np.float64]
     contact_normals: NDArray[np.float64]
     contact_mu: NDArray[np.float64]
-    contact_bodies: NDArray[np.int32]
+    contact_links: NDArray[np.int32]
     links_in_contact: tuple[str, ...]
     dofs: NDArray[np.float64]
     joints: NDArray[np.float64]
@@ -81,6 +87,12 @@ class GraspResult:
     times: dict[str, float] = field(default_factory=dict)
     spread: float = 0.0
     tester: Any = field(default=None, repr=False, compare=False)  # the GraspTester that produced it
+
+    @property
+    def contact_bodies(self) -> NDArray[np.int32]:
+        """Deprecated name of `contact_links` (sqgrasp says "link" for a hand's rigid parts)."""
+        _renamed("GraspResult.contact_bodies", "contact_links")
+        return self.contact_links
 
     @property
     def status_code(self) -> int:
@@ -107,21 +119,21 @@ class BatchResult:
       invalid_input and the batch goes on.
     - quality (N,) epsilon and volume (N,) (0 where the grasp is not force closure; volume 0 unless the
       tester computes it).
-    - num_contacts (N,); bodies_in_contact (N,) uint64, a bit per hand body: bit b set when body b
+    - num_contacts (N,); link_mask (N,) uint64, a bit per hand link: bit b set when link b
       (`hand.link_names[b]`, the palm is 0) touches; `links_in_contact(i)` gives grasp i's names.
     - dofs (N, D) final DOF values, joints (N, J) joint values, breakaway (N, chains): rad.
     - palm_pose (N, 4, 4) final palm pose in the object frame (mm); approach_distance (N,) mm travelled;
       min_gap (N,) mm; times (N, stages) seconds per stage.
     - contacts: only with `test_many(..., contacts=True)` (None otherwise): flat arrays over all the
       batch's contacts, "grasp" (which row), "position" (M, 3) mm on the object, "normal" (M, 3) into the
-      object, "mu", "gap" mm and "body".
+      object, "mu", "gap" mm and "link" (hand link index).
     """
 
     status: NDArray[np.int32]
     quality: NDArray[np.float64]
     volume: NDArray[np.float64]
     num_contacts: NDArray[np.int32]
-    bodies_in_contact: NDArray[np.uint64]
+    link_mask: NDArray[np.uint64]
     dofs: NDArray[np.float64]
     joints: NDArray[np.float64]
     breakaway: NDArray[np.bool_]
@@ -137,10 +149,16 @@ class BatchResult:
         return len(self.status)
 
     def links_in_contact(self, i: int) -> tuple[str, ...]:
-        """Names of the hand bodies grasp i touches (decoded from bodies_in_contact[i])."""
+        """Names of the hand links grasp i touches (decoded from link_mask[i])."""
         i = integer("i", i, low=-len(self), high=len(self) - 1)
-        mask = int(self.bodies_in_contact[i])
+        mask = int(self.link_mask[i])
         return tuple(name for b, name in enumerate(self.link_names) if (mask >> b) & 1)
+
+    @property
+    def bodies_in_contact(self) -> NDArray[np.uint64]:
+        """Deprecated name of `link_mask` (sqgrasp says "link" for a hand's rigid parts)."""
+        _renamed("BatchResult.bodies_in_contact", "link_mask")
+        return self.link_mask
 
     @property
     def status_names(self) -> list[str]:
@@ -162,7 +180,7 @@ class GraspTester:
         A warning says when the object's largest extent is outside what the hand can grasp (10-1,000 mm for
         the Barrett hand), with the units that would fix it.
     object_material : one of MATERIALS (the paper: "metal").
-    contact_threshold : mm; bodies closer than this touch (GraspIt!'s 0.2).
+    contact_threshold : mm; links closer than this touch (GraspIt!'s 0.2).
     start_distance : mm the palm starts out along the normal (50, as the GraspIt! reference runs).
     compute_volume : also compute the wrench-space volume (a full 6-D hull; slower).
     reference_distances : measure gaps with FCL's mesh distance (the original, slower path) instead of
@@ -259,12 +277,12 @@ class GraspTester:
     def _wrap(self, r: Any, spread: float) -> GraspResult:
         c = r.contacts
         names = self.hand.link_names
-        bodies = np.asarray(c["body"], dtype=np.int32)
-        in_contact = tuple(names[b] for b in range(len(names)) if (int(r.bodies_in_contact) >> b) & 1)
+        links = np.asarray(c["link"], dtype=np.int32)
+        in_contact = tuple(names[b] for b in range(len(names)) if (int(r.link_mask) >> b) & 1)
         return GraspResult(
             status=r.status_name, quality=float(r.quality), volume=float(r.volume),
             contact_positions=np.asarray(c["position"]), contact_normals=np.asarray(c["normal"]),
-            contact_mu=np.asarray(c["mu"]), contact_bodies=bodies, links_in_contact=in_contact,
+            contact_mu=np.asarray(c["mu"]), contact_links=links, links_in_contact=in_contact,
             dofs=np.asarray(r.dofs), joints=np.asarray(r.joints), breakaway=np.asarray(r.breakaway, dtype=bool),
             palm_pose=np.asarray(r.palm_pose), approach_distance=float(r.approach_distance),
             backoff=float(r.backoff), min_gap=float(r.min_gap), times=dict(r.times), spread=spread, tester=self)
@@ -307,7 +325,7 @@ class GraspTester:
         out = self._core.test_many(p, n, r, s, t, bool(contacts))
         return BatchResult(
             status=out["status"], quality=out["quality"], volume=out["volume"], num_contacts=out["num_contacts"],
-            bodies_in_contact=out["bodies_in_contact"], dofs=out["dofs"], joints=out["joints"],
+            link_mask=out["link_mask"], dofs=out["dofs"], joints=out["joints"],
             breakaway=out["breakaway"], palm_pose=out["palm_pose"], approach_distance=out["approach_distance"],
             min_gap=out["min_gap"], times=out["times"], contacts=out.get("contacts"),
             link_names=tuple(self.hand.link_names), tester=self)

@@ -36,12 +36,12 @@ std::vector<RawContact> resting_on_polygon(int k, double r, double gap, bool one
   return raw;
 }
 
-Contact contact(const Eigen::Vector3d& p, const Eigen::Vector3d& n, double mu, int body) {
+Contact contact(const Eigen::Vector3d& p, const Eigen::Vector3d& n, double mu, int link) {
   Contact c;
   c.position = p;
   c.normal = n.normalized();
   c.mu = mu;
-  c.body = body;
+  c.link = link;
   return c;
 }
 }  // namespace
@@ -77,7 +77,7 @@ TEST(ContactPatch, CurvedPatchesKeepGraspItsOrder) {
 }
 
 TEST(ContactPatch, ThinningDropsOnlyFlatPatchCornersLeastAreaFirst) {
-  // A 40-gon patch (body 0) plus three single contacts: limit 10 keeps the three and 7 corners of
+  // A 40-gon patch (link 0) plus three single contacts: limit 10 keeps the three and 7 corners of
   // the 40-gon, spread round it (the kept polygon holds most of the area: a regular 7-gon has 87 %).
   Contacts c;
   for (int i = 0; i < 40; ++i) {

@@ -1,5 +1,5 @@
 // The exact convex-part distance (detail/gjk, detail/mesh_distance) against FCL's mesh-mesh distance
-// and against brute force over the 15 triangle features: every Barrett part and body at >= 20,000
+// and against brute force over the 15 triangle features: every Barrett part and link at >= 20,000
 // random poses against superquadric meshes (e1, e2 in {0.2, 0.3, 1.0, 1.7}) and a bumpy non-convex
 // sphere, near-touching (gaps 1e-4 to 1 mm), overlapping and far; GJK between convex parts against
 // FCL and brute force; exact cases with parallel faces and edges.
@@ -85,8 +85,8 @@ Eigen::Isometry3d random_rotation(std::mt19937_64& rng) {
   return T;
 }
 
-// The smallest distance over a body's parts, the way the tester takes it.
-MeshHit body_hit(const std::vector<ConvexPart>& parts, const Eigen::Isometry3d& pose, const detail::TriangleBvh& tree,
+// The smallest distance over a link's parts, the way the tester takes it.
+MeshHit link_hit(const std::vector<ConvexPart>& parts, const Eigen::Isometry3d& pose, const detail::TriangleBvh& tree,
                  std::vector<PartWarmStart>* warm = nullptr) {
   MeshHit hit;
   std::vector<PartWarmStart> local(parts.size());
@@ -170,7 +170,7 @@ Eigen::Isometry3d sample_pose(std::mt19937_64& rng, const ConvexPart& shape_sphe
   Eigen::Vector3d dir(N(rng), N(rng), N(rng));
   dir.normalize();
   T.translation() = dir * (110.0 + shape_sphere.radius) - T.linear() * shape_sphere.center;
-  const MeshHit h = body_hit(parts, T, obj.tree);
+  const MeshHit h = link_hit(parts, T, obj.tree);
   if (!(h.distance > 0.0) || h.overlap) return T;
   const Eigen::Vector3d u = (h.on_mesh - h.on_part) / h.distance;
   double target;
@@ -189,7 +189,7 @@ struct Stats {
   double max_err = 0.0;
 };
 
-// One geometry (a part, or a body as its parts) against every object at n poses.
+// One geometry (a part, or a link as its parts) against every object at n poses.
 Stats check_against_fcl(const TriangleMesh& mesh, const std::vector<ConvexPart>& parts, const std::string& what, int n,
                         unsigned seed, const std::vector<TriangleMesh>* part_meshes) {
   std::mt19937_64 rng(seed);
@@ -200,7 +200,7 @@ Stats check_against_fcl(const TriangleMesh& mesh, const std::vector<ConvexPart>&
     const Object& obj = objects()[i % objects().size()];
     const int kind = i % 5 == 0 ? 1 : (i % 5 == 1 ? 2 : 0);
     const Eigen::Isometry3d T = sample_pose(rng, whole, parts, obj, kind);
-    const MeshHit mine = body_hit(parts, T, obj.tree);
+    const MeshHit mine = link_hit(parts, T, obj.tree);
     const bool fcl_overlap = overlaps_fcl(*bvh, T, *obj.fcl);
     if (fcl_overlap) {
       // A surface crossing: the solid parts meet the object.
@@ -234,12 +234,12 @@ Stats check_against_fcl(const TriangleMesh& mesh, const std::vector<ConvexPart>&
   return st;
 }
 
-std::vector<std::pair<std::string, int>> distinct_bodies() {
+std::vector<std::pair<std::string, int>> distinct_links() {
   // palm, one knuckle, one proximal, one distal (the other fingers are copies)
   const HandModel& h = barrett();
   std::vector<std::pair<std::string, int>> out;
   for (const char* name : {"palm", "finger1_knuckle", "finger1_proximal", "finger1_distal"})
-    out.emplace_back(name, h.body_index(name));
+    out.emplace_back(name, h.link_index(name));
   return out;
 }
 
@@ -313,8 +313,8 @@ TEST(Gjk, BarrettPartsAgainstFclAndBruteForce) {
   // lists equals FCL's mesh distance, and brute force over triangle features on a subset.
   const HandModel& h = barrett();
   std::vector<TriangleMesh> parts;
-  for (const auto& [name, b] : distinct_bodies())
-    for (const TriangleMesh& p : h.bodies()[b].parts) parts.push_back(p);
+  for (const auto& [name, b] : distinct_links())
+    for (const TriangleMesh& p : h.links()[b].parts) parts.push_back(p);
   std::vector<std::shared_ptr<detail::Bvh>> bvhs;
   std::vector<ConvexPart> cps;
   for (const auto& p : parts) {
@@ -381,8 +381,8 @@ TEST(Gjk, WarmSimplexStartGivesTheColdDistance) {
   // distance as a cold start, and a cut happens only when the distance reaches the cutoff.
   const HandModel& h = barrett();
   std::vector<ConvexPart> cps;
-  for (const auto& [name, b] : distinct_bodies())
-    for (const TriangleMesh& p : h.bodies()[b].parts) cps.emplace_back(p);
+  for (const auto& [name, b] : distinct_links())
+    for (const TriangleMesh& p : h.links()[b].parts) cps.emplace_back(p);
   std::vector<double> tx{0.0, 12.0, 3.0}, ty{0.0, 1.0, 9.0}, tz{0.0, 0.5, -0.5};
   std::mt19937_64 rng(21);
   std::uniform_real_distribution<double> U(0.0, 1.0);
@@ -440,8 +440,8 @@ TEST(Gjk, WarmSimplexStartGivesTheColdDistance) {
 TEST(MeshDistance, EveryBarrettPartAgainstFcl) {
   const HandModel& h = barrett();
   unsigned seed = 100;
-  for (const auto& [name, b] : distinct_bodies()) {
-    const auto& parts = h.bodies()[b].parts;
+  for (const auto& [name, b] : distinct_links()) {
+    const auto& parts = h.links()[b].parts;
     for (size_t p = 0; p < parts.size(); ++p) {
       const std::vector<ConvexPart> one{ConvexPart(parts[p])};
       const std::vector<TriangleMesh> pm{parts[p]};
@@ -456,14 +456,14 @@ TEST(MeshDistance, EveryBarrettPartAgainstFcl) {
   }
 }
 
-TEST(MeshDistance, EveryBarrettBodyAgainstFcl) {
+TEST(MeshDistance, EveryBarrettLinkAgainstFcl) {
   const HandModel& h = barrett();
   unsigned seed = 200;
-  for (const auto& [name, b] : distinct_bodies()) {
-    const BodyModel& body = h.bodies()[b];
+  for (const auto& [name, b] : distinct_links()) {
+    const LinkModel& link = h.links()[b];
     std::vector<ConvexPart> parts;
-    for (const auto& p : body.parts) parts.emplace_back(p);
-    const Stats st = check_against_fcl(body.mesh, parts, name, 20000, seed++, &body.parts);
+    for (const auto& p : link.parts) parts.emplace_back(p);
+    const Stats st = check_against_fcl(link.mesh, parts, name, 20000, seed++, &link.parts);
     std::printf("%-22s %5d compared (%5d near < 1 mm, %5d far), %5d overlapping, max error %.3g\n", name.c_str(),
                 st.compared, st.near, st.far, st.overlapping, st.max_err);
     EXPECT_GT(st.compared, 12000) << name;
@@ -474,14 +474,14 @@ TEST(MeshDistance, BruteForceOnASubset) {
   // Independent of FCL: the 15-feature minimum over all triangle pairs (distal link vs the bumpy sphere
   // and the boxy superquadric), at near-touching poses.
   const HandModel& h = barrett();
-  const BodyModel& distal = h.bodies()[h.body_index("finger1_distal")];
+  const LinkModel& distal = h.links()[h.link_index("finger1_distal")];
   const std::vector<ConvexPart> parts{ConvexPart(distal.parts[0])};
   std::mt19937_64 rng(77);
   int n = 0;
   for (int i = 0; i < 120; ++i) {
     const Object& obj = objects()[i % 2 == 0 ? 5 : 0];
     const Eigen::Isometry3d T = sample_pose(rng, parts[0], parts, obj, 0);
-    const MeshHit mine = body_hit(parts, T, obj.tree);
+    const MeshHit mine = link_hit(parts, T, obj.tree);
     if (mine.overlap) continue;
     const double bf = brute_mesh_mesh(distal.mesh, T, obj.mesh);
     EXPECT_TRUE(close_enough(mine.distance, bf)) << i << ": " << mine.distance << " vs brute " << bf;
@@ -494,7 +494,7 @@ TEST(MeshDistance, WarmStartsGiveTheSameDistances) {
   // A part sweeping in small steps (the tester's use): with the warm start carried along, the same
   // distances as cold queries.
   const HandModel& h = barrett();
-  const BodyModel& palm = h.bodies()[0];
+  const LinkModel& palm = h.links()[0];
   std::vector<ConvexPart> parts;
   for (const auto& p : palm.parts) parts.emplace_back(p);
   std::mt19937_64 rng(9);
@@ -505,8 +505,8 @@ TEST(MeshDistance, WarmStartsGiveTheSameDistances) {
     for (int s = 0; s < 400; ++s) {
       T.translation() += T.linear() * Eigen::Vector3d(0.3, -0.2, 0.5);
       T.linear() = T.linear() * Eigen::AngleAxisd(0.002, Eigen::Vector3d(1, 2, 3).normalized()).toRotationMatrix();
-      const MeshHit w = body_hit(parts, T, obj.tree, &warm);
-      const MeshHit c = body_hit(parts, T, obj.tree);
+      const MeshHit w = link_hit(parts, T, obj.tree, &warm);
+      const MeshHit c = link_hit(parts, T, obj.tree);
       EXPECT_EQ(w.overlap, c.overlap);
       if (!c.overlap) EXPECT_TRUE(close_enough(w.distance, c.distance)) << obj.name << " step " << s;
       if (c.overlap) break;
@@ -521,7 +521,7 @@ TEST(MeshDistance, LargeMeshAndThreads) {
   const detail::TriangleBvh tree(big);
   const auto fcl = detail::make_bvh(big);
   const HandModel& h = barrett();
-  const BodyModel& prox = h.bodies()[h.body_index("finger1_proximal")];
+  const LinkModel& prox = h.links()[h.link_index("finger1_proximal")];
   const std::vector<ConvexPart> parts{ConvexPart(prox.parts[0])};
   std::mt19937_64 rng(21);
   std::vector<Eigen::Isometry3d> poses;
@@ -533,7 +533,7 @@ TEST(MeshDistance, LargeMeshAndThreads) {
   std::vector<double> a(poses.size()), b(poses.size());
   auto work = [&](std::vector<double>& out) {
     for (size_t i = 0; i < poses.size(); ++i) {
-      const MeshHit hit = body_hit(parts, poses[i], tree);
+      const MeshHit hit = link_hit(parts, poses[i], tree);
       out[i] = hit.overlap ? 0.0 : hit.distance;
     }
   };

@@ -45,21 +45,21 @@ std::shared_ptr<Bvh> bvh_of(const TriangleMesh& m) {
   return b;
 }
 
-int chain_of_body(const HandModel& h, int b) { return h.bodies()[b].chain; }
+int chain_of_link(const HandModel& h, int b) { return h.links()[b].chain; }
 
-// Every hand body at the result's final configuration, against the object: FCL collide must find
+// Every hand link at the result's final configuration, against the object: FCL collide must find
 // no intersecting triangle pair, and FCL's distance must be positive.
 void expect_no_penetration(const GraspTester& t, const GraspResult& r, const std::string& what) {
   const HandModel& h = t.hand();
   std::vector<Eigen::Isometry3d> poses;
-  h.body_poses(r.palm_pose, r.joints, poses);
+  h.link_poses(r.palm_pose, r.joints, poses);
   const auto ob = bvh_of(t.object().mesh());
-  for (int b = 0; b < h.num_bodies(); ++b) {
-    auto hb = bvh_of(h.bodies()[b].mesh);
+  for (int b = 0; b < h.num_links(); ++b) {
+    auto hb = bvh_of(h.links()[b].mesh);
     fcl::CollisionRequestd creq;
     fcl::CollisionResultd cres;
     fcl::collide(hb.get(), poses[b], ob.get(), Eigen::Isometry3d::Identity(), creq, cres);
-    EXPECT_FALSE(cres.isCollision()) << what << " body " << h.bodies()[b].name;
+    EXPECT_FALSE(cres.isCollision()) << what << " link " << h.links()[b].name;
   }
 }
 
@@ -103,8 +103,8 @@ TEST(GraspTester, SphereEquatorPalmStopsWithinThresholdAndAllFingersTouch) {
   ASSERT_EQ(r.status, GraspStatus::Ok);
   // The palm face came down onto the sphere: its gap is in (0, threshold].
   std::vector<Eigen::Isometry3d> poses;
-  t->hand().body_poses(r.palm_pose, r.joints, poses);
-  auto palm = bvh_of(t->hand().bodies()[0].mesh);
+  t->hand().link_poses(r.palm_pose, r.joints, poses);
+  auto palm = bvh_of(t->hand().links()[0].mesh);
   auto obj = bvh_of(t->object().mesh());
   fcl::DistanceRequestd dreq;
   fcl::DistanceResultd dres;
@@ -114,8 +114,8 @@ TEST(GraspTester, SphereEquatorPalmStopsWithinThresholdAndAllFingersTouch) {
   // Every finger chain has a link in contact.
   std::set<int> chains;
   for (const Contact& c : r.contacts) {
-    EXPECT_GE(c.body, 0);
-    chains.insert(chain_of_body(t->hand(), c.body));
+    EXPECT_GE(c.link, 0);
+    chains.insert(chain_of_link(t->hand(), c.link));
     EXPECT_LT(c.gap, 0.2);
     EXPECT_NEAR(c.normal.norm(), 1.0, 1e-9);
     // Normals point into the sphere (the direction the hand pushes).
@@ -174,12 +174,12 @@ TEST(GraspTester, ObjectFarSmallerThanTheHandIsNoFingerContact) {
     const GraspResult r = t.test({Eigen::Vector3d(extent / 2, 0, 0), Eigen::Vector3d(1, 0, 0), 0.0, 60 * kDeg});
     if (extent < 1.0) {
       EXPECT_EQ(r.status, GraspStatus::NoFingerContact) << status_name(r.status);
-      EXPECT_EQ(r.bodies_in_contact, 1U);  // the palm (body 0) alone
+      EXPECT_EQ(r.link_mask, 1U);  // the palm (link 0) alone
       EXPECT_EQ(r.quality, 0.0);
       EXPECT_STREQ(status_name(r.status), "no_finger_contact");
     } else {
       EXPECT_EQ(r.status, GraspStatus::Ok);
-      EXPECT_NE(r.bodies_in_contact & ~std::uint64_t{1}, 0U);
+      EXPECT_NE(r.link_mask & ~std::uint64_t{1}, 0U);
     }
   }
 }
@@ -223,7 +223,7 @@ TEST(GraspTester, BatchEqualsLoopAndThreadsAgree) {
       EXPECT_EQ(r->status, loop.status);
       EXPECT_EQ(r->quality, loop.quality);
       EXPECT_EQ(r->contacts.size(), loop.contacts.size());
-      EXPECT_EQ(r->bodies_in_contact, loop.bodies_in_contact);
+      EXPECT_EQ(r->link_mask, loop.link_mask);
       EXPECT_TRUE((r->joints.array() == loop.joints.array()).all());
       EXPECT_TRUE(r->palm_pose.matrix() == loop.palm_pose.matrix());
     }
@@ -301,14 +301,14 @@ TEST(GraspBatch, ArraysHoldWhatTheResultsHold) {
     const GraspResult& r = results[i];
     EXPECT_EQ(b.status[i], static_cast<int>(r.status));
     EXPECT_EQ(b.quality[i], r.quality);
-    EXPECT_EQ(b.bodies_in_contact[i], r.bodies_in_contact);
+    EXPECT_EQ(b.link_mask[i], r.link_mask);
     EXPECT_EQ(b.num_contacts[i], static_cast<int>(r.contacts.size()));
     for (int a = 0; a < 4; ++a)
       for (int c = 0; c < 4; ++c) EXPECT_EQ(b.palm_pose(i, 4 * a + c), r.palm_pose.matrix()(a, c));
     for (size_t k = 0; k < r.contacts.size(); ++k, ++row_contacts) {
       EXPECT_EQ(b.contact_grasp[row_contacts], i);
       EXPECT_EQ(b.contact_position.row(row_contacts), r.contacts[k].position.transpose());
-      EXPECT_EQ(b.contact_body[row_contacts], r.contacts[k].body);
+      EXPECT_EQ(b.contact_link[row_contacts], r.contacts[k].link);
     }
   }
   EXPECT_EQ(b.contact_grasp.size(), row_contacts);

@@ -43,13 +43,13 @@ Eigen::VectorXd deg(double s, double f1, double f2, double f3) { return Eigen::V
 std::vector<Eigen::Isometry3d> poses_for(const HandModel& h, const Eigen::VectorXd& dofs,
                                          const Eigen::Isometry3d& palm = Eigen::Isometry3d::Identity()) {
   std::vector<Eigen::Isometry3d> p;
-  h.body_poses(palm, h.initial_state(dofs).joints, p);
+  h.link_poses(palm, h.initial_state(dofs).joints, p);
   return p;
 }
 
-Eigen::Vector3d origin(const HandModel& h, const std::vector<Eigen::Isometry3d>& p, const char* body) {
-  const int b = h.body_index(body);
-  EXPECT_GE(b, 0) << body;
+Eigen::Vector3d origin(const HandModel& h, const std::vector<Eigen::Isometry3d>& p, const char* link) {
+  const int b = h.link_index(link);
+  EXPECT_GE(b, 0) << link;
   return p[b].translation();
 }
 
@@ -78,16 +78,16 @@ std::string with(std::string text, const std::string& from, const std::string& t
 // ---------------------------------------------------------------------------------------------
 // The model as loaded.
 
-TEST(Barrett, DofsJointsBodiesAndLimits) {
+TEST(Barrett, DofsJointsLinksAndLimits) {
   const HandModel& h = barrett();
   EXPECT_EQ(h.name(), "barrett");
   ASSERT_EQ(h.num_dofs(), 4);
   ASSERT_EQ(h.num_joints(), 8);
-  ASSERT_EQ(h.num_bodies(), 9);
-  const char* bodies[] = {"palm",           "finger1_knuckle", "finger1_proximal",
-                          "finger1_distal", "finger2_knuckle", "finger2_proximal",
-                          "finger2_distal", "thumb_proximal",  "thumb_distal"};
-  for (int i = 0; i < 9; ++i) EXPECT_EQ(h.bodies()[i].name, bodies[i]);
+  ASSERT_EQ(h.num_links(), 9);
+  const char* links[] = {"palm",           "finger1_knuckle", "finger1_proximal",
+                         "finger1_distal", "finger2_knuckle", "finger2_proximal",
+                         "finger2_distal", "thumb_proximal",  "thumb_distal"};
+  for (int i = 0; i < 9; ++i) EXPECT_EQ(h.links()[i].name, links[i]);
   EXPECT_EQ(h.dofs()[0].type, DofType::Rigid);
   for (int d = 1; d < 4; ++d) EXPECT_EQ(h.dofs()[d].type, DofType::Breakaway);
   EXPECT_NEAR(h.dofs()[0].min, 0.0, 1e-15);
@@ -115,24 +115,24 @@ TEST(Barrett, DofsJointsBodiesAndLimits) {
 
 TEST(Barrett, MaterialsPerLink) {
   const HandModel& h = barrett();
-  for (const BodyModel& b : h.bodies()) {
+  for (const LinkModel& b : h.links()) {
     const bool distal = b.name.find("distal") != std::string::npos;
     EXPECT_EQ(b.material, distal ? Material::Rubber : Material::Plastic) << b.name;
   }
   // Against every object material, each link gets the table's mu for its own material.
   for (int m = 0; m < kNumMaterials; ++m) {
     const Material obj = static_cast<Material>(m);
-    EXPECT_EQ(h.friction(h.body_index("palm"), obj), static_friction(Material::Plastic, obj));
-    EXPECT_EQ(h.friction(h.body_index("thumb_distal"), obj), static_friction(Material::Rubber, obj));
+    EXPECT_EQ(h.friction(h.link_index("palm"), obj), static_friction(Material::Plastic, obj));
+    EXPECT_EQ(h.friction(h.link_index("thumb_distal"), obj), static_friction(Material::Rubber, obj));
   }
-  EXPECT_DOUBLE_EQ(h.friction(h.body_index("finger1_proximal"), Material::Metal), 0.2);
-  EXPECT_DOUBLE_EQ(h.friction(h.body_index("finger2_distal"), Material::Metal), 1.0);
+  EXPECT_DOUBLE_EQ(h.friction(h.link_index("finger1_proximal"), Material::Metal), 0.2);
+  EXPECT_DOUBLE_EQ(h.friction(h.link_index("finger2_distal"), Material::Metal), 1.0);
   EXPECT_THROW(h.friction(9, Material::Metal), std::invalid_argument);
 }
 
 TEST(Barrett, SelfCollisionRules) {
   const HandModel& h = barrett();
-  auto on = [&](const char* a, const char* b) { return h.collides(h.body_index(a), h.body_index(b)); };
+  auto on = [&](const char* a, const char* b) { return h.collides(h.link_index(a), h.link_index(b)); };
   // §1.8: palm vs link 0 of every chain off.
   EXPECT_FALSE(on("palm", "finger1_knuckle"));
   EXPECT_FALSE(on("palm", "finger2_knuckle"));
@@ -152,9 +152,9 @@ TEST(Barrett, SelfCollisionRules) {
   EXPECT_TRUE(on("finger1_proximal", "thumb_distal"));
   // The pair list is exactly the enabled pairs, each once with i < j, and collides() is symmetric.
   int enabled = 0;
-  for (int a = 0; a < h.num_bodies(); ++a) {
+  for (int a = 0; a < h.num_links(); ++a) {
     EXPECT_FALSE(h.collides(a, a));
-    for (int b = a + 1; b < h.num_bodies(); ++b) {
+    for (int b = a + 1; b < h.num_links(); ++b) {
       EXPECT_EQ(h.collides(a, b), h.collides(b, a));
       enabled += h.collides(a, b);
     }
@@ -231,7 +231,7 @@ TEST(Kinematics, SpreadMovesTheProximalJointsMirrorWise) {
   // At s = 0 the fingers' grasping faces (link +y) oppose the thumb's when the proximal links
   // stand up (f = 85); at s = 90 fingers 1 and 2 face each other along x.
   auto face = [&](const std::vector<Eigen::Isometry3d>& p, const char* b) -> Eigen::Vector3d {
-    return p[h.body_index(b)].linear().col(1);
+    return p[h.link_index(b)].linear().col(1);
   };
   auto p0 = poses_for(h, deg(0, 85, 85, 85));
   EXPECT_VEC_NEAR(face(p0, "finger1_proximal"), Eigen::Vector3d(0, -1, 0), 1e-9);
@@ -267,9 +267,9 @@ TEST(Kinematics, PalmPoseComposes) {
   palm.translation() << 100, -20, 7;
   const auto local = poses_for(h, deg(30, 40, 50, 60));
   const auto world = poses_for(h, deg(30, 40, 50, 60), palm);
-  for (int b = 0; b < h.num_bodies(); ++b) EXPECT_LT(((palm * local[b]).matrix() - world[b].matrix()).norm(), 1e-9);
+  for (int b = 0; b < h.num_links(); ++b) EXPECT_LT(((palm * local[b]).matrix() - world[b].matrix()).norm(), 1e-9);
   std::vector<Eigen::Isometry3d> out;
-  EXPECT_THROW(h.body_poses(palm, Eigen::VectorXd::Zero(3), out), std::invalid_argument);
+  EXPECT_THROW(h.link_poses(palm, Eigen::VectorXd::Zero(3), out), std::invalid_argument);
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -299,7 +299,7 @@ TEST(Breakaway, StoppedProximalFreezesWhileTheDistalCloses) {
   const int prox = h.dof_joints(d1)[0], dist = h.dof_joints(d1)[1];
   HandState s = h.initial_state(deg(30, 0, 0, 0));
   for (double f = 0; f <= 50.0; f += 1.0) h.advance(s, deg(30, f, f, f));
-  h.stop_from_body(s, h.body_index("finger1_proximal"));
+  h.stop_from_link(s, h.link_index("finger1_proximal"));
   EXPECT_TRUE(s.stopped[prox]);
   EXPECT_FALSE(s.stopped[dist]);
   EXPECT_TRUE(s.stopped[h.dof_joints(sp)[0]]);   // stopJointsFromLink walks back to the chain base
@@ -332,7 +332,7 @@ TEST(Breakaway, StoppedDistalStopsTheFinger) {
   const int prox = h.dof_joints(d3)[0], dist = h.dof_joints(d3)[1];
   HandState s = h.initial_state(deg(0, 0, 0, 0));
   for (double f = 0; f <= 70.0; f += 1.0) h.advance(s, deg(0, f, f, f));
-  h.stop_from_body(s, h.body_index("thumb_distal"));
+  h.stop_from_link(s, h.link_index("thumb_distal"));
   EXPECT_TRUE(s.stopped[prox] && s.stopped[dist]);
   EXPECT_FALSE(h.dof_can_close(s, d3));
   const HandState before = s;
@@ -347,9 +347,9 @@ TEST(Breakaway, StoppedDistalStopsTheFinger) {
 TEST(Breakaway, PalmContactStopsNothingAndJointsForIsPure) {
   const HandModel& h = barrett();
   HandState s = h.initial_state(deg(10, 20, 30, 40));
-  h.stop_from_body(s, 0);
+  h.stop_from_link(s, 0);
   for (int j = 0; j < h.num_joints(); ++j) EXPECT_FALSE(s.stopped[j]);
-  h.stop_from_body(s, h.body_index("finger2_proximal"));
+  h.stop_from_link(s, h.link_index("finger2_proximal"));
   const HandState copy = s;
   Eigen::VectorXd q;
   h.joints_for(s, deg(10, 60, 60, 60), q);
@@ -359,8 +359,8 @@ TEST(Breakaway, PalmContactStopsNothingAndJointsForIsPure) {
   EXPECT_EQ(q[f2p], s.joints[f2p]);
   EXPECT_NEAR(q[f2d], 60 * kDeg / 3, 1e-8);
   EXPECT_NEAR(q[h.dof_joints(h.dof_index("thumb"))[0]], 60 * kDeg, 1e-12);
-  EXPECT_THROW(h.stop_from_body(s, 9), std::invalid_argument);
-  EXPECT_THROW(h.stop_from_body(s, -1), std::invalid_argument);
+  EXPECT_THROW(h.stop_from_link(s, 9), std::invalid_argument);
+  EXPECT_THROW(h.stop_from_link(s, -1), std::invalid_argument);
 }
 
 TEST(Breakaway, ReengagesOnceTheDofComesBackBelowIt) {
@@ -368,7 +368,7 @@ TEST(Breakaway, ReengagesOnceTheDofComesBackBelowIt) {
   const int d1 = h.dof_index("finger1");
   const int prox = h.dof_joints(d1)[0];
   HandState s = h.initial_state(deg(0, 40, 0, 0));
-  h.stop_from_body(s, h.body_index("finger1_proximal"));
+  h.stop_from_link(s, h.link_index("finger1_proximal"));
   h.advance(s, deg(0, 90, 0, 0));
   EXPECT_TRUE(s.breakaway[prox]);
   h.clear_stops(s);  // the contact went away
@@ -385,11 +385,11 @@ TEST(Breakaway, LimitsAreNeverExceeded) {
   const HandModel& h = barrett();
   std::mt19937 rng(11);
   std::uniform_real_distribution<double> u(-0.5, 3.8);
-  std::uniform_int_distribution<int> body(0, h.num_bodies() - 1), coin(0, 9);
+  std::uniform_int_distribution<int> link(0, h.num_links() - 1), coin(0, 9);
   for (int run = 0; run < 50; ++run) {
     HandState s = h.initial_state(Eigen::Vector4d(u(rng), u(rng), u(rng), u(rng)));
     for (int step = 0; step < 40; ++step) {
-      if (coin(rng) == 0) h.stop_from_body(s, body(rng));
+      if (coin(rng) == 0) h.stop_from_link(s, link(rng));
       h.advance(s, Eigen::Vector4d(u(rng), u(rng), u(rng), u(rng)));
       for (int d = 0; d < h.num_dofs(); ++d) {
         EXPECT_GE(s.dofs[d], h.dofs()[d].min);
@@ -447,7 +447,7 @@ bool convex(const TriangleMesh& m) {
 }  // namespace
 
 TEST(Geometry, PartsAreClosedOutwardConvexAndModest) {
-  for (const BodyModel& b : barrett().bodies()) {
+  for (const LinkModel& b : barrett().links()) {
     ASSERT_FALSE(b.parts.empty()) << b.name;
     Eigen::Index faces = 0, verts = 0;
     for (size_t i = 0; i < b.parts.size(); ++i) {
@@ -468,9 +468,9 @@ TEST(Geometry, PartsAreClosedOutwardConvexAndModest) {
 }
 
 TEST(Geometry, BoundingBoxesMatchFacts) {
-  // graspit-facts.md §1.7, each body in its own frame.
+  // graspit-facts.md §1.7, each link in its own frame.
   struct Box {
-    const char* body;
+    const char* link;
     Eigen::Vector3d lo, hi;
   };
   const Box boxes[] = {{"palm", {-44.5, -64.4, -82.9}, {44.5, 44.5, 12.8}},
@@ -482,17 +482,17 @@ TEST(Geometry, BoundingBoxesMatchFacts) {
                        {"thumb_distal", {-65.5, -9.1, -11.5}, {2.0, 10.7, 11.5}}};
   const HandModel& h = barrett();
   for (const Box& b : boxes) {
-    const TriangleMesh& m = h.bodies()[h.body_index(b.body)].mesh;
+    const TriangleMesh& m = h.links()[h.link_index(b.link)].mesh;
     const Eigen::Vector3d lo = m.vertices.colwise().minCoeff(), hi = m.vertices.colwise().maxCoeff();
-    EXPECT_LT((lo - b.lo).cwiseAbs().maxCoeff(), 2.0) << b.body << " min " << lo.transpose();
-    EXPECT_LT((hi - b.hi).cwiseAbs().maxCoeff(), 2.0) << b.body << " max " << hi.transpose();
+    EXPECT_LT((lo - b.lo).cwiseAbs().maxCoeff(), 2.0) << b.link << " min " << lo.transpose();
+    EXPECT_LT((hi - b.hi).cwiseAbs().maxCoeff(), 2.0) << b.link << " max " << hi.transpose();
   }
 }
 
 TEST(Geometry, GraspingFacesAreFlatAndAtTheirHeights) {
   const HandModel& h = barrett();
   // Distal (§1.5): the inner face is the plane y = 10.73 of the link frame.
-  const BodyModel& d = h.bodies()[h.body_index("finger1_distal")];
+  const LinkModel& d = h.links()[h.link_index("finger1_distal")];
   EXPECT_NEAR(d.mesh.vertices.col(1).maxCoeff(), 10.73, 0.1);
   double xmin = 1e9, xmax = -1e9;
   for (const TriangleMesh& p : d.parts)
@@ -506,7 +506,7 @@ TEST(Geometry, GraspingFacesAreFlatAndAtTheirHeights) {
   EXPECT_GT(xmax, -5.4);
   // Proximal: the faces whose normal is within 5 deg of +y form one plane, y in [13, 15], through the
   // virtual contacts (-19.9, 13.3) and (-51.1, 14.8).
-  const BodyModel& p = h.bodies()[h.body_index("thumb_proximal")];
+  const LinkModel& p = h.links()[h.link_index("thumb_proximal")];
   int found = 0;
   for (const TriangleMesh& part : p.parts) {
     for (Eigen::Index f = 0; f < part.faces.rows(); ++f) {
@@ -541,9 +541,9 @@ std::shared_ptr<Bvh> bvh(const TriangleMesh& m) {
   return g;
 }
 
-// FCL's verdict on body pair (a, b) at the given poses: colliding, and the distance when apart.
+// FCL's verdict on link pair (a, b) at the given poses: colliding, and the distance when apart.
 std::pair<bool, double> fcl_pair(const HandModel& h, const std::vector<Eigen::Isometry3d>& p, int a, int b) {
-  fcl::CollisionObjectd oa(bvh(h.bodies()[a].mesh), p[a]), ob(bvh(h.bodies()[b].mesh), p[b]);
+  fcl::CollisionObjectd oa(bvh(h.links()[a].mesh), p[a]), ob(bvh(h.links()[b].mesh), p[b]);
   fcl::CollisionRequestd creq;
   fcl::CollisionResultd cres;
   fcl::collide(&oa, &ob, creq, cres);
@@ -561,14 +561,14 @@ TEST(Geometry, OpenHandHasNoSelfCollision) {
     const auto p = poses_for(h, deg(spread, 0, 0, 0));
     for (const auto& [a, b] : h.self_collision_pairs()) {
       const auto [hit, dist] = fcl_pair(h, p, a, b);
-      EXPECT_FALSE(hit) << h.bodies()[a].name << " vs " << h.bodies()[b].name << " at spread " << spread;
-      EXPECT_GT(dist, 0.5) << h.bodies()[a].name << " vs " << h.bodies()[b].name << " at spread " << spread;
+      EXPECT_FALSE(hit) << h.links()[a].name << " vs " << h.links()[b].name << " at spread " << spread;
+      EXPECT_GT(dist, 0.5) << h.links()[a].name << " vs " << h.links()[b].name << " at spread " << spread;
     }
   }
   // And FCL does see the collision it should: the thumb closed all the way runs into the palm
   // (§1.4: "would go through the palm").
   const auto closed = poses_for(h, deg(0, 0, 0, 144));
-  EXPECT_TRUE(fcl_pair(h, closed, 0, h.body_index("thumb_distal")).first);
+  EXPECT_TRUE(fcl_pair(h, closed, 0, h.link_index("thumb_distal")).first);
 }
 
 TEST(Geometry, KnucklesStandAboveThePalmFaceOutsideIt) {
@@ -576,7 +576,7 @@ TEST(Geometry, KnucklesStandAboveThePalmFaceOutsideIt) {
   const HandModel& h = barrett();
   const auto p = poses_for(h, deg(0, 0, 0, 0));
   for (const char* k : {"finger1_knuckle", "finger2_knuckle"}) {
-    const TriangleMesh w = transformed(h.bodies()[h.body_index(k)].mesh, p[h.body_index(k)]);
+    const TriangleMesh w = transformed(h.links()[h.link_index(k)].mesh, p[h.link_index(k)]);
     const Eigen::Vector3d lo = w.vertices.colwise().minCoeff(), hi = w.vertices.colwise().maxCoeff();
     const double sx = k[6] == '1' ? 1.0 : -1.0;
     EXPECT_NEAR(std::min(sx * lo.x(), sx * hi.x()), 12.6, 0.5) << k;
@@ -599,14 +599,14 @@ TEST(HandFile, SecondHandLoadsAndMoves) {
   EXPECT_EQ(h.name(), "two_finger");
   ASSERT_EQ(h.num_dofs(), 2);
   ASSERT_EQ(h.num_joints(), 4);
-  ASSERT_EQ(h.num_bodies(), 5);
+  ASSERT_EQ(h.num_links(), 5);
   EXPECT_VEC_NEAR(h.approach_direction(), Eigen::Vector3d(0, 0, 1), 1e-15);  // normalised from (0, 0, 2)
   EXPECT_VEC_NEAR(h.approach_point(), Eigen::Vector3d(0, 0, 5), 1e-15);
   // Tightest limits through negative ratios: grip [0, 90], tip [0, 45 / 0.5] = [0, 90] (file says 120).
   EXPECT_NEAR(h.dofs()[0].max, 90 * kDeg, 1e-12);
   EXPECT_NEAR(h.dofs()[1].max, 90 * kDeg, 1e-12);
-  EXPECT_EQ(h.bodies()[0].material, Material::Metal);
-  EXPECT_EQ(h.bodies()[h.body_index("left_distal")].material, Material::Rubber);
+  EXPECT_EQ(h.links()[0].material, Material::Metal);
+  EXPECT_EQ(h.links()[h.link_index("left_distal")].material, Material::Rubber);
   // Planar FK by hand: each finger closes toward x = 0 in the x-z plane.
   for (double g : {0.0, 20.0, 45.0, 90.0}) {
     for (double t : {0.0, 30.0, 90.0}) {
@@ -622,22 +622,22 @@ TEST(HandFile, SecondHandLoadsAndMoves) {
     }
   }
   // Rule "all" minus the listed pairs.
-  EXPECT_FALSE(h.collides(0, h.body_index("left_proximal")));
-  EXPECT_TRUE(h.collides(0, h.body_index("left_distal")));
-  EXPECT_FALSE(h.collides(h.body_index("right_proximal"), h.body_index("right_distal")));
-  EXPECT_TRUE(h.collides(h.body_index("left_distal"), h.body_index("right_distal")));
+  EXPECT_FALSE(h.collides(0, h.link_index("left_proximal")));
+  EXPECT_TRUE(h.collides(0, h.link_index("left_distal")));
+  EXPECT_FALSE(h.collides(h.link_index("right_proximal"), h.link_index("right_distal")));
+  EXPECT_TRUE(h.collides(h.link_index("left_distal"), h.link_index("right_distal")));
   EXPECT_EQ(h.self_collision_pairs().size(), 10u - 4u);
   // Breakaway through a negative ratio: left proximal stopped, the rest of the grip goes on.
   HandState s = h.initial_state(Eigen::Vector2d(10, 0) * kDeg);
-  h.stop_from_body(s, h.body_index("left_proximal"));
+  h.stop_from_link(s, h.link_index("left_proximal"));
   h.advance(s, Eigen::Vector2d(50, 0) * kDeg);
-  const int lp = h.bodies()[h.body_index("left_proximal")].joint, rp = h.bodies()[h.body_index("right_proximal")].joint;
+  const int lp = h.links()[h.link_index("left_proximal")].joint, rp = h.links()[h.link_index("right_proximal")].joint;
   EXPECT_NEAR(s.joints[lp], -10 * kDeg, 1e-12);
   EXPECT_NEAR(s.joints[rp], 50 * kDeg, 1e-12);
   EXPECT_TRUE(s.breakaway[lp]);
   EXPECT_FALSE(s.breakaway[rp]);
   EXPECT_TRUE(h.dof_can_close(s, 0));
-  for (const BodyModel& b : h.bodies()) EXPECT_TRUE(check_mesh(b.mesh).ok()) << b.name;
+  for (const LinkModel& b : h.links()) EXPECT_TRUE(check_mesh(b.mesh).ok()) << b.name;
 }
 
 TEST(HandFile, MissingFileIsAnError) {
@@ -688,9 +688,9 @@ TEST(HandFile, BadFilesNameTheField) {
             "\"ratio\": 0.5"),
        "chains[1].joints[0].link.parts[0].type: part type \"sphere\" is unknown"},
       {with(ok, "\"name\": \"right_distal\"", "\"name\": \"left_distal\""),
-       "chains[1].joints[1].link.name: body name \"left_distal\" is used twice"},
+       "chains[1].joints[1].link.name: link name \"left_distal\" is used twice"},
       {with(ok, "[\"palm\", \"left_proximal\"]", "[\"palm\", \"left_thumb\"]"),
-       "self_collision.disable[0][1]: body \"left_thumb\" is not a body of this hand"},
+       "self_collision.disable[0][1]: link \"left_thumb\" is not a link of this hand"},
       {with(ok, "\"rule\": \"all\"", "\"rule\": \"some\""), "self_collision.rule: rule \"some\" is unknown"},
       {with(ok, "\"min_deg\": 0, \"max_deg\": 120", "\"min_deg\": 100, \"max_deg\": 120"),
        "dofs[1]: DOF \"tip\" has no range left"},

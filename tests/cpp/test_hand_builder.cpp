@@ -1,7 +1,7 @@
 // HandModel::build (hand_builder.hpp), the one builder every hand reader feeds: descriptions written
 // here in C++ from graspit-facts.md §1 and from tests/cpp/data/two_finger.json, without the JSON
 // reader, must give the very models the reader gives (field for field, pose for pose, bit for bit);
-// non-convex, open or inside-out parts are refused naming the body and the part; bad descriptions are
+// non-convex, open or inside-out parts are refused naming the link and the part; bad descriptions are
 // refused naming the field.
 #include <gtest/gtest.h>
 
@@ -54,7 +54,7 @@ Eigen::Isometry3d rotate(Eigen::Isometry3d t, double deg, const Eigen::Vector3d&
 }
 
 JointDescription joint(const char* dof, double ratio, double theta_deg, double a, double alpha_deg, double min_deg,
-                       double max_deg, BodyDescription link) {
+                       double max_deg, LinkDescription link) {
   JointDescription j;
   j.dof = dof;
   j.ratio = ratio;
@@ -123,7 +123,7 @@ HandDescription barrett_description() {
             {cylinder(2, {0, 0}, 44.5, 32, -82.9, -34.5), cylinder(2, {0, 0}, 44.5, 32, -34.5, 0.0, -26.5, 26.5),
              cylinder(0, {-50.6, -1.0}, 13.8, 24, -12.4, 12.4), box_mesh({-12.4, -64.4, -34.5}, {12.4, -36.8, -1.0})}};
   auto link = [](const std::string& name, Material m, const std::vector<TriangleMesh>& parts) {
-    return BodyDescription{name, m, parts};
+    return LinkDescription{name, m, parts};
   };
   for (int f = 1; f <= 2; ++f) {
     const std::string n = "finger" + std::to_string(f);
@@ -237,11 +237,11 @@ TEST(HandBuilder, TheL_ShapedPartIsNamedAndRefused) {
   HandDescription d = two_finger_description();
   d.chains[0].joints[1].link.parts.push_back(l);
   const std::string e = build_error(d);
-  EXPECT_NE(e.find("chains[0].joints[1].link.parts[1] (body \"left_distal\", part 1): not convex"), std::string::npos)
+  EXPECT_NE(e.find("chains[0].joints[1].link.parts[1] (link \"left_distal\", part 1): not convex"), std::string::npos)
       << e;
   d = two_finger_description();
   d.palm.parts = {l};
-  EXPECT_NE(build_error(d).find("palm.parts[0] (body \"palm\", part 0): not convex"), std::string::npos)
+  EXPECT_NE(build_error(d).find("palm.parts[0] (link \"palm\", part 0): not convex"), std::string::npos)
       << build_error(d);
   EXPECT_THROW(check_convex_part(l, "l"), std::invalid_argument);
 }
@@ -253,7 +253,7 @@ TEST(HandBuilder, OpenInsideOutAndLooseVertexPartsAreRefused) {
   EXPECT_NO_THROW(check_convex_part(cylinder(1, {100, -300}, 250, 1024, -1000, 1000), "cylinder"));
   auto error = [](const TriangleMesh& m) {
     try {
-      check_convex_part(m, "chains[1].joints[0].link.parts[0] (body \"right_proximal\", part 0)");
+      check_convex_part(m, "chains[1].joints[0].link.parts[0] (link \"right_proximal\", part 0)");
     } catch (const std::invalid_argument& e) {
       return std::string(e.what());
     }
@@ -290,9 +290,9 @@ TEST(HandBuilder, BadDescriptionsNameTheField) {
       {[](HandDescription& d) { d.dofs[1].name = "grip"; }, "dofs[1].name: DOF name \"grip\" is used twice"},
       {[](HandDescription& d) { d.dofs[0].name = ""; }, "dofs[0].name: expected a non-empty name"},
       {[](HandDescription& d) { d.chains[1].joints[1].link.name = "left_distal"; },
-       "chains[1].joints[1].link.name: body name \"left_distal\" is used twice"},
+       "chains[1].joints[1].link.name: link name \"left_distal\" is used twice"},
       {[](HandDescription& d) { d.chains[0].joints[0].link.name = "palm"; },
-       "chains[0].joints[0].link.name: body name \"palm\" is used twice"},
+       "chains[0].joints[0].link.name: link name \"palm\" is used twice"},
       {[](HandDescription& d) { d.chains[1].name = "left"; }, "chains[1].name: chain name \"left\" is used twice"},
       {[](HandDescription& d) { d.chains[1].joints[0].dof = "grap"; },
        "chains[1].joints[0].dof: DOF \"grap\" is not in dofs: allowed \"grip\", \"tip\""},
@@ -318,11 +318,11 @@ TEST(HandBuilder, BadDescriptionsNameTheField) {
       {[](HandDescription& d) {
          d.self_collision.enable = {{"palm", "left_thumb"}};
        },
-       "self_collision.enable[0][1]: body \"left_thumb\" is not a body of this hand"},
+       "self_collision.enable[0][1]: link \"left_thumb\" is not a link of this hand"},
       {[](HandDescription& d) {
          d.self_collision.enable = {{"palm", "palm"}};
        },
-       "self_collision.enable[0]: expected two different bodies"},
+       "self_collision.enable[0]: expected two different links"},
       {[](HandDescription& d) {
          d.self_collision.enable = {{"left_proximal", "palm"}};
        },

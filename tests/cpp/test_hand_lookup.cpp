@@ -89,8 +89,8 @@ TEST(EmbeddedHand, BarrettEqualsTheModelReadFromTheFile) {
   Eigen::VectorXd q(embedded.num_joints());
   for (int j = 0; j < q.size(); ++j) q[j] = 0.1 * (j + 1);
   std::vector<Eigen::Isometry3d> pa, pb;
-  embedded.body_poses(Eigen::Isometry3d::Identity(), q, pa);
-  file.body_poses(Eigen::Isometry3d::Identity(), q, pb);
+  embedded.link_poses(Eigen::Isometry3d::Identity(), q, pa);
+  file.link_poses(Eigen::Isometry3d::Identity(), q, pb);
   ASSERT_EQ(pa.size(), pb.size());
   for (size_t k = 0; k < pa.size(); ++k) EXPECT_TRUE(pa[k].matrix() == pb[k].matrix()) << k;
 }
@@ -102,7 +102,7 @@ TEST(EmbeddedHand, BarrettNeedsNoFilesWhenTheOverrideIsAbsent) {
     const HandModel h = HandModel::barrett();
     EXPECT_EQ(h.source(), HandModel::kEmbeddedBarrettSource) << "SQGRASP_HANDS_DIR = \"" << dir << "\"";
     EXPECT_EQ(h.name(), "barrett");
-    EXPECT_EQ(h.num_bodies(), 9);  // palm, 3 + 3 finger links, 2 thumb links
+    EXPECT_EQ(h.num_links(), 9);  // palm, 3 + 3 finger links, 2 thumb links
   }
   ::rmdir(empty_dir.c_str());
 }

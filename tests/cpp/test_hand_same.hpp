@@ -18,7 +18,7 @@ inline void expect_same_mesh(const sqgrasp::TriangleMesh& a, const sqgrasp::Tria
   EXPECT_TRUE(a.faces == b.faces) << what;
 }
 
-// The same joint values (and palm poses) give the same link poses, bit for bit; update_body_poses too.
+// The same joint values (and palm poses) give the same link poses, bit for bit; update_link_poses too.
 inline void expect_same_poses(const sqgrasp::HandModel& a, const sqgrasp::HandModel& b) {
   ASSERT_EQ(a.num_joints(), b.num_joints());
   Eigen::Isometry3d palm = Eigen::Isometry3d::Identity();
@@ -26,11 +26,11 @@ inline void expect_same_poses(const sqgrasp::HandModel& a, const sqgrasp::HandMo
     Eigen::VectorXd q(a.num_joints());
     for (int j = 0; j < q.size(); ++j) q[j] = 0.1 * (j + 1) * (trial + 1) - 0.35 * trial;
     std::vector<Eigen::Isometry3d> pa, pb;
-    a.body_poses(palm, q, pa);
-    b.body_poses(palm, q, pb);
+    a.link_poses(palm, q, pa);
+    b.link_poses(palm, q, pb);
     ASSERT_EQ(pa.size(), pb.size());
     for (size_t k = 0; k < pa.size(); ++k)
-      EXPECT_TRUE(pa[k].matrix() == pb[k].matrix()) << "trial " << trial << " body " << k;
+      EXPECT_TRUE(pa[k].matrix() == pb[k].matrix()) << "trial " << trial << " link " << k;
     // Through the DOFs too: initial_state's clamping and coupling.
     Eigen::VectorXd dofs(a.num_dofs());
     for (int d = 0; d < dofs.size(); ++d) dofs[d] = 0.3 * (d + 1) + 0.2 * trial;
@@ -71,11 +71,11 @@ inline void expect_same_hand(const sqgrasp::HandModel& a, const sqgrasp::HandMod
     EXPECT_EQ(x.max, y.max) << j;
     EXPECT_EQ(x.chain, y.chain) << j;
   }
-  ASSERT_EQ(a.num_bodies(), b.num_bodies());
-  for (int k = 0; k < a.num_bodies(); ++k) {
-    const BodyModel &x = a.bodies()[k], &y = b.bodies()[k];
+  ASSERT_EQ(a.num_links(), b.num_links());
+  for (int k = 0; k < a.num_links(); ++k) {
+    const LinkModel &x = a.links()[k], &y = b.links()[k];
     EXPECT_EQ(x.name, y.name);
-    EXPECT_EQ(a.body_index(x.name), k);
+    EXPECT_EQ(a.link_index(x.name), k);
     EXPECT_EQ(x.chain, y.chain) << x.name;
     EXPECT_EQ(x.joint, y.joint) << x.name;
     EXPECT_EQ(x.material, y.material) << x.name;
@@ -85,14 +85,14 @@ inline void expect_same_hand(const sqgrasp::HandModel& a, const sqgrasp::HandMod
     expect_same_mesh(x.mesh, y.mesh, x.name);
     for (int m = 0; m < kNumMaterials; ++m)
       EXPECT_EQ(a.friction(k, static_cast<Material>(m)), b.friction(k, static_cast<Material>(m))) << x.name;
-    for (int l = 0; l < a.num_bodies(); ++l) EXPECT_EQ(a.collides(k, l), b.collides(k, l)) << x.name << " vs " << l;
+    for (int l = 0; l < a.num_links(); ++l) EXPECT_EQ(a.collides(k, l), b.collides(k, l)) << x.name << " vs " << l;
   }
   ASSERT_EQ(a.chains().size(), b.chains().size());
   for (size_t c = 0; c < a.chains().size(); ++c) {
     EXPECT_EQ(a.chains()[c].name, b.chains()[c].name);
     EXPECT_TRUE(a.chains()[c].base.matrix() == b.chains()[c].base.matrix()) << a.chains()[c].name;
     EXPECT_EQ(a.chains()[c].joints, b.chains()[c].joints);
-    EXPECT_EQ(a.chains()[c].bodies, b.chains()[c].bodies);
+    EXPECT_EQ(a.chains()[c].links, b.chains()[c].links);
   }
   EXPECT_EQ(a.self_collision_pairs(), b.self_collision_pairs());
   expect_same_poses(a, b);

@@ -47,13 +47,13 @@ std::unique_ptr<TesterModel> model_for(std::shared_ptr<const GraspObject> object
   return std::make_unique<TesterModel>(barrett(), std::move(object), opt);
 }
 
-// FCL's distance and collide between hand body b at ws.poses[b] and the object, on the meshes.
+// FCL's distance and collide between hand link b at ws.poses[b] and the object, on the meshes.
 double fcl_gap(const TesterModel& m, const Workspace& ws, int b) {
-  return detail::distance(*m.bodies[b].bvh, ws.poses[b], *m.object.collision().bvh, Eigen::Isometry3d::Identity())
+  return detail::distance(*m.links[b].bvh, ws.poses[b], *m.object.collision().bvh, Eigen::Isometry3d::Identity())
       .distance;
 }
 bool fcl_collides(const TesterModel& m, const Workspace& ws, int b) {
-  return detail::overlap(*m.bodies[b].bvh, ws.poses[b], *m.object.collision().bvh, Eigen::Isometry3d::Identity());
+  return detail::overlap(*m.links[b].bvh, ws.poses[b], *m.object.collision().bvh, Eigen::Isometry3d::Identity());
 }
 
 // Place, then approach: the workspace at the end of the approach (its status in `status`).
@@ -94,10 +94,10 @@ TEST(TesterStages, ApproachOntoABoxFaceStopsAtTheAnalyticDistance) {
         GraspResult r;
         ASSERT_FALSE(detail::place(*m, ws, r).has_value());
         double reach = -std::numeric_limits<double>::infinity();  // hand's farthest point along the approach
-        for (int b = 0; b < m->hand.num_bodies(); ++b)
-          for (Eigen::Index i = 0; i < m->bodies[b].vertices.rows(); ++i)
-            reach = std::max(
-                reach, (ws.poses[b] * Eigen::Vector3d(m->bodies[b].vertices.row(i).transpose())).dot(ws.approach));
+        for (int b = 0; b < m->hand.num_links(); ++b)
+          for (Eigen::Index i = 0; i < m->links[b].vertices.rows(); ++i)
+            reach = std::max(reach,
+                             (ws.poses[b] * Eigen::Vector3d(m->links[b].vertices.row(i).transpose())).dot(ws.approach));
         // The approach is -x, the face is x = half: the gap is reach - (-half) measured along -x.
         const double analytic = -half - reach;
         ASSERT_GT(analytic, 0.0);
@@ -106,7 +106,7 @@ TEST(TesterStages, ApproachOntoABoxFaceStopsAtTheAnalyticDistance) {
         EXPECT_LE(r.approach_distance, analytic) << "reference " << reference << " spread " << spread;
         EXPECT_GT(r.approach_distance, analytic - thr) << "reference " << reference << " spread " << spread;
         double gap = std::numeric_limits<double>::infinity();
-        for (int b = 0; b < m->hand.num_bodies(); ++b) gap = std::min(gap, fcl_gap(*m, ws, b));
+        for (int b = 0; b < m->hand.num_links(); ++b) gap = std::min(gap, fcl_gap(*m, ws, b));
         EXPECT_NEAR(gap, analytic - r.approach_distance, 1e-9);
       }
     }
@@ -123,11 +123,11 @@ TEST(TesterStages, PlaceBacksOffToTheFirstClearStep) {
   ASSERT_FALSE(detail::place(*m, ws, r).has_value());
   EXPECT_GT(r.backoff, 80.0);
   EXPECT_NEAR(std::fmod(r.backoff, m->options.backoff_step), 0.0, 1e-9);
-  for (int b = 0; b < m->hand.num_bodies(); ++b) EXPECT_FALSE(fcl_collides(*m, ws, b)) << b;
+  for (int b = 0; b < m->hand.num_links(); ++b) EXPECT_FALSE(fcl_collides(*m, ws, b)) << b;
   ws.palm.translation() += m->options.backoff_step * ws.approach;
   ws.update_poses(m->hand);
   bool before = false;
-  for (int b = 0; b < m->hand.num_bodies(); ++b) before = before || detail::body_collides_with_object(*m, ws, b);
+  for (int b = 0; b < m->hand.num_links(); ++b) before = before || detail::link_collides_with_object(*m, ws, b);
   EXPECT_TRUE(before);
 }
 
@@ -173,11 +173,11 @@ TEST(TesterStages, CloseStopsEachFingerWhereFclSaysItTouches) {
       Workspace ws = approached(*m, start, U(rng) * kPi / 2, r);
       ASSERT_FALSE(detail::close(*m, ws, r).has_value());
       const double thr = m->options.contact_threshold;
-      for (int b = 0; b < h.num_bodies(); ++b) EXPECT_GT(fcl_gap(*m, ws, b), 0.0) << "body " << b;
+      for (int b = 0; b < h.num_links(); ++b) EXPECT_GT(fcl_gap(*m, ws, b), 0.0) << "link " << b;
       for (size_t c = 0; c < h.chains().size(); ++c) {
         const ChainModel& chain = h.chains()[c];
         double chain_gap = std::numeric_limits<double>::infinity();
-        for (int b : chain.bodies) chain_gap = std::min(chain_gap, fcl_gap(*m, ws, b));
+        for (int b : chain.links) chain_gap = std::min(chain_gap, fcl_gap(*m, ws, b));
         bool at_limit = false, self_touch = false;
         for (int j : chain.joints) {
           const int d = h.joints()[j].dof;
@@ -185,9 +185,9 @@ TEST(TesterStages, CloseStopsEachFingerWhereFclSaysItTouches) {
         }
         for (size_t p = 0; p < m->self_pairs.size(); ++p) {
           const auto [a, b] = m->self_pairs[p];
-          const bool mine = std::count(chain.bodies.begin(), chain.bodies.end(), a) ||
-                            std::count(chain.bodies.begin(), chain.bodies.end(), b);
-          if (mine && detail::distance(*m->bodies[a].bvh, ws.poses[a], *m->bodies[b].bvh, ws.poses[b]).distance < thr)
+          const bool mine = std::count(chain.links.begin(), chain.links.end(), a) ||
+                            std::count(chain.links.begin(), chain.links.end(), b);
+          if (mine && detail::distance(*m->links[a].bvh, ws.poses[a], *m->links[b].bvh, ws.poses[b]).distance < thr)
             self_touch = true;
         }
         if (chain_gap < thr) ++touching;
@@ -229,10 +229,10 @@ TEST(TesterStages, BackendsAgreeStageByStage) {
     EXPECT_LT((we.state.joints - wf.state.joints).cwiseAbs().maxCoeff(), 1e-9) << k;
     detail::collect_contacts(*exact, we, re);
     detail::collect_contacts(*fcl, wf, rf);
-    EXPECT_EQ(re.bodies_in_contact, rf.bodies_in_contact) << k;
+    EXPECT_EQ(re.link_mask, rf.link_mask) << k;
     ASSERT_EQ(re.contacts.size(), rf.contacts.size()) << k;
     for (size_t c = 0; c < re.contacts.size(); ++c) {
-      EXPECT_EQ(re.contacts[c].body, rf.contacts[c].body);
+      EXPECT_EQ(re.contacts[c].link, rf.contacts[c].link);
       EXPECT_LT((re.contacts[c].position - rf.contacts[c].position).norm(), 1e-6);
     }
     EXPECT_EQ(detail::score(*exact, re), detail::score(*fcl, rf));
@@ -244,7 +244,7 @@ TEST(TesterStages, BackendsAgreeStageByStage) {
 
 TEST(ContactSearch, PartMasksAndSkipsLoseNoFeaturePair) {
   // The exact back-end's candidates (faces near each part, plane skips) against the reference's (every
-  // face in the body's box, no skips): the same raw feature pairs, in the same order, for every body
+  // face in the link's box, no skips): the same raw feature pairs, in the same order, for every link
   // near the object after closing.
   std::mt19937_64 rng(5);
   std::uniform_real_distribution<double> U(0.0, 1.0);
@@ -261,7 +261,7 @@ TEST(ContactSearch, PartMasksAndSkipsLoseNoFeaturePair) {
     Workspace ws(*m, start, U(rng) * kPi / 2);
     if (detail::place(*m, ws, r) || detail::approach(*m, ws, r) || detail::close(*m, ws, r)) continue;
     const double thr = m->options.contact_threshold;
-    for (int b = 0; b < m->hand.num_bodies(); ++b) {
+    for (int b = 0; b < m->hand.num_links(); ++b) {
       const detail::MeshHit hit = m->distance->contact_hit(*m, ws, b);
       if (hit.distance >= thr) continue;
       detail::ContactCandidates ce, cf;
@@ -271,9 +271,9 @@ TEST(ContactSearch, PartMasksAndSkipsLoseNoFeaturePair) {
       EXPECT_FALSE(cf.skip_apart);
       EXPECT_LE(ce.faces.size(), cf.faces.size());
       std::vector<detail::RawContact> re, rf;
-      detail::find_feature_pairs(m->bodies[b], ws.poses[b], m->object, ce, thr, re);
-      detail::find_feature_pairs(m->bodies[b], ws.poses[b], m->object, cf, thr, rf);
-      ASSERT_EQ(re.size(), rf.size()) << "grasp " << k << " body " << b;
+      detail::find_feature_pairs(m->links[b], ws.poses[b], m->object, ce, thr, re);
+      detail::find_feature_pairs(m->links[b], ws.poses[b], m->object, cf, thr, rf);
+      ASSERT_EQ(re.size(), rf.size()) << "grasp " << k << " link " << b;
       for (size_t i = 0; i < re.size(); ++i) {
         EXPECT_EQ(re[i].face, rf[i].face);
         EXPECT_EQ(re[i].gap, rf[i].gap);

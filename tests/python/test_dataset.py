@@ -87,9 +87,9 @@ def test_reference_dataset_layout_and_manifest(reference: tuple[Path, pa.Table, 
     status = table.column("status").to_numpy()
     assert table.column("status_name").to_pylist() == [STATUS_NAMES[s] for s in status]
     names = cfg["hand"]["link_names"]
-    for mask, links in zip(table.column("bodies_in_contact").to_pylist(), table.column("links_in_contact").to_pylist()):
+    for mask, links in zip(table.column("link_mask").to_pylist(), table.column("links_in_contact").to_pylist()):
         assert links == ";".join(n for i, n in enumerate(names) if mask >> i & 1)
-    assert table.schema.field("bodies_in_contact").type == pa.uint64()
+    assert table.schema.field("link_mask").type == pa.uint64()
     assert table.schema.field("palm_pose").type.list_size == 16
     assert [f"dof_{n}" for n in cfg["hand"]["dof_names"]] == [c for c in table.column_names if c.startswith("dof_")]
     assert {f"time_{s}" for s in ds.STAGES} <= set(table.column_names)

@@ -39,7 +39,7 @@ def test_embedded_barrett_grasps_like_the_file(no_override):
     b = GraspTester(sqgrasp.barrett_hand(), mesh).test_many(points, normals, rolls, spreads, threads=1)
     assert np.array_equal(a.status, b.status)
     assert np.count_nonzero(a.quality) > 0  # some grasps hold, so the comparison means something
-    for field in ("quality", "volume", "dofs", "joints", "palm_pose", "bodies_in_contact", "num_contacts"):
+    for field in ("quality", "volume", "dofs", "joints", "palm_pose", "link_mask", "num_contacts"):
         assert np.array_equal(getattr(a, field), getattr(b, field)), field
 
 

@@ -49,10 +49,10 @@ def palm_on_top(hand, tm, **kw):
 def test_palm_on_a_box_face_gives_the_four_corners(hand) -> None:
     tm = trimesh.creation.box(extents=(40.0, 20.0, 100.0))
     r, top = palm_on_top(hand, tm)
-    palm = r.contact_positions[r.contact_bodies == 0]
+    palm = r.contact_positions[r.contact_links == 0]
     want = np.array([[x, y, top] for x in (-20.0, 20.0) for y in (-10.0, 10.0)])
     assert same_points(palm, want), palm
-    np.testing.assert_allclose(r.contact_normals[r.contact_bodies == 0], [[0.0, 0.0, -1.0]] * 4, atol=1e-12)
+    np.testing.assert_allclose(r.contact_normals[r.contact_links == 0], [[0.0, 0.0, -1.0]] * 4, atol=1e-12)
 
 
 @pytest.mark.parametrize("sections", [12, 16])
@@ -62,7 +62,7 @@ def test_palm_on_a_cylinder_cap_gives_every_rim_corner(hand, sections: int) -> N
     # by position) replaced corners within 3 mm of them: 4 of the 12 corners were wrong.
     tm = trimesh.creation.cylinder(radius=10.0, height=100.0, sections=sections)
     r, top = palm_on_top(hand, tm)
-    palm = r.contact_positions[r.contact_bodies == 0]
+    palm = r.contact_positions[r.contact_links == 0]
     v = np.asarray(tm.vertices)
     rim = v[np.isclose(v[:, 2], top) & (np.linalg.norm(v[:, :2], axis=1) > 1.0)]
     assert len(rim) == sections
@@ -99,12 +99,12 @@ def test_palm_on_a_large_cap_gives_the_corners_of_the_overlap(hand) -> None:
     tm = trimesh.creation.cylinder(radius=40.0, height=120.0, sections=48)
     r = make_tester(hand, tm).test(**CAP_GRASP)
     assert r.status == "ok" and 0.0 < r.palm_pose[2, 3] - 60.0 < 0.2
-    palm = r.contact_positions[r.contact_bodies == 0]
+    palm = r.contact_positions[r.contact_links == 0]
     assert np.allclose(palm[:, 2], 60.0)
     # the overlap: the cap polygon cut by the palm face polygon, both in the object's XY plane
     v = np.asarray(tm.vertices)
     cap = ccw(v[np.isclose(v[:, 2], 60.0) & (np.linalg.norm(v[:, :2], axis=1) > 1.0)][:, :2])
-    pv = np.asarray(hand._core.body_mesh(0)[0])
+    pv = np.asarray(hand._core.link_mesh(0)[0])
     face = pv[np.isclose(pv[:, 2], 0.0) & (np.abs(pv[:, 1]) <= 26.5 + 1e-9)]
     face_obj = (r.palm_pose[:3, :3] @ face.T).T + r.palm_pose[:3, 3]
     corners = clip(cap, ccw(face_obj[:, :2]))
@@ -132,10 +132,10 @@ def test_volume_of_a_cap_grasp_is_bounded_and_epsilon_exact(hand) -> None:
     assert r.status == "ok" and len(r.contact_positions) > 16 and r.quality > 0
     c, radius = t.object_center, t.object_max_radius
     args = (r.contact_positions, r.contact_normals, r.contact_mu, c, radius, 8, _core.QualityMethod.Fast, True)
-    bodies = r.contact_bodies.astype(int).tolist()
-    bounded = _core.grasp_quality(*args, bodies)
-    whole = _core.grasp_quality(*args, bodies, 0)  # no contact limit
-    assert bounded.volume_contacts == 16 and whole.volume_contacts == len(bodies)
+    links = r.contact_links.astype(int).tolist()
+    bounded = _core.grasp_quality(*args, links)
+    whole = _core.grasp_quality(*args, links, 0)  # no contact limit
+    assert bounded.volume_contacts == 16 and whole.volume_contacts == len(links)
     assert r.volume == bounded.volume and r.quality == bounded.epsilon
     assert whole.volume * 0.99 <= bounded.volume <= whole.volume * (1 + 1e-6)
     # epsilon: exact, on every contact, whatever the volume does (the CGAL reference agrees)
@@ -159,9 +159,9 @@ def test_thinning_keeps_contacts_outside_flat_patches(hand) -> None:
     p = np.r_[disc, others]
     n = np.r_[np.tile([0.0, 0.0, -1.0], (k, 1)), -others / np.linalg.norm(others, axis=1, keepdims=True)]
     mu = np.r_[np.full(k, 0.2), np.full(3, 1.0)]
-    bodies = [0] * k + [3, 6, 8]
-    q = _core.grasp_quality(p, n, mu, np.zeros(3), 80.0, 8, _core.QualityMethod.Fast, True, bodies, 10)
+    links = [0] * k + [3, 6, 8]
+    q = _core.grasp_quality(p, n, mu, np.zeros(3), 80.0, 8, _core.QualityMethod.Fast, True, links, 10)
     assert q.volume_contacts == 10
-    full = _core.grasp_quality(p, n, mu, np.zeros(3), 80.0, 8, _core.QualityMethod.Fast, True, bodies, 0)
+    full = _core.grasp_quality(p, n, mu, np.zeros(3), 80.0, 8, _core.QualityMethod.Fast, True, links, 0)
     assert 0 < q.volume <= full.volume * (1 + 1e-6)
     assert q.epsilon == full.epsilon

@@ -93,11 +93,11 @@ def test_breakaway_state_from_python() -> None:
     core = barrett_hand()._core
     s = core.initial_state(deg(0, 0, 0, 0))
     core.advance(s, deg(0, 40, 40, 40))
-    core.stop_from_body(s, LINKS.index("thumb_proximal"))
+    core.stop_from_link(s, LINKS.index("thumb_proximal"))
     core.advance(s, deg(0, 90, 90, 90))
     np.testing.assert_allclose(np.degrees(s.joints[6:]), [40, 30], atol=1e-6)
     assert s.breakaway[6] and not s.breakaway[7] and s.stopped[6]
-    core.stop_from_body(s, LINKS.index("thumb_distal"))
+    core.stop_from_link(s, LINKS.index("thumb_distal"))
     assert not core.dof_can_close(s, 3) and core.dof_can_close(s, 1)
 
 

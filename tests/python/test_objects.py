@@ -171,7 +171,7 @@ def test_mesh_object_and_superquadric_give_the_same_tester_results() -> None:
         np.testing.assert_array_equal(t.object_center, by_sq.object_center)
         assert t.object_max_radius == by_sq.object_max_radius
     for o in outs[1:]:
-        for name in ("status", "quality", "volume", "num_contacts", "bodies_in_contact", "dofs", "palm_pose"):
+        for name in ("status", "quality", "volume", "num_contacts", "link_mask", "dofs", "palm_pose"):
             np.testing.assert_array_equal(getattr(o, name), getattr(outs[0], name), err_msg=name)
     assert np.count_nonzero(outs[0].quality > 0) > 5
     # a given centre and R reach the quality (torques about another point, another scale)

@@ -206,7 +206,7 @@ def test_real_meshes_run_without_crash_refusal_or_penetration(hand) -> None:
         for i in np.flatnonzero(batch.status == 0)[:4]:  # the independent check is brute force: a sample
             assert _deepest_crossing(hand, tris, _Result(batch, i)) <= 0.05, (name, i)
         if name == "duck.obj":  # the check can fail: the palm pushed 3 mm further in is caught
-            i = int(np.flatnonzero((batch.status == 0) & (batch.bodies_in_contact & 1 == 1))[0])
+            i = int(np.flatnonzero((batch.status == 0) & (batch.link_mask & 1 == 1))[0])
             pushed = _Result(batch, i)
             pushed.palm_pose = pushed.palm_pose @ _translation(0.0, 0.0, 3.0)
             assert _deepest_crossing(hand, tris, pushed) > 0.5

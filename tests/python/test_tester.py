@@ -59,7 +59,7 @@ def test_contacts_within_threshold_and_no_crossing(hand, shape) -> None:
         if not r.ok:
             continue
         link_tris = world_link_triangles(hand, r)
-        for p, b in zip(r.contact_positions, r.contact_bodies):
+        for p, b in zip(r.contact_positions, r.contact_links):
             d_link = point_triangle_distance(p[None], link_tris[b])[0]
             d_obj = point_triangle_distance(p[None], obj_tris)[0]
             assert d_link < 0.2 + 1e-9
@@ -75,7 +75,7 @@ def test_batch_equals_loop_and_threads(hand) -> None:
     pts, nrm, roll, spread = random_grasps(sq, 24, seed=5)
     b1 = tester.test_many(pts, nrm, roll, spread, threads=1)
     b2 = tester.test_many(pts, nrm, roll, spread, threads=2, contacts=True)
-    for name in ("status", "quality", "num_contacts", "bodies_in_contact", "dofs", "joints", "palm_pose"):
+    for name in ("status", "quality", "num_contacts", "link_mask", "dofs", "joints", "palm_pose"):
         np.testing.assert_array_equal(getattr(b1, name), getattr(b2, name), err_msg=name)
     for i in range(len(pts)):
         r = tester.test(pts[i], nrm[i], roll[i], spread[i])

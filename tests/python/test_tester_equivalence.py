@@ -21,7 +21,7 @@ BASELINE = ROOT / "tests" / "python" / "data" / "tester_baseline.npz"
 
 @pytest.fixture(scope="module")
 def results():
-    return dict(np.load(BASELINE)), dump.run(threads=2)
+    return dump.with_current_keys(dict(np.load(BASELINE))), dump.run(threads=2)
 
 
 def test_same_requests(results) -> None:
@@ -38,7 +38,7 @@ def test_same_requests(results) -> None:
 def test_discrete_outcomes_identical(results) -> None:
     base, new = results
     assert len(base["status"]) >= 2000
-    for k in ("status", "bodies_in_contact", "num_contacts", "close_iterations", "distance_queries"):
+    for k in ("status", "link_mask", "num_contacts", "close_iterations", "distance_queries"):
         bad = np.nonzero(base[k] != new[k])[0]
         assert len(bad) == 0, f"{k} differs in grasps {bad[:10].tolist()}"
 
@@ -52,7 +52,7 @@ def test_configurations_equal_to_rounding(results) -> None:
 def test_contacts_equal_to_rounding(results) -> None:
     base, new = results
     np.testing.assert_array_equal(new["contact_grasp"], base["contact_grasp"])
-    np.testing.assert_array_equal(new["contact_body"], base["contact_body"])
+    np.testing.assert_array_equal(new["contact_link"], base["contact_link"])
     np.testing.assert_allclose(new["contact_position"], base["contact_position"], rtol=0, atol=1e-6)
     np.testing.assert_allclose(new["contact_normal"], base["contact_normal"], rtol=0, atol=1e-6)
     np.testing.assert_allclose(new["contact_gap"], base["contact_gap"], rtol=0, atol=1e-9)

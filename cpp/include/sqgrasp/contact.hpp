@@ -1,5 +1,5 @@
 /// \file contact.hpp
-/// \brief A contact between a hand body and the grasped object, as the quality measures take it.
+/// \brief A contact between a hand link and the grasped object, as the quality measures take it.
 #pragma once
 
 #include <Eigen/Core>
@@ -12,7 +12,7 @@ struct Contact {
   Eigen::Vector3d position = Eigen::Vector3d::Zero();  ///< on the object, object frame, mm
   Eigen::Vector3d normal = Eigen::Vector3d::UnitZ();   ///< unit, into the object (the push direction)
   double mu = 0.0;                                     ///< static friction coefficient
-  int body = -1;                                       ///< hand body index (-1: not from a hand)
+  int link = -1;                                       ///< hand link index (-1: not from a hand)
   double gap = 0.0;                                    ///< hand-object distance at this point, mm
 };
 

@@ -14,12 +14,12 @@ namespace sqgrasp {
 
 struct GraspBatch {
   using Rows = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
-  Eigen::VectorXi status;                        ///< GraspStatus codes
-  Eigen::VectorXd quality, volume;               ///< epsilon, wrench-space volume
-  Eigen::VectorXi num_contacts;                  ///< contacts of each grasp
-  std::vector<std::uint64_t> bodies_in_contact;  ///< bit b: hand body b touches
-  Rows dofs;                                     ///< N x DOFs, rad (NaN for an invalid request)
-  Rows joints;                                   ///< N x joints, rad (NaN for an invalid request)
+  Eigen::VectorXi status;                ///< GraspStatus codes
+  Eigen::VectorXd quality, volume;       ///< epsilon, wrench-space volume
+  Eigen::VectorXi num_contacts;          ///< contacts of each grasp
+  std::vector<std::uint64_t> link_mask;  ///< bit b: hand link b touches
+  Rows dofs;                             ///< N x DOFs, rad (NaN for an invalid request)
+  Rows joints;                           ///< N x joints, rad (NaN for an invalid request)
   Eigen::Matrix<bool, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor> breakaway;  ///< N x joints
   Rows palm_pose;  ///< N x 16: the final palm pose, row-major 4x4 (object frame, mm)
   Eigen::VectorXd approach_distance, backoff, min_gap;  ///< mm
@@ -29,7 +29,7 @@ struct GraspBatch {
   Eigen::VectorXi contact_grasp;          ///< the row each contact belongs to
   Rows contact_position, contact_normal;  ///< M x 3: on the object, mm; into the object
   Eigen::VectorXd contact_mu, contact_gap;
-  Eigen::VectorXi contact_body;
+  Eigen::VectorXi contact_link;
 };
 
 /// Lays `results` out as arrays; `with_contacts` also flattens their contacts.

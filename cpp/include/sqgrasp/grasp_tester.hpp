@@ -38,15 +38,15 @@ const char* status_name(GraspStatus s);
 
 /// Where a tester's gaps come from (GraspTester::distance_backend()).
 enum class DistanceBackendKind : int {
-  ExactParts = 0,    ///< GJK on each convex part of a body against a box tree of the object's triangles
+  ExactParts = 0,    ///< GJK on each convex part of a link against a box tree of the object's triangles
   FclReference = 1,  ///< FCL's mesh-mesh distance: TesterOptions::reference_distances, or a hand whose
-                     ///< body meshes are not their convex parts laid end to end
+                     ///< link meshes are not their convex parts laid end to end
 };
 /// "exact_parts" or "fcl_reference".
 const char* distance_backend_name(DistanceBackendKind k);
 
 struct TesterOptions {
-  double contact_threshold = 0.2;  ///< mm: bodies closer than this are in contact (GraspIt!'s THRESHOLD)
+  double contact_threshold = 0.2;  ///< mm: links closer than this are in contact (GraspIt!'s THRESHOLD)
   double start_distance = 50.0;    ///< mm the palm starts out along the surface normal (the oracle's 50)
   double backoff_step = 10.0;      ///< mm per back-off step when the start pose collides
   double max_backoff = 500.0;      ///< mm; beyond it the status is StartInCollision
@@ -55,9 +55,9 @@ struct TesterOptions {
   bool compute_quality = true;     ///< epsilon (and volume, below) from the final contacts
   bool compute_volume = true;      ///< the hull volume (costly: a full 6-D hull)
   int max_iterations = 20000;      ///< cap per sweep (approach, close)
-  /// Run the original path: gaps from FCL's mesh-mesh distance and contact candidates from the body's
+  /// Run the original path: gaps from FCL's mesh-mesh distance and contact candidates from the link's
   /// box (about 25x slower), instead of the exact convex-part queries (GJK on each convex part of a
-  /// body against a box tree of the object's triangles) and the per-part contact search. Both give the
+  /// link against a box tree of the object's triangles) and the per-part contact search. Both give the
   /// same results to rounding; kept as the reference and for benchmarks.
   bool reference_distances = false;
 };
@@ -85,7 +85,7 @@ struct GraspResult {
   double quality = 0.0;                                         ///< L1 epsilon (0 without force closure)
   double volume = 0.0;                                          ///< L1 grasp wrench space volume
   Contacts contacts;                                            ///< object-side contacts, normals into the object
-  std::uint64_t bodies_in_contact = 0;                          ///< bit b set when hand body b touches the object
+  std::uint64_t link_mask = 0;                                  ///< bit b set when hand link b touches the object
   Eigen::VectorXd dofs;                                         ///< final DOF values, rad
   Eigen::VectorXd joints;                                       ///< final joint values, rad
   std::vector<char> breakaway;                                  ///< per joint
@@ -115,8 +115,9 @@ class GraspTester {
   /// The object, shared: testers with different options built on it share its collision structures.
   const std::shared_ptr<const GraspObject>& object_ptr() const { return object_; }
   const TesterOptions& options() const { return options_; }
-  /// Friction coefficient of each hand body against the object's material.
-  const std::vector<double>& body_friction() const { return mu_; }
+  /// Friction coefficient of each hand link against the object's material.
+  const std::vector<double>& link_friction() const { return mu_; }
+  [[deprecated("use link_friction()")]] const std::vector<double>& body_friction() const { return mu_; }
   /// The distance back-end this tester measures gaps with.
   DistanceBackendKind distance_backend() const;
 

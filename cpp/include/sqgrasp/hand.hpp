@@ -45,25 +45,27 @@ struct JointModel {
   int chain = 0;                                             ///< chain it belongs to
 };
 
-/// \brief A rigid body of the hand: the palm (chain -1) or the link after one joint of a chain.
-struct BodyModel {
+/// \brief A rigid link of the hand: the palm (chain -1) or the link after one joint of a chain.
+struct LinkModel {
   std::string name;  ///< e.g. "palm", "finger1_proximal"
   int chain = -1;    ///< -1 for the palm
   int joint = -1;    ///< index into HandModel::joints of the joint this link follows (-1 for the palm)
   Material material = Material::Plastic;
-  /// Closed, outward, convex pieces in the body frame (for a link: origin at its distal joint, the
+  /// Closed, outward, convex pieces in the link frame (for a finger link: origin at its distal joint, the
   /// link along -x). Convex pieces let the tester use exact convex distance queries, which see a
   /// part as the hull of its vertices: HandModel::build refuses a part that is not its own hull.
   std::vector<TriangleMesh> parts;
   TriangleMesh mesh;  ///< all parts in one mesh (the union the user sees and the collision checks use)
 };
+/// The name before sqgrasp settled on "link" (URDF's word) for a hand's rigid parts; kept one release.
+using BodyModel [[deprecated("use LinkModel")]] = LinkModel;
 
 /// \brief A kinematic chain (finger): a base transform in the palm frame and its joints in order.
 struct ChainModel {
   std::string name;
   Eigen::Isometry3d base = Eigen::Isometry3d::Identity();
   std::vector<int> joints;  ///< indices into HandModel::joints, from the base outward
-  std::vector<int> bodies;  ///< body after each joint (same length as joints)
+  std::vector<int> links;   ///< link after each joint (same length as joints)
 };
 
 /// \brief Per-grasp mutable kinematic state.
@@ -82,7 +84,7 @@ class HandModel {
   /// \throws std::invalid_argument naming the field as a hand file would ("chains[0].joints[1].dof: ..."):
   /// empty or repeated names, a DOF that no joint follows or that a joint names but does not exist, a
   /// zero ratio, min > max, a DOF with no range left, a zero approach direction, a non-rigid base, a
-  /// part that is not closed, outward and convex (naming the body and the part), unknown or repeated
+  /// part that is not closed, outward and convex (naming the link and the part), unknown or repeated
   /// self-collision pairs.
   static HandModel build(const HandDescription& description);
   /// \brief Reads a hand file (JSON). Geometry is generated from the primitives it lists.
@@ -109,7 +111,7 @@ class HandModel {
   const std::string& name() const { return name_; }
   const std::vector<DofModel>& dofs() const { return dofs_; }
   const std::vector<JointModel>& joints() const { return joints_; }
-  const std::vector<BodyModel>& bodies() const { return bodies_; }  ///< body 0 is the palm
+  const std::vector<LinkModel>& links() const { return links_; }  ///< link 0 is the palm
   const std::vector<ChainModel>& chains() const { return chains_; }
   /// Approach direction in the palm frame (unit; the Barrett: +z, from the palm face centre).
   const Eigen::Vector3d& approach_direction() const { return approach_; }
@@ -117,20 +119,20 @@ class HandModel {
   const Eigen::Vector3d& approach_point() const { return approach_point_; }
   /// Where the model was read from (a path, or the `source` given to from_json_text).
   const std::string& source() const { return source_; }
-  /// Index of the body / DOF with that name, or -1.
-  int body_index(const std::string& name) const;
+  /// Index of the link / DOF with that name, or -1.
+  int link_index(const std::string& name) const;
   int dof_index(const std::string& name) const;
   /// Indices into joints() of the joints DOF `dof` drives.
   const std::vector<int>& dof_joints(int dof) const { return dof_joints_.at(static_cast<size_t>(dof)); }
-  /// Static friction between body `body` and an object of material `object` (friction table, §2).
-  double friction(int body, Material object) const;
-  /// Pairs of bodies (i < j) whose collisions count; all other pairs are ignored.
+  /// Static friction between link `link` and an object of material `object` (friction table, §2).
+  double friction(int link, Material object) const;
+  /// Pairs of links (i < j) whose collisions count; all other pairs are ignored.
   const std::vector<std::pair<int, int>>& self_collision_pairs() const { return self_pairs_; }
-  bool collides(int body_a, int body_b) const;
+  bool collides(int link_a, int link_b) const;
 
   int num_dofs() const { return static_cast<int>(dofs_.size()); }
   int num_joints() const { return static_cast<int>(joints_.size()); }
-  int num_bodies() const { return static_cast<int>(bodies_.size()); }
+  int num_links() const { return static_cast<int>(links_.size()); }
 
   /// \brief A state with the given DOF values (clamped to the DOF limits), joints rigidly coupled,
   /// nothing stopped. \throws std::invalid_argument on a wrong size or non-finite value.
@@ -150,9 +152,9 @@ class HandModel {
   /// it finished).
   void advance(HandState& state, const Eigen::VectorXd& dof_values) const;
 
-  /// \brief A body touched something: every joint from that body's joint back to its chain base is
+  /// \brief A link touched something: every joint from that link's joint back to its chain base is
   /// stopped (GraspIt!'s stopJointsFromLink). The palm stops nothing.
-  void stop_from_body(HandState& state, int body) const;
+  void stop_from_link(HandState& state, int link) const;
 
   /// \brief True when DOF `dof` can still close: some joint it drives is neither stopped nor at its
   /// limit, and the DOF is below its max. (A joint in breakaway cannot move while its DOF is above
@@ -163,15 +165,29 @@ class HandModel {
   /// so a left-behind joint re-engages only once its DOF comes back below it.
   void clear_stops(HandState& state) const;
 
-  /// \brief World pose of every body (palm first) for a palm pose and joint values.
-  void body_poses(const Eigen::Isometry3d& palm_pose, const Eigen::VectorXd& joints,
+  /// \brief World pose of every link (palm first) for a palm pose and joint values.
+  void link_poses(const Eigen::Isometry3d& palm_pose, const Eigen::VectorXd& joints,
                   std::vector<Eigen::Isometry3d>& poses) const;
-  /// \brief The same for a `poses` that already holds body_poses(previous_palm, previous_joints):
+  /// \brief The same for a `poses` that already holds link_poses(previous_palm, previous_joints):
   /// only the chains whose joint values changed (all of them when the palm moved) are recomputed,
-  /// so the result is bit for bit what body_poses gives.
-  void update_body_poses(const Eigen::Isometry3d& palm_pose, const Eigen::VectorXd& joints,
+  /// so the result is bit for bit what link_poses gives.
+  void update_link_poses(const Eigen::Isometry3d& palm_pose, const Eigen::VectorXd& joints,
                          const Eigen::Isometry3d& previous_palm, const Eigen::VectorXd& previous_joints,
                          std::vector<Eigen::Isometry3d>& poses) const;
+
+  /// \name Deprecated: the names before "body" became "link"; kept for one release.
+  ///@{
+  [[deprecated("use links()")]] const std::vector<LinkModel>& bodies() const { return links(); }
+  [[deprecated("use num_links()")]] int num_bodies() const { return num_links(); }
+  [[deprecated("use link_index()")]] int body_index(const std::string& name) const { return link_index(name); }
+  [[deprecated("use stop_from_link()")]] void stop_from_body(HandState& state, int link) const {
+    stop_from_link(state, link);
+  }
+  [[deprecated("use link_poses()")]] void body_poses(const Eigen::Isometry3d& palm_pose, const Eigen::VectorXd& joints,
+                                                     std::vector<Eigen::Isometry3d>& poses) const {
+    link_poses(palm_pose, joints, poses);
+  }
+  ///@}
 
  private:
   friend class detail::HandBuilder;
@@ -180,14 +196,14 @@ class HandModel {
   std::string name_;
   std::vector<DofModel> dofs_;
   std::vector<JointModel> joints_;
-  std::vector<BodyModel> bodies_;
+  std::vector<LinkModel> links_;
   std::vector<ChainModel> chains_;
   Eigen::Vector3d approach_ = Eigen::Vector3d::UnitZ();
   Eigen::Vector3d approach_point_ = Eigen::Vector3d::Zero();
   std::string source_;
   std::vector<std::vector<int>> dof_joints_;  // per DOF, the joints it drives
   std::vector<std::pair<int, int>> self_pairs_;
-  std::vector<char> collide_matrix_;                 // num_bodies^2
+  std::vector<char> collide_matrix_;                 // num_links^2
   std::vector<std::pair<double, double>> alpha_cs_;  // per joint: cos and sin of its fixed alpha
 };
 

@@ -2,7 +2,7 @@
 /// \brief A hand as plain data (HandDescription), whatever it was read from, and the one builder that
 /// turns it into a HandModel: HandModel::build checks the description and makes every invariant the
 /// model keeps (DOF -> joint table, the tightest DOF limits, the collision matrix and self-collision
-/// pairs, each joint's cached trigonometry, each body's merged mesh).
+/// pairs, each joint's cached trigonometry, each link's merged mesh).
 ///
 /// Readers only read: HandModel::from_json_text is hand_description_from_json_text (hand_file.cpp)
 /// followed by HandModel::build. A URDF or MJCF reader is a second reader filling the same struct, never
@@ -19,18 +19,18 @@
 ///   theta, so HandModel::chain_poses switches per joint (the cos/sin cache then holds theta's too).
 ///   Its value and limits are mm, so HandState::joints mixes mm and rad per joint: the 1e-5 DOF
 ///   tolerance (kDofEps in hand.cpp, in rad) and the tester's closing step need a per-DOF scale, a ratio
-///   maps the DOF's unit onto mm, and close_velocity is then mm per step unit. stop_from_body,
+///   maps the DOF's unit onto mm, and close_velocity is then mm per step unit. stop_from_link,
 ///   breakaway and the coupling rules themselves stay as they are.
 /// - General (URDF/MJCF) joints: a fixed `origin` (the joint frame in the parent link's frame, URDF's
 ///   <origin xyz rpy>) and a unit `axis`; the link pose is origin * Rot(axis, ratio q + offset) for a
-///   revolute joint and origin * Trans(axis (ratio q + offset)) for a prismatic one. The body frames are
+///   revolute joint and origin * Trans(axis (ratio q + offset)) for a prismatic one. The link frames are
 ///   then the URDF link frames and the parts are given in them. URDF's <mimic multiplier offset> is this
 ///   struct's ratio and theta_offset; an actuated joint is a DOF with ratio 1.
 /// - Several independent DOFs per chain, branching trees (a dexterous hand's palm with a thumb
 ///   carrying two chains) and fixed joints: a fixed joint folds into the next joint's origin or into a
-///   chain's base; a tree is a chain per branch whose base is a body of another chain (a `parent`
-///   body here), which stop_from_body must then follow upward.
-/// - The palm frame is the palm body's frame (a URDF's chosen base link); the approach, closing DOFs,
+///   chain's base; a tree is a chain per branch whose base is a link of another chain (a `parent`
+///   link here), which stop_from_link must then follow upward.
+/// - The palm frame is the palm link's frame (a URDF's chosen base link); the approach, closing DOFs,
 ///   speeds and materials come from the side file design.md names, in these same fields.
 #pragma once
 
@@ -47,25 +47,27 @@
 
 namespace sqgrasp {
 
-/// \brief A rigid body (the palm or a link): its name, material and collision geometry.
-struct BodyDescription {
-  std::string name;  ///< non-empty, unique among the hand's bodies
+/// \brief A rigid link of the hand (the palm or a finger link): its name, material and collision geometry.
+struct LinkDescription {
+  std::string name;  ///< non-empty, unique among the hand's links
   Material material = Material::Plastic;
   /// At least one part, each a closed, outward mesh that is its own convex hull (the builder checks:
   /// the tester's exact distances treat a part as the hull of its vertices, so a non-convex part would
-  /// be measured wrong without a word). In the body frame, mm; for a link, the frame after its joint
+  /// be measured wrong without a word). In the link frame, mm; for a finger link, the frame after its joint
   /// (for the Barrett: origin at the distal joint, the link along -x).
   std::vector<TriangleMesh> parts;
 };
+/// The name before sqgrasp settled on "link" for a hand's rigid parts; kept one release.
+using BodyDescription [[deprecated("use LinkDescription")]] = LinkDescription;
 
 /// \brief A revolute joint with standard DH parameters, Rz(theta) Tz(d) Tx(a) Rx(alpha) with
-/// theta = q + theta_offset and q = ratio * (DOF value) limited to [min, max]; and the body after it.
+/// theta = q + theta_offset and q = ratio * (DOF value) limited to [min, max]; and the link after it.
 struct JointDescription {
   std::string dof;     ///< name of the DOF in HandDescription::dofs that drives it
   double ratio = 1.0;  ///< coupling: q = ratio * DOF value; finite, non-zero (negative closes the other way)
   double theta_offset = 0.0, d = 0.0, a = 0.0, alpha = 0.0;  ///< rad, mm, mm, rad
   double min = 0.0, max = 0.0;                               ///< limits of q, rad; min <= max
-  BodyDescription link;                                      ///< the link this joint moves
+  LinkDescription link;                                      ///< the link this joint moves
 };
 
 /// \brief A serial chain (finger): its base in the palm frame and its joints from the base outward.
@@ -85,7 +87,7 @@ struct DofDescription {
   double close_velocity = 0.0;  ///< closing speed relative to the other DOFs (0: held while closing)
 };
 
-/// \brief Which body pairs can collide with each other.
+/// \brief Which link pairs can collide with each other.
 enum class SelfCollisionRule {
   GraspIt,  ///< graspit-facts.md §1.8: palm vs the first link of each chain off, links of one chain off, all else on
   All,      ///< every pair on
@@ -94,7 +96,7 @@ enum class SelfCollisionRule {
 
 struct SelfCollisionDescription {
   SelfCollisionRule rule = SelfCollisionRule::GraspIt;
-  /// Exceptions to the rule, by body name; a pair may be listed once in both lists together.
+  /// Exceptions to the rule, by link name; a pair may be listed once in both lists together.
   std::vector<std::pair<std::string, std::string>> enable, disable;
 };
 
@@ -107,8 +109,8 @@ struct HandDescription {
   Eigen::Vector3d approach_point = Eigen::Vector3d::Zero();
   Eigen::Vector3d approach_direction = Eigen::Vector3d::UnitZ();
   std::vector<DofDescription> dofs;      ///< at least one; each driven by at least one joint
-  BodyDescription palm;                  ///< body 0; its frame is the palm frame
-  std::vector<ChainDescription> chains;  ///< at least one; bodies are numbered palm, then chain by chain
+  LinkDescription palm;                  ///< link 0; its frame is the palm frame
+  std::vector<ChainDescription> chains;  ///< at least one; links are numbered palm, then chain by chain
   SelfCollisionDescription self_collision;
 };
 

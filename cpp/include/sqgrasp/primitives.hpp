@@ -1,6 +1,6 @@
 /// \file primitives.hpp
 /// \brief Closed, outward, convex triangle meshes of simple solids (boxes, prisms, cylinders), the
-/// building blocks of hand geometry. Each one is a single convex piece, so a body made of them can
+/// building blocks of hand geometry. Each one is a single convex piece, so a link made of them can
 /// be queried with exact convex distance algorithms part by part.
 #pragma once
 
@@ -19,7 +19,7 @@ using Polygon2 = std::vector<Eigen::Vector2d>;
 /// \throws std::invalid_argument unless lo < hi in every coordinate and both are finite.
 TriangleMesh box_mesh(const Eigen::Vector3d& lo, const Eigen::Vector3d& hi);
 
-/// \brief A convex polygon extruded along body axis `axis` (0 = x, 1 = y, 2 = z) from `lo` to `hi`.
+/// \brief A convex polygon extruded along link axis `axis` (0 = x, 1 = y, 2 = z) from `lo` to `hi`.
 /// The polygon's (u, v) are the two other axes in cyclic order: (y, z) for x, (z, x) for y, (x, y)
 /// for z, so that u x v = the extrusion axis. Either winding is accepted; collinear and repeated
 /// points are dropped.

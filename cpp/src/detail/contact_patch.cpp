@@ -181,7 +181,7 @@ std::vector<int> thin_patches(const Contacts& contacts, int limit) {
   std::iota(all.begin(), all.end(), 0);
   if (limit <= 0 || n <= limit) return all;
 
-  // The patches, as reduce_contacts groups them (same body and mu, normal within 1e-3 of the first).
+  // The patches, as reduce_contacts groups them (same link and mu, normal within 1e-3 of the first).
   struct Patch {
     std::vector<int> members;         // contact indices, increasing
     std::vector<Eigen::Vector2d> uv;  // in the patch plane, per contact index (only members used)
@@ -192,7 +192,7 @@ std::vector<int> thin_patches(const Contacts& contacts, int limit) {
     bool placed = false;
     for (Patch& p : patches) {
       const Contact& f = contacts[p.members[0]];
-      if (f.body == c.body && f.mu == c.mu && f.normal.dot(c.normal) > 1.0 - 1e-3) {
+      if (f.link == c.link && f.mu == c.mu && f.normal.dot(c.normal) > 1.0 - 1e-3) {
         p.members.push_back(i);
         placed = true;
         break;

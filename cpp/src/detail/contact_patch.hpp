@@ -1,4 +1,4 @@
-// From raw close feature pairs between one hand body and the object to GraspIt!'s contact set:
+// From raw close feature pairs between one hand link and the object to GraspIt!'s contact set:
 // duplicates within the merge radius dropped (the smaller gap kept), then points grouped by normal
 // and each group reduced to the corners of its 2-D convex hull (graspit-facts.md §3.2). And the other
 // way round, for the volume's cost bound: a contact set thinned patch by patch.
@@ -30,7 +30,7 @@ struct PatchContact {
 std::vector<PatchContact> reduce_contacts(std::vector<RawContact> raw, double merge_distance);
 
 /// Indices (increasing) of the contacts to keep so that at most `limit` remain, or all of them when
-/// they already fit. Only flat patches are thinned: contacts of one hand body with the same mu and
+/// they already fit. Only flat patches are thinned: contacts of one hand link with the same mu and
 /// normals within GraspIt!'s grouping tolerance (dot > 1 - 1e-3). The largest patch loses one point at
 /// a time: first points inside its 2-D hull, then the hull corner whose triangle with its two
 /// neighbours is smallest (the corner whose loss shrinks the patch least), down to a triangle; contacts

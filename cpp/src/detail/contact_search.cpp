@@ -8,7 +8,7 @@
 
 namespace sqgrasp::detail {
 
-void find_feature_pairs(const BodyGeometry& g, const Eigen::Isometry3d& pose, const GraspObject& object,
+void find_feature_pairs(const LinkGeometry& g, const Eigen::Isometry3d& pose, const GraspObject& object,
                         const ContactCandidates& candidates, double threshold, std::vector<RawContact>& raw) {
   const double thr = threshold;
   const auto& ov = object.mesh().vertices;

@@ -14,7 +14,7 @@ namespace sqgrasp::detail {
 
 void ExactPartsBackend::prepare(const TesterModel& m, Workspace& ws) const {
   ExactPartsScratch& s = ws.parts;
-  const size_t nb = m.bodies.size();
+  const size_t nb = m.links.size();
   s.posed_version.assign(nb, -1);
   s.posed_pose.resize(nb);
   s.pose_generation.assign(nb, 0);
@@ -24,7 +24,7 @@ void ExactPartsBackend::prepare(const TesterModel& m, Workspace& ws) const {
   s.warm.resize(nb);
   s.part_order.resize(nb);
   for (size_t b = 0; b < nb; ++b) {
-    const size_t np = m.bodies[b].parts.size();
+    const size_t np = m.links[b].parts.size();
     s.posed[b].resize(np);
     s.warm[b].assign(np, {});
     s.part_order[b].resize(np);
@@ -33,17 +33,17 @@ void ExactPartsBackend::prepare(const TesterModel& m, Workspace& ws) const {
   s.pair_warm.resize(m.self_pairs.size());
   for (size_t k = 0; k < m.self_pairs.size(); ++k) {
     const auto [a, b] = m.self_pairs[k];
-    s.pair_warm[k].assign(m.bodies[a].parts.size() * m.bodies[b].parts.size(), ExactPartsScratch::PairWarm{});
+    s.pair_warm[k].assign(m.links[a].parts.size() * m.links[b].parts.size(), ExactPartsScratch::PairWarm{});
   }
 }
 
 const std::vector<PosedPart>& ExactPartsBackend::posed_parts(const TesterModel& m, Workspace& ws, int b) const {
   ExactPartsScratch& s = ws.parts;
   if (s.posed_version[b] != ws.version) {
-    // A body whose chain did not move (the palm while closing, a stopped finger) gets a pose that
+    // A link whose chain did not move (the palm while closing, a stopped finger) gets a pose that
     // is bit for bit the one before, and so would its posed parts: only a changed pose is reposed.
     if (s.posed_version[b] < 0 || std::memcmp(s.posed_pose[b].data(), ws.poses[b].data(), sizeof(double) * 16) != 0) {
-      const auto& parts = m.bodies[b].parts;
+      const auto& parts = m.links[b].parts;
       for (size_t p = 0; p < parts.size(); ++p) s.posed[b][p].set(parts[p], ws.poses[b]);
       s.posed_pose[b] = ws.poses[b];
       ++s.pose_generation[b];
@@ -53,7 +53,7 @@ const std::vector<PosedPart>& ExactPartsBackend::posed_parts(const TesterModel& 
   return s.posed[b];
 }
 
-// Body b against the object: the smallest distance over its parts, 0 when one overlaps.
+// Link b against the object: the smallest distance over its parts, 0 when one overlaps.
 MeshHit ExactPartsBackend::nearest(const TesterModel& m, Workspace& ws, int b) const {
   const auto& pp = posed_parts(m, ws, b);
   ExactPartsScratch& s = ws.parts;
@@ -136,7 +136,7 @@ void ExactPartsBackend::contact_candidates(const TesterModel& m, Workspace& ws, 
 double FclReferenceBackend::object_gap(const TesterModel& m, Workspace& ws, int b, Eigen::Vector3d& on_hand,
                                        Eigen::Vector3d& on_object) const {
   ++ws.queries;
-  const auto r = distance(*m.bodies[b].bvh, ws.poses[b], *m.object.collision().bvh, Eigen::Isometry3d::Identity());
+  const auto r = distance(*m.links[b].bvh, ws.poses[b], *m.object.collision().bvh, Eigen::Isometry3d::Identity());
   on_hand = r.point_a;
   on_object = r.point_b;
   return r.distance;
@@ -145,7 +145,7 @@ double FclReferenceBackend::object_gap(const TesterModel& m, Workspace& ws, int 
 double FclReferenceBackend::pair_gap(const TesterModel& m, Workspace& ws, int k) const {
   ++ws.queries;
   const auto [a, b] = m.self_pairs[k];
-  return distance(*m.bodies[a].bvh, ws.poses[a], *m.bodies[b].bvh, ws.poses[b]).distance;
+  return distance(*m.links[a].bvh, ws.poses[a], *m.links[b].bvh, ws.poses[b]).distance;
 }
 
 MeshHit FclReferenceBackend::contact_hit(const TesterModel& m, Workspace& ws, int b) const {
@@ -157,7 +157,7 @@ MeshHit FclReferenceBackend::contact_hit(const TesterModel& m, Workspace& ws, in
 void FclReferenceBackend::contact_candidates(const TesterModel& m, Workspace& ws, int b, const MeshHit&,
                                              double threshold, ContactCandidates& out) const {
   out.clear();
-  const BodyGeometry& g = m.bodies[b];
+  const LinkGeometry& g = m.links[b];
   Eigen::AlignedBox3d query;
   for (Eigen::Index i = 0; i < g.vertices.rows(); ++i)
     query.extend(ws.poses[b] * Eigen::Vector3d(g.vertices.row(i).transpose()));

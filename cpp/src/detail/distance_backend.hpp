@@ -1,8 +1,8 @@
 // The grasp tester's distance back-end: every hand-object and hand-hand gap the stages ask for, and
 // the object faces the contact search looks at. Two implementations give the same results to rounding:
-// `ExactPartsBackend` (GJK on each convex part of a body against the object's triangle box tree,
+// `ExactPartsBackend` (GJK on each convex part of a link against the object's triangle box tree,
 // detail/mesh_distance.hpp) and `FclReferenceBackend` (FCL's mesh-mesh distance, and contact
-// candidates from the body's box: the original path, about 25x slower). The back-ends are immutable;
+// candidates from the link's box: the original path, about 25x slower). The back-ends are immutable;
 // what a query leaves for the next one (posed parts, warm starts) lives in the caller's Workspace.
 #pragma once
 
@@ -22,10 +22,10 @@ namespace sqgrasp::detail {
 struct TesterModel;
 struct Workspace;
 
-/// The object faces that may hold a contact of one body, for the contact search (detail/contact_search.hpp).
+/// The object faces that may hold a contact of one link, for the contact search (detail/contact_search.hpp).
 struct ContactCandidates {
   std::vector<int> faces;                ///< object faces, increasing
-  std::vector<std::uint64_t> part_mask;  ///< per face: the body's parts it is close to (empty: every part)
+  std::vector<std::uint64_t> part_mask;  ///< per face: the link's parts it is close to (empty: every part)
   bool skip_apart = false;               ///< skip triangle pairs surely apart (a plane test, lossless)
   void clear() {
     faces.clear();
@@ -40,34 +40,34 @@ class DistanceBackend {
   virtual DistanceBackendKind kind() const = 0;
   /// Sizes this back-end's per-call state in `ws` (once per grasp, before the first query).
   virtual void prepare(const TesterModel& m, Workspace& ws) const = 0;
-  /// Body b against the object at ws.poses[b]: the gap (0 or less when they overlap) and the closest
-  /// point of the body and of the object (world frame). Counts one query.
+  /// Link b against the object at ws.poses[b]: the gap (0 or less when they overlap) and the closest
+  /// point of the link and of the object (world frame). Counts one query.
   virtual double object_gap(const TesterModel& m, Workspace& ws, int b, Eigen::Vector3d& on_hand,
                             Eigen::Vector3d& on_object) const = 0;
-  /// Self-collision pair k (TesterModel::self_pairs): the gap between its two bodies. Counts one query.
+  /// Self-collision pair k (TesterModel::self_pairs): the gap between its two links. Counts one query.
   virtual double pair_gap(const TesterModel& m, Workspace& ws, int k) const = 0;
-  /// The contacts stage's query of body b: the gap (hit.distance; 0 or less on overlap) with the closest
-  /// pair (on_part on the body, on_mesh on the object). Counts one query.
+  /// The contacts stage's query of link b: the gap (hit.distance; 0 or less on overlap) with the closest
+  /// pair (on_part on the link, on_mesh on the object). Counts one query.
   virtual MeshHit contact_hit(const TesterModel& m, Workspace& ws, int b) const = 0;
-  /// The object faces that may lie within `threshold` of body b; `hit` is contact_hit's answer.
+  /// The object faces that may lie within `threshold` of link b; `hit` is contact_hit's answer.
   virtual void contact_candidates(const TesterModel& m, Workspace& ws, int b, const MeshHit& hit, double threshold,
                                   ContactCandidates& out) const = 0;
 };
 
-/// Per-call state of the exact back-end: each body's parts posed at the current configuration
-/// (recomputed when a body is queried after the poses changed) and where the last query of each part ended.
+/// Per-call state of the exact back-end: each link's parts posed at the current configuration
+/// (recomputed when a link is queried after the poses changed) and where the last query of each part ended.
 struct ExactPartsScratch {
   std::vector<int> posed_version;
-  std::vector<Eigen::Isometry3d> posed_pose;  ///< the pose each body's parts were last posed at
-  std::vector<int> pose_generation;           ///< per body: counts the reposings of its parts
-  /// Per body: the last object query's answer and the pose generation it was asked at. A body asked
+  std::vector<Eigen::Isometry3d> posed_pose;  ///< the pose each link's parts were last posed at
+  std::vector<int> pose_generation;           ///< per link: counts the reposings of its parts
+  /// Per link: the last object query's answer and the pose generation it was asked at. A link asked
   /// again without having moved (a stopped finger in the contacts stage, the first close step after
   /// the approach) gets that answer: the same minimum over the same triangles.
   std::vector<MeshHit> object_hit;
   std::vector<int> object_hit_generation;
   std::vector<std::vector<PosedPart>> posed;
   std::vector<std::vector<PartWarmStart>> warm;
-  std::vector<std::vector<int>> part_order;  ///< per body: parts, the last closest first
+  std::vector<std::vector<int>> part_order;  ///< per link: parts, the last closest first
   /// Per self pair and part pair: where the last GJK between the two parts ended.
   struct PairWarm {
     int ia = 0, ib = 0;
@@ -89,7 +89,7 @@ class ExactPartsBackend final : public DistanceBackend {
   void contact_candidates(const TesterModel& m, Workspace& ws, int b, const MeshHit& hit, double threshold,
                           ContactCandidates& out) const override;
 
-  /// Body b's parts posed at ws.poses[b].
+  /// Link b's parts posed at ws.poses[b].
   const std::vector<PosedPart>& posed_parts(const TesterModel& m, Workspace& ws, int b) const;
 
  private:
@@ -104,7 +104,7 @@ class FclReferenceBackend final : public DistanceBackend {
                     Eigen::Vector3d& on_object) const override;
   double pair_gap(const TesterModel& m, Workspace& ws, int k) const override;
   MeshHit contact_hit(const TesterModel& m, Workspace& ws, int b) const override;
-  /// Faces whose boxes meet the body's world box grown by the threshold (every part, no skips).
+  /// Faces whose boxes meet the link's world box grown by the threshold (every part, no skips).
   void contact_candidates(const TesterModel& m, Workspace& ws, int b, const MeshHit& hit, double threshold,
                           ContactCandidates& out) const override;
 };

@@ -1,4 +1,4 @@
-// Exact distance between a convex polytope (a part of a hand body) and a closed triangle mesh (the
+// Exact distance between a convex polytope (a part of a hand link) and a closed triangle mesh (the
 // object): branch and bound over a box tree of the mesh's triangles, with GJK (detail/gjk.hpp) between
 // the polytope and one triangle at the leaves. Node lower bounds: the distance between the node's box
 // and the polytope's box, and the gap between their projections on the current best separating
@@ -16,7 +16,7 @@
 
 namespace sqgrasp::detail {
 
-/// A convex polytope in its own (body) frame: its vertices and where its faces sit in the body's mesh.
+/// A convex polytope in its own (link) frame: its vertices and where its faces sit in the link's mesh.
 struct ConvexPart {
   std::vector<double> x, y, z;
   Eigen::Vector3d center = Eigen::Vector3d::Zero();  ///< bounding sphere

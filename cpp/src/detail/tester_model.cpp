@@ -12,20 +12,20 @@ namespace sqgrasp::detail {
 
 namespace {
 
-// Upper bounds of a vertex's distance from each joint axis up the body's chain. A vertex of a body
+// Upper bounds of a vertex's distance from each joint axis up the link's chain. A vertex of a link
 // after joint k, seen from the origin of the frame joint k turns in, is at a fixed distance rho (the
 // turn is about an axis through that origin). Joints further up add the constant origin-to-origin
 // offsets sqrt(d^2 + a^2) of the joints in between.
 using Vertices = Eigen::Matrix<double, Eigen::Dynamic, 3, Eigen::RowMajor>;
-std::vector<std::pair<int, double>> chain_levers(const HandModel& hand, const BodyModel& body,
+std::vector<std::pair<int, double>> chain_levers(const HandModel& hand, const LinkModel& link,
                                                  const Vertices& vertices) {
   std::vector<std::pair<int, double>> out;
-  if (body.chain < 0) return out;
+  if (link.chain < 0) return out;
   const auto& joints = hand.joints();
-  const ChainModel& chain = hand.chains()[body.chain];
-  const auto at = std::find(chain.joints.begin(), chain.joints.end(), body.joint);
+  const ChainModel& chain = hand.chains()[link.chain];
+  const auto at = std::find(chain.joints.begin(), chain.joints.end(), link.joint);
   const int idx = static_cast<int>(at - chain.joints.begin());
-  const JointModel& jk = joints[body.joint];
+  const JointModel& jk = joints[link.joint];
   const Eigen::Isometry3d fixed = dh_transform(0.0, jk.d, jk.a, jk.alpha);
   double rho = 0;
   for (Eigen::Index i = 0; i < vertices.rows(); ++i)
@@ -41,12 +41,12 @@ std::vector<std::pair<int, double>> chain_levers(const HandModel& hand, const Bo
   return out;
 }
 
-BodyGeometry body_geometry(const HandModel& hand, const BodyModel& body) {
-  BodyGeometry g;
-  g.bvh = make_bvh(body.mesh);
-  g.vertices = body.mesh.vertices;
-  g.faces = body.mesh.faces;
-  for (const TriangleMesh& part : body.parts) g.parts.emplace_back(part);
+LinkGeometry link_geometry(const HandModel& hand, const LinkModel& link) {
+  LinkGeometry g;
+  g.bvh = make_bvh(link.mesh);
+  g.vertices = link.mesh.vertices;
+  g.faces = link.mesh.faces;
+  for (const TriangleMesh& part : link.parts) g.parts.emplace_back(part);
   g.face_normals.setZero(g.faces.rows(), 3);
   for (Eigen::Index f = 0; f < g.faces.rows(); ++f) {
     const Eigen::Vector3d a = g.vertices.row(g.faces(f, 0)), b = g.vertices.row(g.faces(f, 1)),
@@ -54,12 +54,12 @@ BodyGeometry body_geometry(const HandModel& hand, const BodyModel& body) {
     const Eigen::Vector3d n = (b - a).cross(c - a);
     if (n.norm() > 0.0) g.face_normals.row(f) = n.normalized().transpose();
   }
-  if (g.parts.empty()) throw std::invalid_argument("hand body " + body.name + " has no convex parts");
+  if (g.parts.empty()) throw std::invalid_argument("hand link " + link.name + " has no convex parts");
   // The merged mesh must be the parts one after the other for the per-part contact search.
   Eigen::Index nf = 0, nv = 0;
-  bool match = body.parts.size() <= 64;
-  for (size_t p = 0; p < body.parts.size() && match; ++p) {
-    const TriangleMesh& part = body.parts[p];
+  bool match = link.parts.size() <= 64;
+  for (size_t p = 0; p < link.parts.size() && match; ++p) {
+    const TriangleMesh& part = link.parts[p];
     if (nf + part.faces.rows() > g.faces.rows() || nv + part.vertices.rows() > g.vertices.rows()) {
       match = false;
       break;
@@ -72,7 +72,7 @@ BodyGeometry body_geometry(const HandModel& hand, const BodyModel& body) {
   }
   g.parts_match_mesh = match && nf == g.faces.rows() && nv == g.vertices.rows();
   for (Eigen::Index i = 0; i < g.vertices.rows(); ++i) g.radius = std::max(g.radius, g.vertices.row(i).norm());
-  g.lever = chain_levers(hand, body, g.vertices);
+  g.lever = chain_levers(hand, link, g.vertices);
   return g;
 }
 
@@ -86,16 +86,16 @@ TesterModel::TesterModel(std::shared_ptr<const HandModel> hand_in, std::shared_p
       object(*object_ptr),
       options(opt) {
   bool exact = !options.reference_distances;
-  for (int b = 0; b < hand.num_bodies(); ++b) {
-    bodies.push_back(body_geometry(hand, hand.bodies()[b]));
-    exact = exact && bodies.back().parts_match_mesh;
+  for (int b = 0; b < hand.num_links(); ++b) {
+    links.push_back(link_geometry(hand, hand.links()[b]));
+    exact = exact && links.back().parts_match_mesh;
   }
   self_pairs = hand.self_collision_pairs();
   for (int d = 0; d < hand.num_dofs(); ++d)
     if (hand.dofs()[d].name == "spread") spread_dof = d;
   object_radius = sqgrasp::max_radius(object.mesh(), object.center());
-  mu.resize(hand.num_bodies());
-  for (int b = 0; b < hand.num_bodies(); ++b) mu[b] = static_friction(hand.bodies()[b].material, object.material());
+  mu.resize(hand.num_links());
+  for (int b = 0; b < hand.num_links(); ++b) mu[b] = static_friction(hand.links()[b].material, object.material());
   if (exact)
     distance = std::make_unique<ExactPartsBackend>();
   else
@@ -114,9 +114,9 @@ Workspace::Workspace(const TesterModel& m, const Eigen::Isometry3d& start_pose, 
 
 void Workspace::update_poses(const HandModel& hand) {
   if (posed_joints_.size() == 0)
-    hand.body_poses(palm, state.joints, poses);
+    hand.link_poses(palm, state.joints, poses);
   else
-    hand.update_body_poses(palm, state.joints, posed_palm_, posed_joints_, poses);
+    hand.update_link_poses(palm, state.joints, posed_palm_, posed_joints_, poses);
   posed_palm_ = palm;
   posed_joints_ = state.joints;
   ++version;

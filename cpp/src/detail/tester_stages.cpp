@@ -15,7 +15,7 @@ namespace sqgrasp::detail {
 
 namespace {
 
-// GraspIt!'s autoGrasp step (0.01 rad of DOF): the longest step a body sliding along the object takes.
+// GraspIt!'s autoGrasp step (0.01 rad of DOF): the longest step a link sliding along the object takes.
 constexpr double kSlideStep = 0.01;
 
 // A distance measured at sweep parameter s with motion bound `bound` (mm per unit of s): until it is
@@ -26,8 +26,8 @@ struct CachedGap {
   double lower_bound(double s_now) const { return valid ? d - bound * (s_now - s) : -1.0; }
 };
 
-bool point_in_body(const Eigen::Vector3d& p, const BodyGeometry& g, const Eigen::Isometry3d& pose) {
-  // Only used as a start-state containment test; the body's union of convex parts is tested as one
+bool point_in_link(const Eigen::Vector3d& p, const LinkGeometry& g, const Eigen::Isometry3d& pose) {
+  // Only used as a start-state containment test; the link's union of convex parts is tested as one
   // solid through its winding number, which is exact for any closed mesh.
   const Eigen::Vector3d q = pose.inverse() * p;
   if (q.norm() > g.radius) return false;
@@ -39,7 +39,7 @@ double object_gap(const TesterModel& m, Workspace& ws, int b) {
   return m.distance->object_gap(m, ws, b, on_hand, on_object);
 }
 
-// GraspIt!'s Contact::preventsMotion for a closing body: does the closing motion of the body's
+// GraspIt!'s Contact::preventsMotion for a closing link: does the closing motion of the link's
 // point `on_hand` push into the object (a positive component along the separation direction)?
 // A contact the link slides along or moves away from does not stop its joints.
 bool closing_pushes_into(const HandModel& hand, const Workspace& ws, int b, const Eigen::Vector3d& on_hand,
@@ -47,19 +47,19 @@ bool closing_pushes_into(const HandModel& hand, const Workspace& ws, int b, cons
   const Eigen::Vector3d sep = on_object - on_hand;
   const double len = sep.norm();
   if (!(len > 1e-9)) return true;  // no direction to judge by: be safe and stop
-  const BodyModel& body = hand.bodies()[b];
-  const ChainModel& chain = hand.chains()[body.chain];
+  const LinkModel& link = hand.links()[b];
+  const ChainModel& chain = hand.chains()[link.chain];
   Eigen::Vector3d v = Eigen::Vector3d::Zero();
   for (size_t k = 0; k < chain.joints.size(); ++k) {
     const int j = chain.joints[k];
     const JointModel& jm = hand.joints()[j];
     if (!ws.state.stopped[j] && !done[jm.dof]) {
       // Joint k turns about the z axis of the frame before it: the chain base, or link k-1.
-      const Eigen::Isometry3d frame = k == 0 ? Eigen::Isometry3d(ws.palm * chain.base) : ws.poses[chain.bodies[k - 1]];
+      const Eigen::Isometry3d frame = k == 0 ? Eigen::Isometry3d(ws.palm * chain.base) : ws.poses[chain.links[k - 1]];
       const double rate = jm.ratio * hand.dofs()[jm.dof].close_velocity;
       v += rate * frame.linear().col(2).cross(on_hand - frame.translation());
     }
-    if (j == body.joint) break;
+    if (j == link.joint) break;
   }
   return v.dot(sep / len) > 1e-9 * std::max(1.0, v.norm());
 }
@@ -87,7 +87,7 @@ bool closing_room(const HandModel& hand, const Workspace& ws, std::vector<char>&
   return any;
 }
 
-// A body's motion per unit of the close parameter: the sum over its moving joints of
+// A link's motion per unit of the close parameter: the sum over its moving joints of
 // |ratio * velocity| times its lever about that joint (a chord is shorter than its arc).
 void motion_bounds(const TesterModel& m, const Workspace& ws, const std::vector<char>& done,
                    std::vector<double>& bound) {
@@ -95,7 +95,7 @@ void motion_bounds(const TesterModel& m, const Workspace& ws, const std::vector<
   const auto& joint_models = m.hand.joints();
   for (size_t b = 0; b < bound.size(); ++b) {
     bound[b] = 0.0;
-    for (const auto& [j, lever] : m.bodies[b].lever) {
+    for (const auto& [j, lever] : m.links[b].lever) {
       const JointModel& jm = joint_models[j];
       if (ws.state.stopped[j] || done[jm.dof]) continue;
       bound[b] += std::abs(jm.ratio * dof_models[jm.dof].close_velocity) * lever;
@@ -115,12 +115,12 @@ struct CloseSweep {
   double s = 0.0;
 };
 
-// Shortens `step` to what every moving body's gap allows. True when a body touched in a way that
+// Shortens `step` to what every moving link's gap allows. True when a link touched in a way that
 // changes the moving set (a link pushing into the object, or touching another link): its joints are
 // stopped and nothing moved.
 bool limit_step(const TesterModel& m, Workspace& ws, CloseSweep& c, double& step) {
   const double thr = m.options.contact_threshold, target = 0.5 * m.options.contact_threshold;
-  const int nb = m.hand.num_bodies();
+  const int nb = m.hand.num_links();
   std::fill(c.sliding.begin(), c.sliding.end(), 0);
   for (int b = 0; b < nb; ++b) {
     if (c.bound[b] <= 0.0) continue;
@@ -131,7 +131,7 @@ bool limit_step(const TesterModel& m, Workspace& ws, CloseSweep& c, double& step
     g = {d, c.s, c.bound[b], true};
     if (d < thr) {
       if (closing_pushes_into(m.hand, ws, b, on_hand, on_object, c.done)) {
-        m.hand.stop_from_body(ws.state, b);
+        m.hand.stop_from_link(ws.state, b);
         return true;
       }
       // Touching but moving along or away: keep going, in steps no longer than GraspIt!'s autoGrasp
@@ -152,8 +152,8 @@ bool limit_step(const TesterModel& m, Workspace& ws, CloseSweep& c, double& step
     g = {d, c.s, bb, true};
     if (d < thr) {
       // A link touching another link stops both (GraspIt!).
-      m.hand.stop_from_body(ws.state, a);
-      m.hand.stop_from_body(ws.state, b);
+      m.hand.stop_from_link(ws.state, a);
+      m.hand.stop_from_link(ws.state, b);
       return true;
     }
     step = std::min(step, (d - target) / bb);
@@ -161,12 +161,12 @@ bool limit_step(const TesterModel& m, Workspace& ws, CloseSweep& c, double& step
   return false;
 }
 
-// Advances every closing DOF by `step` of the close parameter. A sliding body's step is not covered
-// by its distance bound: if one ran into the object the step is halved and retaken; a body that
+// Advances every closing DOF by `step` of the close parameter. A sliding link's step is not covered
+// by its distance bound: if one ran into the object the step is halved and retaken; a link that
 // cannot move at all is stopped (and the step is 0). Returns the step taken.
 double take_step(const TesterModel& m, Workspace& ws, CloseSweep& c, double step) {
   const auto& dof_models = m.hand.dofs();
-  const int nd = m.hand.num_dofs(), nb = m.hand.num_bodies();
+  const int nd = m.hand.num_dofs(), nb = m.hand.num_links();
   const bool any_sliding = std::find(c.sliding.begin(), c.sliding.end(), 1) != c.sliding.end();
   if (any_sliding) c.before = ws.state;
   for (int halvings = 0;; ++halvings) {
@@ -184,7 +184,7 @@ double take_step(const TesterModel& m, Workspace& ws, CloseSweep& c, double step
     ws.update_poses(m.hand);
     step *= 0.5;
     if (halvings >= 30) {
-      m.hand.stop_from_body(ws.state, overlapping);
+      m.hand.stop_from_link(ws.state, overlapping);
       return 0.0;
     }
   }
@@ -193,15 +193,15 @@ double take_step(const TesterModel& m, Workspace& ws, CloseSweep& c, double step
 
 }  // namespace
 
-bool body_collides_with_object(const TesterModel& m, const Workspace& ws, int b) {
+bool link_collides_with_object(const TesterModel& m, const Workspace& ws, int b) {
   const auto& col = m.object.collision();
-  if (overlap(*m.bodies[b].bvh, ws.poses[b], *col.bvh, Eigen::Isometry3d::Identity())) return true;
+  if (overlap(*m.links[b].bvh, ws.poses[b], *col.bvh, Eigen::Isometry3d::Identity())) return true;
   // No surface crossing: still colliding if one solid lies inside the other.
-  const BodyGeometry& g = m.bodies[b];
+  const LinkGeometry& g = m.links[b];
   const Eigen::Vector3d v = ws.poses[b] * Eigen::Vector3d(g.vertices.row(0).transpose());
   if ((v - m.object.center()).norm() <= m.object_radius && m.object.contains(v)) return true;
   const Eigen::Vector3d o = m.object.mesh().vertices.row(0).transpose();
-  return point_in_body(o, g, ws.poses[b]);
+  return point_in_link(o, g, ws.poses[b]);
 }
 
 GraspResult& finish(const Workspace& ws, GraspStatus status, GraspResult& result) {
@@ -218,7 +218,7 @@ std::optional<GraspStatus> place(const TesterModel& m, Workspace& ws, GraspResul
   const TesterOptions& opt = m.options;
   for (;;) {
     bool colliding = false;
-    for (int b = 0; b < m.hand.num_bodies() && !colliding; ++b) colliding = body_collides_with_object(m, ws, b);
+    for (int b = 0; b < m.hand.num_links() && !colliding; ++b) colliding = link_collides_with_object(m, ws, b);
     if (!colliding) return std::nullopt;
     result.backoff += opt.backoff_step;
     if (result.backoff > opt.max_backoff + 1e-9) return GraspStatus::StartInCollision;
@@ -232,12 +232,12 @@ std::optional<GraspStatus> place(const TesterModel& m, Workspace& ws, GraspResul
 std::optional<GraspStatus> approach(const TesterModel& m, Workspace& ws, GraspResult& result) {
   const TesterOptions& opt = m.options;
   const double thr = opt.contact_threshold, target = 0.5 * opt.contact_threshold;
-  const int nb = m.hand.num_bodies();
+  const int nb = m.hand.num_links();
   const Eigen::Vector3d& dir = ws.approach;
   // Past this travel the object's bounding sphere is behind every point of the hand.
   double hand_min = std::numeric_limits<double>::infinity();
   for (int b = 0; b < nb; ++b) {
-    const BodyGeometry& g = m.bodies[b];
+    const LinkGeometry& g = m.links[b];
     for (Eigen::Index i = 0; i < g.vertices.rows(); ++i)
       hand_min = std::min(hand_min, (ws.poses[b] * Eigen::Vector3d(g.vertices.row(i).transpose())).dot(dir));
   }
@@ -268,10 +268,10 @@ std::optional<GraspStatus> approach(const TesterModel& m, Workspace& ws, GraspRe
   }
 }
 
-// Every finger DOF advances at its velocity along one shared parameter s; with the bodies' motion
+// Every finger DOF advances at its velocity along one shared parameter s; with the links' motion
 // bounds per unit s (motion_bounds) this is conservative advancement too.
 std::optional<GraspStatus> close(const TesterModel& m, Workspace& ws, GraspResult& result) {
-  const int nb = m.hand.num_bodies();
+  const int nb = m.hand.num_links();
   CloseSweep c;
   c.done.assign(m.hand.num_dofs(), 0);
   c.obj_gaps.resize(nb);
@@ -298,14 +298,14 @@ void collect_contacts(const TesterModel& m, Workspace& ws, GraspResult& result) 
   const double thr = m.options.contact_threshold;
   result.min_gap = std::numeric_limits<double>::infinity();
   ContactCandidates candidates;
-  for (int b = 0; b < m.hand.num_bodies(); ++b) {
+  for (int b = 0; b < m.hand.num_links(); ++b) {
     const MeshHit hit = m.distance->contact_hit(m, ws, b);
     const double d = hit.distance;
     result.min_gap = std::min(result.min_gap, d);
     if (d >= thr) continue;
     m.distance->contact_candidates(m, ws, b, hit, thr, candidates);
     std::vector<RawContact> raw;
-    find_feature_pairs(m.bodies[b], ws.poses[b], m.object, candidates, thr, raw);
+    find_feature_pairs(m.links[b], ws.poses[b], m.object, candidates, thr, raw);
     // A gap below the threshold but no feature pair found; the nearest pair is then the contact.
     if (raw.empty()) raw.push_back({hit.on_mesh, hit.on_part, d, (hit.on_mesh - m.object.center()).normalized()});
     for (const auto& pc : reduce_contacts(std::move(raw), m.options.merge_distance)) {
@@ -313,11 +313,11 @@ void collect_contacts(const TesterModel& m, Workspace& ws, GraspResult& result) 
       c.position = pc.position;
       c.normal = pc.normal;
       c.gap = pc.gap;
-      c.body = b;
+      c.link = b;
       c.mu = m.mu[b];
       result.contacts.push_back(c);
     }
-    result.bodies_in_contact |= (std::uint64_t{1} << b);
+    result.link_mask |= (std::uint64_t{1} << b);
   }
 }
 
@@ -333,8 +333,8 @@ GraspStatus score(const TesterModel& m, GraspResult& result) {
   // A grasp is one only if a finger holds: with the palm alone in contact the hand closed on air (a mesh
   // far smaller than the hand, e.g. metres read as mm). Its epsilon is 0 either way; the status says why.
   bool finger_touches = false;
-  for (int b = 0; b < m.hand.num_bodies(); ++b)
-    finger_touches = finger_touches || (((result.bodies_in_contact >> b) & 1U) && m.hand.bodies()[b].chain >= 0);
+  for (int b = 0; b < m.hand.num_links(); ++b)
+    finger_touches = finger_touches || (((result.link_mask >> b) & 1U) && m.hand.links()[b].chain >= 0);
   return finger_touches ? GraspStatus::Ok : GraspStatus::NoFingerContact;
 }
 

@@ -94,7 +94,7 @@ def _test_batch(tester: Any, grasps: GraspSet) -> tuple[Any, int]:
         out = types.SimpleNamespace(
             status=np.full(n, _status_code("invalid_input"), dtype=np.int32), quality=np.zeros(n),
             volume=np.zeros(n), num_contacts=np.zeros(n, dtype=np.int32),
-            bodies_in_contact=np.zeros(n, dtype=np.uint64), dofs=np.full((n, d), np.nan),
+            link_mask=np.zeros(n, dtype=np.uint64), dofs=np.full((n, d), np.nan),
             joints=np.full((n, j), np.nan), breakaway=np.zeros((n, j), dtype=bool),
             palm_pose=np.full((n, 4, 4), np.nan), approach_distance=np.full(n, np.nan),
             min_gap=np.full(n, np.nan), times=np.zeros((n, len(_ds.STAGES))))
