@@ -208,7 +208,7 @@ def grasp_traces(view: Any, *, cones: bool = True, cone_height: float = 12.0, ap
     nrm = None if view.contact_normals is None else np.asarray(view.contact_normals).reshape(-1, 3)
     mu = None if view.contact_mu is None else np.asarray(view.contact_mu).ravel()
     text = []
-    for k, b in enumerate(view.contact_bodies[:len(pos)]):
+    for k, b in enumerate(view.contact_links[:len(pos)]):
         link = names[b] if 0 <= b < len(names) else str(b)
         s = f"contact {k}: {link}"
         if mu is not None:

@@ -59,7 +59,7 @@ OBJECT_ID = 0
 class GraspView:
     """One grasp's final state as pictures and scenes need it (object frame, mm, rad).
 
-    `contact_positions` (K, 3) and `contact_bodies` (K,) (hand body index per contact) are empty when
+    `contact_positions` (K, 3) and `contact_links` (K,) (hand link index per contact) are empty when
     `contacts_known` is False (a batch run without `contacts=True`); `contact_normals` (K, 3, unit, into
     the object) and `contact_mu` (K,) are None when not known."""
 
@@ -69,7 +69,7 @@ class GraspView:
     joints: NDArray[np.float64]
     dofs: NDArray[np.float64]
     contact_positions: NDArray[np.float64]
-    contact_bodies: NDArray[np.int32]
+    contact_links: NDArray[np.int32]
     contacts_known: bool
     quality: float
     status: str
@@ -106,7 +106,7 @@ def grasp_view(result: Any, index: int | None = None, tester: Any = None) -> Gra
             raise ValueError("tester is not the GraspTester that produced result; leave it out for a GraspResult")
         return GraspView(own.hand, own.mesh, np.asarray(result.palm_pose), np.asarray(result.joints),
                          np.asarray(result.dofs), np.asarray(result.contact_positions).reshape(-1, 3),
-                         np.asarray(result.contact_bodies, dtype=np.int32), True, float(result.quality),
+                         np.asarray(result.contact_links, dtype=np.int32), True, float(result.quality),
                          str(result.status), np.asarray(result.contact_normals).reshape(-1, 3),
                          np.asarray(result.contact_mu, dtype=np.float64).ravel())
     if isinstance(result, BatchResult):
@@ -131,11 +131,11 @@ def grasp_view(result: Any, index: int | None = None, tester: Any = None) -> Gra
         c = result.contacts
         nrm = mu = None
         if c is None:
-            pos, bodies, known = np.zeros((0, 3)), np.zeros(0, dtype=np.int32), False
+            pos, links, known = np.zeros((0, 3)), np.zeros(0, dtype=np.int32), False
         else:
             rows = np.flatnonzero(np.asarray(c["grasp"]) == i)
             pos = np.asarray(c["position"])[rows].reshape(-1, 3)
-            bodies = np.asarray(c["body"], dtype=np.int32)[rows]
+            links = np.asarray(c["link"], dtype=np.int32)[rows]
             if "normal" in c and "mu" in c:
                 nrm = np.asarray(c["normal"])[rows].reshape(-1, 3)
                 mu = np.asarray(c["mu"], dtype=np.float64)[rows]
@@ -143,7 +143,7 @@ def grasp_view(result: Any, index: int | None = None, tester: Any = None) -> Gra
         code = int(result.status[i])
         status = STATUS_NAMES[code] if 0 <= code < len(STATUS_NAMES) else str(code)
         return GraspView(hand, tester.mesh, np.asarray(result.palm_pose[i]), np.asarray(result.joints[i]),
-                         np.asarray(result.dofs[i]), pos, bodies, known, float(result.quality[i]), status,
+                         np.asarray(result.dofs[i]), pos, links, known, float(result.quality[i]), status,
                          nrm, mu)
     raise TypeError("result must be a GraspResult (GraspTester.test/test_pose), a BatchResult "
                     f"(GraspTester.test_many, with index and tester) or a GraspView, got {type(result).__name__}")
@@ -364,7 +364,7 @@ def grasp_image(result: Any, *, index: int | None = None, tester: Any = None, wi
     contacts = _contacts_to_draw(view, show_contacts)
     links = view.hand.link_names
     names += [f"contact_{k}_{links[b] if 0 <= b < len(links) else b}" for k, b in
-              enumerate(view.contact_bodies[:len(contacts)])]
+              enumerate(view.contact_links[:len(contacts)])]
     return _render(bodies, names, contacts, width=width, height=height, elev=elev, azim=azim,
                    contact_radius=contact_radius, supersample=supersample)
 
@@ -453,7 +453,7 @@ def export_scene(result: Any, path: str | os.PathLike[str], *, index: int | None
     for name, (m, color) in zip(names, bodies):
         parts.append((name, trimesh.Trimesh(m.vertices * k, m.faces, process=False), color))
     ball = trimesh.creation.icosphere(subdivisions=2, radius=r_c * k)
-    for j, (c, b) in enumerate(zip(contacts, view.contact_bodies)):
+    for j, (c, b) in enumerate(zip(contacts, view.contact_links)):
         link = links[b] if 0 <= b < len(links) else str(b)
         parts.append((f"contact_{j}_{link}", trimesh.Trimesh(ball.vertices + c * k, ball.faces, process=False),
                       _CONTACT_COLOR))

@@ -92,8 +92,8 @@ def test_far_side_contact_is_not_drawn(sphere_grasp, tmp_path) -> None:
     # Camera at -x; the hand sits at +x, behind the sphere. One marker on the near side (-90, 0, 0), one on
     # the far side (90, 0, 0), where the palm touches: both project onto the sphere's centre.
     base = grasp_view(sphere_grasp)
-    near = dataclasses.replace(base, contact_positions=np.array([[-90.0, 0.0, 0.0]]), contact_bodies=np.array([3]))
-    far = dataclasses.replace(base, contact_positions=np.array([[90.0, 0.0, 0.0]]), contact_bodies=np.array([0]))
+    near = dataclasses.replace(base, contact_positions=np.array([[-90.0, 0.0, 0.0]]), contact_links=np.array([3]))
+    far = dataclasses.replace(base, contact_positions=np.array([[90.0, 0.0, 0.0]]), contact_links=np.array([0]))
     n_bodies = 1 + base.hand.num_links
     for v, visible in ((near, True), (far, False)):
         img = grasp_image(v, width=200, height=160, elev=0.0, azim=180.0)
@@ -134,7 +134,7 @@ def test_batch_row_renders_like_the_single_grasp(box_batch) -> None:
     np.testing.assert_array_equal(v.palm_pose, single.palm_pose)
     np.testing.assert_array_equal(v.joints, single.joints)
     np.testing.assert_array_equal(v.contact_positions, single.contact_positions)
-    np.testing.assert_array_equal(v.contact_bodies, single.contact_bodies)
+    np.testing.assert_array_equal(v.contact_links, single.contact_links)
     assert v.status == single.status and v.quality == single.quality and v.contacts_known
     a = grasp_image(batch, index=i, tester=tester, width=160, height=120)
     b = grasp_image(single, width=160, height=120)
@@ -205,7 +205,7 @@ def test_glb_nodes_units_and_colours(sphere_grasp, tmp_path) -> None:
     hand = sphere_grasp.tester.hand
     k = sphere_grasp.num_contacts
     nodes = set(scene.graph.nodes_geometry)
-    links = [hand.link_names[b] for b in sphere_grasp.contact_bodies]
+    links = [hand.link_names[b] for b in sphere_grasp.contact_links]
     expected = {"object", *hand.link_names} | {f"contact_{j}_{links[j]}" for j in range(k)}
     assert nodes == expected and len(nodes) == 1 + hand.num_links + k
     # Metres: the object's bounds are the mesh's (mm) times 1e-3.

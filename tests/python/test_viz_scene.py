@@ -56,7 +56,7 @@ def test_scene_holds_the_grasp(grasp) -> None:
     assert np.abs(_xyz(contacts) - r.contact_positions).max() < TOL
     names = hand.link_names
     for k, text in enumerate(contacts["text"]):
-        assert names[r.contact_bodies[k]] in text and f"mu {r.contact_mu[k]:.2f}" in text
+        assert names[r.contact_links[k]] in text and f"mu {r.contact_mu[k]:.2f}" in text
     assert spec["layout"]["scene"]["aspectmode"] == "data"
     assert f"{r.quality:.3f}" in spec["layout"]["title"]["text"]
 
