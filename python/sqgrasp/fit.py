@@ -67,7 +67,16 @@ def superquadric(points: Any, normals: Any = None, *, outlier_ratio: float = 0.1
     all points. Deterministic for a seed. Raises ValueError naming the parameter on bad input: fewer than 10 points,
     a non-finite value, all points equal, or points on a plane or a line.
     """
-    p = _points(points, normals)
+    if isinstance(points, PointCloud):
+        if normals is None:
+            normals = points.normals
+        p = points.points
+    else:
+        p = finite_array("points", points, shape=(None, 3))
+    if len(p) < 10:
+        raise ValueError(f"points must hold at least 10 points (a superquadric has 11 parameters), got {len(p)}")
+    if normals is not None:
+        finite_array("normals", normals, shape=(len(p), 3))
     factor = length_factor(units)
     ratio = real("outlier_ratio", outlier_ratio, low=0.0, high=1.0, high_open=True)
     seed = integer("seed", seed, low=0, high=2**64 - 1)
@@ -88,18 +97,3 @@ def superquadric(points: Any, normals: Any = None, *, outlier_ratio: float = 0.1
     return SuperquadricFit(shape=shape, inliers=prob > 0.5, inlier_probability=prob, residual=float(r.residual),
                            iterations=int(r.iterations), em_iterations=int(r.em_iterations),
                            switches=int(r.switches), sigma=float(r.sigma))
-
-
-def _points(points: Any, normals: Any) -> NDArray[np.float64]:
-    """The (N, 3) points of an array or a PointCloud, checked (at least 10, finite; normals shaped)."""
-    if isinstance(points, PointCloud):
-        if normals is None:
-            normals = points.normals
-        p = points.points
-    else:
-        p = finite_array("points", points, shape=(None, 3))
-    if len(p) < 10:
-        raise ValueError(f"points must hold at least 10 points (a superquadric has 11 parameters), got {len(p)}")
-    if normals is not None:
-        finite_array("normals", normals, shape=(len(p), 3))
-    return p
