@@ -467,3 +467,52 @@ def test_buffer_built_columns_equal_pyarrow_built_ones() -> None:
     np.testing.assert_array_equal(ds.numeric_column(tt, "x"), [3, 4, 5, 6, 1, 2, 9])
     np.testing.assert_array_equal(ds.numeric_column(tt, "k"), [3, 4, 5, 6, 1, 2, 9])
     assert ds.numeric_column(tt, "k").dtype == np.int32
+
+
+def _as_format_v1(src: Path, dst: Path, *, drop_last_chunk: bool = False) -> None:
+    """A copy of dataset `src` as format v1 wrote it: the column link_mask named bodies_in_contact, the
+    manifest and sidecars saying v1 (each chunk re-encoded, its sidecar's size and SHA-256 updated)."""
+    import shutil
+
+    import pyarrow.parquet as pq
+
+    shutil.copytree(src, dst)
+    manifest = json.loads((dst / ds.MANIFEST).read_text())
+    manifest["format"] = "sqgrasp.dataset.v1"
+    (dst / ds.MANIFEST).write_text(json.dumps(manifest))
+    for i, cid in enumerate(manifest["chunks"]):
+        path, side = ds.chunk_paths(dst, cid)
+        if drop_last_chunk and i == len(manifest["chunks"]) - 1:
+            path.unlink()
+            side.unlink()
+            continue
+        table = pq.read_table(path)
+        table = table.rename_columns(["bodies_in_contact" if n == "link_mask" else n for n in table.column_names])
+        data = ds.encode_chunk(table)
+        path.write_bytes(data)
+        info = json.loads(side.read_text())
+        info.update(format="sqgrasp.dataset.v1", bytes=len(data), sha256=ds.file_sha256(path))
+        side.write_text(json.dumps(info))
+
+
+def test_a_format_v1_dataset_reads_with_today_s_column_names(reference: tuple[Path, pa.Table, Any],
+                                                              tmp_path: Path) -> None:
+    """v1 called the contact bit mask bodies_in_contact: it reads as link_mask, rows unchanged, and a column
+    selection by either name's today's form works; an unfinished v1 dataset is not extended by this version."""
+    out, table, _ = reference
+    assert "link_mask" in table.column_names and "bodies_in_contact" not in table.column_names
+    old = tmp_path / "v1"
+    _as_format_v1(out, old)
+    _same_rows(ds.load_dataset(old).replace_schema_metadata(None), table.replace_schema_metadata(None))
+    picked = ds.load_dataset(old, columns=["link_mask", "quality"])
+    assert picked.column_names == ["link_mask", "quality"]
+    assert picked.column("link_mask").to_pylist() == table.column("link_mask").to_pylist()
+    assert any(m != 0 for m in picked.column("link_mask").to_pylist())
+    with pytest.raises(ValueError, match="bodies_in_contact"):
+        ds.load_dataset(old, columns=["bodies_in_contact"])  # the old name is not today's column
+    # Finished: generating the same configuration again adopts it (nothing to write).
+    assert sqgrasp.generate(SMALL, old, workers=0, progress=False, resolution=RES) is not None
+    unfinished = tmp_path / "v1_unfinished"
+    _as_format_v1(out, unfinished, drop_last_chunk=True)
+    with pytest.raises(ValueError, match="unfinished dataset of format 'sqgrasp.dataset.v1'"):
+        sqgrasp.generate(SMALL, unfinished, workers=0, progress=False, resolution=RES)
