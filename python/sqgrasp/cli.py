@@ -1,4 +1,4 @@
-"""The `sqgrasp` command line: one subcommand per job (reproduce, shapes, generate, train, plan, show).
+"""The `sqgrasp` command line: one subcommand per job (reproduce, shapes, generate, train, plan, show, test, fit).
 
 Every error is one line on stderr (`sqgrasp COMMAND: error: ...`) and exit status 2 (1 when some
 dataset chunks failed, 130 when interrupted by Ctrl-C or SIGTERM). Output paths are checked, and their
@@ -226,7 +226,7 @@ def _cmd_show(args: argparse.Namespace) -> int:
     if args.source is not None:
         return _show_source(args)
     if args.shape is None:
-        raise ValueError("give a SOURCE (dataset folder, report or model file) or --shape E1 E2 for one grasp")
+        raise ValueError("give a SOURCE (dataset folder, report, model or fit file) or --shape E1 E2 for one grasp")
     from .hand import barrett_hand
     from .shapes import Superquadric
     from .tester import GraspTester
@@ -268,14 +268,16 @@ def _cmd_show(args: argparse.Namespace) -> int:
 
 
 def _show_source(args: argparse.Namespace) -> int:
-    """`sqgrasp show SOURCE`: a dataset row, a report's planned grasps or a model's plans, as a page."""
+    """`sqgrasp show SOURCE`: a dataset row, a report's planned grasps, a model's plans or a fit file, as a
+    page (and, for one grasp or a fit, a picture with --out)."""
     import json
 
     from . import viewer
     from .scene import write_page
 
     kind = viewer.source_kind(args.source)
-    html_out = args.html or f"{Path(args.source).resolve().name or 'sqgrasp'}_{kind}.html"
+    src = Path(args.source).resolve()
+    html_out = args.html or f"{(src.stem if src.is_file() else src.name) or 'sqgrasp'}_{kind}.html"
     _output_file(html_out, "--html")
     args.html = html_out
     if args.out:
@@ -284,6 +286,8 @@ def _show_source(args: argparse.Namespace) -> int:
         shown = viewer.dataset_grasp(args.source, args.row)
     elif kind == "report":
         shown = viewer.report_scenes(args.source)
+    elif kind == "fit":
+        shown = viewer.fit_scenes(args.source)
     else:
         if args.shape is None:
             raise ValueError("a model needs --shape E1 E2: the shape to plan grasps for")
@@ -291,10 +295,11 @@ def _show_source(args: argparse.Namespace) -> int:
     info = dict(shown.info)
     info["html"] = str(_show_page(args, write_page, shown.scenes))
     if args.out and shown.result is not None:
-        from .viz import render_grasp
+        from .viz import render_fit, render_grasp
 
-        info["picture"] = str(render_grasp(shown.result, args.out, width=args.width, height=args.height,
-                                           title=next(iter(shown.scenes))))
+        render = render_fit if kind == "fit" else render_grasp
+        info["picture"] = str(render(shown.result, args.out, width=args.width, height=args.height,
+                                     title=next(iter(shown.scenes))))
     print(json.dumps(info, indent=1))
     return 0
 
@@ -356,10 +361,12 @@ def build_parser() -> tuple[argparse.ArgumentParser, dict[str, Command]]:
     commands["reproduce"] = _cmd_reproduce
 
     p = sub.add_parser("show", help="test one grasp on a superquadric and write its picture and numbers; or show a "
-                       "dataset row, a report's planned grasps or a model's plans as an interactive page")
+                       "dataset row, a report's planned grasps, a model's plans or a superquadric fit as an "
+                       "interactive page")
     p.add_argument("source", nargs="?", default=None, metavar="SOURCE",
                    help="a dataset folder (shows --row), a report folder or its results.json (its planned grasps), "
-                        "or a model file (plans for --shape); without it, the grasp given by --shape and the angles")
+                        "a model file (plans for --shape) or a fit file from `sqgrasp fit` (the cloud and the fitted "
+                        "surfaces; --out draws them too); without it, the grasp given by --shape and the angles")
     p.add_argument("--shape", type=float, nargs=2, default=None, metavar=("E1", "E2"),
                    help="the superquadric's exponents, 0 < E1, E2 <= 2 (e.g. --shape 1 0.3)")
     p.add_argument("--eta", type=float, default=0.0, help="latitude, deg (default 0)")
@@ -369,7 +376,7 @@ def build_parser() -> tuple[argparse.ArgumentParser, dict[str, Command]]:
     p.add_argument("--material", default="metal", help="object material (default metal)")
     p.add_argument("--resolution", type=int, default=25, help="mesh resolution (default 25)")
     p.add_argument("--out", default=None, help="picture to write (default grasp.png without SOURCE, none with "
-                                               "one; folders are made)")
+                                               "one: a dataset row or a fit; folders are made)")
     p.add_argument("--scene", default=None, help="also export the scene (.glb or .ply)")
     p.add_argument("--html", default=None, help="write the interactive 3-D page here (plotly.js inline, opens "
                                                 "offline; default with SOURCE: <name>_<kind>.html)")
@@ -433,6 +440,23 @@ def build_parser() -> tuple[argparse.ArgumentParser, dict[str, Command]]:
     p.add_argument("--out", default=None, help="write every grasp as CSV (point, normal, roll, spread, status, quality)")
     p.add_argument("--json", action="store_true", help="print JSON instead of a table")
     commands["test"] = _cmd_test
+
+    p = sub.add_parser("fit", help="fit a superquadric (or several) to a point cloud or a mesh's surface and write "
+                                   "a fit file (sqgrasp show FIT draws it)")
+    p.add_argument("file", help="a point cloud (PLY without faces, PCD, XYZ, TXT, CSV, PTS, NPY, NPZ) or a mesh "
+                                "(OBJ, STL, PLY with faces, OFF, GLB, ..., URDF, SDF: points sampled on its surface)")
+    p.add_argument("--units", choices=("mm", "cm", "m"), default=None,
+                   help="the file's length unit (default: m for URDF/SDF, mm otherwise); the fit is in mm")
+    p.add_argument("--max-parts", type=int, default=1, metavar="K",
+                   help="fit up to K superquadrics (default 1: one superquadric)")
+    p.add_argument("--outlier-ratio", type=float, default=0.1,
+                   help="prior share of outliers, 0 <= R < 1 (default 0.1; 0: plain least squares)")
+    p.add_argument("--seed", type=int, default=0, help="seed of the fit, of a mesh's surface points and of the "
+                                                       "points the file keeps (default 0)")
+    p.add_argument("--points", type=int, default=5000, help="points sampled on a mesh's surface (default 5,000)")
+    p.add_argument("--out", default="fit.json", help="fit file to write (default fit.json; folders are made)")
+    p.add_argument("--png", default=None, help="also draw the cloud and the fitted surfaces to this PNG")
+    commands["fit"] = _cmd_fit
     return parser, commands
 
 
@@ -493,6 +517,88 @@ def _cmd_test(args: argparse.Namespace) -> int:
     if args.out:
         print(f"wrote {args.out}")
     return 0
+
+
+def _cmd_fit(args: argparse.Namespace) -> int:
+    """`sqgrasp fit FILE`: superquadrics fitted to a point cloud or a mesh's surface, saved as a fit file;
+    the summary (read back from the file written) on stdout as JSON."""
+    import json
+    import time
+    import warnings
+
+    from . import fit as fitting
+    from .fit_io import load_fit, save_fit
+    from .viewer import fit_summary
+
+    several = getattr(fitting, "superquadrics", None)  # several superquadrics: sqgrasp.fit.superquadrics
+    if not 1 <= args.max_parts <= 64:
+        raise ValueError(f"--max-parts {args.max_parts} is out of range: allowed 1 to 64")
+    if args.max_parts > 1 and several is None:
+        raise ValueError(f"--max-parts {args.max_parts} needs sqgrasp.fit.superquadrics, which this sqgrasp does not "
+                         "have: use --max-parts 1")
+    if not 0.0 <= args.outlier_ratio < 1.0:
+        raise ValueError(f"--outlier-ratio {args.outlier_ratio:g} is out of range: allowed 0 <= R < 1")
+    if not 10 <= args.points <= 10**7:
+        raise ValueError(f"--points {args.points} is out of range: allowed 10 to 10,000,000")
+    if not 0 <= args.seed < 2**32:
+        raise ValueError(f"--seed {args.seed} is out of range: allowed 0 to 2**32 - 1")
+    out = _output_file(args.out, "--out")
+    png = _output_file(args.png, "--png") if args.png else None
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        kind, units, points = _fit_input(args.file, args.units, args.points, args.seed)
+    for w in caught:
+        print(f"sqgrasp fit: warning: {w.message}", file=sys.stderr)
+    _say(f"fitting {'a superquadric' if args.max_parts == 1 else f'up to {args.max_parts} superquadrics'} to "
+         f"{len(points):,} points ...")
+    t0 = time.perf_counter()
+    if args.max_parts == 1:
+        result = fitting.superquadric(points, outlier_ratio=args.outlier_ratio, seed=args.seed)
+    else:
+        result = several(points, max_parts=args.max_parts, outlier_ratio=args.outlier_ratio, seed=args.seed)
+    seconds = time.perf_counter() - t0
+    save_fit(result, out, cloud=points, source=args.file, source_units=units, source_kind=kind, seed=args.seed)
+    rec = load_fit(out)
+    info = {"source": str(args.file), **fit_summary(rec), "fit_s": round(seconds, 3), "out": str(out), "png": None}
+    if png is not None:
+        from .viz import render_fit
+
+        n = len(rec.parts)
+        info["png"] = str(render_fit(rec, png, title=f"{Path(args.file).name}: {n} superquadric{'s' if n > 1 else ''}, "
+                                                      f"{rec.points:,} points, {rec.outliers:,} outliers"))
+    print(json.dumps(info, indent=1))
+    return 0
+
+
+def _fit_input(path: str, units: str | None, count: int, seed: int) -> tuple[str, str, Any]:
+    """("points" or "mesh", the file's units, (N, 3) points in mm) of a point-cloud file, or of `count`
+    points sampled on the surface of a mesh file (a PLY with faces is a mesh)."""
+    from .points import POINT_FORMATS, load_points
+
+    p = Path(path)
+    if not p.is_file():
+        raise ValueError(f"FILE {path!r} {'is not a file' if p.exists() else 'does not exist'}")
+    suffix = p.suffix.lower()
+    if suffix in POINT_FORMATS and not (suffix == ".ply" and _ply_has_faces(p)):
+        return "points", units or "mm", load_points(p, units=units or "mm").points
+    from .loading import load_mesh
+
+    units = units or ("m" if suffix in (".urdf", ".sdf") else "mm")
+    points, _ = load_mesh(p, units=units).sample_surface(count, seed=seed)
+    return "mesh", units, points
+
+
+def _ply_has_faces(path: Path) -> bool:
+    """Whether a PLY file's header declares faces (a mesh) rather than vertices alone (a point cloud)."""
+    with open(path, "rb") as fh:
+        for _ in range(200):  # a header is a few dozen lines; a file without end_header is the reader's problem
+            raw = fh.readline(4096)
+            words = raw.decode("ascii", "replace").split()
+            if not raw or words[:1] == ["end_header"]:
+                break
+            if words[:2] == ["element", "face"] and len(words) > 2 and words[2].isdigit():
+                return int(words[2]) > 0
+    return False
 
 
 def main(argv: Sequence[str] | None = None) -> int:

@@ -1,9 +1,12 @@
 """Interactive 3-D scenes of grasps (plotly), and pages that work offline.
 
-- `scene(x)` returns a `plotly.graph_objects.Figure` of `x`: a GraspResult, a BatchResult row (`index=`),
+- `scene(x)` returns a `plotly.graph_objects.Figure` of `x`: a GraspResult, a BatchResult row (`index=`;
+  or `batch.row(i)`, a GraspView that displays itself in notebooks),
   a GraspView, a plan (`PlanTestResult`, `CandidateResult` or `PlannedGrasp`: the planned grasp is
   simulated again, deterministically, on its shape's mesh), a Hand (alone, open, or at `dofs=`), or an
-  object (a Mesh or GraspObject). The figure holds the object mesh, each hand link at the final pose
+  object (a Mesh or GraspObject), or a superquadric fit (a FitRecord from sqgrasp.fit.load_fit, a
+  SuperquadricFit or a multi-part result: each fitted surface, hover its parameters, and the cloud's
+  points in one legend entry per part, outliers apart). A grasp's figure holds the object mesh, each hand link at the final pose
   (legend group "hand"), the contact points (hover: link, friction coefficient, normal), their friction
   cones (the 8-edge pyramids the quality uses, drawn out of the surface toward the hand) and the approach
   direction; `points=` adds a point cloud, `parts=` extra meshes (the parts of a composite or fitted
@@ -11,7 +14,7 @@
 - `fig.write_html(path)` (plotly's own) writes a page with plotly.js inline: it opens offline from
   file://. `write_page(path, figures)` writes several figures on one page with plotly.js once, inline
   or as `assets/plotly.min.js` beside it.
-- `repr_mimebundle(x)` is what notebooks display for grasp results, batch rows, plans and hands
+- `repr_mimebundle(x)` is what notebooks display for grasp results, batch rows, plans, hands and fits
   (`sqgrasp.viz` attaches it as `_repr_mimebundle_`).
 
 plotly is an optional dependency (`pip install sqgrasp[viz]`); importing this module does not import it.
@@ -36,6 +39,8 @@ PLOTLY_ASSET = "assets/plotly.min.js"
 
 _OBJECT = "rgb(115,158,217)"
 _PART_COLORS = ("rgb(217,149,83)", "rgb(120,186,120)", "rgb(186,120,186)", "rgb(200,200,90)", "rgb(90,190,200)")
+_PART_POINT_COLORS = ("rgb(120,70,25)", "rgb(40,110,40)", "rgb(110,40,110)", "rgb(110,110,20)", "rgb(20,105,115)")
+_OUTLIER = "rgb(150,150,150)"
 _MATERIAL = {"plastic": "rgb(140,148,158)", "rubber": "rgb(46,46,51)", "wood": "rgb(153,115,77)",
              "metal": "rgb(179,179,191)"}
 _CONTACT = "rgb(219,26,26)"
@@ -131,7 +136,8 @@ def _view_of(x: Any, index: int | None, tester: Any) -> tuple[Any, str]:
                  f"{grasp.predicted_quality:.3f}, simulated {r.quality:.3f} ({r.status})")
         return grasp_view(r), title
     v = grasp_view(x, index, tester)
-    return v, f"{v.status}, epsilon {v.quality:.3f}, {len(v.contact_positions)} contacts"
+    row = "" if v.index is None else f"row {v.index}: "
+    return v, f"{row}{v.status}, epsilon {v.quality:.3f}, {len(v.contact_positions)} contacts"
 
 
 def scene(x: Any, *, index: int | None = None, tester: Any = None, dofs: Any = None, title: str | None = None,
@@ -167,6 +173,8 @@ def scene_spec(x: Any, *, index: int | None = None, tester: Any = None, dofs: An
         m = x if isinstance(x, Mesh) else x.mesh()
         traces.append(_mesh_trace(m.vertices, m.faces, "object", _OBJECT))
         auto_title = f"object: {len(m.vertices)} vertices, {len(m.faces)} triangles"
+    elif _is_fit(x):
+        traces, auto_title = fit_traces(x)
     else:
         view, auto_title = _view_of(x, index, tester)
         traces += grasp_traces(view, cones=cones, cone_height=cone_height, approach=approach)
@@ -184,6 +192,48 @@ def scene_spec(x: Any, *, index: int | None = None, tester: Any = None, dofs: An
         traces.append({"type": "scatter3d", **_xyz(q), "mode": "lines+markers", "name": "object path",
                        "line": {"color": "rgb(120,60,160)", "width": 4}, "marker": {"size": 2}})
     return {"data": traces, "layout": _layout(auto_title if title is None else title, height)}
+
+
+def _is_fit(x: Any) -> bool:
+    from .fit import SuperquadricFit
+    from .fit_io import FitRecord
+
+    # a multi-part result of sqgrasp.fit: its parts are SuperquadricFits (a composite object's are shapes)
+    multi = hasattr(x, "labels") and isinstance(next(iter(getattr(x, "parts", ()) or ()), None), SuperquadricFit)
+    return isinstance(x, (FitRecord, SuperquadricFit)) or multi
+
+
+def fit_traces(fit: Any, resolution: int = 40) -> tuple[list[dict[str, Any]], str]:
+    """The traces of a superquadric fit (a FitRecord, SuperquadricFit or multi-part result) and a title:
+    one mesh per part ("part k", hover: e1, e2, semi-axes, residual, inliers), then, when the fit keeps
+    its cloud, one marker trace per part's points ("points of part k (n)") and the outliers ("outliers
+    (n)"), so the legend toggles each."""
+    from .fit_io import as_record
+
+    rec = as_record(fit)
+    traces = []
+    for k, (part, res, n) in enumerate(zip(rec.parts, rec.residuals, rec.inliers)):
+        m = part.mesh(resolution)
+        a = part.semi_axes
+        hover = (f"part {k}: e1 {part.e1:.3f}, e2 {part.e2:.3f}, semi-axes {a[0]:.1f} x {a[1]:.1f} x {a[2]:.1f} mm, "
+                 f"residual {res:.3g} mm, {n} inliers")
+        traces.append(_mesh_trace(m.vertices, m.faces, f"part {k}", _PART_COLORS[k % len(_PART_COLORS)],
+                                  group=f"part {k}", opacity=0.6, hover=hover))
+    shown = 0
+    if rec.cloud is not None:
+        shown = len(rec.cloud)
+        for k in [*range(len(rec.parts)), -1]:
+            p = rec.cloud[rec.labels == k]
+            name = "outliers" if k < 0 else f"points of part {k}"
+            color = _OUTLIER if k < 0 else _PART_POINT_COLORS[k % len(_PART_POINT_COLORS)]
+            traces.append({"type": "scatter3d", **_xyz(p), "mode": "markers", "name": f"{name} ({len(p)})",
+                           "marker": {"size": 1.8, "color": color}, "hoverinfo": "skip",
+                           "legendgroup": "outliers" if k < 0 else f"part {k}"})
+    src = f" of {rec.source}" if rec.source else ""
+    cloud = f"{shown} of {rec.points} points shown" if rec.cloud is not None else f"{rec.points} points, none kept"
+    title = (f"fit{src}: {len(rec.parts)} superquadric{'s' if len(rec.parts) > 1 else ''}, {cloud}, "
+             f"{rec.outliers} outliers")
+    return traces, title
 
 
 def _hand_traces(hand: Any, meshes: Sequence[Any]) -> list[dict[str, Any]]:
@@ -329,7 +379,8 @@ DRAW_JS = """
 def repr_mimebundle(x: Any, include: Any = None, exclude: Any = None) -> dict[str, Any]:
     """What Jupyter shows for `x`: its scene through plotly's renderers (the plotly mime type for
     JupyterLab, HTML elsewhere), with the plain text repr beside it; only the text when plotly is missing
-    or the scene cannot be built (a GraspResult without its tester, a batch: use scene(batch, index=i))."""
+    or the scene cannot be built (a GraspResult without its tester; a whole batch: its rows, `batch.row(i)`,
+    display themselves)."""
     bundle: dict[str, Any] = {"text/plain": repr(x)}
     try:
         fig = scene(x)

@@ -165,6 +165,13 @@ class BatchResult:
         """Status of each grasp as a name."""
         return [STATUS_NAMES[s] for s in self.status]
 
+    def row(self, i: int) -> Any:
+        """Grasp i as a `sqgrasp.viz.GraspView` (the hand, object, final pose, contacts when the batch has
+        them): pictures and scenes take it, and in Jupyter it shows its 3-D scene by itself."""
+        from .viz import grasp_view
+
+        return grasp_view(self, i)
+
 
 class GraspTester:
     """A grasp tester bound to one hand and one object (collision structures built once).

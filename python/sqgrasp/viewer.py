@@ -1,7 +1,7 @@
 """What `sqgrasp show SOURCE` looks at, as interactive scenes (sqgrasp.scene): a dataset row, a report's
-planned grasps, or the grasps a model plans for a shape. Every grasp is simulated again (the tester is
-deterministic) to get its contacts, which datasets and reports do not store; a dataset row's simulated
-quality is checked against the stored one.
+planned grasps, the grasps a model plans for a shape, or a superquadric fit file (its surfaces and the
+cloud it kept). Every grasp is simulated again (the tester is deterministic) to get its contacts, which
+datasets and reports do not store; a dataset row's simulated quality is checked against the stored one.
 """
 
 from __future__ import annotations
@@ -16,7 +16,7 @@ import numpy as np
 
 from .scene import scene_spec
 
-__all__ = ["Shown", "dataset_grasp", "plan_scenes", "report_scenes", "source_kind"]
+__all__ = ["Shown", "dataset_grasp", "fit_scenes", "fit_summary", "plan_scenes", "report_scenes", "source_kind"]
 
 
 @dataclass
@@ -25,12 +25,13 @@ class Shown:
 
     scenes: dict[str, dict[str, Any]]
     info: dict[str, Any] = field(default_factory=dict)
-    result: Any = None  # the GraspResult of a single grasp (for a PNG)
+    result: Any = None  # what a PNG shows: the GraspResult of a single grasp, or a fit's FitRecord
 
 
 def source_kind(path: str | Path) -> str:
-    """'dataset' (a folder with manifest.json), 'report' (a folder with results.json, or that file) or
-    'model' (a file written by save_model); ValueError otherwise."""
+    """'dataset' (a folder with manifest.json), 'report' (a folder with results.json, or that file), 'fit'
+    (a fit file: JSON whose "format" is sqgrasp.fit) or 'model' (a file written by save_model);
+    ValueError otherwise."""
     p = Path(path)
     if p.is_dir():
         if (p / "manifest.json").is_file():
@@ -41,15 +42,47 @@ def source_kind(path: str | Path) -> str:
     if not p.exists():
         raise ValueError(f"{str(path)!r} does not exist")
     if p.name.endswith(".json"):
-        return "report"
+        return "fit" if _is_fit_file(p) else "report"
     from .learn import model_info
 
     try:
         model_info(p)
     except (ValueError, OSError) as exc:
         raise ValueError(f"{str(path)!r} is not a dataset folder, a report (results.json) or a sqgrasp model file "
-                         f"({exc}); superquadric fits are not a sqgrasp format yet") from None
+                         f"({exc}) or a superquadric fit file (.json)") from None
     return "model"
+
+
+def _is_fit_file(path: Path) -> bool:
+    """Whether the JSON file `path` says it is a fit file (anything unreadable is left to the reader of
+    the kind it is taken for, which says what is wrong)."""
+    from .fit_io import FORMAT
+
+    try:
+        doc = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return False
+    return isinstance(doc, dict) and doc.get("format") == FORMAT
+
+
+def fit_scenes(path: str | Path) -> Shown:
+    """A fit file's scene (each fitted surface and the cloud it kept, by part) and a summary of its parts."""
+    from .fit_io import load_fit
+    from .scene import _layout, fit_traces
+
+    rec = load_fit(path)
+    traces, title = fit_traces(rec)
+    info = {"source": str(path), "kind": "fit", **fit_summary(rec)}
+    return Shown({title: {"data": traces, "layout": _layout(title, 560)}}, info, rec)
+
+
+def fit_summary(rec: Any) -> dict[str, Any]:
+    """A FitRecord as JSON-able numbers (mm): where its points came from, how many, and each part."""
+    parts = [{"e1": s.e1, "e2": s.e2, "semi_axes_mm": s.semi_axes.tolist(), "center_mm": s.pose[:3, 3].tolist(),
+              "residual_mm": r, "inliers": n} for s, r, n in zip(rec.parts, rec.residuals, rec.inliers)]
+    return {"fitted": rec.source, "fitted_units": rec.source_units, "fitted_kind": rec.source_kind,
+            "points": rec.points, "points_kept": 0 if rec.cloud is None else len(rec.cloud),
+            "outliers": rec.outliers, "parts": parts}
 
 
 def _tester(e1: float, e2: float, resolution: int = 25, material: str = "metal", options: dict[str, Any] | None = None

@@ -11,7 +11,9 @@
   hide each other as they do in space, so a contact on the far side of the object is not drawn.
   (matplotlib's 3-D axes sort whole collections, or faces by their centroids, which is wrong wherever a
   large box face and small object facets overlap in depth.)
-- `render_grasp` and `render_hand` write such a picture to PNG (matplotlib only for the title text).
+- `render_grasp` and `render_hand` write such a picture to PNG (matplotlib only for the title text);
+  `fit_image` / `render_fit` draw a superquadric fit the same way: the fitted surfaces and the cloud's
+  points as small spheres coloured by part.
 - `export_scene` writes the scene as GLB (glTF 2.0 binary: one node per body — `object`, each hand link by
   its name, `contact_<k>_<link>` per contact marker — each with its own named material colour, in metres,
   glTF's unit) or as one coloured PLY mesh (millimetres unless `units` says otherwise).
@@ -37,14 +39,16 @@ from .mesh import Mesh
 
 from .scene import repr_mimebundle, scene, write_page
 
-__all__ = ["GraspView", "Image", "export_scene", "grasp_image", "grasp_view", "render_grasp", "render_hand", "scene",
-           "write_page"]
+__all__ = ["GraspView", "Image", "export_scene", "fit_image", "grasp_image", "grasp_view", "render_fit", "render_grasp",
+           "render_hand", "scene", "write_page"]
 
 _HAND_COLORS = {"plastic": (0.55, 0.58, 0.62), "rubber": (0.18, 0.18, 0.2), "wood": (0.6, 0.45, 0.3),
                 "metal": (0.7, 0.7, 0.75)}
 _DEFAULT_LINK_COLOR = (0.6, 0.6, 0.6)
 _OBJECT_COLOR = (0.45, 0.62, 0.85)
 _CONTACT_COLOR = (0.86, 0.1, 0.1)
+_PART_COLORS = ((0.85, 0.58, 0.33), (0.47, 0.73, 0.47), (0.73, 0.47, 0.73), (0.78, 0.78, 0.35), (0.35, 0.75, 0.78))
+_OUTLIER_COLOR = (0.55, 0.55, 0.55)
 _BACKGROUND = (1.0, 1.0, 1.0)
 _OUTLINE = (0.12, 0.12, 0.14)
 _UNITS = {"m": 1e-3, "cm": 0.1, "mm": 1.0}
@@ -75,6 +79,13 @@ class GraspView:
     status: str
     contact_normals: NDArray[np.float64] | None = None
     contact_mu: NDArray[np.float64] | None = None
+    index: int | None = None
+    """The batch row this grasp is (None for a single GraspResult)."""
+
+    def __repr__(self) -> str:
+        row = "" if self.index is None else f"row {self.index}: "
+        contacts = f"{len(self.contact_positions)} contacts" if self.contacts_known else "contacts not kept"
+        return f"GraspView({row}{self.status}, epsilon {self.quality:.4g}, {contacts}, hand {self.hand.name!r})"
 
     def link_meshes(self) -> list[Mesh]:
         """The hand's link meshes moved to their final poses (object frame, mm), palm first."""
@@ -144,7 +155,7 @@ def grasp_view(result: Any, index: int | None = None, tester: Any = None) -> Gra
         status = STATUS_NAMES[code] if 0 <= code < len(STATUS_NAMES) else str(code)
         return GraspView(hand, tester.mesh, np.asarray(result.palm_pose[i]), np.asarray(result.joints[i]),
                          np.asarray(result.dofs[i]), pos, links, known, float(result.quality[i]), status,
-                         nrm, mu)
+                         nrm, mu, i)
     raise TypeError("result must be a GraspResult (GraspTester.test/test_pose), a BatchResult "
                     f"(GraspTester.test_many, with index and tester) or a GraspView, got {type(result).__name__}")
 
@@ -157,7 +168,7 @@ def grasp_view(result: Any, index: int | None = None, tester: Any = None) -> Gra
 class Image:
     """A rendered picture. `rgb` (H, W, 3) uint8; `body` (H, W) int32 — the body whose surface is nearest
     the camera at each pixel centre (BACKGROUND_ID, OBJECT_ID, 1 + link index, or 1 + num_links + contact
-    index); `depth` (H, W) along `view` (mm, larger is nearer, -inf on background). The camera is
+    index; for a fit, see fit_image), named by `body_names`; `depth` (H, W) along `view` (mm, larger is nearer, -inf on background). The camera is
     orthographic: it looks along -`view`; screen right is `right`, up is `up`; `scale` pixels per mm;
     `center` (3,) is the world point at the image centre."""
 
@@ -201,11 +212,11 @@ def _camera(elev: float, azim: float) -> tuple[NDArray[np.float64], NDArray[np.f
 
 def _rasterize(tris: NDArray[np.float64], tri_body: NDArray[np.int32], tri_rgb: NDArray[np.float64],
                spheres: NDArray[np.float64], sphere_r: float, sphere_body: NDArray[np.int32],
-               right: NDArray[np.float64], up: NDArray[np.float64], view: NDArray[np.float64],
+               sphere_rgb: NDArray[np.float64], right: NDArray[np.float64], up: NDArray[np.float64], view: NDArray[np.float64],
                light: NDArray[np.float64], center: NDArray[np.float64], scale: float, w: int, h: int
                ) -> tuple[NDArray[np.float64], NDArray[np.int32], NDArray[np.float64]]:
-    """Z-buffer the triangles (T, 3, 3) and spheres (S, 3) into (h, w) colour, body and depth buffers.
-    Pixel (r, c) samples the point at its centre (c + 0.5, r + 0.5)."""
+    """Z-buffer the triangles (T, 3, 3) and spheres (S, 3; colours `sphere_rgb` (S, 3)) into (h, w)
+    colour, body and depth buffers. Pixel (r, c) samples the point at its centre (c + 0.5, r + 0.5)."""
     depth = np.full((h, w), -np.inf)
     body = np.full((h, w), BACKGROUND_ID, dtype=np.int32)
     rgb = np.empty((h, w, 3))
@@ -261,7 +272,7 @@ def _rasterize(tris: NDArray[np.float64], tri_body: NDArray[np.int32], tri_rgb: 
         body[cy0:cy1, cx0:cx1][upd] = sphere_body[k]
         n_world = dx[..., None] * right - dy[..., None] * up + nz[..., None] * view
         lam = np.clip(n_world @ light, 0.0, 1.0)
-        shade = np.asarray(_CONTACT_COLOR) * (0.45 + 0.55 * lam[..., None])
+        shade = sphere_rgb[k] * (0.45 + 0.55 * lam[..., None])
         rgb[cy0:cy1, cx0:cx1][upd] = np.clip(shade, 0, 1)[upd]
     return rgb, body, depth
 
@@ -284,7 +295,11 @@ def _outline(rgb: NDArray[np.float64], body: NDArray[np.int32], width: int) -> N
 
 def _render(bodies: list[tuple[Mesh, Sequence[float]]], names: Sequence[str], contacts: NDArray[np.float64], *,
             width: int, height: int, elev: float, azim: float, contact_radius: float | None,
-            supersample: int) -> Image:
+            supersample: int, sphere_colors: NDArray[np.float64] | None = None, radius_name: str = "contact_radius",
+            radius_share: float = 0.018, outline_spheres: bool = True) -> Image:
+    """Render `bodies` (meshes and colours) and spheres at `contacts` (red, or `sphere_colors` (S, 3)) of
+    radius `contact_radius` mm (default `radius_share` of the scene's diagonal). `outline_spheres=False`
+    draws no outline where one sphere meets another (a dense cloud would be all outline)."""
     width = integer("width", width, low=16, high=8192)
     height = integer("height", height, low=16, high=8192)
     elev = real("elev", elev, low=-90, high=90)
@@ -306,9 +321,11 @@ def _render(bodies: list[tuple[Mesh, Sequence[float]]], names: Sequence[str], co
     all_v = np.concatenate([m.vertices for m, _ in bodies] + [contacts.reshape(-1, 3)])
     lo, hi = all_v.min(axis=0), all_v.max(axis=0)
     if contact_radius is None:
-        r_c = 0.018 * float(np.linalg.norm(hi - lo))
+        r_c = radius_share * float(np.linalg.norm(hi - lo))
     else:
-        r_c = real("contact_radius", contact_radius, low=0.0, low_open=True)
+        r_c = real(radius_name, contact_radius, low=0.0, low_open=True)
+    n_s = len(contacts.reshape(-1, 3))
+    s_rgb = np.tile(_CONTACT_COLOR, (n_s, 1)) if sphere_colors is None else np.asarray(sphere_colors).reshape(n_s, 3)
     # Frame the projected scene (with the contact spheres) with a 4 % margin.
     u, v = all_v @ right, all_v @ up
     su, sv = max(u.max() - u.min(), 1e-9) + 2 * r_c, max(v.max() - v.min(), 1e-9) + 2 * r_c
@@ -319,9 +336,10 @@ def _render(bodies: list[tuple[Mesh, Sequence[float]]], names: Sequence[str], co
     n_links = len(bodies)
     rgb, body, depth = _rasterize(t_all, np.concatenate(tri_body) if tri_body else np.zeros(0, np.int32),
                                   np.concatenate(tri_rgb) if tri_rgb else np.zeros((0, 3)), contacts.reshape(-1, 3),
-                                  r_c, n_links + np.arange(len(contacts), dtype=np.int32), right, up, view, light,
+                                  r_c, n_links + np.arange(n_s, dtype=np.int32), s_rgb, right, up, view, light,
                                   center, scale, W, H)
-    rgb = _outline(rgb, body, supersample)
+    edges = body if outline_spheres else np.minimum(body, n_links)  # every sphere one body for the outlines
+    rgb = _outline(rgb, edges, supersample)
     s = supersample
     if s > 1:
         rgb = rgb.reshape(height, s, width, s, 3).mean(axis=(1, 3))
@@ -418,6 +436,40 @@ def render_hand(hand: Any, path: str | os.PathLike[str], dofs: Any = None, *, pa
     return _save_png(image, path, title)
 
 
+def fit_image(fit: Any, *, width: int = 640, height: int = 480, elev: float = 25.0, azim: float = -60.0,
+              point_radius: float | None = None, resolution: int = 40, supersample: int = 2) -> Image:
+    """Render a superquadric fit: each fitted surface (`resolution` x `resolution` mesh) and the cloud's
+    points as small spheres (`point_radius` mm, default 0.45 % of the scene's diagonal) in the colour of
+    their part (darker), outliers grey, all occluding each other as in space. `fit`: a FitRecord
+    (sqgrasp.fit.load_fit), a SuperquadricFit or a multi-part result (surfaces only: they keep no points).
+    In `Image.body`, part k is k and point i of `fit.cloud` is (number of parts) + i (`body_names`: "part
+    k", "point i (part k)" or "point i (outlier)")."""
+    from .fit_io import as_record
+
+    rec = as_record(fit)
+    bodies: list[tuple[Mesh, Sequence[float]]] = [
+        (p.mesh(resolution), _PART_COLORS[k % len(_PART_COLORS)]) for k, p in enumerate(rec.parts)]
+    names = [f"part {k}" for k in range(len(rec.parts))]
+    points = np.zeros((0, 3)) if rec.cloud is None else rec.cloud
+    labels = np.zeros(0, dtype=np.int64) if rec.labels is None else rec.labels
+    colors = np.array([_OUTLIER_COLOR if k < 0 else np.asarray(_PART_COLORS[k % len(_PART_COLORS)]) * 0.45
+                       for k in labels]).reshape(-1, 3)
+    names += [f"point {i} ({'outlier' if k < 0 else f'part {k}'})" for i, k in enumerate(labels.tolist())]
+    return _render(bodies, names, points, width=width, height=height, elev=elev, azim=azim,
+                   contact_radius=point_radius, supersample=supersample, sphere_colors=colors,
+                   radius_name="point_radius", radius_share=0.0045, outline_spheres=False)
+
+
+def render_fit(fit: Any, path: str | os.PathLike[str], *, width: int = 640, height: int = 480, elev: float = 25.0,
+               azim: float = -60.0, title: str | None = None, point_radius: float | None = None,
+               resolution: int = 40) -> Path:
+    """A PNG of a superquadric fit: its surfaces and the cloud's points (see fit_image); 24 rows more
+    above for `title` when given."""
+    image = fit_image(fit, width=width, height=height, elev=elev, azim=azim, point_radius=point_radius,
+                      resolution=resolution)
+    return _save_png(image, path, title)
+
+
 # ----------------------------------------------------------------------------------------------------
 # Scene files
 
@@ -490,10 +542,11 @@ _PLAN_TYPES = ("PlanTestResult", "CandidateResult", "PlannedGrasp")
 
 
 def _attach_notebook_reprs() -> None:
+    from .fit import SuperquadricFit
     from .hand import Hand
     from .tester import GraspResult
 
-    for cls in (GraspResult, GraspView, Hand):
+    for cls in (GraspResult, GraspView, Hand, SuperquadricFit):
         if "_repr_mimebundle_" not in cls.__dict__:
             cls._repr_mimebundle_ = repr_mimebundle  # type: ignore[attr-defined]
     register_ipython()

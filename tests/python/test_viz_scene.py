@@ -253,3 +253,26 @@ def test_plans_register_with_ipython_by_name() -> None:
                                                                           "PlannedGrasp")}
     assert all(fn is repr_mimebundle for _, _, fn in seen)
     assert register_ipython(object()) is False  # not a shell: nothing to do
+
+
+def test_a_batch_row_displays_itself(grasp) -> None:
+    """batch.row(i) is that grasp's view: Jupyter shows its scene as it shows a GraspResult's."""
+    import plotly.io as pio
+
+    tester, r = grasp
+    sq = Superquadric(1.0, 0.3)
+    p, n = sq.surface_point(0.3, 0.5), sq.normal(0.3, 0.5)
+    batch = tester.test_many(np.array([p, p]), np.array([n, n]), np.array([0.2, 1.0]), np.full(2, np.radians(60)),
+                             contacts=True)
+    row = batch.row(-1)
+    assert row.index == 1 and row.quality == batch.quality[1] and "row 1: ok" in repr(row)
+    old = pio.renderers.default
+    try:
+        pio.renderers.default = "plotly_mimetype"
+        fig = row._repr_mimebundle_()["application/vnd.plotly.v1+json"]
+    finally:
+        pio.renderers.default = old
+    assert fig["data"] == json.loads(json.dumps(scene_spec(r)["data"]))  # the grasp itself, simulated alone
+    assert fig["layout"]["title"]["text"].startswith("row 1: ok, epsilon")
+    with pytest.raises(ValueError, match="index = 2 is out of range"):
+        batch.row(2)
