@@ -22,7 +22,6 @@
 
 from __future__ import annotations
 
-import math
 from typing import Any, Callable, ClassVar, Protocol, runtime_checkable
 
 import numpy as np
@@ -533,65 +532,17 @@ def is_learner(model: Any) -> bool:
 # Planning with any learner
 
 
-class _GraspPart:
-    """f restricted to the grasp part X^b of one shape, with value_and_gradient in X^b (the planner's interface)."""
-
-    def __init__(self, model: Any, e1: float, e2: float) -> None:
-        self.model, self.xa = model, np.array([e1, e2])
-
-    def _full(self, xb: NDArray[np.float64]) -> NDArray[np.float64]:
-        return np.column_stack([np.broadcast_to(self.xa, (len(xb), 2)), xb])
-
-    def value_and_gradient(self, xb: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-        v, g = self.model.value_and_gradient(self._full(np.atleast_2d(xb)))
-        return np.asarray(v, dtype=np.float64), np.asarray(g, dtype=np.float64)[:, 2:]
-
-    def value(self, xb: NDArray[np.float64]) -> NDArray[np.float64]:
-        return np.asarray(self.model.predict(self._full(np.atleast_2d(xb))), dtype=np.float64)
-
-
-def _octant_seeds(n: int, seed: int) -> NDArray[np.float64]:
-    """n grasp parts (U, cos/sin roll, cos/sin spread) uniform over the octant's directions, roll and spread."""
-    rng = stable_rng(seed, f"plan_grasp_any|n={n}")
-    u = np.abs(rng.normal(size=(n, 3)))
-    u /= np.linalg.norm(u, axis=1, keepdims=True)
-    roll = rng.uniform(0.0, 2.0 * math.pi, n)
-    spread = rng.uniform(0.0, 0.5 * math.pi, n)
-    return np.column_stack([u, np.cos(roll), np.sin(roll), np.cos(spread), np.sin(spread)])
-
-
 def plan_grasp_any(model: Any, e1: float, e2: float, *, n_seeds: int = 2000, seed: int = 0, step: float = 0.01,
                    tol: float = 1e-9, max_iter: int = 2000, extent: float = 180.0) -> Any:
-    """One planned grasp (a `sqgrasp.planner.PlannedGrasp`) for Superquadric(e1, e2) with any fitted learner.
+    """One planned grasp (a `sqgrasp.planner.PlannedGrasp`) for Superquadric(e1, e2) with any fitted learner:
+    `sqgrasp.planner.plan_grasp`, which plans every learner (svr and gp exactly as the paper, seeded at the
+    support vectors / training rows; the others from `n_seeds` random seeds of the octant, stream `seed`)."""
+    from .planner import plan_grasp
 
-    A model with an RBF expansion (svr, gp) is planned exactly as the paper (`sqgrasp.planner.plan_grasp`, seeds
-    the support vectors / training rows). Any other learner: f at `n_seeds` random grasp parts in the octant
-    (a stream keyed by `seed`), then the projected, adaptive gradient ascent of planner.py from the best of them
-    with the learner's value_and_gradient (finite differences for gbt, where it rarely moves)."""
-    import time
-
-    from . import planner as plan
-
-    if isinstance(model, GraspQualityModel):
-        return plan.plan_grasp(model, e1, e2, step=step, tol=tol, max_iter=max_iter, extent=extent)
-    if isinstance(model, GPLearner):
-        return plan.plan_grasp(model.expansion(), e1, e2, step=step, tol=tol, max_iter=max_iter, extent=extent)
     if not is_learner(model):
         raise TypeError(f"model must be a sqgrasp learner, got {type(model).__name__}")
-    check_is_fitted(model, "n_features_in_")
-    e1 = real("e1", e1, low=0.0, high=2.0, low_open=True)
-    e2 = real("e2", e2, low=0.0, high=2.0, low_open=True)
-    n_seeds = integer("n_seeds", n_seeds, low=1)
-    seed = integer("seed", seed, low=0)
-    step = real("step", step, low=0.0, low_open=True)
-    t0 = time.perf_counter()
-    f = _GraspPart(model, e1, e2)
-    seeds = _octant_seeds(n_seeds, seed)
-    fs = f.value(seeds)
-    best = int(np.argmax(fs))
-    x, fx, its, conv = plan._ascend(f, seeds[best:best + 1], step, tol, max_iter, True)  # type: ignore[arg-type]
-    return plan._to_grasp(x[0], float(fx[0]), e1, e2, best, float(fs[best]), int(its[0]), bool(conv[0]),
-                          time.perf_counter() - t0, extent)
+    return plan_grasp(model, e1, e2, n_seeds=n_seeds, seed=seed, step=step, tol=tol, max_iter=max_iter,
+                      extent=extent)
 
 
 def clone_learner(model: Any) -> Any:

@@ -9,6 +9,10 @@ sphere within the sampled octant (x, y, z >= 0, i.e. eta, omega in [0, pi/2]), (
 the unit circle and spread into [0, pi/2]. The step adapts (it grows after an improving step and halves
 after a failed one), so f never decreases.
 
+Any learner of `sqgrasp.learn.learners()` plans the same way: a GP through its posterior mean, an RBF
+expansion over its training rows (seeded there); a learner without an expansion (gbt, mlp, two_stage) from
+random seeds of the octant with its own value_and_gradient.
+
 `plan_grasps(model, e1, e2, candidates=k)` returns the k best distinct local maxima from different seeds;
 `plan_grasp` the single ascent of the paper; `plan_and_test` re-simulates the candidates with the grasp
 tester and returns the best simulated one.
@@ -28,8 +32,8 @@ from ._validate import integer, real
 from .features import FEATURE_NAMES, GRASP_SLICE, SHAPE_SLICE, grasp_from_features
 from .learn import GraspQualityModel, RBFExpansion
 
-__all__ = ["CandidateResult", "PlanTestResult", "PlannedGrasp", "default_tester_factory", "plan_and_test",
-           "plan_grasp", "plan_grasps", "project_grasp_part"]
+__all__ = ["CandidateResult", "PlanTestResult", "PlannedGrasp", "default_tester_factory", "octant_seeds",
+           "plan_and_test", "plan_grasp", "plan_grasps", "project_grasp_part"]
 
 HALF_PI = 0.5 * math.pi
 _D = len(FEATURE_NAMES)
@@ -90,15 +94,69 @@ def project_grasp_part(xb: Any, octant: bool = True) -> NDArray[np.float64]:
     return x[0] if single else x
 
 
-def _conditioned(model: GraspQualityModel | RBFExpansion, e1: float, e2: float) -> tuple[RBFExpansion, NDArray[np.float64]]:
+class _LearnerSlice:
+    """A learner without an RBF expansion restricted to the grasp part X^b of one shape: value and
+    value_and_gradient in X^b (the learner's own gradient, exact or declared finite differences)."""
+
+    def __init__(self, model: Any, e1: float, e2: float) -> None:
+        self.model, self.xa = model, np.array([e1, e2])
+
+    def _full(self, xb: NDArray[np.float64]) -> NDArray[np.float64]:
+        return np.column_stack([np.broadcast_to(self.xa, (len(xb), 2)), xb])
+
+    def value_and_gradient(self, xb: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        v, g = self.model.value_and_gradient(self._full(np.atleast_2d(xb)))
+        return np.asarray(v, dtype=np.float64), np.asarray(g, dtype=np.float64)[:, 2:]
+
+    def value(self, xb: NDArray[np.float64]) -> NDArray[np.float64]:
+        return np.asarray(self.model.predict(self._full(np.atleast_2d(xb))), dtype=np.float64)
+
+
+def octant_seeds(n: int, seed: int = 0) -> NDArray[np.float64]:
+    """n grasp parts (U, cos/sin roll, cos/sin spread), U uniform over the octant's directions, roll uniform
+    in [0, 2 pi), spread in [0, pi/2], from a stream keyed by `seed`: the seeds of learners that have no
+    training rows to seed from."""
+    from ._rng import stable_rng
+
+    n = integer("n_seeds", n, low=1)
+    rng = stable_rng(integer("seed", seed, low=0), f"plan_grasp_any|n={n}")
+    u = np.abs(rng.normal(size=(n, 3)))
+    u /= np.linalg.norm(u, axis=1, keepdims=True)
+    roll = rng.uniform(0.0, 2.0 * math.pi, n)
+    spread = rng.uniform(0.0, HALF_PI, n)
+    return np.column_stack([u, np.cos(roll), np.sin(roll), np.cos(spread), np.sin(spread)])
+
+
+def _rbf_of(model: Any) -> RBFExpansion | None:
+    """The model's RBF expansion (the paper's SVR, a GP's posterior mean, an expansion itself), None for a
+    learner without one; TypeError for what is no learner, ValueError for an unfitted one."""
+    from .learners import GPLearner, is_learner
+
+    if isinstance(model, RBFExpansion):
+        return model
     if isinstance(model, GraspQualityModel):
         if not hasattr(model, "svr_"):
             raise ValueError("model is not fitted: call fit or train_model first")
-        full = model.expansion()
-    elif isinstance(model, RBFExpansion):
-        full = model
-    else:
-        raise TypeError(f"model must be a GraspQualityModel or an RBFExpansion, got {type(model).__name__}")
+        return model.expansion()
+    if not is_learner(model):
+        from .learners import learner_names
+
+        raise TypeError(f"model must be a fitted sqgrasp learner (one of {list(learner_names())}, from "
+                        f"sqgrasp.learn.train_model or load_model) or an RBFExpansion, got {type(model).__name__}")
+    if not hasattr(model, "n_features_in_"):
+        raise ValueError(f"model ({type(model).__name__}) is not fitted: call fit or train_model first")
+    return model.expansion() if isinstance(model, GPLearner) else None
+
+
+def _conditioned(model: Any, e1: float, e2: float, n_seeds: int = 2000, seed: int = 0) -> tuple[Any, NDArray[np.float64]]:
+    """(f restricted to shape (e1, e2), as a function of X^b; the seeds' grasp parts (M, 7)). A model with an
+    RBF expansion is seeded at its centres (the paper's support vectors, a GP's training rows); any other
+    learner at `n_seeds` random grasp parts of the octant (octant_seeds)."""
+    full = _rbf_of(model)
+    if full is None:
+        if model.n_features_in_ != _D:
+            raise ValueError(f"model takes {model.n_features_in_} features: the planner needs the {_D} of {FEATURE_NAMES}")
+        return _LearnerSlice(model, e1, e2), octant_seeds(n_seeds, seed)
     if full.n_features != _D:
         raise ValueError(f"model takes {full.n_features} features: the planner needs the {_D} of {FEATURE_NAMES}")
     if len(full.coef) == 0:
@@ -108,7 +166,7 @@ def _conditioned(model: GraspQualityModel | RBFExpansion, e1: float, e2: float) 
     return cond, full.raw_centers[:, GRASP_SLICE]
 
 
-def _ascend(f: RBFExpansion, x0: NDArray[np.float64], step: float, tol: float, max_iter: int, octant: bool
+def _ascend(f: Any, x0: NDArray[np.float64], step: float, tol: float, max_iter: int, octant: bool
             ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.int64], NDArray[np.bool_]]:
     """Projected gradient ascent from every row of x0 at once; per-row adaptive steps."""
     x = project_grasp_part(x0, octant)
@@ -145,33 +203,52 @@ def _to_grasp(x: NDArray[np.float64], fx: float, e1: float, e2: float, seed_inde
                         float(seed_quality), int(iterations), bool(converged), float(elapsed))
 
 
-def plan_grasps(model: GraspQualityModel | RBFExpansion, e1: float, e2: float, candidates: int = 1, *,
-                step: float = 0.01, tol: float = 1e-9, max_iter: int = 2000, dedupe_tol: float = 0.05,
-                seeds_per_candidate: int = 4, octant: bool = True, extent: float = 180.0) -> list[PlannedGrasp]:
+def plan_grasps(model: Any, e1: float, e2: float, candidates: int = 1, *,
+                step: float = 0.01, tol: float = 1e-9, max_iter: int | None = None, dedupe_tol: float = 0.05,
+                seeds_per_candidate: int = 4, octant: bool = True, extent: float = 180.0, n_seeds: int = 2000,
+                seed: int = 0, max_seeds: int | None = None) -> list[PlannedGrasp]:
     """`candidates` distinct local maxima of f([e1, e2, X^b]) (best predicted first): the paper's and the
-    best others.
+    best others. `model` is any fitted learner of sqgrasp.learn.learners() (or an RBFExpansion).
 
-    Seeds are the grasp parts of the support vectors (projected onto the valid set), best f first. The
+    Seeds are the grasp parts of the support vectors (projected onto the valid set), best f first; for a
+    GP its training rows (its mean is an RBF expansion over them); for a learner without an expansion
+    (gbt, mlp, two_stage) `n_seeds` random grasp parts of the octant from the stream `seed`, ascended with
+    the learner's value_and_gradient (finite differences for gbt's trees, where an ascent rarely moves). The
     paper's plan, the single ascent from the best seed, is always one of them (exactly the candidates=1
     result). Ascents then run from the next `seeds_per_candidate * candidates` seeds at a time until
     `candidates` maxima at least `dedupe_tol` apart (Euclidean, in X^b) are found or the seeds run out
     (then fewer are returned); the best `candidates - 1` of them join the paper's. `step` is the first step
-    of eq. (12); an ascent stops when a step moves X^b by <= tol, or after max_iter steps.
+    of eq. (12); an ascent stops when a step moves X^b by <= tol, or after max_iter steps (default 2000;
+    200 where the gradient is finite differences: on gbt's trees it moves among flat pieces). Ascents start
+    from at most `max_seeds` seeds, best first (default: every centre of an RBF expansion, as before; the
+    best 64 of a learner's random seeds, where further ones rarely give a new maximum and each costs a
+    full ascent).
     """
     e1 = real("e1", e1, low=0.0, high=2.0, low_open=True)
     e2 = real("e2", e2, low=0.0, high=2.0, low_open=True)
     candidates = integer("candidates", candidates, low=1)
     step = real("step", step, low=0.0, low_open=True)
     tol = real("tol", tol, low=0.0, low_open=True)
-    max_iter = integer("max_iter", max_iter, low=1)
+    if max_iter is not None:
+        max_iter = integer("max_iter", max_iter, low=1)
+    if max_seeds is not None:
+        max_seeds = integer("max_seeds", max_seeds, low=1)
     dedupe_tol = real("dedupe_tol", dedupe_tol, low=0.0)
     seeds_per_candidate = integer("seeds_per_candidate", seeds_per_candidate, low=1)
     extent = real("extent", extent, low=0.0, low_open=True)
+    n_seeds = integer("n_seeds", n_seeds, low=1)
+    seed = integer("seed", seed, low=0)
     t0 = time.perf_counter()
-    f, centers_b = _conditioned(model, e1, e2)
+    f, centers_b = _conditioned(model, e1, e2, n_seeds, seed)
+    expansion = isinstance(f, RBFExpansion)
+    if max_iter is None:
+        fd = not expansion and getattr(model, "gradient_kind_", type(model).gradient_kind) != "exact"
+        max_iter = 200 if fd else 2000
     seeds = project_grasp_part(centers_b, octant)
     seed_f = f.value(seeds)
     order = np.argsort(-seed_f, kind="stable")
+    if max_seeds is not None or not expansion:
+        order = order[:max_seeds or 64]
     # The paper's ascent (from the best seed, alone) is always one of the candidates, computed exactly as
     # with candidates=1: a batched ascent ends a little elsewhere (the kernel sums round differently),
     # and the best of several simulated candidates must never be worse than the paper's plan.
@@ -194,8 +271,8 @@ def plan_grasps(model: GraspQualityModel | RBFExpansion, e1: float, e2: float, c
     return [_to_grasp(x, fx, e1, e2, si, float(seed_f[si]), it, cv, elapsed, extent) for x, fx, si, it, cv in found]
 
 
-def plan_grasp(model: GraspQualityModel | RBFExpansion, e1: float, e2: float, **kwargs: Any) -> PlannedGrasp:
-    """The paper's plan: one ascent from the best support-vector seed (plan_grasps with candidates=1)."""
+def plan_grasp(model: Any, e1: float, e2: float, **kwargs: Any) -> PlannedGrasp:
+    """The paper's plan: one ascent from the best seed (plan_grasps with candidates=1; any learner)."""
     kwargs.pop("candidates", None)
     return plan_grasps(model, e1, e2, 1, **kwargs)[0]
 
@@ -251,9 +328,9 @@ def _field(result: Any, name: str) -> Any:
     return getattr(result, name)
 
 
-def plan_and_test(model: GraspQualityModel | RBFExpansion, e1: float, e2: float, candidates: int = 5,
+def plan_and_test(model: Any, e1: float, e2: float, candidates: int = 5,
                   tester_factory: Callable[[float, float], Any] | None = None, **plan_kwargs: Any) -> PlanTestResult:
-    """Plan `candidates` distinct grasps (plan_grasps), simulate each with the grasp tester on the shape's
+    """Plan `candidates` distinct grasps (plan_grasps, any fitted learner), simulate each with the grasp tester on the shape's
     mesh and return the best simulated one (ties: the better predicted) with all candidates reported.
 
     `tester_factory(e1, e2)` builds the tester (default: default_tester_factory); the tester's
