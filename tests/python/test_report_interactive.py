@@ -4,9 +4,11 @@
 a failed request and every 3-D scene draws.
 
 The quick report is built here (about 15 s on 2 cores). The full report is too slow to build in a test
-(about 40 s of datasets and SVR fits beyond the quick one): its browser test loads an existing one named
-by $SQGRASP_FULL_REPORT (a report folder), or `report/` in the checkout when that is a full run, and is
-skipped otherwise.
+(about 40 s of datasets and SVR fits beyond the quick one): the report browser test loads an existing one
+named by $SQGRASP_FULL_REPORT (a report folder), or `report/` in the checkout when that is a full run, and
+otherwise a small report page it builds itself in seconds (`small_report`: the report's own interactive
+sections from small real datasets, a real SVR and real planned grasps); that the test fails on a broken
+page is checked on two broken copies of it. A fit scene (`sqgrasp show fit.json`) is loaded too.
 """
 
 from __future__ import annotations
@@ -36,6 +38,51 @@ def quick(tmp_path_factory):
     out = tmp_path_factory.mktemp("report")
     results = reproduce(out, quick=True, progress=False, log=lambda s: None, workers=0)
     return out, results
+
+
+@pytest.fixture(scope="module")
+def small_report(tmp_path_factory):
+    """A small but real report page, built in seconds: interactive_report's sections (every viewer and
+    chart, REPORT_JS) from real datasets of a few grasps per position (two training shapes; Fig. 3 on the
+    sphere), a real SVR's predictions and one shape's planned grasps, simulated; laid out as the report does."""
+    import sqgrasp
+    from sqgrasp.features import FEATURE_NAMES
+    from sqgrasp.learn import GraspQualityModel
+    from sqgrasp.planner import plan_and_test
+    from sqgrasp.report_interactive import interactive_report
+    from sqgrasp.reproduce import _fig3_grids
+    from sqgrasp.sampling import fig3_protocol, paper_protocol
+
+    root = tmp_path_factory.mktemp("small_report")
+    shapes = [(1.0, 0.3), (0.6, 0.5)]
+    sqgrasp.generate(paper_protocol(shapes, seed=0, n_per_position=2), root / "data" / "paper", workers=0,
+                     progress=False)
+    sqgrasp.generate(fig3_protocol([(1.0, 1.0)], seed=0, n_per_position=1), root / "data" / "fig3", workers=0,
+                     progress=False)
+    paper, fig3 = sqgrasp.load_dataset(root / "data" / "paper"), sqgrasp.load_dataset(root / "data" / "fig3")
+    X = np.column_stack([paper.column(f"f{i}").to_numpy() for i in range(len(FEATURE_NAMES))])
+    q = paper.column("quality").to_numpy()
+    model = GraspQualityModel().fit(X, q)
+    group = np.array([f"{a:g},{b:g}" for a, b in X[:, :2]])
+    rows = np.arange(len(q))
+    split = {"y": q, "pred": model.predict(X), "group": group, "groups": sorted(set(group)), "rows": rows}
+    planned = {}
+    for e1, e2 in shapes[:1]:
+        entry = {"novel": False}
+        for label, k in (("paper", 1), ("candidates", 2)):
+            res = plan_and_test(model, e1, e2, candidates=k)
+            g = res.grasp
+            entry[label] = {"predicted": res.predicted_quality, "simulated": res.simulated_quality, "eta": g.eta,
+                            "omega": g.omega, "roll": g.roll, "spread": g.spread, "n_candidates": len(res.candidates)}
+        planned[f"{e1:.1f},{e2:.1f}"] = entry
+    results = {"planned": planned, "figures": {}}
+    parts, stats = interactive_report(root, results, paper=paper, fig3=fig3, fig3_grids=_fig3_grids(fig3),
+                                      noise_q=q[:20], train=split, test=split)
+    assert stats["mismatches"] == []
+    order = ("fig3", "fig3_viewer", "fig4", "fig7", "fig5", "fig6", "planned", "gallery")
+    (root / "index.html").write_text(f"""<!doctype html><html><head><meta charset="utf-8"><title>small report</title>
+{parts['head']}</head><body>{''.join(parts[k] for k in order)}{parts['script']}</body></html>""", encoding="utf-8")
+    return root
 
 
 def _json_block(text: str, eid: str) -> dict:
@@ -222,17 +269,87 @@ def _full_report() -> Path | None:
     return None
 
 
-def test_full_report_in_headless_chromium() -> None:
-    full = _full_report()
-    if full is None:
-        pytest.skip("no full interactive report here: run `sqgrasp reproduce --out report` (about 40 s) or set "
-                    "SQGRASP_FULL_REPORT to a report folder; the test only loads an existing one")
-    size = sum(p.stat().st_size for p in full.iterdir() if p.is_file() and p.suffix in (".html", ".png", ".json"))
-    size += (full / "assets" / "plotly.min.js").stat().st_size
-    assert size < MAX_FULL_REPORT_BYTES, f"the full report is {size / 1e6:.1f} MB"
+def test_report_in_headless_chromium(small_report) -> None:
+    """The full report when there is one here, else the small report page built in seconds: no console
+    error or failed request, all three 3-D viewers drawn, a gallery choice and a Fig. 3 click redraw."""
     exe = _chromium_or_skip()
-    rep = browser.load_page((full / "index.html").as_uri(), chromium=exe, check=CHECK, regions=REGIONS, height=1200)
+    full = _full_report()
+    if full is not None:
+        size = sum(p.stat().st_size for p in full.iterdir() if p.is_file() and p.suffix in (".html", ".png", ".json"))
+        size += (full / "assets" / "plotly.min.js").stat().st_size
+        assert size < MAX_FULL_REPORT_BYTES, f"the full report is {size / 1e6:.1f} MB"
+    page = (full or small_report) / "index.html"
+    act = ("(async function () { var scenes = " + CHECK + "; var v = window.sqgraspViewers; "
+           "await v['v-gallery'].show(v['v-gallery'].count - 1); var gd = document.getElementById('c-fig3-0');"
+           "gd.emit('plotly_click', {points: [{pointNumber: [4, 5]}]});"
+           "await new Promise(function (r) { setTimeout(r, 300); });"
+           "return [scenes, document.getElementById('v-gallery').getAttribute('data-shown'), "
+           "v['v-gallery'].count, document.getElementById('v-fig3').getAttribute('data-shown')]; })()")
+    rep = browser.load_page(page.as_uri(), chromium=exe, check=act, regions=REGIONS, height=1200)
+    scenes, gallery, count, fig3 = rep.check
+    rep.check = scenes
     _assert_page_ok(rep, 3)
+    assert gallery == str(count - 1) and fig3 == str(_json_block(page.read_text(), "c-fig3-0")["cells"][4][5])
+
+
+def test_the_report_browser_check_fails_on_broken_pages(small_report, tmp_path) -> None:
+    """Two broken copies of the small report: without plotly.js (nothing draws: a failed request, an
+    exception, never ready) and with the gallery's grasps emptied (the page is fine, the scene blank)."""
+    import shutil
+
+    exe = _chromium_or_skip()
+    text = (small_report / "index.html").read_text()
+    missing = tmp_path / "missing"
+    missing.mkdir()
+    (missing / "index.html").write_text(text)  # no assets/plotly.min.js beside it
+    rep = browser.load_page((missing / "index.html").as_uri(), chromium=exe, check=CHECK, timeout=8)
+    assert any("failed request" in e for e in rep.errors) and any("Plotly is not defined" in e for e in rep.errors)
+    with pytest.raises(AssertionError):
+        _assert_page_ok(rep, 3)
+    blank = tmp_path / "blank"
+    shutil.copytree(small_report / "assets", blank / "assets")
+    g = _json_block(text, "v-gallery")
+    for b in g["bases"]:
+        b["data"] = []
+    for v in g["variants"]:
+        v["data"] = []
+    from sqgrasp.scene import json_for_script
+
+    old = re.search(r'id="v-gallery-data">(.*?)</script>', text, re.S).group(1)
+    (blank / "index.html").write_text(text.replace(old, json_for_script(g)))
+    rep = browser.load_page((blank / "index.html").as_uri(), chromium=exe, check=CHECK, regions=REGIONS, height=1200)
+    assert rep.errors == []  # a page that loads ...
+    with pytest.raises(AssertionError, match="v-gallery-plot"):
+        _assert_page_ok(rep, 3)  # ... but a scene that did not draw
+
+
+def test_fit_scene_in_headless_chromium(tmp_path, capsys) -> None:
+    """`sqgrasp show fit.json --html`: the fitted surface and the cloud's points (by part, outliers apart)
+    draw offline, without an error."""
+    import sqgrasp
+    from sqgrasp.cli import main
+    from sqgrasp.cloud_sampling import sample_superquadric
+
+    exe = _chromium_or_skip()
+    cloud = sample_superquadric(sqgrasp.Superquadric(0.6, 1.2, axes=(50.0, 30.0, 40.0)), 800, outliers=0.1, seed=0)
+    path = sqgrasp.fit.save_fit(sqgrasp.fit.superquadric(cloud.points), tmp_path / "fit.json", cloud=cloud.points)
+    page = tmp_path / "fit.html"
+    assert main(["show", str(path), "--html", str(page)]) == 0
+    info = json.loads(capsys.readouterr().out)
+    check = ("Array.from(document.querySelectorAll('.sq-plot')).map(function (d) { return [d.id, "
+             "(d._fullData || []).map(function (t) { return [t.name, t.type, (t.x || []).length]; })]; })")
+    regions = "Array.from(document.querySelectorAll('.sq-plot')).map(function (d) { return d.id; })"
+    rep = browser.load_page(page.as_uri(), chromium=exe, check=check, regions=regions)
+    assert rep.errors == [], "\n".join(rep.errors)
+    assert all(u.startswith("file://") for u in rep.requests)
+    [(eid, traces)] = rep.check
+    labels = sqgrasp.fit.load_fit(path).labels
+    n_in, n_out = int(np.count_nonzero(labels == 0)), int(np.count_nonzero(labels < 0))
+    assert info["points_kept"] == len(labels) == n_in + n_out and n_out > 0
+    assert traces == [["part 0", "mesh3d", 1484],  # the 40 x 40 grid, poles and seam merged
+                      [f"points of part 0 ({n_in})", "scatter3d", n_in],
+                      [f"outliers ({n_out})", "scatter3d", n_out]]
+    assert browser.coloured_fraction(rep.regions[eid]) > 0.02, "the fit scene looks blank"
 
 
 def test_standalone_scene_pages_in_headless_chromium(tmp_path) -> None:
