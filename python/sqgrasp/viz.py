@@ -542,11 +542,13 @@ _PLAN_TYPES = ("PlanTestResult", "CandidateResult", "PlannedGrasp")
 
 
 def _attach_notebook_reprs() -> None:
-    from .fit import SuperquadricFit
+    from . import fit
     from .hand import Hand
     from .tester import GraspResult
 
-    for cls in (GraspResult, GraspView, Hand, SuperquadricFit):
+    # fits: one superquadric, and several (sqgrasp.fit.superquadrics' result, where this sqgrasp has it)
+    fits = (fit.SuperquadricFit, getattr(fit, "MultiSuperquadricFit", None))
+    for cls in (GraspResult, GraspView, Hand, *(c for c in fits if c is not None)):
         if "_repr_mimebundle_" not in cls.__dict__:
             cls._repr_mimebundle_ = repr_mimebundle  # type: ignore[attr-defined]
     register_ipython()

@@ -138,7 +138,11 @@ def test_fits_display_themselves_in_notebooks(sampled, record) -> None:
     old = pio.renderers.default
     try:
         pio.renderers.default = "plotly_mimetype"
-        for x, n in ((record, 3), (fit, 1)):
+        shown = [(record, 3), (fit, 1)]
+        if hasattr(sqgrasp.fit, "superquadrics"):  # several superquadrics: their surfaces (the result keeps no cloud)
+            many = sqgrasp.fit.superquadrics(sampled[0].points, max_parts=2)
+            shown.append((many, len(many.parts)))
+        for x, n in shown:
             bundle = x._repr_mimebundle_()
             assert len(bundle["application/vnd.plotly.v1+json"]["data"]) == n and bundle["text/plain"] == repr(x)
     finally:
