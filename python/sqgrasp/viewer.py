@@ -42,7 +42,7 @@ def source_kind(path: str | Path) -> str:
     if not p.exists():
         raise ValueError(f"{str(path)!r} does not exist")
     if p.name.endswith(".json"):
-        return "fit" if _is_fit_file(p) else "report"
+        return _json_kind(p)
     from .learn import model_info
 
     try:
@@ -53,16 +53,16 @@ def source_kind(path: str | Path) -> str:
     return "model"
 
 
-def _is_fit_file(path: Path) -> bool:
-    """Whether the JSON file `path` says it is a fit file (anything unreadable is left to the reader of
-    the kind it is taken for, which says what is wrong)."""
+def _json_kind(path: Path) -> str:
+    """'fit' for a JSON file that says it is a fit file (its "format"), else 'report' (its reader says
+    what is wrong with it); ValueError when it is not JSON at all."""
     from .fit_io import FORMAT
 
     try:
         doc = json.loads(path.read_text(encoding="utf-8"))
-    except (OSError, ValueError):
-        return False
-    return isinstance(doc, dict) and doc.get("format") == FORMAT
+    except (OSError, ValueError) as exc:
+        raise ValueError(f"{str(path)!r} is not JSON ({exc}): allowed a report's results.json or a fit file") from None
+    return "fit" if isinstance(doc, dict) and doc.get("format") == FORMAT else "report"
 
 
 def fit_scenes(path: str | Path) -> Shown:

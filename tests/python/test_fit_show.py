@@ -255,6 +255,9 @@ def test_show_a_fit_file_as_page_and_picture(sampled, tmp_path, capsys) -> None:
     (tmp_path / "new.json").write_text(json.dumps(data))
     code, _, err = _run(capsys, "show", str(tmp_path / "new.json"), "--html", str(page))
     assert code == 2 and "fit file" in err and "version 9" in err
+    (tmp_path / "cut.json").write_text(path.read_text()[:500])  # a fit file cut short
+    code, _, err = _run(capsys, "show", str(tmp_path / "cut.json"), "--html", str(page))
+    assert code == 2 and "cut.json' is not JSON" in err and "a fit file" in err
 
 
 def test_show_names_its_default_page_after_the_file(sampled, tmp_path, capsys, monkeypatch) -> None:
