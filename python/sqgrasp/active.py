@@ -32,10 +32,13 @@ from numpy.typing import NDArray
 from ._rng import stable_rng
 from ._validate import finite_array, integer, real
 
-__all__ = ["ActiveResult", "STRATEGIES", "SimulatorPool", "active_learning", "dataset_pool"]
+__all__ = ["ActiveResult", "STRATEGIES", "TRAIN_ON", "SimulatorPool", "active_learning", "dataset_pool"]
 
 STRATEGIES = ("ucb", "ei", "std", "random")
 """Acquisition strategies active_learning knows."""
+
+TRAIN_ON = ("all", "positive", "best")
+"""Which simulated grasps active_learning fits its learner on."""
 
 
 @dataclass(eq=False)
@@ -127,33 +130,88 @@ class SimulatorPool:
         return out
 
 
-def _acquisition(model: Any, X: NDArray[np.float64], strategy: str, beta: float, best: float) -> NDArray[np.float64]:
+def _acquisition(model: Any, X: NDArray[np.float64], strategy: str, beta: float,
+                 best: NDArray[np.float64]) -> NDArray[np.float64]:
+    """The acquisition of pool rows X; `best` (len(X),) is the best quality simulated on each row's shape."""
     mu = np.asarray(model.predict(X), dtype=np.float64)
     sd = np.maximum(np.asarray(model.predict_std(X), dtype=np.float64), 1e-12)
     if strategy == "ucb":
         return mu + beta * sd
     if strategy == "std":
         return sd
-    z = (mu - best) / sd  # expected improvement
+    z = (mu - best) / sd  # expected improvement over the best grasp of the same shape: what a planner gains
     from scipy.stats import norm
 
     return (mu - best) * norm.cdf(z) + sd * norm.pdf(z)
 
 
+def _shape_ids(x: NDArray[np.float64]) -> NDArray[np.intp]:
+    """A shape label per row, from the (e1, e2) columns."""
+    return np.unique(x[:, :2], axis=0, return_inverse=True)[1].ravel().astype(np.intp)
+
+
+def _training_rows(q: NDArray[np.float64], shape: NDArray[np.intp], train_on: str, n_best: int) -> NDArray[np.intp]:
+    """Which of the simulated grasps (qualities q, shape labels) the learner is fitted on."""
+    if train_on == "positive" and np.count_nonzero(q > 0.0) >= 2:
+        return np.flatnonzero(q > 0.0)
+    if train_on == "best":  # the paper's rule on what is simulated: the best n_best of each shape
+        keep = [rows[np.lexsort((rows, -q[rows]))[:n_best]] for s in np.unique(shape)
+                for rows in [np.flatnonzero(shape == s)]]
+        return np.sort(np.concatenate(keep))
+    return np.arange(len(q))
+
+
+def _pick(rest: NDArray[np.intp], a: NDArray[np.float64], x: NDArray[np.float64], k: int, balance: bool,
+          diversity: float) -> NDArray[np.intp]:
+    """k pool rows of `rest` by acquisition `a` (highest first, ties to the lower index); round-robin over
+    the shapes with `balance`; with `diversity` > 0 a row closer than that (Euclidean, in features) to one
+    already picked in this batch waits until the others are taken."""
+    if balance:  # rank within each shape first, then acquisition
+        shape = _shape_ids(x[rest])
+        by = np.lexsort((rest, -a, shape))
+        rank = np.empty(len(rest), dtype=np.intp)
+        starts = np.r_[0, np.flatnonzero(np.diff(shape[by])) + 1]
+        for lo, hi in zip(starts, np.r_[starts[1:], len(by)]):
+            rank[by[lo:hi]] = np.arange(hi - lo)
+        ranked = np.lexsort((rest, -a, rank))
+    else:
+        ranked = np.lexsort((rest, -a))
+    if diversity <= 0.0:
+        return rest[ranked[:k]]
+    picked: list[int] = []
+    waiting: list[int] = []
+    d2 = diversity * diversity
+    for j in ranked:
+        if len(picked) == k:
+            break
+        if picked and np.min(np.sum((x[rest[picked]] - x[rest[j]]) ** 2, axis=1)) < d2:
+            waiting.append(int(j))
+        else:
+            picked.append(int(j))
+    picked += waiting[:k - len(picked)]
+    return rest[np.asarray(picked, dtype=np.intp)]
+
+
 def active_learning(X_pool: Any, simulate: Callable[[NDArray[np.intp]], Any], *, strategy: str = "ucb",
                     learner: str = "gp", learner_params: dict[str, Any] | None = None, initial: int = 300,
                     batch: int = 100, budget: int = 1500, beta: float = 2.0, seed: int = 0,
-                    kernel_refit_max: int = 1500, train_on: str = "all", balance_shapes: bool = False, evaluate: Callable[[Any, int], dict[str, Any]] | None = None,
+                    kernel_refit_max: int = 1500, train_on: str = "all", n_best: int = 150,
+                    balance_shapes: bool = False, diversity: float = 0.0,
+                    evaluate: Callable[[Any, int], dict[str, Any]] | None = None,
                     log: Callable[[str], None] | None = None) -> ActiveResult:
     """Simulate `budget` grasps of the pool X_pool (N, d): `initial` at random, then rounds of `batch` chosen
     by `strategy` (see STRATEGIES; "random" is the baseline), refitting `learner` (a name of
     sqgrasp.learn.learners(), with `learner_params`) after each round. `simulate(indices)` returns the
     qualities of those pool rows. `train_on` "all" fits on every simulated grasp, "positive" on those with
     quality > 0 only (force-closure grasps: a zero says nothing about how good the good grasps are; the
-    acquisition then ranks grasps by the quality they would have if they held). `balance_shapes` splits
-    each batch evenly over the shapes (X_pool's (e1, e2) columns): round-robin over the shapes, each shape's
-    grasps by acquisition. `evaluate(model, n_simulated)` (optional) is called after each fit, its
-    dict stored in the curve. Deterministic for a seed. See the module docstring."""
+    acquisition then ranks grasps by the quality they would have if they held), "best" on the best `n_best`
+    of each shape (X_pool's (e1, e2) columns) simulated so far: the paper's selection rule on what has been
+    simulated. `balance_shapes` splits each batch evenly over the shapes: round-robin over the shapes, each
+    shape's grasps by acquisition. `diversity` > 0 spreads a batch: a grasp within that distance (Euclidean,
+    in the features) of one already picked in the batch is passed over while others remain. "ei" is the
+    expected improvement over the best quality simulated on the grasp's own shape. `evaluate(model,
+    n_simulated)` (optional) is called after each fit, its dict stored in the curve. Deterministic for a
+    seed. See the module docstring."""
     from .learners import make_learner
 
     x = finite_array("X_pool", X_pool, ndim=2)
@@ -166,8 +224,10 @@ def active_learning(X_pool: Any, simulate: Callable[[NDArray[np.intp]], Any], *,
     beta = real("beta", beta, low=0.0)
     seed = integer("seed", seed, low=0)
     kernel_refit_max = integer("kernel_refit_max", kernel_refit_max, low=0)
-    if train_on not in ("all", "positive"):
-        raise ValueError(f"train_on = {train_on!r} is not known: allowed 'all', 'positive'")
+    if train_on not in TRAIN_ON:
+        raise ValueError(f"train_on = {train_on!r} is not known: allowed {list(TRAIN_ON)}")
+    n_best = integer("n_best", n_best, low=1)
+    diversity = real("diversity", diversity, low=0.0)
     if not callable(simulate):
         raise TypeError(f"simulate must be callable (indices -> qualities), got {type(simulate).__name__}")
     params = dict(learner_params or {})
@@ -184,10 +244,11 @@ def active_learning(X_pool: Any, simulate: Callable[[NDArray[np.intp]], Any], *,
     taken[order] = True
     curve: list[dict[str, Any]] = []
     kernel = None
+    pool_shape = _shape_ids(x)
     while True:
         idx_all = np.array(order, dtype=np.intp)
         q_all = np.array(labels)
-        keep = q_all > 0.0 if train_on == "positive" and np.count_nonzero(q_all > 0.0) >= 2 else slice(None)
+        keep = _training_rows(q_all, pool_shape[idx_all], train_on, n_best)
         idx, q = idx_all[keep], q_all[keep]
         p = dict(params)
         if learner == "gp":
@@ -212,18 +273,10 @@ def active_learning(X_pool: Any, simulate: Callable[[NDArray[np.intp]], Any], *,
         if strategy == "random":
             pick = perm[n_sim:n_sim + k]  # the pool's fixed random order after the initial draw
         else:
-            a = _acquisition(model, x[rest], strategy, beta, float(q_all.max()))
-            if balance_shapes:  # rank within each shape first, then acquisition: round-robin over shapes
-                _, shape = np.unique(x[rest, :2], axis=0, return_inverse=True)
-                shape = shape.ravel()
-                by = np.lexsort((rest, -a, shape))
-                rank = np.empty(len(rest), dtype=np.intp)
-                starts = np.r_[0, np.flatnonzero(np.diff(shape[by])) + 1]
-                for lo, hi in zip(starts, np.r_[starts[1:], len(by)]):
-                    rank[by[lo:hi]] = np.arange(hi - lo)
-                pick = rest[np.lexsort((rest, -a, rank))[:k]]
-            else:
-                pick = rest[np.lexsort((rest, -a))[:k]]  # highest first, ties to the lower index
+            best = np.zeros(pool_shape.max() + 1)
+            np.maximum.at(best, pool_shape[idx_all], q_all)
+            a = _acquisition(model, x[rest], strategy, beta, best[pool_shape[rest]])
+            pick = _pick(rest, a, x, k, balance_shapes, diversity)
         row["select_s"] = time.perf_counter() - t1
         curve.append(row)
         if log is not None:
@@ -239,5 +292,5 @@ def active_learning(X_pool: Any, simulate: Callable[[NDArray[np.intp]], Any], *,
     return ActiveResult(np.array(order, dtype=np.intp), np.array(labels), curve, model,
                         {"strategy": strategy, "learner": learner, "learner_params": params, "initial": initial,
                          "batch": batch, "budget": budget, "beta": beta, "seed": seed,
-                         "kernel_refit_max": kernel_refit_max, "train_on": train_on,
-                         "balance_shapes": bool(balance_shapes)})
+                         "kernel_refit_max": kernel_refit_max, "train_on": train_on, "n_best": n_best,
+                         "balance_shapes": bool(balance_shapes), "diversity": diversity})

@@ -103,7 +103,11 @@ def test_bad_input(pool) -> None:
     with pytest.raises(ValueError, match="beta"):
         active.active_learning(X, sim, beta=-1.0, budget=400)
     with pytest.raises(ValueError, match="train_on"):
-        active.active_learning(X, sim, train_on="best", budget=400)
+        active.active_learning(X, sim, train_on="worst", budget=400)
+    with pytest.raises(ValueError, match="n_best"):
+        active.active_learning(X, sim, train_on="best", n_best=0, budget=400)
+    with pytest.raises(ValueError, match="diversity"):
+        active.active_learning(X, sim, diversity=-0.1, budget=400)
     with pytest.raises(ValueError, match="length_scale"):
         active.active_learning(X, sim, learner_params={"length_scale": 0.0}, budget=400)
     with pytest.raises(TypeError, match="simulate must be callable"):
@@ -111,6 +115,55 @@ def test_bad_input(pool) -> None:
     with pytest.raises(ValueError, match="returned 3 qualities"):
         active.active_learning(X, lambda idx: np.zeros(3), initial=10, budget=20, batch=10, strategy="random",
                                learner="gbt")
+
+
+def _per_shape_best(X, q, n):
+    """The best n of each shape by brute force: a set of row positions of q."""
+    keys = [tuple(r) for r in X[:, :2]]
+    out = set()
+    for k in set(keys):
+        rows = [i for i in range(len(q)) if keys[i] == k]
+        out |= set(sorted(rows, key=lambda i: (-q[i], i))[:n])
+    return out
+
+
+def test_best_training_and_per_shape_expected_improvement(pool) -> None:
+    """train_on="best" fits on the best 4 of each shape simulated; "ei" improves on each shape's own best.
+    Brute force: refit on those rows and rank the rest of the pool by that expected improvement."""
+    from scipy.stats import norm
+
+    X, y = pool
+    r = run(X, y, strategy="ei", train_on="best", n_best=4, budget=100)
+    first = r.order[:60]
+    top = sorted(_per_shape_best(X[first], y[first], 4))
+    assert r.curve[0]["n_fitted"] == len(top) < 60
+    with warnings.catch_warnings(), threadpool_limits(1):
+        warnings.simplefilter("ignore")
+        gp = learn.make_learner("gp", **GP).fit(X[first[top]], y[first[top]])
+    rest = np.setdiff1d(np.arange(len(X)), first)
+    best = {}
+    for i in first:
+        best[tuple(X[i, :2])] = max(best.get(tuple(X[i, :2]), 0.0), y[i])
+    b = np.array([best.get(tuple(row), 0.0) for row in X[rest, :2]])
+    mu, sd = gp.predict(X[rest]), gp.predict_std(X[rest])
+    ei = (mu - b) * norm.cdf((mu - b) / sd) + sd * norm.pdf((mu - b) / sd)
+    expected = rest[np.argsort(-ei, kind="stable")[:40]]
+    assert set(r.order[60:].tolist()) == set(expected.tolist())
+
+
+def test_diversity_spreads_a_batch(pool) -> None:
+    X, y = pool
+
+    def closest(order):
+        b = X[order[60:100]]
+        d = np.sqrt(((b[:, None, :] - b[None, :, :]) ** 2).sum(-1))
+        return d[np.triu_indices(len(b), 1)].min()
+
+    plain = run(X, y, strategy="ucb", budget=100)
+    spread = run(X, y, strategy="ucb", budget=100, diversity=0.3)
+    assert closest(plain.order) < 0.3 <= closest(spread.order)  # UCB alone clusters; diversity keeps 0.3 apart
+    np.testing.assert_array_equal(plain.order[:60], spread.order[:60])
+    assert spread.settings["diversity"] == 0.3
 
 
 def test_random_strategy_with_any_learner(pool) -> None:
