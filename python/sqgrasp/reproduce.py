@@ -26,6 +26,7 @@ import numpy as np
 
 from ._validate import available_cores, integer
 from .graspit_oracle import compare_graspit, graspit_rows, oracle_dir  # noqa: F401 - re-exported
+from .report_learners import learners_section
 from .report import PAPER, PAPER_SOURCES, _fig3_grid, _plot_by_shape, table_rows, write_figures, write_html  # noqa: F401
 
 PLANNED_SHAPES = ((1.0, 0.3), (0.6, 0.5), (1.3, 0.2))
@@ -138,6 +139,9 @@ def reproduce(out: str | Path = "report", *, quick: bool = False, workers: int |
     trained, X, q, data = _training(root, cfg, seed, splits, tables, log, results)
     results["setup"] = _setup(root, cfg, seed, trained, data, results)
     results["planned"], pictures = _planning(root, trained, log)
+    done = _stage("other learners on the paper's split, planned (issue 21)", log)
+    results["learners"] = learners_section(X, q, trained.selection, trained.model, PLANNED_SHAPES)
+    results["learners"]["time_s"] = done()
     if graspit:
         done = _stage("sqgrasp on GraspIt!'s 360 reference grasps", log)
         results["graspit"] = {"shapes": compare_graspit(), "source": "sqgrasp/data/graspit_oracle (PROVENANCE.md)"}

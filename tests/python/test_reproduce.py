@@ -213,3 +213,13 @@ def test_cli_show(tmp_path, capsys) -> None:
     assert info["status"] == "ok" and 0.0 <= info["quality"] < 1.5
     assert out.stat().st_size > 1000 and (tmp_path / "s.ply").stat().st_size > 1000
     assert main(["show", "--shape", "3.0", "0.3", "--out", str(out)]) == 2  # e1 out of range: a clear error
+
+
+def test_learners_section_in_the_report(quick_report) -> None:
+    """The other learners on the report's own split (sqgrasp.report_learners), beside the paper's SVR."""
+    out, results = quick_report
+    sec = json.loads((out / "results.json").read_text())["learners"]
+    assert list(sec["learners"]) == ["svr", "gbt", "mlp", "gp"]
+    assert sec["learners"]["svr"]["test"] == results["training"]["test"]
+    assert set(sec["learners"]["gp"]["planned"]) == set(results["planned"])
+    assert "Other learners on the paper's split" in (out / "index.html").read_text()
