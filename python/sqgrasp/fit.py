@@ -7,6 +7,17 @@ for inliers and a uniform density over the cloud's bounding box for outliers, EM
 Levenberg-Marquardt M-step on the radial distance, and switching among equivalent parameterisations to
 leave local optima. It fits in normalised units (centroid, principal axes, RMS radius), so the result does
 not depend on the cloud's frame, scale or point order. Everything returned is in mm.
+
+`superquadrics(points)` decomposes a cloud into several superquadrics whose union (F = min f_i, a
+sqgrasp.composite.CompositeObject) is the object, by hierarchical splitting (as hierarchical EMS does):
+fit one, split the worst-fitted part in two and refit the halves, keep the split only when the Bayesian
+information criterion of the whole cloud falls, merge two touching parts when that lowers it (undoing a
+greedy split gone wrong). Splitting was chosen over a volumetric method (Marching-Primitives) because a
+cloud, often one view of an object, has no inside to compute a signed distance field from, and because
+each step reuses the one-superquadric fit of the core, so its robustness to outliers carries over. The
+criterion scores the distance of every point to the union's surface (not to its own part), so a part that
+swallows another's points pays for it; sigma has a floor (a fraction of the cloud's size) so that a
+noise-free cloud is not split to chase rounding.
 """
 
 from __future__ import annotations
@@ -118,7 +129,8 @@ class MultiSuperquadricFit:
     """Several superquadrics fitted to one cloud, their union the object."""
 
     parts: tuple[SuperquadricFit, ...]
-    """Each part's fit (to the points labelled with it), largest part (most points) first."""
+    """Each part's fit, largest part (most points) first; its `inliers` and `inlier_probability` are over the
+    points it was fitted to (those labelled with it then; `labels` is the final word)."""
     labels: NDArray[np.int64]
     """(N,) the part each input point lies on (the nearest part's surface), -1 for an outlier."""
     object: CompositeObject
@@ -160,8 +172,8 @@ def superquadrics(points: Any, normals: Any = None, *, max_parts: int = 8, outli
 
     `noise_floor`: sigma is at least this fraction of the cloud's RMS radius, so a noise-free cloud is not
     split to chase rounding. `min_part_fraction`: a part holds at least this fraction of the points (and
-    at least 10). `outlier_ratio`, `seed`, `units` and `max_search_points` as in `superquadric`, which
-    fits every part. Everything is computed from distances and principal axes of the points, so the
+    at least 10). `normals`, `outlier_ratio`, `seed`, `units` and `max_search_points` as in `superquadric`,
+    which fits every part (normals are checked, not used). Everything is computed from distances and principal axes of the points, so the
     result does not depend on the cloud's frame, scale or order; deterministic for a seed. Raises
     ValueError naming the parameter on bad input (as `superquadric`, and max_parts < 1).
     """
