@@ -527,7 +527,7 @@ def _cmd_fit(args: argparse.Namespace) -> int:
     import warnings
 
     from . import fit as fitting
-    from .fit_io import load_fit, save_fit
+    from .fit_io import load_fit, read_points, save_fit
     from .viewer import fit_summary
 
     several = getattr(fitting, "superquadrics", None)  # several superquadrics: sqgrasp.fit.superquadrics
@@ -546,7 +546,7 @@ def _cmd_fit(args: argparse.Namespace) -> int:
     png = _output_file(args.png, "--png") if args.png else None
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
-        kind, units, points = _fit_input(args.file, args.units, args.points, args.seed)
+        kind, units, points = read_points(args.file, units=args.units, mesh_points=args.points, seed=args.seed)
     for w in caught:
         print(f"sqgrasp fit: warning: {w.message}", file=sys.stderr)
     _say(f"fitting {'a superquadric' if args.max_parts == 1 else f'up to {args.max_parts} superquadrics'} to "
@@ -568,37 +568,6 @@ def _cmd_fit(args: argparse.Namespace) -> int:
                                                       f"{rec.points:,} points, {rec.outliers:,} outliers"))
     print(json.dumps(info, indent=1))
     return 0
-
-
-def _fit_input(path: str, units: str | None, count: int, seed: int) -> tuple[str, str, Any]:
-    """("points" or "mesh", the file's units, (N, 3) points in mm) of a point-cloud file, or of `count`
-    points sampled on the surface of a mesh file (a PLY with faces is a mesh)."""
-    from .points import POINT_FORMATS, load_points
-
-    p = Path(path)
-    if not p.is_file():
-        raise ValueError(f"FILE {path!r} {'is not a file' if p.exists() else 'does not exist'}")
-    suffix = p.suffix.lower()
-    if suffix in POINT_FORMATS and not (suffix == ".ply" and _ply_has_faces(p)):
-        return "points", units or "mm", load_points(p, units=units or "mm").points
-    from .loading import load_mesh
-
-    units = units or ("m" if suffix in (".urdf", ".sdf") else "mm")
-    points, _ = load_mesh(p, units=units).sample_surface(count, seed=seed)
-    return "mesh", units, points
-
-
-def _ply_has_faces(path: Path) -> bool:
-    """Whether a PLY file's header declares faces (a mesh) rather than vertices alone (a point cloud)."""
-    with open(path, "rb") as fh:
-        for _ in range(200):  # a header is a few dozen lines; a file without end_header is the reader's problem
-            raw = fh.readline(4096)
-            words = raw.decode("ascii", "replace").split()
-            if not raw or words[:1] == ["end_header"]:
-                break
-            if words[:2] == ["element", "face"] and len(words) > 2 and words[2].isdigit():
-                return int(words[2]) > 0
-    return False
 
 
 def main(argv: Sequence[str] | None = None) -> int:

@@ -33,7 +33,7 @@ from numpy.typing import NDArray
 from ._validate import finite_array, integer, length_factor, real
 from .shapes import Superquadric
 
-__all__ = ["FORMAT", "MAX_CLOUD_POINTS", "VERSION", "FitRecord", "as_record", "load_fit", "save_fit"]
+__all__ = ["FORMAT", "MAX_CLOUD_POINTS", "VERSION", "FitRecord", "as_record", "load_fit", "read_points", "save_fit"]
 
 FORMAT = "sqgrasp.fit"
 VERSION = 1
@@ -282,3 +282,37 @@ def load_fit(path: str | os.PathLike[str]) -> FitRecord:
     except RecursionError:
         raise ValueError(f"fit file {str(path)!r} is not a fit file: nested too deeply") from None
     return FitRecord(**{**rec.__dict__, "path": p})
+
+
+def read_points(path: str | os.PathLike[str], *, units: str | None = None, mesh_points: int = 5000,
+                seed: int = 0) -> tuple[str, str, NDArray[np.float64]]:
+    """The points to fit in the file `path`, as ("points" or "mesh", the file's units, (N, 3) mm): a point
+    cloud's points (sqgrasp.load_points: PLY without faces, PCD, XYZ, ...), or `mesh_points` points spread
+    by area on a mesh's surface (sqgrasp.load_mesh: a PLY with faces, OBJ, STL, ..., URDF, SDF), picked
+    by `seed`. `units` None means m for URDF/SDF and mm otherwise."""
+    from .loading import load_mesh
+    from .points import POINT_FORMATS, load_points
+
+    p = Path(path)
+    if not p.is_file():
+        raise ValueError(f"path = {str(path)!r} {'is not a file' if p.exists() else 'does not exist'}")
+    suffix = p.suffix.lower()
+    if suffix in POINT_FORMATS and not (suffix == ".ply" and _ply_has_faces(p)):
+        units = units or "mm"
+        return "points", units, load_points(p, units=units).points
+    units = units or ("m" if suffix in (".urdf", ".sdf") else "mm")
+    points, _ = load_mesh(p, units=units).sample_surface(integer("mesh_points", mesh_points, low=1), seed=seed)
+    return "mesh", units, points
+
+
+def _ply_has_faces(path: Path) -> bool:
+    """Whether a PLY file's header declares faces (a mesh) rather than vertices alone (a point cloud)."""
+    with open(path, "rb") as fh:
+        for _ in range(200):  # a header is a few dozen lines; a file without end_header is the reader's problem
+            raw = fh.readline(4096)
+            words = raw.decode("ascii", "replace").split()
+            if not raw or words[:1] == ["end_header"]:
+                break
+            if words[:2] == ["element", "face"] and len(words) > 2 and words[2].isdigit():
+                return int(words[2]) > 0
+    return False
