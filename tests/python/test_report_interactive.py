@@ -302,7 +302,7 @@ def test_the_report_browser_check_fails_on_broken_pages(small_report, tmp_path) 
     missing = tmp_path / "missing"
     missing.mkdir()
     (missing / "index.html").write_text(text)  # no assets/plotly.min.js beside it
-    rep = browser.load_page((missing / "index.html").as_uri(), chromium=exe, check=CHECK, timeout=8)
+    rep = browser.load_page((missing / "index.html").as_uri(), chromium=exe, check=CHECK, timeout=5)
     assert any("failed request" in e for e in rep.errors) and any("Plotly is not defined" in e for e in rep.errors)
     with pytest.raises(AssertionError):
         _assert_page_ok(rep, 3)

@@ -93,12 +93,18 @@ def test_approach_points_along_the_palm_axis(grasp) -> None:
     assert not scene_spec(r, approach=False)["data"][-1]["visible"]
 
 
-def test_batch_row_gives_the_same_scene_as_the_single_grasp(grasp) -> None:
-    tester, r = grasp
+def _two_rows(tester):
+    """A batch of the `grasp` fixture's grasp at roll 0.2 and at its own roll 1.0 (row 1 is that grasp)."""
     sq = Superquadric(1.0, 0.3)
     p, n = sq.surface_point(0.3, 0.5), sq.normal(0.3, 0.5)
     batch = tester.test_many(np.array([p, p]), np.array([n, n]), np.array([0.2, 1.0]), np.full(2, np.radians(60)),
                              contacts=True)
+    return batch, p, n
+
+
+def test_batch_row_gives_the_same_scene_as_the_single_grasp(grasp) -> None:
+    tester, r = grasp
+    batch, p, n = _two_rows(tester)
     assert scene_spec(batch, index=1)["data"] == scene_spec(r)["data"]
     bare = tester.test_many(np.array([p]), np.array([n]), np.array([1.0]), np.array([np.radians(60)]))
     t = _by_name(scene_spec(bare, index=0))
@@ -260,10 +266,7 @@ def test_a_batch_row_displays_itself(grasp) -> None:
     import plotly.io as pio
 
     tester, r = grasp
-    sq = Superquadric(1.0, 0.3)
-    p, n = sq.surface_point(0.3, 0.5), sq.normal(0.3, 0.5)
-    batch = tester.test_many(np.array([p, p]), np.array([n, n]), np.array([0.2, 1.0]), np.full(2, np.radians(60)),
-                             contacts=True)
+    batch, _, _ = _two_rows(tester)
     row = batch.row(-1)
     assert row.index == 1 and row.quality == batch.quality[1] and "row 1: ok" in repr(row)
     old = pio.renderers.default
