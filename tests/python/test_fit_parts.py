@@ -109,6 +109,9 @@ def test_inside_outside_is_the_min_over_parts_and_the_mesh_is_a_solid():
     report = c.mesh().check()
     assert report.ok and report.components == 2  # overlapping closed parts: the core takes it as a solid
     assert sqgrasp.GraspTester(sqgrasp.barrett_hand(), c).object_is_solid
+    coarse = sqgrasp.GraspTester.for_object(sqgrasp.barrett_hand(), c, resolution=12)
+    assert len(coarse.mesh.faces) == len(c.mesh(12).faces)
+    np.testing.assert_array_equal(coarse.object_center, c.center_of_mass(12))
 
 
 def test_centre_and_area_leave_out_the_faces_inside_other_parts():
