@@ -23,7 +23,7 @@ from __future__ import annotations
 
 import json
 import os
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
@@ -39,7 +39,7 @@ FORMAT = "sqgrasp.fit"
 VERSION = 1
 """The fit-file version this sqgrasp writes and reads (a newer file is refused with a message saying so)."""
 MAX_CLOUD_POINTS = 5000
-"""Default bound on the cloud points a fit file keeps (about 170 kB of JSON)."""
+"""Default bound on the cloud points a fit file keeps (about 150 kB of JSON)."""
 _SOURCE_KINDS = ("points", "mesh")
 
 
@@ -155,7 +155,7 @@ def save_fit(fit: Any, path: str | os.PathLike[str], *, cloud: Any = None,
     JSON fit file `path` (see the module) and return the path. `cloud` ((N, 3) mm or a PointCloud) is
     the points that were fitted: at most `max_points` of them (picked by `seed`) are kept with their
     labels. `source`, `source_units` ("mm", "cm", "m") and `source_kind` ("points", "mesh") record where
-    they came from."""
+    they came from. A FitRecord is written as it is (its cloud, source and labels)."""
     if isinstance(fit, FitRecord) and (source, source_units, source_kind) != (None, None, None):
         raise ValueError("source, source_units and source_kind are for a fit result; a FitRecord keeps its own")
     rec = as_record(fit, cloud=cloud, source=source, source_units=source_units, source_kind=source_kind,
@@ -281,7 +281,7 @@ def load_fit(path: str | os.PathLike[str]) -> FitRecord:
         raise ValueError(f"fit file {str(path)!r} is not JSON: {exc}") from None
     except RecursionError:
         raise ValueError(f"fit file {str(path)!r} is not a fit file: nested too deeply") from None
-    return FitRecord(**{**rec.__dict__, "path": p})
+    return replace(rec, path=p)
 
 
 def read_points(path: str | os.PathLike[str], *, units: str | None = None, mesh_points: int = 5000,
