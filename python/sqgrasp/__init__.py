@@ -24,6 +24,7 @@ __all__ = ["quality", "viz", "fit", "Mesh", "GraspObject", "MeshObject", "Object
 _LAZY = {
     "GraspQualityModel": "learn", "load_model": "learn", "save_model": "learn", "train_model": "learn",
     "PlannedGrasp": "planner", "plan_grasp": "planner", "plan_grasps": "planner", "plan_and_test": "planner",
+    "plan": "planning", "PlannedObjectGrasp": "planning", "search_grasps": "search", "SearchResult": "search",
 }
 __all__ += ["FEATURE_LAYOUT", "FEATURE_NAMES", "grasp_features", "grasp_from_features", "GraspSet",
             "SamplingProtocol", "fig3_protocol", "noise_protocol", "paper_protocol",

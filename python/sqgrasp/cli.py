@@ -167,6 +167,11 @@ def _cmd_plan(args: argparse.Namespace) -> int:
     from .learn import load_model
     from .planner import plan_and_test, plan_grasps
 
+    if args.mesh is not None or args.cloud is not None:
+        return _cmd_plan_object(args)
+    if args.model is None or args.e1 is None or args.e2 is None:
+        raise ValueError("plan needs MODEL --e1 E1 --e2 E2 (a shape for a trained model), or --mesh FILE or "
+                         "--cloud FILE (any object)")
     try:
         model = load_model(args.model)  # its header is checked before the pickle is read
     except FileNotFoundError as exc:
@@ -201,6 +206,73 @@ def _cmd_plan(args: argparse.Namespace) -> int:
         p = ", ".join(f"{v:.1f}" for v in r["point_mm"])
         print(f"{r['eta_deg']:7.1f} {r['omega_deg']:7.1f} {r['roll_deg']:7.1f} {r['spread_deg']:7.1f}       "
               f"{r['predicted_quality']:10.4f} {sim:>10}  ({p}){'  <- chosen' if r['chosen'] else ''}")
+    return 0
+
+
+def _cmd_plan_object(args: argparse.Namespace) -> int:
+    """`sqgrasp plan --mesh FILE | --cloud FILE`: sqgrasp.plan on any object, the grasp printed (and drawn)."""
+    import json
+    import math
+    import warnings
+
+    import numpy as np
+
+    from .planning import plan
+
+    if args.mesh is not None and args.cloud is not None:
+        raise ValueError("give one of --mesh FILE and --cloud FILE, not both")
+    if args.e1 is not None or args.e2 is not None:
+        raise ValueError("--e1/--e2 name a shape for a model; with --mesh or --cloud the object is the shape")
+    if args.png:
+        _output_file(args.png, "--png")
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        if args.mesh is not None:
+            from .loading import load_mesh
+
+            obj = load_mesh(args.mesh, units=args.units)
+        else:
+            from .points import load_points
+
+            obj = load_points(args.cloud, units=args.units or "mm")
+        model = None
+        if args.model is not None:
+            from .learn import load_model
+
+            try:
+                model = load_model(args.model)
+            except FileNotFoundError as exc:
+                raise ValueError(str(exc)) from None
+        g = plan(obj, strategy=args.strategy, budget=args.budget, seed=args.seed, model=model)
+    for w in caught:
+        print(f"sqgrasp plan: warning: {w.message}", file=sys.stderr)
+    info = {"object": str(args.mesh or args.cloud), "strategy": g.strategy, "simulations": g.simulations,
+            "simulated_quality": g.simulated_quality, "predicted_quality": g.predicted_quality, "status": g.status,
+            "point_mm": g.point.round(3).tolist(), "normal": g.normal.round(6).tolist(),
+            "roll_deg": round(math.degrees(g.roll), 3), "spread_deg": round(math.degrees(g.spread), 3),
+            "links_in_contact": list(g.result.links_in_contact), "time_s": round(g.timings["total_s"], 3),
+            "fit": None if g.fit is None else {"e1": g.fit.shape.e1, "e2": g.fit.shape.e2,
+                                               "semi_axes_mm": np.round(g.fit.shape.semi_axes, 2).tolist(),
+                                               "residual_mm": g.fit.residual}}
+    if args.png:
+        from .viz import render_grasp
+
+        render_grasp(g.result, args.png, title=f"{g.strategy}, {g.simulations} simulations: epsilon "
+                                               f"{g.simulated_quality:.3f}")
+    if args.json:
+        print(json.dumps(info, indent=2))
+        return 0
+    if g.fit is not None:
+        f = info["fit"]
+        print(f"fitted superquadric: e1 {f['e1']:.3f} e2 {f['e2']:.3f} semi-axes {f['semi_axes_mm']} mm "
+              f"(residual {f['residual_mm']:.2f} mm)")
+    pred = "" if g.predicted_quality is None else f", predicted {g.predicted_quality:.4f}"
+    print(f"{info['object']}: {g.strategy}, {g.simulations} simulations, {info['time_s']} s: epsilon "
+          f"{g.simulated_quality:.4f}{pred} ({g.status}; {', '.join(info['links_in_contact'])})")
+    print(f"  point {info['point_mm']} mm, normal {info['normal']}, roll {info['roll_deg']:.1f} deg, "
+          f"spread {info['spread_deg']:.1f} deg")
+    if args.png:
+        print(f"wrote {args.png}")
     return 0
 
 
@@ -414,11 +486,24 @@ def build_parser() -> tuple[argparse.ArgumentParser, dict[str, Command]]:
                         "would not measure generalisation)")
     commands["train"] = _cmd_train
 
-    p = sub.add_parser("plan", help="plan a grasp for a shape with a trained model")
-    p.add_argument("model", help="model file written by `sqgrasp train` (a pickle: load only files you trust; "
-                                 "its header is checked before it is read)")
-    p.add_argument("--e1", type=float, required=True, help="shape exponent e1, 0 < e1 <= 2")
-    p.add_argument("--e2", type=float, required=True, help="shape exponent e2, 0 < e2 <= 2")
+    p = sub.add_parser("plan", help="plan a grasp: for a shape with a trained model (MODEL --e1 --e2), or the best "
+                                    "grasp of any object for a budget of simulations (--mesh FILE or --cloud FILE)")
+    p.add_argument("model", nargs="?", default=None,
+                   help="model file written by `sqgrasp train` (a pickle: load only files you trust; its header is "
+                        "checked before it is read); with --mesh/--cloud optional (default: the shipped prior, the GP "
+                        "on the paper's data)")
+    p.add_argument("--e1", type=float, default=None, help="shape exponent e1, 0 < e1 <= 2 (with MODEL)")
+    p.add_argument("--e2", type=float, default=None, help="shape exponent e2, 0 < e2 <= 2 (with MODEL)")
+    p.add_argument("--mesh", default=None, help="plan on this object: a mesh file, URDF or SDF (sqgrasp.plan)")
+    p.add_argument("--cloud", default=None, help="plan on this point cloud (PLY, PCD, XYZ, NPY): a superquadric is "
+                                                 "fitted and grasped")
+    p.add_argument("--units", choices=("mm", "cm", "m"), default=None,
+                   help="the object's length unit (default: m for URDF/SDF, mm otherwise)")
+    p.add_argument("--budget", type=int, default=200, help="simulations to spend (default 200)")
+    p.add_argument("--strategy", default="learned+search",
+                   help="random, search, learned or learned+search (default)")
+    p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    p.add_argument("--png", default=None, help="write a picture of the planned grasp here")
     p.add_argument("--candidates", type=int, default=5,
                    help="distinct local maxima to keep (default 5; the paper's single ascent is always one of them; "
                         "1 gives the paper's plan alone)")

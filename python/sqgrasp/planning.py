@@ -1,0 +1,423 @@
+"""Plan the best grasp of any object in one call (issue 18): `plan(object, strategy=..., budget=...)`.
+
+Strategies, each spending at most `budget` simulations on the object:
+
+- "random": grasps uniform on the surface, the best kept (sqgrasp.search.random_grasps).
+- "search": the simulator-in-the-loop cross-entropy search (sqgrasp.search.search_grasps).
+- "learned": the paper's planner (sqgrasp.planner.plan_grasp: the ascent of eqs. (11)-(12) from the best
+  support vector) and the next best-predicted distinct training grasps, `candidates` in all, on the
+  object's superquadric -- the object itself, or the superquadric fitted to it (sqgrasp.fit.superquadric on
+  points sampled from the mesh, or on the cloud) -- transferred to the object and simulated; the best kept.
+- "learned+search" (default): the learned candidates seed the search.
+
+The shipped prior (sqgrasp/data/planner_prior_gp_table1_v1.npz, about 100 KB, no pickle; rebuilt by
+`python -m sqgrasp.planning --build-default-model`) is the GP learner (sqgrasp.learners) trained on the
+paper's dataset and selection (seed 0), kept as the RBF expansion of its posterior mean, in the paper's
+features (sqgrasp.table1.v1: e1, e2 at one 180 mm size). The GP rather than the paper's SVR because its
+candidates simulate far better (README, "Planning any object"). A superquadric with unequal semi-axes is
+planned as Superquadric(e1, e2) at 180 mm and each grasp carried over by its surface parameters
+(eta, omega), with the palm's roll reference turned by the shape's pose (`transfer_roll`). Not done: a
+feature layout with the shape's normalised axes and a model trained over axis lengths.
+
+Transfer to a mesh, both simulated as seeds: "keep" keeps the palm pose (the superquadric's point and
+normal; the tester approaches along it until the mesh is touched); "project" moves the contact point to
+the mesh along the superquadric's normal (the first hit of that line from outside) and approaches along
+the mesh's face normal there.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ._validate import finite_array, integer
+from .search import GraspCandidates, SearchResult, random_grasps, search_grasps, surface_pool
+
+__all__ = ["DEFAULT_MODEL_PATH", "PlannedObjectGrasp", "STRATEGIES", "TRANSFERS", "build_default_model",
+           "default_model", "learned_candidates", "learned_seeds", "load_prior", "palm_y", "plan", "prepare_object",
+           "transfer_roll", "transfer_to_mesh"]
+
+STRATEGIES: tuple[str, ...] = ("random", "search", "learned", "learned+search")
+TRANSFERS: tuple[str, ...] = ("keep", "project")
+DEFAULT_MODEL_PATH = Path(__file__).resolve().parent / "data" / "planner_prior_gp_table1_v1.npz"
+_FIT_POINTS = 2000
+HALF_PI = 0.5 * math.pi
+_MAX_ASCENT = 300
+
+
+# ----------------------------------------------------------------------------------------------------
+# Roll across frames (docs/conventions.md: roll 0 puts palm +y along object +Z projected onto the plane
+# normal to the approach, object +X at a pole; roll turns right-handed about the approach)
+
+
+def _roll_reference(approach: NDArray[np.float64]) -> NDArray[np.float64]:
+    z = approach
+    y0 = np.array([0.0, 0.0, 1.0]) - z[:, 2:3] * z
+    pole = np.linalg.norm(y0, axis=1) < 1e-9  # the core's test (grasp_tester.cpp)
+    y0[pole] = np.array([1.0, 0.0, 0.0]) - z[pole, 0:1] * z[pole]
+    return y0 / np.linalg.norm(y0, axis=1)[:, None]
+
+
+def palm_y(normals: Any, rolls: Any) -> NDArray[np.float64]:
+    """The palm's +y axis (N, 3) of grasps with outward `normals` (N, 3) and `rolls` (N,), in their frame."""
+    z = -np.atleast_2d(np.asarray(normals, dtype=np.float64))
+    r = np.atleast_1d(np.asarray(rolls, dtype=np.float64))
+    y0 = _roll_reference(z)
+    return np.cos(r)[:, None] * y0 + np.sin(r)[:, None] * np.cross(z, y0)
+
+
+def transfer_roll(normals: Any, rolls: Any, rotation: Any, new_normals: Any) -> NDArray[np.float64]:
+    """Rolls (N,) in [0, 2pi) at world-frame `new_normals` (N, 3) whose palm +y is closest to that of the
+    grasps (`normals`, `rolls`) of another frame, turned into the world by `rotation` (3x3): the palm's +y
+    is turned, projected onto the plane normal to the new approach, and measured there."""
+    rot = finite_array("rotation", rotation, shape=(3, 3))
+    y = palm_y(normals, rolls) @ rot.T
+    z = -np.atleast_2d(np.asarray(new_normals, dtype=np.float64))
+    y = y - np.einsum("ij,ij->i", y, z)[:, None] * z
+    y0 = _roll_reference(z)
+    return np.remainder(np.arctan2(np.einsum("ij,ij->i", np.cross(z, y0), y), np.einsum("ij,ij->i", y0, y)),
+                        2.0 * math.pi)
+
+
+# ----------------------------------------------------------------------------------------------------
+# The learned prior
+
+
+PRIOR_FORMAT = "sqgrasp.rbf_prior"
+PRIOR_FORMAT_VERSION = 1
+
+
+def build_default_model(path: str | os.PathLike[str] = DEFAULT_MODEL_PATH, workers: int | None = None,
+                        data: str | os.PathLike[str] | None = None) -> Path:
+    """Rebuild the shipped prior: the paper's dataset (sqgrasp.generate("paper"), seed 0, 14,400 grasps,
+    into `data` or a temporary folder), the paper's selection (best 150 a shape, 135 train) and the GP
+    learner (sqgrasp.learners, learn.train_model(learner="gp")), kept as its posterior mean's RBF expansion
+    in an .npz (no pickle; the GP object itself is 12 MB, its expansion 100 KB) at `path`. Run as
+    `python -m sqgrasp.planning --build-default-model`."""
+    import json
+    import tempfile
+
+    from .generation import generate
+    from .learn import read_grasp_table, train_model
+
+    with tempfile.TemporaryDirectory() as tmp:
+        folder = Path(tmp) / "paper" if data is None else Path(data)
+        generate("paper", folder, workers=workers, progress=False)
+        X, y, _ = read_grasp_table(folder)
+    result = train_model(X, y, selection="paper", seed=0, learner="gp")
+    rbf = result.model.expansion()
+    header = {"format": PRIOR_FORMAT, "format_version": PRIOR_FORMAT_VERSION, "feature_layout": "sqgrasp.table1.v1",
+              "learner": "gp", "selection": "paper (seed 0)", "source": "python -m sqgrasp.planning --build-default-model",
+              "dataset": result.metadata.get("dataset"), "n_train": result.metadata.get("n_train"),
+              "test_metrics": result.test_metrics}
+    path = Path(path)
+    with open(path, "wb") as fh:  # a file object: numpy would add ".npz" to a path without it
+        np.savez_compressed(fh, header=np.array(json.dumps(header, sort_keys=True, default=float)),
+                            centers=rbf.centers, coef=rbf.coef, intercept=np.array(rbf.intercept),
+                            gamma=np.array(rbf.gamma), offset=rbf.offset, scale=rbf.scale)
+    return path
+
+
+def load_prior(path: str | os.PathLike[str]) -> tuple[Any, dict[str, Any]]:
+    """The RBF expansion (sqgrasp.learn.RBFExpansion) and header of a prior file build_default_model wrote;
+    read without unpickling. A file of another format or layout raises ValueError."""
+    import json
+
+    from .learn import RBFExpansion
+
+    with np.load(path, allow_pickle=False) as z:
+        try:
+            header = json.loads(str(z["header"]))
+            arrays = {k: z[k] for k in ("centers", "coef", "intercept", "gamma", "offset", "scale")}
+        except (KeyError, ValueError) as exc:
+            raise ValueError(f"{path} is not a sqgrasp prior file: {exc}") from None
+    if header.get("format") != PRIOR_FORMAT or header.get("format_version") != PRIOR_FORMAT_VERSION:
+        raise ValueError(f"{path} is not a {PRIOR_FORMAT} v{PRIOR_FORMAT_VERSION} file: header {header!r}")
+    if header.get("feature_layout") != "sqgrasp.table1.v1":
+        raise ValueError(f"{path} has feature_layout {header.get('feature_layout')!r}: allowed 'sqgrasp.table1.v1'")
+    rbf = RBFExpansion(arrays["centers"], arrays["coef"], float(arrays["intercept"]), float(arrays["gamma"]),
+                       arrays["offset"], arrays["scale"])
+    return rbf, header
+
+
+_DEFAULT: dict[str, Any] = {}
+
+
+def default_model() -> Any:
+    """The shipped prior (an RBFExpansion, loaded once): the GP's posterior mean on the paper's data."""
+    if "model" not in _DEFAULT:
+        if not DEFAULT_MODEL_PATH.exists():
+            raise FileNotFoundError(f"the default planner prior {DEFAULT_MODEL_PATH} is missing: rebuild it with "
+                                    "`python -m sqgrasp.planning --build-default-model`, or pass model=")
+        _DEFAULT["model"] = load_prior(DEFAULT_MODEL_PATH)[0]
+    return _DEFAULT["model"]
+
+
+def _expansion(model: Any) -> Any:
+    """The model's quality as an RBF expansion (the SVR's and the GP's mean are one; see sqgrasp.learn)."""
+    from .learn import RBFExpansion
+
+    if isinstance(model, RBFExpansion):
+        return model
+    if not callable(getattr(model, "expansion", None)):
+        raise TypeError(f"model must be an RBF-expansion model (the svr or gp learner, or an RBFExpansion), got "
+                        f"{type(model).__name__}")
+    return model.expansion()
+
+
+def learned_candidates(model: Any, shape: Any, candidates: int = 5) -> tuple[GraspCandidates, NDArray[np.float64]]:
+    """The learned prior's `candidates` grasps on the Superquadric `shape` (world frame) and their predicted
+    qualities: the paper's plan (sqgrasp.planner.plan_grasp, its ascent from the best support vector),
+    then the best-predicted distinct support-vector grasps for this shape (grasp parts at least 0.05 apart,
+    as plan_grasps dedupes), without their own ascents: plan_grasps's further ascents took 0.5 to 60 s a
+    shape (measured), a budget the search spends better. Equal semi-axes: planned at the shape's extent,
+    then posed; otherwise planned on Superquadric(e1, e2) at 180 mm and carried over by (eta, omega)."""
+    from .features import GRASP_SLICE, grasp_from_features
+    from .planner import plan_grasp, project_grasp_part
+    from .shapes import Superquadric
+
+    if not isinstance(shape, Superquadric):
+        raise TypeError(f"shape must be a sqgrasp.Superquadric, got {type(shape).__name__}")
+    k = integer("candidates", candidates, low=1, high=1000)
+    equal = shape.feature_layout is not None
+    extent = float(shape.extent) if equal else 180.0
+    e1, e2 = float(shape.e1), float(shape.e2)
+    # the planner's adaptive step grows without bound where f is flat (small e1, e2), so the ascent's
+    # norms overflow on the way to a finite, projected answer: the warning says nothing to the caller
+    rbf = _expansion(model)
+    # max_iter 300: on the paper's shapes the ascent converges within about 100 steps (the same plan as
+    # the default 2,000); on some fitted shapes it never does and 2,000 steps cost seconds
+    with np.errstate(over="ignore", invalid="ignore"):
+        paper = plan_grasp(rbf, e1, e2, extent=extent, max_iter=_MAX_ASCENT)
+    feats, predicted = [paper.features], [paper.predicted_quality]
+    if k > 1:
+        xb = project_grasp_part(rbf.raw_centers[:, GRASP_SLICE])
+        f = rbf.value(np.column_stack([np.full(len(xb), e1), np.full(len(xb), e2), xb]))
+        for j in np.argsort(-f, kind="stable"):
+            if len(feats) == k:
+                break
+            if all(np.linalg.norm(xb[j] - other[2:]) >= 0.05 for other in feats):
+                feats.append(np.concatenate([[e1, e2], xb[j]]))
+                predicted.append(float(f[j]))
+    g = grasp_from_features(np.array(feats), extent=extent)
+    if equal:
+        pose = shape.pose
+        points, normals = g.points @ pose[:3, :3].T + pose[:3, 3], g.normals @ pose[:3, :3].T
+    else:
+        points, normals = shape.surface_point(g.eta, g.omega), shape.normal(g.eta, g.omega)
+    # an unposed paper shape keeps the planner's rolls bit for bit (its grasps are the paper's)
+    rolls = transfer_roll(g.normals, g.roll, shape.pose[:3, :3], normals) if shape.posed or not equal else g.roll
+    spreads = np.clip(g.spread, 0.0, HALF_PI)
+    return GraspCandidates(points, normals, rolls, spreads), np.array(predicted, dtype=np.float64)
+
+
+def _first_hits(vertices: NDArray[np.float64], faces: NDArray[np.int64], origins: NDArray[np.float64],
+                directions: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.intp]]:
+    """Each ray's first hit on the triangles (Moller-Trumbore, one ray at a time over all faces): the point
+    (M, 3) and the face (M,), -1 where the ray misses."""
+    tri = vertices[faces]
+    e1, e2 = tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]
+    points = np.zeros_like(origins)
+    hit_face = np.full(len(origins), -1, dtype=np.intp)
+    for i, (o, d) in enumerate(zip(origins, directions)):
+        p = np.cross(d, e2)
+        det = np.einsum("ij,ij->i", e1, p)
+        ok = np.abs(det) > 1e-12 * np.linalg.norm(e1, axis=1) * np.linalg.norm(e2, axis=1)
+        inv = np.where(ok, 1.0 / np.where(ok, det, 1.0), 0.0)
+        s = o - tri[:, 0]
+        u = np.einsum("ij,ij->i", s, p) * inv
+        q = np.cross(s, e1)
+        w = (q @ d) * inv
+        t = np.einsum("ij,ij->i", e2, q) * inv
+        hit = ok & (u >= 0.0) & (w >= 0.0) & (u + w <= 1.0) & (t > 0.0)
+        if np.any(hit):
+            j = int(np.flatnonzero(hit)[np.argmin(t[hit])])
+            hit_face[i], points[i] = j, o + t[j] * d
+    return points, hit_face
+
+
+def transfer_to_mesh(cands: GraspCandidates, mesh: Any, mode: str = "keep") -> GraspCandidates:
+    """Grasps planned on a superquadric as grasps on the mesh (a sqgrasp Mesh or MeshObject): "keep" the
+    palm pose (the grasps as they are), or "project" each contact point along its normal onto the mesh
+    (the first hit from outside) with the mesh's face normal there, turned to face the side the line comes
+    from, and the roll carried over (a line that misses keeps its grasp)."""
+    if mode not in TRANSFERS:
+        raise ValueError(f"mode = {mode!r} is not a transfer: allowed {', '.join(TRANSFERS)}")
+    if mode == "keep" or len(cands) == 0:
+        return cands
+    m = mesh.mesh() if hasattr(mesh, "sample_surface") else mesh
+    v, f = np.asarray(m.vertices, dtype=np.float64), np.asarray(m.faces, dtype=np.int64)
+    size = float(np.linalg.norm(np.ptp(v, axis=0)))
+    origins = cands.points + 2.0 * size * cands.normals  # outside the mesh's bounding box
+    hits, face = _first_hits(v, f, origins, -cands.normals)
+    points, normals = cands.points.copy(), cands.normals.copy()
+    for i in np.flatnonzero(face >= 0):
+        tri = v[f[face[i]]]
+        n = np.cross(tri[1] - tri[0], tri[2] - tri[0])
+        n /= np.linalg.norm(n)
+        points[i], normals[i] = hits[i], n if float(n @ cands.normals[i]) >= 0.0 else -n
+    rolls = transfer_roll(cands.normals, cands.rolls, np.eye(3), normals)
+    return GraspCandidates(points, normals, rolls, cands.spreads.copy())
+
+
+# ----------------------------------------------------------------------------------------------------
+# One call
+
+
+@dataclass(frozen=True, eq=False)
+class PlannedObjectGrasp:
+    """plan's answer: the grasp (point, normal, roll, spread; world frame, mm, rad), its simulated
+    quality and status, the model's predicted quality when the grasp is one of the learned candidates
+    (None otherwise), the simulations spent, `result` (the GraspResult: the grasp replayed once more
+    with the tester, not counted), `fit` (the SuperquadricFit when one was made), the superquadric the
+    learned prior planned on (`prior_shape`), the learned candidates with their predicted and simulated
+    qualities and transfer modes (`candidates`), `search` (the SearchResult; its history is the quality
+    against simulations spent) and timings (s)."""
+
+    strategy: str
+    point: NDArray[np.float64]
+    normal: NDArray[np.float64]
+    roll: float
+    spread: float
+    simulated_quality: float
+    predicted_quality: float | None
+    status: str
+    simulations: int
+    result: Any
+    fit: Any
+    prior_shape: Any
+    candidates: list[dict[str, Any]]
+    search: SearchResult | None
+    tester: Any = field(repr=False)
+    timings: dict[str, float] = field(default_factory=dict)
+
+
+def prepare_object(obj: Any, fit_seed: int = 0, need_prior: bool = True) -> tuple[Any, Any, Any]:
+    """What plan works on: (the object simulated, the superquadric the learned prior plans on or None, the
+    SuperquadricFit or None). A cloud is fitted and its superquadric simulated; a mesh is simulated itself
+    and, when the prior is needed, fitted on 2,000 points sampled from its surface (seeded by fit_seed)."""
+    from . import fit as fitting
+    from .mesh import Mesh
+    from .objects import GraspObject, MeshObject
+    from .points import PointCloud
+    from .shapes import Superquadric
+
+    if isinstance(obj, PointCloud) or (isinstance(obj, np.ndarray) and obj.ndim == 2):
+        f = fitting.superquadric(obj, seed=fit_seed)
+        return f.shape, f.shape, f  # a cloud is no solid: its fitted superquadric is simulated
+    if isinstance(obj, Mesh):
+        obj = MeshObject(obj)
+    if isinstance(obj, Superquadric):
+        return obj, obj, None
+    if isinstance(obj, GraspObject):
+        if not need_prior:
+            return obj, None, None
+        if not isinstance(obj, MeshObject):
+            raise TypeError(f"object is a {type(obj).__name__}: the learned prior fits a superquadric to a "
+                            "MeshObject's surface; use strategy 'search' or 'random'")
+        points, _ = obj.sample_surface(_FIT_POINTS, seed=fit_seed)
+        f = fitting.superquadric(points, seed=fit_seed)
+        return obj, f.shape, f
+    raise TypeError(f"object must be a Superquadric, a MeshObject (sqgrasp.load_mesh), a Mesh or a point cloud "
+                    f"(sqgrasp.load_points, or an (N, 3) array in mm), got {type(obj).__name__}")
+
+
+def learned_seeds(model: Any, target: Any, shape: Any, k: int = 5, budget: int = 10_000_000
+                  ) -> tuple[GraspCandidates, list[dict[str, Any]]]:
+    """The learned prior's grasps on `target`: the `k` candidates on `shape` (learned_candidates), on a
+    mesh once per transfer mode (keep, then project), at most `budget` of them; with one row per grasp
+    (predicted_quality, transfer)."""
+    cands, predicted = learned_candidates(model, shape, k)
+    if target is shape:
+        seeds, rows = cands, [{"predicted_quality": float(p), "transfer": None} for p in predicted]
+    else:
+        seeds, rows = GraspCandidates.of((np.zeros((0, 3)), np.zeros((0, 3)), np.zeros(0), np.zeros(0))), []
+        for mode in TRANSFERS:
+            seeds = seeds.concat(transfer_to_mesh(cands, target, mode))
+            rows += [{"predicted_quality": float(p), "transfer": mode} for p in predicted]
+    n = min(budget, len(seeds))
+    return GraspCandidates(seeds.points[:n], seeds.normals[:n], seeds.rolls[:n], seeds.spreads[:n]), rows[:n]
+
+
+def plan(object: Any, hand: Any = None, *, strategy: str = "learned+search", budget: int = 200, seed: int = 0,
+         model: Any = None, candidates: int = 5, threads: int | None = None) -> PlannedObjectGrasp:
+    """The best grasp of `object` (a Superquadric, a MeshObject or Mesh, or a point cloud: a PointCloud or
+    (N, 3) points in mm, fitted first) for `budget` simulations with `strategy` (one of STRATEGIES; see
+    the module). `hand` defaults to sqgrasp.barrett_hand(); `model` (the svr or gp learner, or an
+    RBFExpansion, in the paper's features) to the shipped prior (default_model()); `candidates` learned
+    grasps (each simulated once per transfer on a mesh); `threads` for test_many (None: all cores).
+    Deterministic for a seed and the same for any thread count."""
+    from . import barrett_hand
+    from .tester import GraspTester
+
+    t0 = time.perf_counter()
+    if not isinstance(strategy, str) or strategy not in STRATEGIES:
+        raise ValueError(f"strategy = {strategy!r} is not a strategy: allowed {', '.join(STRATEGIES)}")
+    budget = integer("budget", budget, low=1, high=10_000_000)
+    seed = integer("seed", seed, low=0)
+    k = integer("candidates", candidates, low=1, high=1000)
+    learned = strategy.startswith("learned")
+    target, shape, fit = prepare_object(object, seed, learned)
+    hand = barrett_hand() if hand is None else hand
+    tester = GraspTester(hand, target)
+    t1 = time.perf_counter()
+    rows: list[dict[str, Any]] = []
+    seeds = None
+    if learned:
+        seeds, rows = learned_seeds(default_model() if model is None else model, target, shape, k, budget)
+    t2 = time.perf_counter()
+    pool = surface_pool(tester, seed=seed) if strategy != "learned" else None
+    if strategy == "random":
+        found = random_grasps(tester, budget, seed, threads=threads, pool=pool)
+    elif strategy == "learned":
+        found = search_grasps(tester, len(seeds), seed, seeds, threads=threads, pool=_seeds_only(seeds))
+    else:
+        found = search_grasps(tester, budget, seed, seeds, threads=threads, pool=pool)
+    t3 = time.perf_counter()
+    for i, row in enumerate(rows):
+        row["simulated_quality"] = float(found.evaluated.quality[i])
+    best = int(np.argmax(found.evaluated.quality))
+    predicted = rows[best]["predicted_quality"] if learned and best < len(rows) else None
+    result = tester.test(found.point, found.normal, found.roll, found.spread)
+    t4 = time.perf_counter()
+    return PlannedObjectGrasp(strategy, found.point, found.normal, found.roll, found.spread, found.quality, predicted,
+                              found.status, found.simulations, result, fit, shape, rows,
+                              None if strategy == "learned" else found, tester,
+                              {"setup_s": t1 - t0, "prior_s": t2 - t1, "simulate_s": t3 - t2, "replay_s": t4 - t3,
+                               "total_s": t4 - t0})
+
+
+def _seeds_only(seeds: GraspCandidates) -> Any:
+    # "learned" simulates its seeds only (budget = the seeds): the search never draws from a pool, so a
+    # one-point stand-in saves sampling the surface
+    from .search import SurfacePool
+
+    return SurfacePool(seeds.points[:1].copy(), seeds.normals[:1].copy(), 1.0)
+
+
+def _main(argv: list[str] | None = None) -> int:
+    import argparse
+
+    p = argparse.ArgumentParser(prog="python -m sqgrasp.planning", description=__doc__.splitlines()[0])
+    p.add_argument("--build-default-model", action="store_true", help=f"rebuild {DEFAULT_MODEL_PATH.name}")
+    p.add_argument("--out", default=str(DEFAULT_MODEL_PATH), help="where to write it")
+    p.add_argument("--workers", type=int, default=None, help="dataset worker processes (default: every core)")
+    p.add_argument("--data", default=None, help="keep the paper dataset in this folder (a rerun resumes it)")
+    args = p.parse_args(argv)
+    if not args.build_default_model:
+        p.print_help()
+        return 2
+    path = build_default_model(args.out, workers=args.workers, data=args.data)
+    print(f"wrote {path} ({path.stat().st_size} bytes)")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(_main())
