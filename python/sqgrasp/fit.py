@@ -291,6 +291,10 @@ class _Problem:
         _, axes = np.linalg.eigh(centred.T @ centred)
         proj = centred @ axes  # the principal-axes box: its volume does not depend on the cloud's frame
         self.volume = float(np.prod(np.maximum(np.ptp(proj, axis=0), 1e-12 * scale)))
+        from scipy.spatial import cKDTree
+
+        # the median distance from a point to its nearest neighbour: the scale of "connected"
+        self.spacing = float(np.median(cKDTree(mm).query(mm, k=2)[0][:, 1]))
 
     def fit(self, idx: NDArray[np.int64], quick: bool = False) -> _Surface:
         """The part fitted to points idx; `quick` without switching (a quarter of the time), to compare
@@ -334,8 +338,12 @@ class _Problem:
         x = self.mm[idx]
         centred = x - x.mean(axis=0)
         _, axes = np.linalg.eigh(centred.T @ centred)
-        masks = [centred @ axes[:, j] > 0.0 for j in (2, 1)]  # across the two longest principal axes
-        masks.append(np.abs(state.distances[k, idx]) > 2.5 * state.sigma)
+        masks = [centred @ axes[:, j] > 0.0 for j in (2, 1, 0)]  # across each principal axis
+        off = np.abs(state.distances[k, idx])
+        # the poorly fitted points (beyond 2.5 sigma; the worst 30 % when misfit inflates sigma), and the
+        # largest connected piece of them: a protrusion of another part, without those of a third
+        for bad in (off > 2.5 * state.sigma, off > np.quantile(off, 0.7)):
+            masks += [bad, self._largest_piece(x, bad)]
         others = [s for j, s in enumerate(state.parts) if j != k]
         other_d = np.delete(state.distances, k, axis=0)
 
@@ -351,6 +359,23 @@ class _Problem:
         # the quick fits rank the candidates; the two best are fitted in full and the better kept
         finals = [split((self.fit(idx[m]), self.fit(idx[~m]))) for _, _, m in sorted(ranked, key=lambda t: t[:2])[:2]]
         return min(finals, key=lambda st: st.cost) if finals else None
+
+    def _largest_piece(self, x: NDArray[np.float64], mask: NDArray[np.bool_]) -> NDArray[np.bool_]:
+        """The largest connected piece of the points x[mask]: points closer than three times the cloud's
+        median neighbour spacing are connected."""
+        from scipy.sparse import coo_matrix
+        from scipy.sparse.csgraph import connected_components
+        from scipy.spatial import cKDTree
+
+        sub = np.flatnonzero(mask)
+        if len(sub) < 2:
+            return mask
+        pairs = cKDTree(x[sub]).query_pairs(3.0 * self.spacing, output_type="ndarray")
+        graph = coo_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), shape=(len(sub), len(sub)))
+        _, piece = connected_components(graph, directed=False)
+        out = np.zeros_like(mask)
+        out[sub[piece == np.argmax(np.bincount(piece))]] = True
+        return out
 
     def _refine(self, idx: NDArray[np.int64], mask: NDArray[np.bool_],
                 rounds: int) -> tuple[tuple[_Surface, _Surface], NDArray[np.bool_]] | None:
