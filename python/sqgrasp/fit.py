@@ -161,14 +161,17 @@ def superquadrics(points: Any, normals: Any = None, *, max_parts: int = 8, outli
     (F = min f_i) is the object, by hierarchical splitting.
 
     Start from one superquadric (`superquadric`); then repeatedly take the worst-fitted part and try to
-    split its points in two: along each of its points' three principal planes and into its poorly fitted
-    points (more than 2.5 sigma off) against the rest, each split refined `refine_rounds` times (fit both
-    halves, give every point to the nearer surface). A split is kept only when it pays for itself: the
+    split its points in two: across each of its points' three principal planes, and its poorly fitted
+    points (beyond 2.5 sigma, or the worst 30 %) or the largest connected piece of them against the rest,
+    each split refined `refine_rounds` times (fit both halves, give every point to the nearer surface);
+    the two best are fitted in full. A split is kept only when it pays for itself: the
     Bayesian information criterion of the whole cloud, -2 log L + 11 K log N, must fall, L the likelihood
     of a Gaussian (sigma) about the union's surface mixed with outliers uniform over the cloud's
-    principal-axes box, inlier points spread over the union's outer area. Each kept split is followed by
-    a global pass (every point to its nearest part, each part refitted). A part that no split improves is
-    not tried again; the search stops when no part can be split or at `max_parts`.
+    principal-axes box, inlier points spread over the union's outer area. When no split pays (or at
+    `max_parts`), merging two touching parts into one is tried and kept when it lowers the criterion.
+    Each kept split or merge is followed by global passes (every point to its nearest part, each part
+    refitted) while they lower it. A part that no split improves is not tried again while it holds the
+    same points; the search stops when neither a split nor a merge pays (at most 4 max_parts steps).
 
     `noise_floor`: sigma is at least this fraction of the cloud's RMS radius, so a noise-free cloud is not
     split to chase rounding. `min_part_fraction`: a part holds at least this fraction of the points (and
