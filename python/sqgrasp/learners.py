@@ -16,8 +16,8 @@
   "two_stage" `TwoStageLearner` (for all data, zero-quality grasps included: P(force closure | X) from a
   classifier times E[quality | X, force closure] from any regressor above).
 - `learner_names()`, `make_learner(name, **params)` (bad names or values raise at once, naming them),
-  `learner_name(model)`, `plan_grasp_any(model, e1, e2)` (the paper's ascent for models with an RBF
-  expansion, a seeded projected-gradient ascent otherwise).
+  `learner_name(model)`, `plan_grasp_any(model, e1, e2)` (`sqgrasp.planner.plan_grasp`, which plans every
+  learner: the paper's ascent for models with an RBF expansion, from random octant seeds otherwise).
 """
 
 from __future__ import annotations
