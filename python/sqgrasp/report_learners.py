@@ -24,7 +24,8 @@ __all__ = ["LEARNERS", "learners_html", "learners_section"]
 
 LEARNERS: dict[str, dict[str, Any]] = {"gbt": {}, "mlp": {}, "gp": {"max_train": 600}}
 """The learners the report fits beside the paper's SVR, with their parameters: the GP on a random 600 of
-the training grasps (its fit is cubic in them: about 3 s instead of 25 s on the 1,215)."""
+the training grasps (its fit is cubic in them; on all 1,215 it alone took 23 s). The whole section took 16 s
+of CPU on the paper's dataset (AMD EPYC, one thread, 2026-12-21)."""
 
 CANDIDATES = 5
 
