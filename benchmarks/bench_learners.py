@@ -1,9 +1,14 @@
 """Learners, cross-validated hyper-parameters, all-data training and active learning (issue 21), measured on
 the paper's dataset (`sqgrasp reproduce` writes it to report/data/paper; `--data` for another).
 
-    .venv/bin/python benchmarks/bench_learners.py            # the modest default, ~10 minutes on 2 cores
+    .venv/bin/python benchmarks/bench_learners.py            # the modest default
     .venv/bin/python benchmarks/bench_learners.py --full     # 10,000 random grasps a shape for the optimum,
                                                              # the full grids, active learning to 3,600
+
+Measured on 2 cores shared with five other jobs (2026-12-21): `--random-grasps 10000 --repeats 1 --skip 2,3,6`
+took 1,165 s, `--learners svr --skip 2,3,4,5 --active-budget 3600 --active-batch 600 --active-initial 600`
+496 s (the README has their numbers). Results are written after each section, so a run cut short keeps
+what it has.
 
 Sections (each a table, all in benchmarks/results/learners.json):
 1. paper split (best 150 a shape, 135 train / 15 test, seed 0): per learner the test error (std, the paper's
