@@ -134,8 +134,9 @@ def sample_composite(obj: Any, n: int, *, noise: float = 0.0, outliers: float = 
         have += len(pick)
         if have >= n:
             break
-    if have < n:
-        raise ValueError(f"view = {direction.tolist()!r} sees too little of the object to draw {n} points")
+    if have < n:  # bounded draws: only a view that sees almost nothing ends here
+        seen = "the object" if direction is None else f"view = {direction.tolist()!r}"
+        raise ValueError(f"{seen} leaves too little outer surface to draw n = {n} points from")
     centre = obj.center_of_mass(25)
     return _finish(np.concatenate(chunks), np.concatenate(normal_chunks), np.concatenate(part_chunks), n,
                    noise * obj.extent, outliers, centre, rng)
