@@ -204,7 +204,7 @@ def test_generation_worker_builds_the_tester_from_the_spec() -> None:
     (lambda: Superquadric(1.0, 1.0, axes=(10.0, 0.0, 5.0)), r"axes\[1\] = 0.0 is out of range"),
     (lambda: Superquadric(1.0, 1.0, a=(1, 1, 1), axes=(10.0, 10.0, 5.0)), r"either axes= .* or a= and extent="),
     (lambda: Superquadric(1.0, 1.0, axes=(10.0, 10.0)), r"axes must have shape \(3,\)"),
-    (lambda: ObjectSpec("cube", ()), r"kind = 'cube' is not an object family: allowed mesh, superquadric"),
+    (lambda: ObjectSpec("cube", ()), r"kind = 'cube' is not an object family: allowed composite, mesh, superquadric"),
     (lambda: ObjectSpec("superquadric", (("e1", 1.0), ("e2", 1.0)), [1.0] * 16), r"pose"),
     (lambda: ObjectSpec("superquadric", (("e1", 1.0), ("e2", 1.0), ("b", 2.0))).build(), r"takes params e1, e2"),
     (lambda: ObjectSpec("superquadric", (("e1", 3.0), ("e2", 1.0))).build(), r"e1 = 3.0 is out of range"),
