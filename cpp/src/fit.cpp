@@ -33,57 +33,98 @@ struct Bounds {
   double a_min = 1e-3, a_max = 1e3;
 };
 
-// Signed radial distance from x (normalised frame) to the surface along the ray from the centre:
-// |p| (1 - F(p)^(-e1/2)), EMS's residual. Unlike Solina-Bajcsy's F^e1 - 1 it is a length, so the Gaussian
-// of the inlier model has a meaning (sigma in mm after scaling back) and points far out do not dominate
-// through a high power of F. With `jac`, also its derivatives by the 11 parameters (analytic: a numeric
-// Jacobian would cost 11 more evaluations of five powers per point).
-double radial(const Model& m, const Eigen::Vector3d& x, Jacobian* jac) {
-  const Eigen::Vector3d p = m.r.transpose() * (x - m.t);
-  const double n = p.norm();
-  const double e1 = m.e1, e2 = m.e2;
-  const double ex = 2.0 / e2, ez = 2.0 / e1;
-  const double ux = std::abs(p[0]) / m.a[0], uy = std::abs(p[1]) / m.a[1], uz = std::abs(p[2]) / m.a[2];
-  // Powers through exp(k log u): the logs are needed for the exponents' derivatives anyway, and one
-  // exp + one shared log is cheaper than a pow and a log (the per-point cost is these transcendentals).
-  const double lx = ux > 0.0 ? std::log(ux) : 0.0, ly = uy > 0.0 ? std::log(uy) : 0.0;
-  const double lz = uz > 0.0 ? std::log(uz) : 0.0;
-  const double A = ux > 0.0 ? std::exp(ex * lx) : 0.0;
-  const double B = uy > 0.0 ? std::exp(ex * ly) : 0.0;
-  const double C = uz > 0.0 ? std::exp(ez * lz) : 0.0;
-  const double S = A + B;
-  const double lnS = S > 0.0 ? std::log(S) : 0.0;
-  const double W = S > 0.0 ? std::exp((e2 / e1) * lnS) : 0.0;
-  const double F = W + C;
-  if (!(F > 1e-300) || !std::isfinite(F)) {
-    // At the centre the ray is undefined; count the point as one semi-axis inside, without a gradient.
-    if (jac) jac->setZero();
-    return F > 1e-300 ? n : -m.a.minCoeff();
-  }
-  const double lnF = std::log(F);
-  const double G = std::exp(-0.5 * e1 * lnF);
-  const double r = n * (1.0 - G);
-  if (!jac) return r;
+// The radial residual of every point at one model, with what its Jacobian needs, as arrays over the
+// points. The residual is EMS's signed radial distance from a point p (own frame) to the surface along the
+// ray from the centre, |p| (1 - F(p)^(-e1/2)): unlike Solina-Bajcsy's F^e1 - 1 it is a length, so the
+// Gaussian of the inlier model has a meaning (sigma in mm after scaling back) and points far out do not
+// dominate through a high power of F. Its cost is the transcendentals (the powers of F), so they are taken
+// for the whole array at once (Eigen's SIMD log and exp: several times faster than a libm call per point)
+// and in log space: log F from the three logs |p_k| / a_k by two log-sum-exps, which also give the shares
+// A / S and W / F that the analytic Jacobian is written in (8 transcendentals a point instead of 10).
+struct Radial {
+  Eigen::ArrayXd px, py, pz, n;  // the points in the model's own frame, |p|
+  Eigen::ArrayXd lx, ly, lz;     // log(|p_k| / a_k), floored
+  Eigen::ArrayXd as, bs;         // A / S, B / S: A = (|px| / a1)^(2/e2), B = (|py| / a2)^(2/e2), S = A + B
+  Eigen::ArrayXd wf, cf;         // W / F, C / F: W = S^(e2/e1), C = (|pz| / a3)^(2/e1), F = W + C
+  Eigen::ArrayXd lns, lnf, g;    // log S, log F, F^(-e1/2)
+  Eigen::ArrayXd r;              // the residual
+  Eigen::Array<bool, Eigen::Dynamic, 1> valid;  // false at the centre, where the ray is undefined
+};
 
-  const double dW_dS = S > 0.0 ? (e2 / e1) * W / S : 0.0;
-  // d|p_i|^k / dp_i = k A / p_i (sign included); 0 at p_i = 0, where k = 2/e >= 1.
-  const Eigen::Vector3d dF_dp(p[0] != 0.0 ? dW_dS * ex * A / p[0] : 0.0, p[1] != 0.0 ? dW_dS * ex * B / p[1] : 0.0,
-                              p[2] != 0.0 ? ez * C / p[2] : 0.0);
-  const Eigen::Vector3d dF_da(-dW_dS * ex * A / m.a[0], -dW_dS * ex * B / m.a[1], -ez * C / m.a[2]);
-  const double dA_de2 = A * lx * (-2.0 / (e2 * e2));
-  const double dB_de2 = B * ly * (-2.0 / (e2 * e2));
-  const double dF_de2 = W * lnS / e1 + dW_dS * (dA_de2 + dB_de2);
-  const double dF_de1 = -W * lnS * e2 / (e1 * e1) + C * lz * (-2.0 / (e1 * e1));
-  // G = F^(-e1/2): dG = k dF with k = -(e1/2) G / F, plus the explicit -(ln F / 2) G for e1.
-  const double k = -0.5 * e1 * G / F;
-  const Eigen::Vector3d dr_dp = (n > 0.0 ? (1.0 - G) / n : 0.0) * p - n * k * dF_dp;
-  jac->segment<3>(0) = -n * k * dF_da;
-  (*jac)[3] = -n * (k * dF_de1 - 0.5 * lnF * G);
-  (*jac)[4] = -n * k * dF_de2;
+// log(e^u + e^v) and the shares e^u / (e^u + e^v), e^v / (e^u + e^v), without overflow.
+void log_add(const Eigen::ArrayXd& u, const Eigen::ArrayXd& v, Eigen::ArrayXd& sum, Eigen::ArrayXd& share_u,
+             Eigen::ArrayXd& share_v) {
+  const Eigen::ArrayXd t = (-(u - v).abs()).exp();  // the smaller term over the larger, in (0, 1]
+  const Eigen::ArrayXd inv = (1.0 + t).inverse();
+  sum = u.max(v) + (1.0 + t).log();
+  share_u = (u >= v).select(inv, t * inv);
+  share_v = (u >= v).select(t * inv, inv);
+}
+
+// The points as three contiguous coordinate arrays (n x 3, column-major), as the array code reads them.
+using Cloud = Eigen::Array<double, Eigen::Dynamic, 3>;
+
+void evaluate(const Model& m, const Cloud& x, Radial& o) {
+  // A coordinate of exactly 0 would give log 0; floored, its power is ~1e-300 (nothing, next to the
+  // others) and every product stays finite.
+  constexpr double kFloor = 1e-300;
+  const Eigen::Matrix3d& r = m.r;
+  const Eigen::Vector3d& t = m.t;
+  o.px = r(0, 0) * (x.col(0) - t[0]) + r(1, 0) * (x.col(1) - t[1]) + r(2, 0) * (x.col(2) - t[2]);
+  o.py = r(0, 1) * (x.col(0) - t[0]) + r(1, 1) * (x.col(1) - t[1]) + r(2, 1) * (x.col(2) - t[2]);
+  o.pz = r(0, 2) * (x.col(0) - t[0]) + r(1, 2) * (x.col(1) - t[1]) + r(2, 2) * (x.col(2) - t[2]);
+  o.n = (o.px.square() + o.py.square() + o.pz.square()).sqrt();
+  o.lx = (o.px.abs() / m.a[0]).max(kFloor).log();
+  o.ly = (o.py.abs() / m.a[1]).max(kFloor).log();
+  o.lz = (o.pz.abs() / m.a[2]).max(kFloor).log();
+  const double ex = 2.0 / m.e2, ez = 2.0 / m.e1;
+  log_add(ex * o.lx, ex * o.ly, o.lns, o.as, o.bs);
+  log_add((m.e2 / m.e1) * o.lns, ez * o.lz, o.lnf, o.wf, o.cf);
+  o.g = (-0.5 * m.e1 * o.lnf).exp();
+  // At the centre (or so near it that F^(-e1/2) overflows) count the point as one semi-axis inside.
+  o.valid = o.g.isFinite() && o.n > 0.0;
+  o.r = o.valid.select(o.n * (1.0 - o.g), -m.a.minCoeff());
+}
+
+using Hessian = Eigen::Matrix<double, kParams, kParams>;
+
+using JacobianRows = Eigen::Matrix<double, Eigen::Dynamic, kParams>;
+
+// The Gauss-Newton normal equations sum z J^T J and sum z r J at the model `o` was evaluated at; `j` is
+// the caller's workspace (n x 11, kept across steps so that each does not allocate it again).
+void normal_equations(const Model& m, const Radial& o, const Eigen::ArrayXd& z, JacobianRows& j, Hessian& h,
+                      Jacobian& g) {
+  const Eigen::Index n = o.r.size();
+  const double e1 = m.e1, e2 = m.e2;
+  const Eigen::ArrayXd ng = o.n * o.g;
+  const Eigen::ArrayXd qa = o.wf * o.as, qb = o.wf * o.bs;  // (W/F)(A/S), (W/F)(B/S)
+  // dF/dp_k / F: |p_k|^(2/e) has derivative (2/e) power / p_k (sign included); 0 on the axis (2/e >= 1).
+  const Eigen::ArrayXd radial = (o.n > 0.0).select((1.0 - o.g) / o.n, 0.0);
+  const Eigen::ArrayXd dx = radial * o.px + ng * (o.px != 0.0).select(qa / o.px, 0.0);
+  const Eigen::ArrayXd dy = radial * o.py + ng * (o.py != 0.0).select(qb / o.py, 0.0);
+  const Eigen::ArrayXd dz = radial * o.pz + ng * (o.pz != 0.0).select(o.cf / o.pz, 0.0);
+  j.resize(n, kParams);
+  // r = |p| (1 - G), G = F^(-e1/2): dr = -|p| dG = (e1/2) |p| G dF/F (+ |p| G log F / 2 for e1).
+  j.col(0) = -ng * qa / m.a[0];
+  j.col(1) = -ng * qb / m.a[1];
+  j.col(2) = -ng * o.cf / m.a[2];
+  j.col(3) = 0.5 * ng * (o.lnf - (e2 / e1) * o.wf * o.lns - (2.0 / e1) * o.cf * o.lz);
+  j.col(4) = 0.5 * ng * (o.wf * o.lns - (2.0 / e2) * (qa * o.lx + qb * o.ly));
   // r -> r exp([w]): p -> p + p x w, so dr/dw = dr_dp x p; p = r^T (x - t): dr/dt = -r dr_dp.
-  jac->segment<3>(5) = dr_dp.cross(p);
-  jac->segment<3>(8) = -(m.r * dr_dp);
-  return r;
+  j.col(5) = dy * o.pz - dz * o.py;
+  j.col(6) = dz * o.px - dx * o.pz;
+  j.col(7) = dx * o.py - dy * o.px;
+  for (int k = 0; k < 3; ++k) j.col(8 + k) = -(m.r(k, 0) * dx + m.r(k, 1) * dy + m.r(k, 2) * dz);
+  for (Eigen::Index i = 0; i < n; ++i) {
+    if (!o.valid[i]) j.row(i).setZero();
+  }
+  // sum z J^T J as (sqrt(z) J)^T (sqrt(z) J): a symmetric rank-n update computes one triangle only.
+  const Eigen::ArrayXd sz = z.sqrt();
+  j.array().colwise() *= sz;
+  h.setZero();
+  h.selfadjointView<Eigen::Lower>().rankUpdate(j.transpose());
+  h.triangularView<Eigen::StrictlyUpper>() = h.transpose();
+  g.noalias() = j.transpose() * (sz * o.r).matrix();
 }
 
 Model apply_step(const Model& m, const Jacobian& d, const Bounds& b) {
@@ -102,42 +143,30 @@ Model apply_step(const Model& m, const Jacobian& d, const Bounds& b) {
   return out;
 }
 
-double weighted_cost(const Model& m, const Eigen::Matrix3Xd& x, const Eigen::VectorXd& z) {
-  double c = 0.0;
-  for (Eigen::Index i = 0; i < x.cols(); ++i) {
-    if (z[i] == 0.0) continue;
-    const double r = radial(m, x.col(i), nullptr);
-    c += z[i] * r * r;
-  }
-  return c;
-}
+double weighted_cost(const Radial& o, const Eigen::ArrayXd& z) { return (z * o.r.square()).sum(); }
 
 // The M-step: a bounded Levenberg-Marquardt on sum z_i r_i^2 with Marquardt's diagonal scaling. Written here
 // rather than taken from Eigen's unsupported LevenbergMarquardt because the fit needs box bounds on e1, e2
 // and the axes and a rotation updated on the manifold (r exp([w]), re-linearised every step), neither of
 // which that solver offers; and 11 parameters make the normal equations (an 11 x 11 LDLT) the cheap part.
-// Returns the steps taken; `cost` is updated.
-int levenberg_marquardt(Model& m, const Eigen::Matrix3Xd& x, const Eigen::VectorXd& z, const Bounds& b, int max_steps,
+// `cur` holds the residuals at `m` on entry and on return, so each trial costs one evaluation (its
+// intermediates then give the next Jacobian without a transcendental). Returns the steps taken; `cost` is
+// updated.
+int levenberg_marquardt(Model& m, const Cloud& x, const Eigen::ArrayXd& z, const Bounds& b, int max_steps, Radial& cur,
                         double& cost) {
   double lambda = 1e-3;
   int steps = 0;
-  Jacobian j;
+  Hessian h;
+  Jacobian g;
+  Radial trial_r;
+  JacobianRows rows;
+  cost = weighted_cost(cur, z);
   for (; steps < max_steps; ++steps) {
-    Eigen::Matrix<double, kParams, kParams> h = Eigen::Matrix<double, kParams, kParams>::Zero();
-    Jacobian g = Jacobian::Zero();
-    cost = 0.0;
-    for (Eigen::Index i = 0; i < x.cols(); ++i) {
-      if (z[i] == 0.0) continue;
-      const double r = radial(m, x.col(i), &j);
-      h.selfadjointView<Eigen::Lower>().rankUpdate(j, z[i]);
-      g += z[i] * r * j;
-      cost += z[i] * r * r;
-    }
-    h = h.selfadjointView<Eigen::Lower>();
     if (!(cost > 1e-30)) break;  // an exact fit: nothing left to reduce
+    normal_equations(m, cur, z, rows, h, g);
     bool accepted = false;
     for (int tries = 0; tries < 12 && !accepted; ++tries) {
-      Eigen::Matrix<double, kParams, kParams> damped = h;
+      Hessian damped = h;
       for (int k = 0; k < kParams; ++k) damped(k, k) += lambda * std::max(h(k, k), 1e-12);
       const Jacobian d = damped.ldlt().solve(-g);
       if (!d.allFinite()) {
@@ -145,10 +174,12 @@ int levenberg_marquardt(Model& m, const Eigen::Matrix3Xd& x, const Eigen::Vector
         continue;
       }
       const Model trial = apply_step(m, d, b);
-      const double c = weighted_cost(trial, x, z);
+      evaluate(trial, x, trial_r);
+      const double c = weighted_cost(trial_r, z);
       if (c < cost) {
         const double gain = (cost - c) / cost;
         m = trial;
+        std::swap(cur, trial_r);
         cost = c;
         lambda = std::max(lambda / 3.0, 1e-12);
         accepted = true;
@@ -171,33 +202,22 @@ struct Mixture {
 
 // Posterior inlier probabilities and the log-likelihood of all points, in log space so that a tiny sigma
 // (noise-free clouds) underflows nothing.
-double e_step(const Mixture& mix, double sigma2, const Eigen::VectorXd& r, Eigen::VectorXd& z) {
+double e_step(const Mixture& mix, double sigma2, const Eigen::ArrayXd& r, Eigen::ArrayXd& z) {
   const double log_norm = -1.5 * std::log(2.0 * kPi * sigma2);
   const double log_in = std::log1p(-mix.w0);
-  double loglik = 0.0;
-  for (Eigen::Index i = 0; i < r.size(); ++i) {
-    const double li = log_in + log_norm - r[i] * r[i] / (2.0 * sigma2);
-    if (mix.w0 <= 0.0) {
-      z[i] = 1.0;
-      loglik += li;
-      continue;
-    }
-    const double lo = mix.log_uniform;
-    const double hi = std::max(li, lo);
-    const double total = hi + std::log(std::exp(li - hi) + std::exp(lo - hi));
-    z[i] = std::exp(li - total);
-    loglik += total;
+  const Eigen::ArrayXd li = log_in + log_norm - r.square() / (2.0 * sigma2);
+  if (mix.w0 <= 0.0) {
+    z.setOnes(r.size());
+    return li.sum();
   }
-  return loglik;
-}
-
-void residuals(const Model& m, const Eigen::Matrix3Xd& x, Eigen::VectorXd& r) {
-  for (Eigen::Index i = 0; i < x.cols(); ++i) r[i] = radial(m, x.col(i), nullptr);
+  Eigen::ArrayXd total, outlier;
+  log_add(li, Eigen::ArrayXd::Constant(r.size(), mix.log_uniform), total, z, outlier);
+  return total.sum();
 }
 
 struct EmOutcome {
   Model model;
-  Eigen::VectorXd z;
+  Eigen::ArrayXd z, r;  // posterior inlier probabilities and residuals at `model`
   double sigma2 = 0.0, loglik = -std::numeric_limits<double>::infinity();
   int em_iterations = 0, lm_steps = 0;
 };
@@ -210,36 +230,36 @@ constexpr double kExactCost = 1e-18;
 // Principal variances within this ratio count as equal (the turn between those axes is not determined).
 constexpr double kEqualSpreads = 0.7;
 
-EmOutcome run_em(const Model& start, const Eigen::Matrix3Xd& x, const Mixture& mix, const Bounds& b,
-                 const FitOptions& o, double sigma2 = 0.0) {
-  const Eigen::Index n = x.cols();
+EmOutcome run_em(const Model& start, const Cloud& x, const Mixture& mix, const Bounds& b, const FitOptions& o,
+                 double sigma2 = 0.0) {
+  const Eigen::Index n = x.rows();
   EmOutcome out;
   out.model = start;
-  Eigen::VectorXd r(n);
-  residuals(out.model, x, r);
-  out.z = Eigen::VectorXd::Ones(n);
+  Radial rad;
+  evaluate(out.model, x, rad);
+  out.z = Eigen::ArrayXd::Ones(n);
   // The first variance from all points equally: wide enough that the E-step keeps most of the cloud.
   // (or the caller's, when refining a solution found on a subset).
-  out.sigma2 = std::max(sigma2 > 0.0 ? sigma2 : r.squaredNorm() / (3.0 * double(n)), kSigma2Floor);
+  out.sigma2 = std::max(sigma2 > 0.0 ? sigma2 : rad.r.square().sum() / (3.0 * double(n)), kSigma2Floor);
   double previous = std::numeric_limits<double>::infinity();
+  Eigen::ArrayXd z(n);
   for (int it = 0; it < o.max_em_iterations; ++it) {
-    Eigen::VectorXd z(n);
-    e_step(mix, out.sigma2, r, z);
+    e_step(mix, out.sigma2, rad.r, z);
     const double zsum = z.sum();
     if (!(zsum >= kParams)) break;  // fewer effective inliers than parameters: keep the last solution
     out.z = z;
     double cost = 0.0;
-    out.lm_steps += levenberg_marquardt(out.model, x, out.z, b, o.max_lm_iterations, cost);
+    out.lm_steps += levenberg_marquardt(out.model, x, out.z, b, o.max_lm_iterations, rad, cost);
     out.em_iterations = it + 1;
-    residuals(out.model, x, r);
-    out.sigma2 = std::max(out.z.dot(r.cwiseProduct(r)) / (3.0 * zsum), kSigma2Floor);
+    out.sigma2 = std::max(weighted_cost(rad, out.z) / (3.0 * zsum), kSigma2Floor);
     const double change = std::abs(previous - cost) / std::max(previous, 1e-300);
     previous = cost;
     // Stop at EMS's relative tolerance, or at an exact fit (RMS residual 1e-9 of the cloud's radius:
     // beyond it the relative change is rounding noise).
     if (cost / zsum < kExactCost || change < o.em_tolerance) break;
   }
-  out.loglik = e_step(mix, out.sigma2, r, out.z);
+  out.loglik = e_step(mix, out.sigma2, rad.r, out.z);
+  out.r = std::move(rad.r);
   return out;
 }
 
@@ -377,8 +397,9 @@ FitResult fit(const Eigen::Matrix3Xd& points, const FitOptions& o) {
   }
   const std::vector<Eigen::Index> subset = search_subset(x, o.max_search_points, o.seed);
   const bool searched_all = Eigen::Index(subset.size()) == n;
-  Eigen::Matrix3Xd xs(3, Eigen::Index(subset.size()));
-  for (std::size_t i = 0; i < subset.size(); ++i) xs.col(Eigen::Index(i)) = x.col(subset[i]);
+  const Cloud all = x.transpose().array();
+  Cloud xs(Eigen::Index(subset.size()), 3);
+  for (std::size_t i = 0; i < subset.size(); ++i) xs.row(Eigen::Index(i)) = all.row(subset[i]);
   EmOutcome best = run_em(start, xs, mix, bounds, o);
   int total_steps = best.lm_steps, switches = 0;
   // Two nearly equal principal spreads leave the frame's turn about the third axis undetermined (a square
@@ -391,7 +412,7 @@ FitResult fit(const Eigen::Matrix3Xd& points, const FitOptions& o) {
     turned.r = Eigen::AngleAxisd(kPi / 4.0, Eigen::Vector3d::Unit(k)).toRotationMatrix();
     EmOutcome e = run_em(turned, xs, mix, bounds, o);
     total_steps += e.lm_steps;
-    if (e.loglik > best.loglik + 1e-6 * double(xs.cols())) best = std::move(e);
+    if (e.loglik > best.loglik + 1e-6 * double(xs.rows())) best = std::move(e);
   }
   for (int round = 0; round < o.max_switches && best.sigma2 * 3.0 > kExactCost; ++round) {
     bool improved = false;
@@ -400,7 +421,7 @@ FitResult fit(const Eigen::Matrix3Xd& points, const FitOptions& o) {
       EmOutcome e = run_em(c, xs, mix, bounds, o);
       total_steps += e.lm_steps;
       // A clear gain only (relative to the number of points): equal likelihoods are the same solid.
-      if (e.loglik > round_best.loglik + 1e-6 * double(xs.cols())) {
+      if (e.loglik > round_best.loglik + 1e-6 * double(xs.rows())) {
         round_best = std::move(e);
         improved = true;
       }
@@ -412,7 +433,7 @@ FitResult fit(const Eigen::Matrix3Xd& points, const FitOptions& o) {
   if (!searched_all) {
     // Refine on every point from the subset's solution and its noise level.
     const int em_subset = best.em_iterations;
-    best = run_em(best.model, x, mix, bounds, o, best.sigma2);
+    best = run_em(best.model, all, mix, bounds, o, best.sigma2);
     total_steps += best.lm_steps;
     best.em_iterations += em_subset;
   }
@@ -424,14 +445,13 @@ FitResult fit(const Eigen::Matrix3Xd& points, const FitOptions& o) {
   pose.linear() = q.normalized().toRotationMatrix();
   pose.translation() = centroid + scale * (frame * m.t);
   FitResult result{Superquadric::with_axes(m.e1, m.e2, scale * m.a, pose),
-                   best.z,
+                   best.z.matrix(),
                    0.0,
                    total_steps,
                    best.em_iterations,
                    switches,
                    scale * std::sqrt(best.sigma2)};
-  Eigen::VectorXd r(n);
-  residuals(m, x, r);
+  const Eigen::ArrayXd& r = best.r;
   double sum = 0.0;
   Eigen::Index count = 0;
   for (Eigen::Index i = 0; i < n; ++i) {
