@@ -28,6 +28,21 @@ DoubleArray map_angles(const DoubleArray& eta, const DoubleArray& omega, F&& f) 
   }
   return out;
 }
+
+// (N, 3) -> (N, 3) through a per-point function.
+template <class F>
+DoubleArray map_points(const DoubleArray& pts, F&& f) {
+  require_shape(pts, "points", 3);
+  const py::ssize_t n = pts.shape(0);
+  DoubleArray out({n, py::ssize_t(3)});
+  auto p = pts.unchecked<2>();
+  auto o = out.mutable_unchecked<2>();
+  for (py::ssize_t i = 0; i < n; ++i) {
+    const Eigen::Vector3d r = f(Eigen::Vector3d(p(i, 0), p(i, 1), p(i, 2)));
+    for (int k = 0; k < 3; ++k) o(i, k) = r[k];
+  }
+  return out;
+}
 }  // namespace
 
 void expose_superquadric(py::module_& m) {
@@ -52,6 +67,19 @@ void expose_superquadric(py::module_& m) {
       .def_property_readonly("a", &Superquadric::a)
       .def_property_readonly("semi_axes", &Superquadric::semi_axes)
       .def_property_readonly("extent", &Superquadric::extent)
+      .def(
+          "deformed",
+          [](const Superquadric& s, double kx, double ky, double k, double alpha) {
+            return s.deformed({kx, ky, k, alpha});
+          },
+          py::arg("kx") = 0.0, py::arg("ky") = 0.0, py::arg("k") = 0.0, py::arg("alpha") = 0.0,
+          "This superquadric tapered (kx, ky) and bent (curvature k in 1/mm, plane angle alpha); see Deformation.")
+      .def_property_readonly("deformation",
+                             [](const Superquadric& s) {
+                               const Deformation& d = s.deformation();
+                               return py::make_tuple(d.kx, d.ky, d.k, d.alpha);
+                             })
+      .def_property_readonly("is_deformed", &Superquadric::is_deformed)
       .def(
           "surface_points",
           [](const Superquadric& s, const DoubleArray& eta, const DoubleArray& omega) {
@@ -91,6 +119,18 @@ void expose_superquadric(py::module_& m) {
             return out;
           },
           py::arg("u"))
+      .def(
+          "undeformed_local_points",
+          [](const Superquadric& s, const DoubleArray& pts) {
+            return map_points(pts, [&](const Eigen::Vector3d& x) { return s.undeformed_local(x); });
+          },
+          py::arg("points"), "World points in the undeformed superquadric's own frame.")
+      .def(
+          "project_points",
+          [](const Superquadric& s, const DoubleArray& pts) {
+            return map_points(pts, [&](const Eigen::Vector3d& x) { return s.project(x); });
+          },
+          py::arg("points"), "Each point moved onto the surface along the (deformed) superquadric's radius.")
       .def(
           "mesh",
           [](const Superquadric& s, int resolution) {

@@ -1,5 +1,7 @@
 #include "sqgrasp/superquadric.hpp"
 
+#include "detail/deformation.hpp"
+
 #include <cmath>
 #include <sstream>
 #include <stdexcept>
@@ -14,6 +16,10 @@ void require(bool ok, const char* name, double value, const char* allowed) {
   std::ostringstream s;
   s << name << " = " << value << " is out of range: allowed " << allowed;
   throw std::invalid_argument(s.str());
+}
+
+detail::DeformationMap deformation_map(const Deformation& d, double a3) {
+  return {d.kx, d.ky, a3, d.k, std::cos(d.alpha), std::sin(d.alpha)};
 }
 }  // namespace
 
@@ -82,7 +88,8 @@ Eigen::Vector3d Superquadric::surface_point(double eta, double omega) const {
 Eigen::Vector3d Superquadric::local_surface_point(double eta, double omega) const {
   const double ce = std::cos(eta), se = std::sin(eta), cw = std::cos(omega), sw = std::sin(omega);
   const double c1 = spow(ce, e1_);
-  return {axes_[0] * c1 * spow(cw, e2_), axes_[1] * c1 * spow(sw, e2_), axes_[2] * spow(se, e1_)};
+  const Eigen::Vector3d p(axes_[0] * c1 * spow(cw, e2_), axes_[1] * c1 * spow(sw, e2_), axes_[2] * spow(se, e1_));
+  return deformed_ ? detail::deform(deformation_map(deformation_, axes_[2]), p) : p;
 }
 
 Eigen::Vector3d Superquadric::normal(double eta, double omega) const {
@@ -90,17 +97,37 @@ Eigen::Vector3d Superquadric::normal(double eta, double omega) const {
   const double c1 = spow(ce, 2.0 - e1_);
   Eigen::Vector3d n(c1 * spow(cw, 2.0 - e2_) / axes_[0], c1 * spow(sw, 2.0 - e2_) / axes_[1],
                     spow(se, 2.0 - e1_) / axes_[2]);
+  if (deformed_) {
+    // Normals map by the cofactor matrix of the deformation's Jacobian J (det J J^-T: tangents map by J,
+    // and det J > 0 wherever the deformed solid is valid, so outward stays outward).
+    const detail::DeformationMap d = deformation_map(deformation_, axes_[2]);
+    const double c = spow(ce, e1_);
+    const Eigen::Matrix3d j = detail::deform_jacobian(
+        d, Eigen::Vector3d(axes_[0] * c * spow(cw, e2_), axes_[1] * c * spow(sw, e2_), axes_[2] * spow(se, e1_)));
+    n = n[0] * j.col(1).cross(j.col(2)) + n[1] * j.col(2).cross(j.col(0)) + n[2] * j.col(0).cross(j.col(1));
+  }
   const double len = n.norm();
   if (!(len > 0.0) || !std::isfinite(len)) {
-    // Only reachable on the sharp edges of e = 2 shapes; the pole direction is the limit there.
-    const Eigen::Vector3d pole(0.0, 0.0, se >= 0.0 ? 1.0 : -1.0);
+    // Only reachable on the sharp edges of e = 2 shapes and at the line end of a taper by +-1; the
+    // direction of the (bent) axis is the limit there.
+    Eigen::Vector3d pole(0.0, 0.0, se >= 0.0 ? 1.0 : -1.0);
+    if (deformed_) {
+      const detail::DeformationMap d = deformation_map(deformation_, axes_[2]);
+      pole = (detail::deform_jacobian(d, Eigen::Vector3d(0.0, 0.0, axes_[2] * spow(se, e1_))) * pole).normalized();
+    }
     return posed_ ? Eigen::Vector3d(pose_.linear() * pole) : pole;
   }
   return posed_ ? Eigen::Vector3d(pose_.linear() * (n / len)) : Eigen::Vector3d(n / len);
 }
 
 double Superquadric::inside_outside(const Eigen::Vector3d& x) const {
+  if (deformed_) return local_inside_outside(undeformed_local(x));
   return posed_ ? local_inside_outside(pose_.inverse(Eigen::Isometry) * x) : local_inside_outside(x);
+}
+
+Eigen::Vector3d Superquadric::undeformed_local(const Eigen::Vector3d& x) const {
+  const Eigen::Vector3d p = posed_ ? Eigen::Vector3d(pose_.inverse(Eigen::Isometry) * x) : x;
+  return deformed_ ? detail::undeform(deformation_map(deformation_, axes_[2]), p) : p;
 }
 
 double Superquadric::local_inside_outside(const Eigen::Vector3d& x) const {
@@ -114,11 +141,57 @@ Eigen::Vector3d Superquadric::ray_point(const Eigen::Vector3d& u) const {
   if (!u.allFinite() || u.squaredNorm() == 0.0) {
     throw std::invalid_argument("u must be a finite, non-zero direction");
   }
+  if (deformed_) {
+    throw std::invalid_argument(
+        "ray_point needs an undeformed superquadric (a tapered or bent surface need not "
+        "cross a ray from its centre once): use project");
+  }
   // Work with the unit direction so that F(u) stays well scaled.
   const Eigen::Vector3d d = posed_ ? Eigen::Vector3d(pose_.linear().transpose() * u.normalized()) : u.normalized();
-  const double f = local_inside_outside(d);
-  const Eigen::Vector3d p = d * std::pow(f, -e1_ / 2.0);
+  const Eigen::Vector3d p = local_ray_point(d);
   return posed_ ? Eigen::Vector3d(pose_ * p) : p;
+}
+
+Eigen::Vector3d Superquadric::local_ray_point(const Eigen::Vector3d& d) const {
+  return d * std::pow(local_inside_outside(d), -e1_ / 2.0);
+}
+
+Eigen::Vector3d Superquadric::project(const Eigen::Vector3d& x) const {
+  if (!x.allFinite()) throw std::invalid_argument("x must be finite");
+  if (!deformed_) {
+    const Eigen::Vector3d u = x - pose_.translation();
+    if (u.squaredNorm() == 0.0) throw std::invalid_argument("x must not be the centre (no ray to project along)");
+    return ray_point(u);
+  }
+  const Eigen::Vector3d p = undeformed_local(x);
+  if (!p.allFinite() || p.squaredNorm() == 0.0) {
+    throw std::invalid_argument("x must not map to the centre (no ray to project along)");
+  }
+  const double len = p.norm();
+  const Eigen::Vector3d q = detail::deform(deformation_map(deformation_, axes_[2]), local_ray_point(p / len));
+  return posed_ ? Eigen::Vector3d(pose_ * q) : q;
+}
+
+Superquadric Superquadric::deformed(const Deformation& d) const {
+  require(d.kx >= -1.0 && d.kx <= 1.0, "taper kx", d.kx, "-1 <= kx <= 1");
+  require(d.ky >= -1.0 && d.ky <= 1.0, "taper ky", d.ky, "-1 <= ky <= 1");
+  require(d.k >= 0.0 && std::isfinite(d.k), "bend k", d.k, "0 <= k < inf (curvature, 1/mm)");
+  require(std::isfinite(d.alpha), "bend alpha", d.alpha, "a finite angle (radians)");
+  const double reach = axes_[0] * (1.0 + std::abs(d.kx)) * std::abs(std::cos(d.alpha)) +
+                       axes_[1] * (1.0 + std::abs(d.ky)) * std::abs(std::sin(d.alpha));
+  if (!(d.k * reach < 1.0) || !(d.k * axes_[2] < kPi)) {
+    std::ostringstream s;
+    s << "bend k = " << d.k << " is too large for this superquadric (semi-axes " << axes_.transpose() << " mm, taper "
+      << d.kx << ", " << d.ky << ", alpha " << d.alpha
+      << "): allowed k (a1 (1 + |kx|) |cos alpha| + a2 (1 + |ky|) |sin alpha|) < 1, here k < " << 1.0 / reach
+      << " (the radius of curvature must exceed the cross-section), and k a3 < pi, here k < " << kPi / axes_[2]
+      << " (the bent ends must not meet)";
+    throw std::invalid_argument(s.str());
+  }
+  Superquadric s = *this;
+  s.deformation_ = d;
+  s.deformed_ = !d.none();
+  return s;
 }
 
 TriangleMesh Superquadric::mesh(int resolution) const {

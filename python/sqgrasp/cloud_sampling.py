@@ -36,9 +36,10 @@ def sample_superquadric(shape: Superquadric, n: int, *, noise: float = 0.0, outl
 
     Surface points: triangles of shape.mesh(resolution) picked by area, a uniform point in each, moved
     along the ray from the centre onto the exact surface (so they lie on it to rounding, spread nearly
-    uniformly by area). `view`: a direction (3,) from the object toward a far camera; only points whose
-    outward normal faces it are kept (exactly the visible ones, as a superquadric with e1, e2 <= 2 is
-    convex), still `n` of them. `noise`: Gaussian noise of sigma = noise * the largest extent, on every
+    uniformly by area; a deformed shape's move is along its deformed radius, `Superquadric.project`).
+    `view`: a direction (3,) from the object toward a far camera; only points whose outward normal faces it
+    are kept (exactly the visible ones, as a superquadric with e1, e2 <= 2 is convex; a bent one is not, and
+    may hide some of them), still `n` of them. `noise`: Gaussian noise of sigma = noise * the largest extent, on every
     coordinate. `outliers`: the fraction of the returned points that are outliers, uniform in the axis-
     aligned bounding box of the (noisy) surface points; N = n / (1 - outliers). Deterministic for `seed`.
     """
@@ -165,7 +166,8 @@ def _occluded(parts: Any, points: NDArray[np.float64], direction: NDArray[np.flo
 
 class _SurfaceDraw:
     """Points spread by area on a superquadric's exact surface: a triangle of its mesh picked by area, a
-    uniform point in it, moved along the ray from the centre onto the surface; with the outward normals."""
+    uniform point in it, moved along the ray from the centre onto the surface (a deformed shape's along its
+    deformed radius); with the outward normals."""
 
     def __init__(self, shape: Superquadric, resolution: int) -> None:
         mesh = shape.mesh(resolution)
@@ -183,9 +185,12 @@ class _SurfaceDraw:
         u[flip], w[flip] = 1.0 - u[flip], 1.0 - w[flip]
         t = tri[pick]
         p = t[:, 0] + u[:, None] * (t[:, 1] - t[:, 0]) + w[:, None] * (t[:, 2] - t[:, 0])
-        d = p - self.centre
-        d[~np.any(d != 0.0, axis=1)] = (1.0, 0.0, 0.0)
-        p = self.shape.ray_point(d)
+        if self.shape.deformed:  # along the deformed radius (a bent surface need not cross a ray from the centre once)
+            p = self.shape.project(p)
+        else:
+            d = p - self.centre
+            d[~np.any(d != 0.0, axis=1)] = (1.0, 0.0, 0.0)
+            p = self.shape.ray_point(d)
         return p, self.shape.normal(*self.shape.angles(p))
 
 

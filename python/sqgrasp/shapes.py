@@ -4,7 +4,9 @@ Every method is vectorised over numpy arrays and works in the world frame, in mm
 either the paper's way (proportions `a`, scaled so that its largest extent is `extent` mm) or by its
 semi-axes in mm (`axes=`), and optionally a rigid `pose` (4x4, its own frame -> world); without a pose
 the world frame is its own and nothing is transformed, so `Superquadric(e1, e2)` is computed exactly as
-it always was. It is the "superquadric" family of sqgrasp.objects (spec, mesh, centre of mass, torque
+it always was. Solina & Bajcsy's deformations are optional (`taper=(kx, ky)`, `bend=(k, alpha)`, applied in
+the superquadric's own frame before the pose); without them nothing about a shape changes, its spec
+included. It is the "superquadric" family of sqgrasp.objects (spec, mesh, centre of mass, torque
 scale, surface parameters and the paper's feature layout `sqgrasp.table1.v1`).
 """
 
@@ -29,16 +31,34 @@ class Superquadric(GraspObject):
     uniformly so that its largest extent is `extent` mm (the paper: a 180 mm cube; the defaults), or with
     semi-axes `axes` (a1, a2, a3) in mm (the surface spans [-a_i, a_i] along its own axis i; not with `a`
     or `extent`); centred at the origin of its own frame, placed in the world by `pose` (a rigid 4x4, own
-    frame -> world; default the identity). Every method takes and returns world-frame points."""
+    frame -> world; default the identity). Every method takes and returns world-frame points.
+
+    Deformations (Solina & Bajcsy 1990), in the own frame, tapering first: `taper=(kx, ky)` scales x by
+    1 + kx z / a3 and y by 1 + ky z / a3 (-1 <= kx, ky <= 1); `bend=(k, alpha)` bends the z axis into a
+    circular arc of curvature k (1/mm, radius 1/k) in the plane at angle alpha (radians) about z from own
+    x, curving toward (cos alpha, sin alpha). The bend must not fold the solid: k (a1 (1 + |kx|) |cos alpha|
+    + a2 (1 + |ky|) |sin alpha|) < 1 and k a3 < pi. A deformed superquadric has no ray_point (a bent surface
+    need not cross a ray from its centre once; `project` is the counterpart) and no learning features."""
 
     kind: ClassVar[str] = "superquadric"
     has_surface_parameters: ClassVar[bool] = True
 
     def __init__(self, e1: float, e2: float, a: Any = None, extent: float | None = None, *, axes: Any = None,
-                 pose: Any = None) -> None:
+                 pose: Any = None, taper: Any = (0.0, 0.0), bend: Any = (0.0, 0.0)) -> None:
         e1 = real("e1", e1, low=0.0, high=2.0, low_open=True)
         e2 = real("e2", e2, low=0.0, high=2.0, low_open=True)
         self._pose = rigid_pose("pose", pose)
+        tp, bd = _pair("taper", taper, "kx", "ky"), _pair("bend", bend, "k", "alpha")
+        self._taper = (real("taper kx", tp[0], low=-1.0, high=1.0), real("taper ky", tp[1], low=-1.0, high=1.0))
+        self._bend = (real("bend k", bd[0], low=0.0), real("bend alpha", bd[1]))
+        if self._bend[0] == 0.0:  # no bending: its plane means nothing, and (0, alpha) must equal no bend
+            self._bend = (0.0, 0.0)
+        self._build_core(e1, e2, a, extent, axes)
+        if self._taper != (0.0, 0.0) or self._bend != (0.0, 0.0):
+            self._core = self._core.deformed(*self._taper, *self._bend)  # the core checks the bend's size
+
+    def _build_core(self, e1: float, e2: float, a: Any, extent: float | None, axes: Any) -> None:
+        """The undeformed core superquadric of the axes form or the paper's form (proportions, extent)."""
         if axes is not None:
             if a is not None or extent is not None:
                 raise ValueError("give either axes= (semi-axes, mm) or a= and extent= (proportions and the "
@@ -64,40 +84,54 @@ class Superquadric(GraspObject):
     e2 = property(lambda self: self._core.e2, doc="Roundness exponent of the longitude curve.")
     a = property(lambda self: np.array(self._a), doc="Axis lengths as given (unscaled; `axes` in the axes form).")
     semi_axes = property(lambda self: np.asarray(self._core.semi_axes), doc="Scaled semi-axes, mm.")
-    extent = property(lambda self: self._core.extent, doc="Largest extent, mm (2 max semi_axes).")
+    extent = property(lambda self: self._core.extent,
+                      doc="Largest extent, mm (2 max semi_axes; of the undeformed superquadric).")
     pose = property(lambda self: np.eye(4) if self._pose is None else self._pose.copy(),
                     doc="Own frame -> world, 4x4 (the identity when unposed).")
     posed = property(lambda self: self._pose is not None, doc="False for the identity pose.")
+    taper = property(lambda self: self._taper, doc="(kx, ky), the tapering factors ((0, 0): none).")
+    bend = property(lambda self: self._bend, doc="(k, alpha), the bending curvature (1/mm) and plane angle.")
+    deformed = property(lambda self: bool(self._core.is_deformed), doc="True when tapered or bent (k > 0).")
+
+    def _deformations(self) -> tuple[tuple[str, Any], ...]:
+        """The non-zero deformations as (name, value) pairs: nothing for an undeformed superquadric, so that
+        its spec (and every hash and stream key made from it) is what it was before deformations existed."""
+        return tuple((n, v) for n, v in (("taper", self._taper), ("bend", self._bend)) if v != (0.0, 0.0))
 
     def __repr__(self) -> str:
         pose = "" if self._pose is None else f", pose={self._pose.tolist()}"
+        pose += "".join(f", {n}={v}" for n, v in self._deformations())
         if self._axes_form:
             return f"Superquadric(e1={self.e1:g}, e2={self.e2:g}, axes={self._a}{pose})"
         return f"Superquadric(e1={self.e1:g}, e2={self.e2:g}, a={self._a}, extent={self.extent:g}{pose})"
 
     @property
     def spec(self) -> ObjectSpec:
-        """kind "superquadric", params (e1, e2, a, extent) or (e1, e2, axes), and the pose."""
+        """kind "superquadric", params (e1, e2, a, extent) or (e1, e2, axes), then taper and bend where
+        non-zero, and the pose."""
         shape: tuple[tuple[str, Any], ...] = (("axes", self._a),) if self._axes_form else \
             (("a", self._a), ("extent", self._extent))
         pose = None if self._pose is None else tuple(self._pose.ravel().tolist())
-        return ObjectSpec("superquadric", (("e1", self.e1), ("e2", self.e2)) + shape, pose)
+        return ObjectSpec("superquadric", (("e1", self.e1), ("e2", self.e2)) + shape + self._deformations(), pose)
 
     @classmethod
     def from_spec(cls, spec: ObjectSpec) -> Superquadric:
         """The Superquadric of a kind "superquadric" spec."""
         p = dict(spec.params)
-        unknown = sorted(set(p) - {"e1", "e2", "a", "extent", "axes"})
+        unknown = sorted(set(p) - {"e1", "e2", "a", "extent", "axes", "taper", "bend"})
         if unknown or "e1" not in p or "e2" not in p:
-            raise ValueError(f"a superquadric spec takes params e1, e2 and either a, extent or axes, got {sorted(p)}")
-        return cls(p["e1"], p["e2"], p.get("a"), p.get("extent"), axes=p.get("axes"), pose=spec.pose)
+            raise ValueError(f"a superquadric spec takes params e1, e2, either a, extent or axes, and optionally "
+                             f"taper, bend; got {sorted(p)}")
+        return cls(p["e1"], p["e2"], p.get("a"), p.get("extent"), axes=p.get("axes"), pose=spec.pose,
+                   taper=p.get("taper", (0.0, 0.0)), bend=p.get("bend", (0.0, 0.0)))
 
     @classmethod
     def stream_key(cls, spec: ObjectSpec) -> str:
         """`e1=<repr>|e2=<repr>` for the paper's form (proportions 1, 1, 1, any extent, unposed: the keys
         of every dataset so far); otherwise the canonical JSON of the whole spec."""
         p = dict(spec.params)
-        if spec.pose is None and "axes" not in p and tuple(p.get("a") or _UNIT) == _UNIT:
+        plain = "axes" not in p and "taper" not in p and "bend" not in p
+        if spec.pose is None and plain and tuple(p.get("a") or _UNIT) == _UNIT:
             return f"e1={float(p['e1'])!r}|e2={float(p['e2'])!r}"
         return super().stream_key(spec)
 
@@ -110,10 +144,10 @@ class Superquadric(GraspObject):
     @property
     def feature_layout(self) -> str | None:
         """`sqgrasp.table1.v1` (the paper's [e1, e2, U, cos/sin roll, cos/sin spread]) when the semi-axes
-        are equal (the paper's shapes, at any extent and pose); None otherwise (e1, e2 do not describe the
-        shape: no layout for such superquadrics yet)."""
+        are equal and nothing is deformed (the paper's shapes, at any extent and pose); None otherwise (e1, e2
+        do not describe the shape: no layout for such superquadrics yet)."""
         ax = self.semi_axes
-        return "sqgrasp.table1.v1" if ax[0] == ax[1] == ax[2] else None
+        return "sqgrasp.table1.v1" if ax[0] == ax[1] == ax[2] and not self.deformed else None
 
     def grasp_features(self, points: Any, rolls: Any, spreads: Any) -> NDArray[np.float64]:
         """(N, 9) Table I features of grasps at world-frame surface `points` (N, 3): U is taken in the
@@ -158,7 +192,8 @@ class Superquadric(GraspObject):
         return self._core.inside_outside(p.reshape(-1, 3)).reshape(p.shape[:-1])
 
     def ray_point(self, u: Any) -> NDArray[np.float64]:
-        """The surface point in the world direction u (..., 3) from the centre (u need not be unit)."""
+        """The surface point in the world direction u (..., 3) from the centre (u need not be unit). Not for
+        a deformed superquadric (ValueError): see `project`."""
         d = finite_array("u", u)
         if d.ndim == 0 or d.shape[-1] != 3:
             raise ValueError(f"u must have shape (..., 3), got {d.shape}")
@@ -168,15 +203,28 @@ class Superquadric(GraspObject):
             raise ValueError(f"u must be non-zero, got a zero vector at index {int(np.argmax(zero))}")
         return self._core.ray_points(flat).reshape(d.shape)
 
+    def project(self, points: Any) -> NDArray[np.float64]:
+        """World points (..., 3) moved onto the surface along the superquadric's radius: undeformed, along the
+        ray from the centre onto the undeformed surface, deformed again (for an undeformed superquadric the
+        same as ray_point(points - centre)). Raises ValueError for a point that maps to the centre."""
+        p = finite_array("points", points)
+        if p.ndim == 0 or p.shape[-1] != 3:
+            raise ValueError(f"points must have shape (..., 3), got {p.shape}")
+        return self._core.project_points(p.reshape(-1, 3)).reshape(p.shape)
+
     def angles(self, points: Any) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """(eta, omega) of world-frame points (..., 3) by inverting eq. (1): each of shape points.shape[:-1], eta in
         [-pi/2, pi/2], omega in (-pi, pi]. Exact for surface points (surface_point(*angles(p)) == p up to
         rounding); for other points, the angles of the surface point along the same superquadric
-        "radius" (x, y, z scaled together). omega is 0 on the z axis, where it is undefined."""
+        "radius" (x, y, z scaled together; of a deformed superquadric, after undoing the deformation). omega
+        is 0 on the z axis, where it is undefined."""
         p = finite_array("points", points)
         if p.ndim == 0 or p.shape[-1] != 3:
             raise ValueError(f"points must have shape (..., 3), got {p.shape}")
-        p = self._local(p)
+        if self.deformed:
+            p = self._core.undeformed_local_points(p.reshape(-1, 3)).reshape(p.shape)
+        else:
+            p = self._local(p)
         a1, a2, a3 = self.semi_axes
         e1, e2 = self.e1, self.e2
         x, y, z = p[..., 0] / a1, p[..., 1] / a2, p[..., 2] / a3
@@ -191,6 +239,15 @@ class Superquadric(GraspObject):
         resolution = integer("resolution", resolution, low=4, high=4096)
         v, f = self._core.mesh(resolution)
         return Mesh(v, f)
+
+
+def _pair(name: str, value: Any, first: str, second: str) -> tuple[Any, Any]:
+    """`value` as a pair (first, second), or TypeError/ValueError naming `name`."""
+    if isinstance(value, (str, bytes)) or not hasattr(value, "__len__"):
+        raise TypeError(f"{name} must be a pair ({first}, {second}) of real numbers, got {value!r}")
+    if len(value) != 2:
+        raise ValueError(f"{name} must be a pair ({first}, {second}), got {len(value)} values: {value!r}")
+    return value[0], value[1]
 
 
 def _spow(x: NDArray[np.float64], e: float) -> NDArray[np.float64]:

@@ -215,3 +215,98 @@ TEST(Superquadric, BadAxesAndPosesAreRefusedByName) {
     EXPECT_NE(std::string(e.what()).find("semi_axes[1] = 0"), std::string::npos) << e.what();
   }
 }
+
+TEST(Superquadric, TaperingScalesTheCrossSectionsAlongZ) {
+  const Superquadric plain = Superquadric::with_axes(0.7, 1.2, {30, 20, 50});
+  const Superquadric tapered = plain.deformed({0.6, -0.4, 0.0, 0.0});
+  EXPECT_TRUE(tapered.is_deformed());
+  for (int i = 0; i <= 10; ++i) {
+    for (int j = 0; j < 16; ++j) {
+      const double eta = -kPi / 2 + kPi * i / 10, omega = -kPi + 2 * kPi * j / 16;
+      const Eigen::Vector3d p = plain.surface_point(eta, omega), q = tapered.surface_point(eta, omega);
+      EXPECT_NEAR(q[0], (1.0 + 0.6 * p[2] / 50.0) * p[0], 1e-12);
+      EXPECT_NEAR(q[1], (1.0 - 0.4 * p[2] / 50.0) * p[1], 1e-12);
+      EXPECT_EQ(q[2], p[2]);
+      EXPECT_NEAR(tapered.inside_outside(q), 1.0, 1e-9);
+    }
+  }
+}
+
+TEST(Superquadric, BendingPutsTheAxisOnACircle) {
+  const double k = 0.01, alpha = 2.2;
+  const Superquadric plain = Superquadric::with_axes(0.5, 0.8, {20, 15, 90});
+  const Superquadric bent = plain.deformed({0.0, 0.0, k, alpha});
+  const Eigen::Vector3d d(std::cos(alpha), std::sin(alpha), 0.0), side(-std::sin(alpha), std::cos(alpha), 0.0);
+  const Eigen::Vector3d centre = d / k;  // the centre of curvature
+  for (int i = 0; i <= 12; ++i) {
+    for (int j = 0; j < 16; ++j) {
+      const double eta = -kPi / 2 + kPi * i / 12, omega = -kPi + 2 * kPi * j / 16;
+      const Eigen::Vector3d p = plain.surface_point(eta, omega), q = bent.surface_point(eta, omega) - centre;
+      // Offset r from the axis toward alpha: at 1/k - r from the centre, at the angle k z about it.
+      EXPECT_NEAR(std::hypot(q.dot(d), q[2]), 1.0 / k - p.dot(d), 1e-9);
+      EXPECT_NEAR(std::atan2(q[2], -q.dot(d)), k * p[2], 1e-12);
+      EXPECT_NEAR(q.dot(side), p.dot(side), 1e-9);
+      EXPECT_NEAR(bent.inside_outside(q + centre), 1.0, 1e-9);
+    }
+  }
+}
+
+TEST(Superquadric, DeformedNormalsAreOutwardAndOrthogonalToTangents) {
+  Eigen::Isometry3d pose = Eigen::Isometry3d::Identity();
+  pose.linear() = Eigen::AngleAxisd(0.7, Eigen::Vector3d(1, 2, 3).normalized()).toRotationMatrix();
+  pose.translation() = Eigen::Vector3d(5, -20, 40);
+  const Superquadric s = Superquadric::with_axes(0.6, 1.3, {35, 25, 70}, pose).deformed({-0.3, 0.8, 0.008, 0.4});
+  const double h = 1e-6;
+  for (int i = 1; i < 20; ++i) {
+    for (int j = 0; j < 30; ++j) {
+      const double eta = -kPi / 2 + kPi * i / 20 + 0.01, omega = -kPi + 2 * kPi * j / 30 + 0.02;
+      const Eigen::Vector3d p = s.surface_point(eta, omega), n = s.normal(eta, omega);
+      EXPECT_NEAR(n.norm(), 1.0, 1e-12);
+      const Eigen::Vector3d te = s.surface_point(eta + h, omega) - s.surface_point(eta - h, omega);
+      const Eigen::Vector3d tw = s.surface_point(eta, omega + h) - s.surface_point(eta, omega - h);
+      EXPECT_NEAR(n.dot(te.normalized()), 0.0, 1e-5);
+      EXPECT_NEAR(n.dot(tw.normalized()), 0.0, 1e-5);
+      EXPECT_GT(s.inside_outside(p + 0.5 * n), 1.0);
+      EXPECT_LT(s.inside_outside(p - 0.5 * n), 1.0);
+      EXPECT_LT((s.project(p + 0.3 * n) - p).norm(), 2.0);  // back onto the surface, near p
+      EXPECT_NEAR(s.inside_outside(s.project(p + 0.3 * n)), 1.0, 1e-9);
+    }
+  }
+  EXPECT_TRUE(check_mesh(s.mesh(40)).ok());
+}
+
+TEST(Superquadric, NoDeformationIsBitForBitUndeformed) {
+  const Superquadric plain = shape(0.3, 1.7);
+  const Superquadric zero = plain.deformed({0.0, -0.0, 0.0, 1.0});
+  EXPECT_FALSE(zero.is_deformed());
+  EXPECT_EQ(zero.mesh(25).vertices, plain.mesh(25).vertices);
+  EXPECT_EQ(zero.normal(0.4, -1.0), plain.normal(0.4, -1.0));
+  EXPECT_EQ(zero.ray_point(Eigen::Vector3d(1, 2, 3)), plain.ray_point(Eigen::Vector3d(1, 2, 3)));
+}
+
+TEST(Superquadric, BadDeformationsAreRefusedByName) {
+  const Superquadric s = Superquadric::with_axes(1.0, 1.0, {30, 20, 40});
+  auto message = [&](const Deformation& d) {
+    try {
+      s.deformed(d);
+    } catch (const std::invalid_argument& e) {
+      return std::string(e.what());
+    }
+    return std::string("accepted");
+  };
+  EXPECT_NE(message({1.5, 0, 0, 0}).find("taper kx = 1.5"), std::string::npos);
+  EXPECT_NE(message({0, -1.1, 0, 0}).find("taper ky"), std::string::npos);
+  EXPECT_NE(message({0, 0, -0.01, 0}).find("bend k = -0.01"), std::string::npos);
+  EXPECT_NE(message({0, 0, 0.01, std::nan("")}).find("bend alpha"), std::string::npos);
+  // Radius 20 mm inside the 30 mm half-width toward alpha = 0; along y (alpha = pi/2) 20 mm is the limit.
+  EXPECT_NE(message({0, 0, 0.05, 0}).find("too large"), std::string::npos);
+  EXPECT_NE(message({0, 0, 0.05, kPi / 2}).find("too large"), std::string::npos);
+  EXPECT_EQ(message({0, 0, 0.049, kPi / 2}), "accepted");
+  try {
+    Superquadric::with_axes(1.0, 1.0, {3, 3, 4000}).deformed({0, 0, 0.001, 0});  // k a3 = 4 > pi
+    FAIL() << "a bend whose ends meet was accepted";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("the bent ends must not meet"), std::string::npos) << e.what();
+  }
+  EXPECT_THROW(s.deformed({0, 0, 0.01, 0}).ray_point(Eigen::Vector3d(1, 0, 0)), std::invalid_argument);
+}
