@@ -23,7 +23,7 @@ void expose_fit(py::module_& m) {
   m.def(
       "fit_superquadric",
       [](const DoubleArray& points, double outlier_ratio, int max_em_iterations, double em_tolerance, int max_switches,
-         int max_lm_iterations, int max_search_points, std::uint64_t seed) {
+         int max_lm_iterations, int max_search_points, std::uint64_t seed, bool taper, bool bend) {
         require_shape(points, "points", 3);
         // (N, 3) row-major is the 3 x N column-major layout of Eigen::Matrix3Xd: copied once, no transpose.
         const Eigen::Matrix3Xd p = Eigen::Map<const Eigen::Matrix3Xd>(points.data(), 3, points.shape(0));
@@ -35,11 +35,13 @@ void expose_fit(py::module_& m) {
         o.max_lm_iterations = max_lm_iterations;
         o.max_search_points = max_search_points;
         o.seed = seed;
+        o.taper = taper;
+        o.bend = bend;
         py::gil_scoped_release release;
         return fit(p, o);
       },
       py::arg("points"), py::arg("outlier_ratio") = 0.1, py::arg("max_em_iterations") = 20,
       py::arg("em_tolerance") = 1e-3, py::arg("max_switches") = 2, py::arg("max_lm_iterations") = 10,
-      py::arg("max_search_points") = 500, py::arg("seed") = 0,
+      py::arg("max_search_points") = 500, py::arg("seed") = 0, py::arg("taper") = false, py::arg("bend") = false,
       "Fit one superquadric to (N, 3) points; std::invalid_argument becomes ValueError.");
 }

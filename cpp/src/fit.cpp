@@ -1,5 +1,7 @@
 #include "sqgrasp/fit.hpp"
 
+#include "detail/deformation.hpp"
+
 #include <Eigen/Cholesky>
 #include <Eigen/Eigenvalues>
 #include <Eigen/Geometry>
@@ -16,21 +18,40 @@ namespace sqgrasp {
 namespace {
 
 constexpr double kPi = 3.14159265358979323846;
-constexpr int kParams = 11;  // a1 a2 a3 e1 e2 | rotation increment (3) | translation (3)
-using Jacobian = Eigen::Matrix<double, kParams, 1>;
+constexpr int kParams = 11;          // a1 a2 a3 e1 e2 | rotation increment (3) | translation (3)
+constexpr int kDeformedParams = 15;  // the same | taper kx, ky | bending vector (2)
+template <int P>
+using Step = Eigen::Matrix<double, P, 1>;
+template <int P>
+using Hessian = Eigen::Matrix<double, P, P>;
+template <int P>
+using JacobianRows = Eigen::Matrix<double, Eigen::Dynamic, P>;
 
-// The model in normalised units: semi-axes, exponents and the pose (own frame -> normalised frame).
+// The model in normalised units: semi-axes, exponents, the pose (own frame -> normalised frame) and the
+// deformation. Bending is the vector k (cos alpha, sin alpha) rather than (k, alpha): the residual is
+// smooth in it through k = 0, where alpha is undetermined, so the fit can start unbent.
 struct Model {
   Eigen::Vector3d a = Eigen::Vector3d::Ones();
   double e1 = 1.0, e2 = 1.0;
   Eigen::Matrix3d r = Eigen::Matrix3d::Identity();
   Eigen::Vector3d t = Eigen::Vector3d::Zero();
+  double kx = 0.0, ky = 0.0;
+  Eigen::Vector2d bend = Eigen::Vector2d::Zero();
 };
+
+detail::DeformationMap deformation_map(const Model& m) {
+  const double k = m.bend.norm();
+  return {m.kx, m.ky, m.a[2], k, k > 0.0 ? m.bend[0] / k : 1.0, k > 0.0 ? m.bend[1] / k : 0.0};
+}
 
 struct Bounds {
   double e_min = 0.1, e_max = 2.0;
   // Semi-axes in normalised units (the cloud's RMS radius is 1): far outside this range the fit has failed.
   double a_min = 1e-3, a_max = 1e3;
+  // Which deformations the deformed model fits (the others stay 0).
+  bool taper = false, bend = false;
+  // Bending is held to this share of the largest curvature a superquadric admits (Superquadric::deformed).
+  double bend_margin = 0.95;
 };
 
 // The radial residual of every point at one model, with what its Jacobian needs, as arrays over the
@@ -49,6 +70,7 @@ struct Radial {
   Eigen::ArrayXd lns, lnf, g;    // log S, log F, F^(-e1/2)
   Eigen::ArrayXd r;              // the residual
   Eigen::Array<bool, Eigen::Dynamic, 1> valid;  // false at the centre, where the ray is undefined
+  Eigen::ArrayXd qx, qy, qz;                    // deformed models only: the points in the own frame before undeforming
 };
 
 // log(e^u + e^v) and the shares e^u / (e^u + e^v), e^v / (e^u + e^v), without overflow.
@@ -64,15 +86,11 @@ void log_add(const Eigen::ArrayXd& u, const Eigen::ArrayXd& v, Eigen::ArrayXd& s
 // The points as three contiguous coordinate arrays (n x 3, column-major), as the array code reads them.
 using Cloud = Eigen::Array<double, Eigen::Dynamic, 3>;
 
-void evaluate(const Model& m, const Cloud& x, Radial& o) {
+// The residual at model m of every point, from its coordinates in the (undeformed) own frame o.px, py, pz.
+void radial_core(const Model& m, Radial& o) {
   // A coordinate of exactly 0 would give log 0; floored, its power is ~1e-300 (nothing, next to the
   // others) and every product stays finite.
   constexpr double kFloor = 1e-300;
-  const Eigen::Matrix3d& r = m.r;
-  const Eigen::Vector3d& t = m.t;
-  o.px = r(0, 0) * (x.col(0) - t[0]) + r(1, 0) * (x.col(1) - t[1]) + r(2, 0) * (x.col(2) - t[2]);
-  o.py = r(0, 1) * (x.col(0) - t[0]) + r(1, 1) * (x.col(1) - t[1]) + r(2, 1) * (x.col(2) - t[2]);
-  o.pz = r(0, 2) * (x.col(0) - t[0]) + r(1, 2) * (x.col(1) - t[1]) + r(2, 2) * (x.col(2) - t[2]);
   o.n = (o.px.square() + o.py.square() + o.pz.square()).sqrt();
   o.lx = (o.px.abs() / m.a[0]).max(kFloor).log();
   o.ly = (o.py.abs() / m.a[1]).max(kFloor).log();
@@ -86,14 +104,75 @@ void evaluate(const Model& m, const Cloud& x, Radial& o) {
   o.r = o.valid.select(o.n * (1.0 - o.g), -m.a.minCoeff());
 }
 
-using Hessian = Eigen::Matrix<double, kParams, kParams>;
+void own_frame(const Model& m, const Cloud& x, Eigen::ArrayXd& px, Eigen::ArrayXd& py, Eigen::ArrayXd& pz) {
+  const Eigen::Matrix3d& r = m.r;
+  const Eigen::Vector3d& t = m.t;
+  px = r(0, 0) * (x.col(0) - t[0]) + r(1, 0) * (x.col(1) - t[1]) + r(2, 0) * (x.col(2) - t[2]);
+  py = r(0, 1) * (x.col(0) - t[0]) + r(1, 1) * (x.col(1) - t[1]) + r(2, 1) * (x.col(2) - t[2]);
+  pz = r(0, 2) * (x.col(0) - t[0]) + r(1, 2) * (x.col(1) - t[1]) + r(2, 2) * (x.col(2) - t[2]);
+}
 
-using JacobianRows = Eigen::Matrix<double, Eigen::Dynamic, kParams>;
+void evaluate(const Model& m, const Cloud& x, Radial& o) {
+  own_frame(m, x, o.px, o.py, o.pz);
+  radial_core(m, o);
+}
+
+// The residual of a deformed model: the point q (own frame) is undeformed to p, moved along the ray from
+// the centre onto the undeformed surface (g p) and deformed again; the residual is the length |q - D(g p)|,
+// signed as |p| (1 - g) is (negative inside). Without a deformation this is the radial residual itself;
+// with one it stays a distance in the cloud's units, so the inlier Gaussian keeps its meaning where the
+// deformation stretches or squeezes the solid (a residual taken before deforming again would not).
+void evaluate_deformed(const Model& m, const Cloud& x, Radial& o) {
+  own_frame(m, x, o.qx, o.qy, o.qz);
+  const detail::DeformationMap d = deformation_map(m);
+  const Eigen::Index n = o.qx.size();
+  o.px.resize(n);
+  o.py.resize(n);
+  o.pz.resize(n);
+  for (Eigen::Index i = 0; i < n; ++i) {
+    const Eigen::Vector3d p = detail::undeform(d, Eigen::Vector3d(o.qx[i], o.qy[i], o.qz[i]));
+    o.px[i] = p[0];
+    o.py[i] = p[1];
+    o.pz[i] = p[2];
+  }
+  radial_core(m, o);
+  for (Eigen::Index i = 0; i < n; ++i) {
+    if (!o.valid[i]) continue;
+    const double g = o.g[i];
+    const Eigen::Vector3d s = detail::deform(d, g * Eigen::Vector3d(o.px[i], o.py[i], o.pz[i]));
+    const double len = (Eigen::Vector3d(o.qx[i], o.qy[i], o.qz[i]) - s).norm();
+    o.r[i] = g < 1.0 ? len : -len;
+  }
+}
+
+template <int P>
+void evaluate(const Model& m, const Cloud& x, Radial& o) {
+  if constexpr (P == kDeformedParams) {
+    evaluate_deformed(m, x, o);
+  } else {
+    evaluate(m, x, o);
+  }
+}
+
+// sum z J^T J and sum z r J from the Jacobian rows `j` (which it scales; rows of invalid points are zeroed).
+template <int P>
+void accumulate(const Radial& o, const Eigen::ArrayXd& z, JacobianRows<P>& j, Hessian<P>& h, Step<P>& g) {
+  for (Eigen::Index i = 0; i < j.rows(); ++i) {
+    if (!o.valid[i]) j.row(i).setZero();
+  }
+  // sum z J^T J as (sqrt(z) J)^T (sqrt(z) J): a symmetric rank-n update computes one triangle only.
+  const Eigen::ArrayXd sz = z.sqrt();
+  j.array().colwise() *= sz;
+  h.setZero();
+  h.template selfadjointView<Eigen::Lower>().rankUpdate(j.transpose());
+  h.template triangularView<Eigen::StrictlyUpper>() = h.transpose();
+  g.noalias() = j.transpose() * (sz * o.r).matrix();
+}
 
 // The Gauss-Newton normal equations sum z J^T J and sum z r J at the model `o` was evaluated at; `j` is
 // the caller's workspace (n x 11, kept across steps so that each does not allocate it again).
-void normal_equations(const Model& m, const Radial& o, const Eigen::ArrayXd& z, JacobianRows& j, Hessian& h,
-                      Jacobian& g) {
+void normal_equations(const Model& m, const Radial& o, const Eigen::ArrayXd& z, JacobianRows<kParams>& j,
+                      Hessian<kParams>& h, Step<kParams>& g) {
   const Eigen::Index n = o.r.size();
   const double e1 = m.e1, e2 = m.e2;
   const Eigen::ArrayXd ng = o.n * o.g;
@@ -115,31 +194,133 @@ void normal_equations(const Model& m, const Radial& o, const Eigen::ArrayXd& z, 
   j.col(6) = dz * o.px - dx * o.pz;
   j.col(7) = dx * o.py - dy * o.px;
   for (int k = 0; k < 3; ++k) j.col(8 + k) = -(m.r(k, 0) * dx + m.r(k, 1) * dy + m.r(k, 2) * dz);
-  for (Eigen::Index i = 0; i < n; ++i) {
-    if (!o.valid[i]) j.row(i).setZero();
-  }
-  // sum z J^T J as (sqrt(z) J)^T (sqrt(z) J): a symmetric rank-n update computes one triangle only.
-  const Eigen::ArrayXd sz = z.sqrt();
-  j.array().colwise() *= sz;
-  h.setZero();
-  h.selfadjointView<Eigen::Lower>().rankUpdate(j.transpose());
-  h.triangularView<Eigen::StrictlyUpper>() = h.transpose();
-  g.noalias() = j.transpose() * (sz * o.r).matrix();
+  accumulate(o, z, j, h, g);
 }
 
-Model apply_step(const Model& m, const Jacobian& d, const Bounds& b) {
+// The model with parameter k moved by h (no bounds: a difference quotient at a bound looks past it).
+Model perturbed(const Model& m, int k, double h) {
+  Model out = m;
+  if (k < 3) {
+    out.a[k] += h;
+  } else if (k == 3) {
+    out.e1 += h;
+  } else if (k == 4) {
+    out.e2 += h;
+  } else if (k < 8) {
+    out.r = m.r * Eigen::AngleAxisd(h, Eigen::Vector3d::Unit(k - 5)).toRotationMatrix();
+  } else if (k < 11) {
+    out.t[k - 8] += h;
+  } else if (k == 11) {
+    out.kx += h;
+  } else if (k == 12) {
+    out.ky += h;
+  } else {
+    out.bend[k - 13] += h;
+  }
+  return out;
+}
+
+bool is_free(const Bounds& b, int k) { return k < kParams || (k < 13 ? b.taper : b.bend); }
+
+// The normal equations of a deformed model, by forward differences: the residual goes through the inverse
+// deformation, the radial projection and the deformation again, whose analytic derivatives by all 15
+// parameters would be long and easy to get wrong; the cost is 15 more evaluations a step, paid only by
+// fits that ask for deformations. Parameters not fitted get zero columns and a unit diagonal (no step).
+void normal_equations(const Model& m, const Radial& o, const Cloud& x, const Eigen::ArrayXd& z, const Bounds& b,
+                      JacobianRows<kDeformedParams>& j, Hessian<kDeformedParams>& h, Step<kDeformedParams>& g) {
+  // About sqrt(machine epsilon) of the parameters' scale (normalised units: semi-axes near 1).
+  constexpr double kStep = 1e-7;
+  j.resize(o.r.size(), kDeformedParams);
+  Radial moved;
+  for (int k = 0; k < kDeformedParams; ++k) {
+    if (!is_free(b, k)) {
+      j.col(k).setZero();
+      continue;
+    }
+    const double step = k < 3 ? kStep * std::max(1.0, m.a[k]) : kStep;
+    evaluate_deformed(perturbed(m, k, step), x, moved);
+    j.col(k) = (moved.r - o.r) / step;
+  }
+  accumulate(o, z, j, h, g);
+  for (int k = 0; k < kDeformedParams; ++k) {
+    if (!is_free(b, k)) h(k, k) = 1.0;
+  }
+}
+
+// Holds the bending to Superquadric::deformed's limits (the radius of curvature beyond the tapered
+// cross-section, the ends apart), with a margin; its direction is kept.
+void limit_bend(Model& m, const Bounds& b) {
+  const double k = m.bend.norm();
+  if (!(k > 0.0)) return;
+  const double reach = m.a[0] * (1.0 + std::abs(m.kx)) * std::abs(m.bend[0]) / k +
+                       m.a[1] * (1.0 + std::abs(m.ky)) * std::abs(m.bend[1]) / k;
+  const double k_max = b.bend_margin * std::min(1.0 / reach, kPi / m.a[2]);
+  if (k > k_max) m.bend *= k_max / k;
+}
+
+// Moment estimates of the deformations in m's own frame, for a start: bending moves the centre of each
+// cross-section by about k z^2 / 2 toward alpha, tapering scales its half-widths by 1 + k z / a3. Least
+// squares of the centre (x, y) and of the widths |x - centre|, |y - centre| on (1, s, s^2), s = z / a3,
+// over the points with |s| < 1, read them off the cloud.
+void estimate_deformation(Model& m, const Cloud& x, const Bounds& b) {
+  Eigen::ArrayXd px, py, pz;
+  own_frame(m, x, px, py, pz);
+  const Eigen::ArrayXd s = pz / m.a[2];
+  Eigen::Matrix3d ata = Eigen::Matrix3d::Zero();
+  Eigen::Matrix<double, 3, 2> atc = Eigen::Matrix<double, 3, 2>::Zero(), atw = atc;
+  for (Eigen::Index i = 0; i < s.size(); ++i) {
+    if (!(std::abs(s[i]) < 1.0)) continue;
+    const Eigen::Vector3d row(1.0, s[i], s[i] * s[i]);
+    ata += row * row.transpose();
+    atc.col(0) += px[i] * row;
+    atc.col(1) += py[i] * row;
+  }
+  if (!(std::abs(ata.determinant()) > 1e-12)) return;  // too few points spread along z
+  const Eigen::LDLT<Eigen::Matrix3d> solver(ata);
+  const Eigen::Matrix<double, 3, 2> centre = solver.solve(atc);
+  for (Eigen::Index i = 0; i < s.size(); ++i) {
+    if (!(std::abs(s[i]) < 1.0)) continue;
+    const Eigen::Vector3d row(1.0, s[i], s[i] * s[i]);
+    atw.col(0) += std::abs(px[i] - row.dot(centre.col(0))) * row;
+    atw.col(1) += std::abs(py[i] - row.dot(centre.col(1))) * row;
+  }
+  const Eigen::Matrix<double, 3, 2> width = solver.solve(atw);
+  if (b.taper) {
+    // Held inside (-0.9, 0.9): an estimate at the bound would leave the descent no room.
+    if (width(0, 0) > 0.0) m.kx = std::clamp(width(1, 0) / width(0, 0), -0.9, 0.9);
+    if (width(0, 1) > 0.0) m.ky = std::clamp(width(1, 1) / width(0, 1), -0.9, 0.9);
+  }
+  if (b.bend) {
+    m.bend = 2.0 * centre.row(2).transpose() / (m.a[2] * m.a[2]);
+    if (!m.bend.allFinite()) m.bend.setZero();
+    limit_bend(m, b);
+  }
+}
+
+template <int P>
+Model apply_step(const Model& m, const Step<P>& d, const Bounds& b) {
   Model out = m;
   for (int i = 0; i < 3; ++i) out.a[i] = std::clamp(m.a[i] + d[i], b.a_min, b.a_max);
   out.e1 = std::clamp(m.e1 + d[3], b.e_min, b.e_max);
   out.e2 = std::clamp(m.e2 + d[4], b.e_min, b.e_max);
-  const Eigen::Vector3d w = d.segment<3>(5);
+  const Eigen::Vector3d w = d.template segment<3>(5);
   const double angle = w.norm();
   if (angle > 0.0) {
     // Re-orthonormalised through a quaternion so that rounding never accumulates into a non-rigid pose.
     Eigen::Quaterniond q(m.r * Eigen::AngleAxisd(angle, w / angle).toRotationMatrix());
     out.r = q.normalized().toRotationMatrix();
   }
-  out.t = m.t + d.segment<3>(8);
+  out.t = m.t + d.template segment<3>(8);
+  if constexpr (P == kDeformedParams) {
+    if (b.taper) {
+      out.kx = std::clamp(m.kx + d[11], -1.0, 1.0);
+      out.ky = std::clamp(m.ky + d[12], -1.0, 1.0);
+    }
+    if (b.bend) {
+      out.bend = m.bend + d.template segment<2>(13);
+      limit_bend(out, b);
+    }
+  }
   return out;
 }
 
@@ -152,29 +333,34 @@ double weighted_cost(const Radial& o, const Eigen::ArrayXd& z) { return (z * o.r
 // `cur` holds the residuals at `m` on entry and on return, so each trial costs one evaluation (its
 // intermediates then give the next Jacobian without a transcendental). Returns the steps taken; `cost` is
 // updated.
+template <int P>
 int levenberg_marquardt(Model& m, const Cloud& x, const Eigen::ArrayXd& z, const Bounds& b, int max_steps, Radial& cur,
                         double& cost) {
   double lambda = 1e-3;
   int steps = 0;
-  Hessian h;
-  Jacobian g;
+  Hessian<P> h;
+  Step<P> g;
   Radial trial_r;
-  JacobianRows rows;
+  JacobianRows<P> rows;
   cost = weighted_cost(cur, z);
   for (; steps < max_steps; ++steps) {
     if (!(cost > 1e-30)) break;  // an exact fit: nothing left to reduce
-    normal_equations(m, cur, z, rows, h, g);
+    if constexpr (P == kDeformedParams) {
+      normal_equations(m, cur, x, z, b, rows, h, g);
+    } else {
+      normal_equations(m, cur, z, rows, h, g);
+    }
     bool accepted = false;
     for (int tries = 0; tries < 12 && !accepted; ++tries) {
-      Hessian damped = h;
-      for (int k = 0; k < kParams; ++k) damped(k, k) += lambda * std::max(h(k, k), 1e-12);
-      const Jacobian d = damped.ldlt().solve(-g);
+      Hessian<P> damped = h;
+      for (int k = 0; k < P; ++k) damped(k, k) += lambda * std::max(h(k, k), 1e-12);
+      const Step<P> d = damped.ldlt().solve(-g);
       if (!d.allFinite()) {
         lambda *= 4.0;
         continue;
       }
-      const Model trial = apply_step(m, d, b);
-      evaluate(trial, x, trial_r);
+      const Model trial = apply_step<P>(m, d, b);
+      evaluate<P>(trial, x, trial_r);
       const double c = weighted_cost(trial_r, z);
       if (c < cost) {
         const double gain = (cost - c) / cost;
@@ -230,13 +416,14 @@ constexpr double kExactCost = 1e-18;
 // Principal variances within this ratio count as equal (the turn between those axes is not determined).
 constexpr double kEqualSpreads = 0.7;
 
+template <int P>
 EmOutcome run_em(const Model& start, const Cloud& x, const Mixture& mix, const Bounds& b, const FitOptions& o,
                  double sigma2 = 0.0) {
   const Eigen::Index n = x.rows();
   EmOutcome out;
   out.model = start;
   Radial rad;
-  evaluate(out.model, x, rad);
+  evaluate<P>(out.model, x, rad);
   out.z = Eigen::ArrayXd::Ones(n);
   // The first variance from all points equally: wide enough that the E-step keeps most of the cloud.
   // (or the caller's, when refining a solution found on a subset).
@@ -246,10 +433,10 @@ EmOutcome run_em(const Model& start, const Cloud& x, const Mixture& mix, const B
   for (int it = 0; it < o.max_em_iterations; ++it) {
     e_step(mix, out.sigma2, rad.r, z);
     const double zsum = z.sum();
-    if (!(zsum >= kParams)) break;  // fewer effective inliers than parameters: keep the last solution
+    if (!(zsum >= P)) break;  // fewer effective inliers than parameters: keep the last solution
     out.z = z;
     double cost = 0.0;
-    out.lm_steps += levenberg_marquardt(out.model, x, out.z, b, o.max_lm_iterations, rad, cost);
+    out.lm_steps += levenberg_marquardt<P>(out.model, x, out.z, b, o.max_lm_iterations, rad, cost);
     out.em_iterations = it + 1;
     out.sigma2 = std::max(weighted_cost(rad, out.z) / (3.0 * zsum), kSigma2Floor);
     const double change = std::abs(previous - cost) / std::max(previous, 1e-300);
@@ -400,7 +587,7 @@ FitResult fit(const Eigen::Matrix3Xd& points, const FitOptions& o) {
   const Cloud all = x.transpose().array();
   Cloud xs(Eigen::Index(subset.size()), 3);
   for (std::size_t i = 0; i < subset.size(); ++i) xs.row(Eigen::Index(i)) = all.row(subset[i]);
-  EmOutcome best = run_em(start, xs, mix, bounds, o);
+  EmOutcome best = run_em<kParams>(start, xs, mix, bounds, o);
   int total_steps = best.lm_steps, switches = 0;
   // Two nearly equal principal spreads leave the frame's turn about the third axis undetermined (a square
   // box's cross-section has isotropic covariance), and a start 45 degrees off its faces converges to a
@@ -410,7 +597,7 @@ FitResult fit(const Eigen::Matrix3Xd& points, const FitOptions& o) {
     if (std::min(si, sj) < kEqualSpreads * std::max(si, sj)) continue;
     Model turned = start;
     turned.r = Eigen::AngleAxisd(kPi / 4.0, Eigen::Vector3d::Unit(k)).toRotationMatrix();
-    EmOutcome e = run_em(turned, xs, mix, bounds, o);
+    EmOutcome e = run_em<kParams>(turned, xs, mix, bounds, o);
     total_steps += e.lm_steps;
     if (e.loglik > best.loglik + 1e-6 * double(xs.rows())) best = std::move(e);
   }
@@ -418,7 +605,7 @@ FitResult fit(const Eigen::Matrix3Xd& points, const FitOptions& o) {
     bool improved = false;
     EmOutcome round_best = best;
     for (const Model& c : switch_candidates(best.model, bounds)) {
-      EmOutcome e = run_em(c, xs, mix, bounds, o);
+      EmOutcome e = run_em<kParams>(c, xs, mix, bounds, o);
       total_steps += e.lm_steps;
       // A clear gain only (relative to the number of points): equal likelihoods are the same solid.
       if (e.loglik > round_best.loglik + 1e-6 * double(xs.rows())) {
@@ -430,10 +617,43 @@ FitResult fit(const Eigen::Matrix3Xd& points, const FitOptions& o) {
     best = std::move(round_best);
     ++switches;
   }
+  const bool deformed = o.taper || o.bend;
+  if (deformed) {
+    // The deformations bend or taper the e1 axis (own z), which the undeformed solution may have put on
+    // any principal axis: the deformed model starts with z on each of its three axes (the cyclic
+    // permutations of switching), twice: from the undeformed solution, and from an ellipsoid in the same
+    // frame with moment semi-axes (an undeformed fit to a strongly bent or tapered cloud is often a poor
+    // start: too long, too pointed); both with moment estimates of the deformations. The likeliest wins.
+    // On 12 random noise-free clouds each (bench_fit's shapes, deformed), this recovered all but 0, 1 and 1
+    // of tapered, bent and both, against 1, 1 and 3 from the undeformed solution alone. Every start
+    // begins with equal weights, so points the undeformed model called outliers (a banana's ends) count.
+    bounds.taper = o.taper;
+    bounds.bend = o.bend;
+    std::vector<Model> starts = switch_candidates(best.model, bounds);
+    starts.back() = best.model;  // the two axis moves and the solution itself (not the 45-degree turn)
+    for (std::size_t i = 0; i < 3; ++i) {
+      Model c = starts[i];
+      c.e1 = c.e2 = 1.0;
+      Eigen::ArrayXd px, py, pz;
+      own_frame(c, xs, px, py, pz);
+      c.a = Eigen::Vector3d(px.square().mean(), py.square().mean(), pz.square().mean()).cwiseSqrt() * std::sqrt(3.0);
+      for (int k = 0; k < 3; ++k) c.a[k] = std::clamp(c.a[k], bounds.a_min, bounds.a_max);
+      starts.push_back(c);
+    }
+    for (Model& c : starts) estimate_deformation(c, xs, bounds);
+    EmOutcome found;
+    for (const Model& c : starts) {
+      EmOutcome e = run_em<kDeformedParams>(c, xs, mix, bounds, o);
+      total_steps += e.lm_steps;
+      if (e.loglik > found.loglik) found = std::move(e);
+    }
+    best = std::move(found);
+  }
   if (!searched_all) {
     // Refine on every point from the subset's solution and its noise level.
     const int em_subset = best.em_iterations;
-    best = run_em(best.model, all, mix, bounds, o, best.sigma2);
+    best = deformed ? run_em<kDeformedParams>(best.model, all, mix, bounds, o, best.sigma2)
+                    : run_em<kParams>(best.model, all, mix, bounds, o, best.sigma2);
     total_steps += best.lm_steps;
     best.em_iterations += em_subset;
   }
@@ -444,13 +664,14 @@ FitResult fit(const Eigen::Matrix3Xd& points, const FitOptions& o) {
   Eigen::Quaterniond q(frame * m.r);
   pose.linear() = q.normalized().toRotationMatrix();
   pose.translation() = centroid + scale * (frame * m.t);
-  FitResult result{Superquadric::with_axes(m.e1, m.e2, scale * m.a, pose),
-                   best.z.matrix(),
-                   0.0,
-                   total_steps,
-                   best.em_iterations,
-                   switches,
-                   scale * std::sqrt(best.sigma2)};
+  Superquadric shape = Superquadric::with_axes(m.e1, m.e2, scale * m.a, pose);
+  if (deformed) {
+    // kx, ky are relative to a3 and alpha an angle in the own frame: only the curvature carries a unit.
+    const detail::DeformationMap d = deformation_map(m);
+    shape = shape.deformed({m.kx, m.ky, d.k / scale, d.k > 0.0 ? std::atan2(d.sa, d.ca) : 0.0});
+  }
+  FitResult result{
+      shape, best.z.matrix(), 0.0, total_steps, best.em_iterations, switches, scale * std::sqrt(best.sigma2)};
   const Eigen::ArrayXd& r = best.r;
   double sum = 0.0;
   Eigen::Index count = 0;

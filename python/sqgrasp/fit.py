@@ -37,6 +37,9 @@ from .fit_io import load_fit as load_fit, save_fit as save_fit  # fit files: sqg
 
 __all__ = ["MultiSuperquadricFit", "SuperquadricFit", "superquadric", "superquadrics"]
 
+# deformations= -> (taper, bend) of the core's fit
+_DEFORMATIONS = {None: (False, False), "taper": (True, False), "bend": (False, True), "taper+bend": (True, True)}
+
 
 @dataclass(frozen=True, eq=False)
 class SuperquadricFit:
@@ -67,7 +70,7 @@ class SuperquadricFit:
 def superquadric(points: Any, normals: Any = None, *, outlier_ratio: float = 0.1, seed: int = 0,
                  units: str = "mm", max_em_iterations: int = 20, em_tolerance: float = 1e-3,
                  max_switches: int = 2, max_lm_iterations: int = 10,
-                 max_search_points: int = 500) -> SuperquadricFit:
+                 max_search_points: int = 500, deformations: str | None = None) -> SuperquadricFit:
     """Fit one superquadric (pose, semi-axes, 0 < e1, e2 <= 2) to `points` (N, 3) or a `PointCloud`.
 
     `units` ("mm", "cm", "m") is the points' unit; the result is in mm. `outlier_ratio` is the prior
@@ -76,7 +79,9 @@ def superquadric(points: Any, normals: Any = None, *, outlier_ratio: float = 0.1
     can be passed as they come). The search (EM from the principal axes, then switching among equivalent
     parameterisations) runs on at most `max_search_points` points (0: all), a subset that `seed` picks as
     a function of the point set (not of its frame, scale or order); the solution is then refined by EM on
-    all points. Deterministic for a seed. Raises ValueError naming the parameter on bad input: fewer than 10 points,
+    all points. Deterministic for a seed. `deformations` ("taper", "bend" or "taper+bend"; None: none)
+    also fits Solina & Bajcsy's tapering and/or bending (`Superquadric(taper=, bend=)`), starting from the
+    undeformed solution; slower (a numeric Jacobian). Raises ValueError naming the parameter on bad input: fewer than 10 points,
     a non-finite value, all points equal, or points on a plane or a line.
     """
     p = _points(points, normals)
@@ -88,14 +93,21 @@ def superquadric(points: Any, normals: Any = None, *, outlier_ratio: float = 0.1
     switches = integer("max_switches", max_switches, low=0, high=100)
     max_lm = integer("max_lm_iterations", max_lm_iterations, low=1, high=100000)
     search = integer("max_search_points", max_search_points, low=0)
+    if deformations is not None and not isinstance(deformations, str):
+        raise TypeError(f"deformations must be None or a str, got {type(deformations).__name__} {deformations!r}")
+    if deformations not in _DEFORMATIONS:
+        raise ValueError(f"deformations = {deformations!r} is not allowed: allowed None, 'taper', 'bend', 'taper+bend'")
+    taper, bend = _DEFORMATIONS[deformations]
     mm = np.ascontiguousarray(p * factor, dtype=np.float64)
     try:
-        r = _core.fit_superquadric(mm, ratio, max_em, tol, switches, max_lm, search, seed)
+        r = _core.fit_superquadric(mm, ratio, max_em, tol, switches, max_lm, search, seed, taper, bend)
     except ValueError as exc:
         # The core's messages say "fit: points ..."; name the parameter as Python callers know it.
         raise ValueError(str(exc).replace("fit: ", "", 1)) from None
     core = r.shape
-    shape = Superquadric(core.e1, core.e2, axes=np.asarray(core.semi_axes), pose=np.asarray(core.pose))
+    kx, ky, k, alpha = core.deformation
+    shape = Superquadric(core.e1, core.e2, axes=np.asarray(core.semi_axes), pose=np.asarray(core.pose),
+                         taper=(kx, ky), bend=(k, alpha))
     prob = np.asarray(r.inlier_probability, dtype=np.float64)
     return SuperquadricFit(shape=shape, inliers=prob > 0.5, inlier_probability=prob, residual=float(r.residual),
                            iterations=int(r.iterations), em_iterations=int(r.em_iterations),

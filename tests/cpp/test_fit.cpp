@@ -204,3 +204,46 @@ TEST(Fit, IterationLimitsBoundTheWork) {
   EXPECT_LE(r.iterations, (1 + 3 + 3) * 3 * 4);
   EXPECT_TRUE(r.shape.semi_axes().allFinite());
 }
+
+TEST(Fit, RecoversTaperedAndBentCloudsExactly) {
+  std::mt19937 g(21);
+  const Superquadric truth =
+      Superquadric::with_axes(0.4, 0.8, {30, 20, 70}, random_pose(g, 50.0)).deformed({0.4, 0.2, 0.008, -1.2});
+  const Eigen::Matrix3Xd p = sample(truth, 1000, g);
+  FitOptions o;
+  o.taper = o.bend = true;
+  const FitResult r = fit(p, o);
+  EXPECT_LT(r.residual, 1e-6 * 140.0);
+  EXPECT_NEAR(r.shape.e1(), 0.4, 1e-3);
+  EXPECT_NEAR(r.shape.e2(), 0.8, 1e-3);
+  EXPECT_NEAR(r.shape.deformation().k, 0.008, 1e-5);
+  // Own z may be flipped (the taper changes sign) and x, y swapped (kx, ky swap): compare magnitudes.
+  const Deformation& d = r.shape.deformation();
+  EXPECT_NEAR(std::max(std::abs(d.kx), std::abs(d.ky)), 0.4, 1e-3);
+  EXPECT_NEAR(std::min(std::abs(d.kx), std::abs(d.ky)), 0.2, 1e-3);
+  // The direction the axis curves toward, in the world frame, does not depend on the own frame.
+  auto toward = [](const Superquadric& s) {
+    const double a = s.deformation().alpha;
+    return Eigen::Vector3d(s.pose().linear() * Eigen::Vector3d(std::cos(a), std::sin(a), 0.0));
+  };
+  EXPECT_GT(toward(r.shape).dot(toward(truth)), 1.0 - 1e-6);
+  for (int i = 0; i < 50; ++i)
+    EXPECT_NEAR(r.shape.inside_outside(truth.surface_point(0.03 * i - 0.7, 0.1 * i)), 1.0, 1e-6);
+}
+
+TEST(Fit, WithoutDeformationsTheFitIsUndeformed) {
+  std::mt19937 g(4);
+  const Superquadric truth = Superquadric::with_axes(0.9, 1.3, {40, 60, 30}, random_pose(g, 20.0));
+  const Eigen::Matrix3Xd p = sample(truth, 600, g);
+  FitOptions o;
+  o.taper = o.bend = false;
+  const FitResult a = fit(p), b = fit(p, o);
+  EXPECT_FALSE(a.shape.is_deformed());
+  EXPECT_EQ(a.shape.pose().matrix(), b.shape.pose().matrix());
+  EXPECT_EQ(a.shape.semi_axes(), b.shape.semi_axes());
+  // Asked for a taper of a shape that has none, the fit finds none.
+  o.taper = true;
+  const FitResult t = fit(p, o);
+  EXPECT_LT(std::abs(t.shape.deformation().kx) + std::abs(t.shape.deformation().ky), 1e-6);
+  EXPECT_LT(t.residual, 1e-6 * 120.0);
+}

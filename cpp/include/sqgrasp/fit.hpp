@@ -9,7 +9,8 @@
 /// e1 axis moved to another principal axis with e1 and e2 exchanged, a 45-degree turn about the e1 axis
 /// with e2 -> 2 - e2) and keeps one when its likelihood is higher, to leave local optima. Where two
 /// principal spreads are nearly equal (a square cross-section), the start turned 45 degrees between those
-/// axes is tried as well, since the principal axes do not fix that turn.
+/// axes is tried as well, since the principal axes do not fix that turn. Optionally (FitOptions::taper,
+/// ::bend) Solina & Bajcsy's tapering and bending are fitted too, after the undeformed search.
 #pragma once
 
 #include "sqgrasp/superquadric.hpp"
@@ -42,11 +43,19 @@ struct FitOptions {
   int max_search_points = 500;
   /// Picks that subset (different seeds, different subsets); unused when every point is searched.
   std::uint64_t seed = 0;
+  /// Also fit Solina & Bajcsy's tapering (kx, ky) and/or bending (k, alpha) of the e1 axis (see
+  /// `Deformation`). The undeformed search runs first; the deformed model then starts from its solution
+  /// with the e1 axis on each of the solution's three axes, and is refined on all points. Its residual is
+  /// the distance along the deformed superquadric's radius, with a forward-difference Jacobian (each LM
+  /// step costs 1 + 15 evaluations instead of 1). Both false: the undeformed fit, exactly as without them.
+  bool taper = false;
+  bool bend = false;
 };
 
 /// \brief What `fit` returns.
 struct FitResult {
-  /// The fitted superquadric: semi-axes in the input's units and its pose (own frame -> input frame).
+  /// The fitted superquadric: semi-axes in the input's units and its pose (own frame -> input frame); with
+  /// `taper` or `bend`, its deformation (curvature in the input's inverse units).
   Superquadric shape;
   /// Posterior inlier probability of each input point, in input order.
   Eigen::VectorXd inlier_probability;
