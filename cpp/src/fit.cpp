@@ -415,6 +415,8 @@ constexpr double kSigma2Floor = 1e-18;
 constexpr double kExactCost = 1e-18;
 // Principal variances within this ratio count as equal (the turn between those axes is not determined).
 constexpr double kEqualSpreads = 0.7;
+// The deformed model's starts run on at most this many points (then EM refines on all).
+constexpr int kDeformedSearchPoints = 250;
 
 template <int P>
 EmOutcome run_em(const Model& start, const Cloud& x, const Mixture& mix, const Bounds& b, const FitOptions& o,
@@ -620,36 +622,42 @@ FitResult fit(const Eigen::Matrix3Xd& points, const FitOptions& o) {
   const bool deformed = o.taper || o.bend;
   if (deformed) {
     // The deformations bend or taper the e1 axis (own z), which the undeformed solution may have put on
-    // any principal axis: the deformed model starts with z on each of its three axes (the cyclic
-    // permutations of switching), twice: from the undeformed solution, and from an ellipsoid in the same
-    // frame with moment semi-axes (an undeformed fit to a strongly bent or tapered cloud is often a poor
-    // start: too long, too pointed); both with moment estimates of the deformations. The likeliest wins.
-    // On 12 random noise-free clouds each (bench_fit's shapes, deformed), this recovered all but 0, 1 and 1
-    // of tapered, bent and both, against 1, 1 and 3 from the undeformed solution alone. Every start
-    // begins with equal weights, so points the undeformed model called outliers (a banana's ends) count.
+    // any principal axis. The deformed model starts from that solution, and from an ellipsoid with moment
+    // semi-axes in its frame with z on each of its three axes (the cyclic permutations of switching): an
+    // undeformed fit to a strongly bent or tapered cloud is often a poor start (too long, too pointed).
+    // Every start has moment estimates of taper and bend, and begins with equal weights, so points the
+    // undeformed model called outliers (a banana's ends) count again. The likeliest wins. On 12 random
+    // noise-free clouds of each kind (bench_fit's shapes, deformed), the undeformed solution alone (in its
+    // three frames) recovered all but 1, 1 and 3 of tapered, bent and both; these four starts all but 0,
+    // 1 and 1. They search a subset of at most kDeformedSearchPoints of the search points (the same hash,
+    // so still frame- and order-invariant): each step costs 16 evaluations here.
     bounds.taper = o.taper;
     bounds.bend = o.bend;
     std::vector<Model> starts = switch_candidates(best.model, bounds);
     starts.back() = best.model;  // the two axis moves and the solution itself (not the 45-degree turn)
-    for (std::size_t i = 0; i < 3; ++i) {
-      Model c = starts[i];
+    for (Model& c : starts) {
       c.e1 = c.e2 = 1.0;
       Eigen::ArrayXd px, py, pz;
       own_frame(c, xs, px, py, pz);
       c.a = Eigen::Vector3d(px.square().mean(), py.square().mean(), pz.square().mean()).cwiseSqrt() * std::sqrt(3.0);
       for (int k = 0; k < 3; ++k) c.a[k] = std::clamp(c.a[k], bounds.a_min, bounds.a_max);
-      starts.push_back(c);
     }
+    starts.push_back(best.model);
     for (Model& c : starts) estimate_deformation(c, xs, bounds);
+    const int deformed_points =
+        o.max_search_points > 0 ? std::min(o.max_search_points, kDeformedSearchPoints) : kDeformedSearchPoints;
+    const std::vector<Eigen::Index> fewer = search_subset(x, deformed_points, o.seed);
+    Cloud xd(Eigen::Index(fewer.size()), 3);
+    for (std::size_t i = 0; i < fewer.size(); ++i) xd.row(Eigen::Index(i)) = all.row(fewer[i]);
     EmOutcome found;
     for (const Model& c : starts) {
-      EmOutcome e = run_em<kDeformedParams>(c, xs, mix, bounds, o);
+      EmOutcome e = run_em<kDeformedParams>(c, xd, mix, bounds, o);
       total_steps += e.lm_steps;
       if (e.loglik > found.loglik) found = std::move(e);
     }
     best = std::move(found);
   }
-  if (!searched_all) {
+  if (!searched_all || (deformed && x.cols() > kDeformedSearchPoints)) {
     // Refine on every point from the subset's solution and its noise level.
     const int em_subset = best.em_iterations;
     best = deformed ? run_em<kDeformedParams>(best.model, all, mix, bounds, o, best.sigma2)
