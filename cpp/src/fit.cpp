@@ -622,27 +622,31 @@ FitResult fit(const Eigen::Matrix3Xd& points, const FitOptions& o) {
   const bool deformed = o.taper || o.bend;
   if (deformed) {
     // The deformations bend or taper the e1 axis (own z), which the undeformed solution may have put on
-    // any principal axis. The deformed model starts from that solution, and from an ellipsoid with moment
-    // semi-axes in its frame with z on each of its three axes (the cyclic permutations of switching): an
-    // undeformed fit to a strongly bent or tapered cloud is often a poor start (too long, too pointed).
-    // Every start has moment estimates of taper and bend, and begins with equal weights, so points the
-    // undeformed model called outliers (a banana's ends) count again. The likeliest wins. On 12 random
-    // noise-free clouds of each kind (bench_fit's shapes, deformed), the undeformed solution alone (in its
-    // three frames) recovered all but 1, 1 and 3 of tapered, bent and both; these four starts all but 0,
-    // 1 and 1. They search a subset of at most kDeformedSearchPoints of the search points (the same hash,
-    // so still frame- and order-invariant): each step costs 16 evaluations here.
+    // any principal axis: the deformed model starts with z on each of its three axes (the cyclic
+    // permutations of switching), twice: from the undeformed solution, and from an ellipsoid with moment
+    // semi-axes in that frame (an undeformed fit to a strongly bent or tapered cloud is often a poor start:
+    // too long, too pointed). Every start has moment estimates of taper and bend, and begins with equal
+    // weights, so points the undeformed model called outliers (a banana's ends) count again. The
+    // likeliest wins. On 12 random noise-free clouds of each kind (bench_fit's shapes, deformed), the
+    // undeformed solution alone recovered all but 1, 1 and 3 of tapered, bent and both, these six starts
+    // all but 0, 1 and 1; on bench_fit's 20 tapered clouds, all but 2 (four starts, without the solution's
+    // two axis moves: all but 3). They search a subset of at most kDeformedSearchPoints of the points (by
+    // the same hash, so still frame- and order-invariant; 500 found nothing more): each step costs 16
+    // evaluations here.
     bounds.taper = o.taper;
     bounds.bend = o.bend;
     std::vector<Model> starts = switch_candidates(best.model, bounds);
     starts.back() = best.model;  // the two axis moves and the solution itself (not the 45-degree turn)
-    for (Model& c : starts) {
+    const std::vector<Model> frames = starts;
+    starts.insert(starts.end(), frames.begin(), frames.end());
+    for (std::size_t i = 3; i < starts.size(); ++i) {
+      Model& c = starts[i];
       c.e1 = c.e2 = 1.0;
       Eigen::ArrayXd px, py, pz;
       own_frame(c, xs, px, py, pz);
       c.a = Eigen::Vector3d(px.square().mean(), py.square().mean(), pz.square().mean()).cwiseSqrt() * std::sqrt(3.0);
       for (int k = 0; k < 3; ++k) c.a[k] = std::clamp(c.a[k], bounds.a_min, bounds.a_max);
     }
-    starts.push_back(best.model);
     for (Model& c : starts) estimate_deformation(c, xs, bounds);
     const int deformed_points =
         o.max_search_points > 0 ? std::min(o.max_search_points, kDeformedSearchPoints) : kDeformedSearchPoints;
