@@ -20,10 +20,19 @@ outer surface (clean; 1 % noise), decomposed by sqgrasp.fit.superquadrics: the u
 outer surfaces) / extent, how often the number of parts is right, time; and one superquadric fitted to
 the same cloud for comparison.
 
-    .venv/bin/python benchmarks/bench_fit.py [--shapes 40] [--json out.json]   # ~3 min here (+ composites)
+Public recovery code, where it is importable: sage-superquadric (PyPI, Apache-2.0: scipy least squares
+on the radial inside-outside residual with a soft-L1 loss, started axis-aligned from the bounding box; fed
+the clouds in metres as it expects), a third column. EMS (Liu et al.) is not on PyPI.
+
+Deformations (Solina & Bajcsy): the same random shapes tapered (kx, ky uniform in [-0.6, 0.6]), bent (k
+uniform in [0.2, 0.7] of the largest admissible curvature, random alpha) and both, clean and 1 % noise:
+sqgrasp.fit with the matching `deformations=` against sqgrasp.fit without (the undeformed model).
+
+    .venv/bin/python benchmarks/bench_fit.py [--shapes 40] [--json out.json]   # ~3 min here (+ composites, deformations)
     .venv/bin/python benchmarks/bench_fit.py --shapes 200                        # the issue's count, ~12 min
     .venv/bin/python benchmarks/bench_fit.py --timing-only
     .venv/bin/python benchmarks/bench_fit.py --composites-only [--composites 40]
+    .venv/bin/python benchmarks/bench_fit.py --deformations-only [--deformed-shapes 20]
 """
 
 from __future__ import annotations
@@ -44,6 +53,12 @@ from sqgrasp.composite import CompositeObject, outside_others, surface_quadratur
 from sqgrasp.shapes import Superquadric
 
 CONDITIONS = ("clean", "noise 1%", "20% outliers + noise", "one-view partial")
+DEFORMATIONS = ("taper", "bend", "taper+bend")
+
+try:  # public recovery code, a column where it is installed (pip install sage-superquadric)
+    from sage_superquadrics.superquadric import fit_superquadric as _sage_fit
+except ImportError:
+    _sage_fit = None
 
 
 def random_shape(rng: np.random.Generator) -> Superquadric:
@@ -149,6 +164,33 @@ def ours(points: np.ndarray) -> Superquadric:
     return sqgrasp.fit.superquadric(points).shape
 
 
+def sage(points: np.ndarray) -> Superquadric:
+    """sage-superquadric's fit_superquadric with its defaults, in metres (its scale: soft-L1 f_scale 0.05),
+    converted back (its pose: Euler zyx [yaw, pitch, roll], local = (p - c) R)."""
+    p, _ = _sage_fit(points / 1000.0)
+    pose = np.eye(4)
+    pose[:3, :3] = Rotation.from_euler("zyx", [p["yaw"], p["pitch"], p["roll"]]).as_matrix()
+    pose[:3, 3] = 1000.0 * np.array([p["cx"], p["cy"], p["cz"]])
+    return Superquadric(p["eps1"], p["eps2"], axes=1000.0 * np.array([p["a1"], p["a2"], p["a3"]]), pose=pose)
+
+
+def methods() -> list[tuple[str, object]]:
+    """The methods compared: ours, the Solina-Bajcsy baseline and any public code that is importable."""
+    out: list[tuple[str, object]] = [("sqgrasp.fit", ours), ("solina-bajcsy", solina_bajcsy)]
+    return out + ([("sage-superquadric", sage)] if _sage_fit is not None else [])
+
+
+def deformed_shape(rng: np.random.Generator, kind: str) -> Superquadric:
+    """A random_shape tapered and/or bent within Superquadric's limits."""
+    s = random_shape(rng)
+    ax = s.semi_axes
+    taper = tuple(rng.uniform(-0.6, 0.6, 2)) if "taper" in kind else (0.0, 0.0)
+    alpha = rng.uniform(-np.pi, np.pi)
+    reach = ax[0] * (1 + abs(taper[0])) * abs(np.cos(alpha)) + ax[1] * (1 + abs(taper[1])) * abs(np.sin(alpha))
+    bend = (rng.uniform(0.2, 0.7) * min(1.0 / reach, np.pi / ax[2]), alpha) if "bend" in kind else (0.0, 0.0)
+    return Superquadric(s.e1, s.e2, axes=ax, pose=s.pose, taper=taper, bend=bend)
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--shapes", type=int, default=40, help="random superquadrics (the issue: 200)")
@@ -159,17 +201,22 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--composites-only", action="store_true", help="only the several-superquadrics table")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--json", help="write the results here too")
+    ap.add_argument("--deformed-shapes", type=int, default=20, help="random shapes per deformation (0: skip)")
+    ap.add_argument("--deformations-only", action="store_true", help="only the deformation table")
     args = ap.parse_args(argv)
     rng = np.random.default_rng(args.seed)
     shapes = [random_shape(rng) for _ in range(args.shapes)]
 
-    results: dict = {"shapes": args.shapes, "points": args.points, "accuracy": {}, "time_ms": {}}
-    if not args.composites_only:
+    results: dict = {"shapes": args.shapes, "points": args.points, "accuracy": {}, "time_ms": {}, "deformed": {}}
+    only = args.composites_only or args.deformations_only
+    if not only:
         if not args.timing_only:
             accuracy(shapes, args.points, results)
         timing(shapes, args.timing_shapes, results)
-    if not args.timing_only and args.composites > 0:
+    if not args.timing_only and args.composites > 0 and not args.deformations_only:
         composites(args.composites, np.random.default_rng(args.seed + 1), results)
+    if not args.timing_only and args.deformed_shapes > 0 and not args.composites_only:
+        deformed(args.deformed_shapes, args.points, np.random.default_rng(args.seed + 1), results)
     print(json.dumps(results))
     if args.json:
         with open(args.json, "w") as fh:
@@ -183,7 +230,7 @@ def accuracy(shapes: list[Superquadric], points: int, results: dict) -> None:
     print(f"{'condition':<22} {'method':<14} {'chamfer %':>10} {'p90 %':>7} {'|de1|':>7} {'|de2|':>7} "
           f"{'centre %':>9} {'rot deg':>8} {'(p90)':>7} {'axes %':>7} {'(p90)':>7} {'ms/fit':>8}")
     for condition in CONDITIONS:
-        for name, method in (("sqgrasp.fit", ours), ("solina-bajcsy", solina_bajcsy)):
+        for name, method in methods():
             ch, d1, d2, ce, ms, rot, ax = [], [], [], [], [], [], []
             for i, s in enumerate(shapes):
                 pts = cloud(s, condition, points, seed=1000 + i)
@@ -217,11 +264,11 @@ def accuracy(shapes: list[Superquadric], points: int, results: dict) -> None:
 def timing(shapes: list[Superquadric], count: int, results: dict) -> None:
     """Time per fit at 1,000, 5,000 and 50,000 points (the baseline up to 5,000), medians over `count` shapes."""
     print(f"\ntime per fit (noise 1 %, median of {count} shapes, single thread)")
-    print(f"{'points':>8} {'sqgrasp.fit ms':>15} {'solina-bajcsy ms':>17}")
+    print(f"{'points':>8} {'sqgrasp.fit ms':>15} {'solina-bajcsy ms':>17} {'sage-superquadric ms':>21}")
     for n in (1000, 5000, 50000):
         row = {}
-        for name, method in (("sqgrasp.fit", ours), ("solina-bajcsy", solina_bajcsy)):
-            if name == "solina-bajcsy" and n > 5000:
+        for name, method in methods():
+            if name != "sqgrasp.fit" and n > 5000:
                 continue
             ms = []
             for i, s in enumerate(shapes[:count]):
@@ -232,7 +279,31 @@ def timing(shapes: list[Superquadric], count: int, results: dict) -> None:
             row[name] = float(np.median(ms))
         results["time_ms"][str(n)] = row
         base = f"{row['solina-bajcsy']:>17.1f}" if "solina-bajcsy" in row else f"{'-':>17}"
-        print(f"{n:>8} {row['sqgrasp.fit']:>15.1f} {base}", flush=True)
+        other = f"{row['sage-superquadric']:>21.1f}" if "sage-superquadric" in row else f"{'-':>21}"
+        print(f"{n:>8} {row['sqgrasp.fit']:>15.1f} {base} {other}", flush=True)
+
+
+def deformed(count: int, points: int, rng: np.random.Generator, results: dict) -> None:
+    """Tapered, bent and both: sqgrasp.fit with the deformation model against without, medians."""
+    print(f"\ndeformed superquadrics: {count} random shapes each, {points} points (medians; p90 of Chamfer)")
+    print(f"{'deformation':<12} {'condition':<10} {'model':<16} {'chamfer %':>10} {'p90 %':>7} {'ms/fit':>8}")
+    for kind in DEFORMATIONS:
+        shapes = [deformed_shape(rng, kind) for _ in range(count)]
+        for condition in ("clean", "noise 1%"):
+            clouds = [cloud(s, condition, points, seed=3000 + i) for i, s in enumerate(shapes)]
+            for model in (kind, None):
+                ch, ms = [], []
+                for s, pts in zip(shapes, clouds):
+                    t = time.perf_counter()
+                    f = sqgrasp.fit.superquadric(pts, deformations=model).shape
+                    ms.append(1e3 * (time.perf_counter() - t))
+                    ch.append(chamfer(s, f))
+                name = f"deformations={model}" if model else "undeformed"
+                row = {"chamfer_median": float(np.median(ch)), "chamfer_p90": float(np.percentile(ch, 90)),
+                       "ms_median": float(np.median(ms))}
+                results["deformed"].setdefault(kind, {}).setdefault(condition, {})[name] = row
+                print(f"{kind:<12} {condition:<10} {name[:16]:<16} {100 * row['chamfer_median']:>10.4f} "
+                      f"{100 * row['chamfer_p90']:>7.3f} {row['ms_median']:>8.1f}", flush=True)
 
 
 def random_composite(rng: np.random.Generator) -> CompositeObject:
