@@ -9,6 +9,7 @@ from .objects import GraspObject, MeshObject, ObjectSpec
 from .loading import load_mesh
 from .points import PointCloud, load_points
 from .shapes import Superquadric, paper_training_set
+from .composite import CompositeObject
 from .features import FEATURE_LAYOUT, FEATURE_NAMES, grasp_features, grasp_from_features
 from .sampling import GraspSet, SamplingProtocol, fig3_protocol, noise_protocol, paper_protocol
 from .tester import STATUS_NAMES, BatchResult, GraspResult, GraspTester
@@ -17,7 +18,8 @@ from . import fit
 from .generation import generate
 from .dataset import load_dataset
 
-__all__ = ["quality", "viz", "fit", "Mesh", "GraspObject", "MeshObject", "ObjectSpec", "load_mesh", "load_points", "PointCloud", "Superquadric", "paper_training_set", "__version__",
+__all__ = ["quality", "viz", "fit", "Mesh", "GraspObject", "MeshObject", "ObjectSpec", "load_mesh", "load_points", "PointCloud", "Superquadric", "CompositeObject",
+           "paper_training_set", "__version__",
            "MATERIALS", "Hand", "barrett_hand", "load_hand", "static_friction"]
 
 # Learning and planning import scikit-learn (about a second), so they load on first use.

@@ -1,0 +1,7 @@
+"""`python -m sqgrasp.cli`: the `sqgrasp` command."""
+
+import sys
+
+from . import main
+
+sys.exit(main())
