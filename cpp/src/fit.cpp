@@ -510,9 +510,7 @@ void require_option(bool ok, const char* name, double value, const char* allowed
   throw std::invalid_argument(s.str());
 }
 
-}  // namespace
-
-FitResult fit(const Eigen::Matrix3Xd& points, const FitOptions& o) {
+void check_options(const FitOptions& o) {
   require_option(o.outlier_ratio >= 0.0 && o.outlier_ratio < 1.0, "outlier_ratio", o.outlier_ratio,
                  "0 <= outlier_ratio < 1");
   require_option(o.max_em_iterations >= 1 && o.max_em_iterations <= 100000, "max_em_iterations", o.max_em_iterations,
@@ -525,7 +523,19 @@ FitResult fit(const Eigen::Matrix3Xd& points, const FitOptions& o) {
   require_option(o.max_search_points >= 0, "max_search_points", o.max_search_points, "0 <= max_search_points");
   require_option(o.min_exponent > 0.0 && o.min_exponent <= 1.0, "min_exponent", o.min_exponent,
                  "0 < min_exponent <= 1");
+}
 
+// The cloud in the fit's own frame: centroid at the origin, principal axes as the frame, RMS radius 1.
+struct NormalisedCloud {
+  Eigen::Vector3d centroid;
+  double scale = 1.0;
+  Eigen::Matrix3d frame;  // columns: the principal axes, largest spread first, in input coordinates
+  Eigen::Matrix3Xd x;     // the points in that frame and scale
+};
+
+// Every later choice depends on the points only through this frame, which moves with the cloud: frame
+// and scale invariance. Refuses too few, non-finite, coincident, collinear and coplanar points by name.
+NormalisedCloud normalise(const Eigen::Matrix3Xd& points) {
   const Eigen::Index n = points.cols();
   if (n < 10) {
     std::ostringstream s;
@@ -539,13 +549,12 @@ FitResult fit(const Eigen::Matrix3Xd& points, const FitOptions& o) {
       throw std::invalid_argument(s.str());
     }
   }
-
-  // Normalise: centroid at the origin, principal axes as the frame, RMS radius 1. Every later choice
-  // depends on the points only through this frame, which moves with the cloud: frame and scale invariance.
-  const Eigen::Vector3d centroid = points.rowwise().mean();
-  const Eigen::Matrix3Xd centred = points.colwise() - centroid;
-  const double scale = std::sqrt(centred.squaredNorm() / double(n));
-  if (!(scale > 0.0) || scale <= 1e-12 * std::max(1.0, centroid.cwiseAbs().maxCoeff())) {
+  NormalisedCloud c;
+  c.centroid = points.rowwise().mean();
+  const Eigen::Matrix3Xd centred = points.colwise() - c.centroid;
+  c.scale = std::sqrt(centred.squaredNorm() / double(n));
+  const double scale = c.scale;
+  if (!(scale > 0.0) || scale <= 1e-12 * std::max(1.0, c.centroid.cwiseAbs().maxCoeff())) {
     throw std::invalid_argument("fit: points are all equal (no extent to fit a superquadric to)");
   }
   const Eigen::Matrix3d cov = centred * centred.transpose() / (double(n) * scale * scale);
@@ -560,37 +569,31 @@ FitResult fit(const Eigen::Matrix3Xd& points, const FitOptions& o) {
   }
   // Axis order: the largest spread first and the smallest along z; axis signs from the third moment so
   // that the frame is a function of the point set (a sign left to the solver would be arbitrary).
-  Eigen::Matrix3d frame;
+  Eigen::Matrix3d& frame = c.frame;
   frame.col(0) = eig.eigenvectors().col(2);
   frame.col(1) = eig.eigenvectors().col(1);
-  Eigen::Matrix3Xd x(3, n);
   for (int k = 0; k < 2; ++k) {
     const Eigen::RowVectorXd proj = frame.col(k).transpose() * centred / scale;
     if (proj.array().cube().sum() < 0.0) frame.col(k) = -frame.col(k);
   }
   frame.col(2) = frame.col(0).cross(frame.col(1));
-  x = frame.transpose() * centred / scale;
+  c.x = frame.transpose() * centred / scale;
+  return c;
+}
 
-  Bounds bounds;
-  bounds.e_min = o.min_exponent;
-  Mixture mix{o.outlier_ratio, 0.0};
-  const Eigen::Vector3d lo = x.rowwise().minCoeff(), hi = x.rowwise().maxCoeff();
-  const double volume = std::max((hi - lo).prod(), 1e-300);
-  mix.log_uniform = o.outlier_ratio > 0.0 ? std::log(o.outlier_ratio / volume) : 0.0;
-
+// The best undeformed solution found from the moment ellipsoid (and its 45-degree turns where two spreads
+// are equal), then improved by switching; `steps` and `switches` count the work.
+EmOutcome search_undeformed(const Eigen::Matrix3Xd& x, const Cloud& xs, const Mixture& mix, const Bounds& bounds,
+                            const FitOptions& o, int& steps, int& switches) {
+  const Eigen::Index n = x.cols();
   // Initial guess: an ellipsoid at the centroid along the principal axes; sqrt(3 var) is the semi-axis of
   // a sphere's surface sampled uniformly, and near it for other shapes.
   Model start;
   for (int k = 0; k < 3; ++k) {
     start.a[k] = std::clamp(std::sqrt(3.0 * x.row(k).squaredNorm() / double(n)), bounds.a_min, bounds.a_max);
   }
-  const std::vector<Eigen::Index> subset = search_subset(x, o.max_search_points, o.seed);
-  const bool searched_all = Eigen::Index(subset.size()) == n;
-  const Cloud all = x.transpose().array();
-  Cloud xs(Eigen::Index(subset.size()), 3);
-  for (std::size_t i = 0; i < subset.size(); ++i) xs.row(Eigen::Index(i)) = all.row(subset[i]);
   EmOutcome best = run_em<kParams>(start, xs, mix, bounds, o);
-  int total_steps = best.lm_steps, switches = 0;
+  steps += best.lm_steps;
   // Two nearly equal principal spreads leave the frame's turn about the third axis undetermined (a square
   // box's cross-section has isotropic covariance), and a start 45 degrees off its faces converges to a
   // rounded, wrong solid. Such pairs also start from the frame turned 45 degrees about the third axis.
@@ -600,7 +603,7 @@ FitResult fit(const Eigen::Matrix3Xd& points, const FitOptions& o) {
     Model turned = start;
     turned.r = Eigen::AngleAxisd(kPi / 4.0, Eigen::Vector3d::Unit(k)).toRotationMatrix();
     EmOutcome e = run_em<kParams>(turned, xs, mix, bounds, o);
-    total_steps += e.lm_steps;
+    steps += e.lm_steps;
     if (e.loglik > best.loglik + 1e-6 * double(xs.rows())) best = std::move(e);
   }
   for (int round = 0; round < o.max_switches && best.sigma2 * 3.0 > kExactCost; ++round) {
@@ -608,7 +611,7 @@ FitResult fit(const Eigen::Matrix3Xd& points, const FitOptions& o) {
     EmOutcome round_best = best;
     for (const Model& c : switch_candidates(best.model, bounds)) {
       EmOutcome e = run_em<kParams>(c, xs, mix, bounds, o);
-      total_steps += e.lm_steps;
+      steps += e.lm_steps;
       // A clear gain only (relative to the number of points): equal likelihoods are the same solid.
       if (e.loglik > round_best.loglik + 1e-6 * double(xs.rows())) {
         round_best = std::move(e);
@@ -619,47 +622,105 @@ FitResult fit(const Eigen::Matrix3Xd& points, const FitOptions& o) {
     best = std::move(round_best);
     ++switches;
   }
+  return best;
+}
+
+// The deformed model's search from the undeformed solution `best` (bounds with taper/bend switched on).
+// The deformations bend or taper the e1 axis (own z), which the undeformed solution may have put on any
+// principal axis: the deformed model starts with z on each of its three axes (the cyclic permutations of
+// switching), twice: from the undeformed solution, and from an ellipsoid with moment semi-axes in that
+// frame (an undeformed fit to a strongly bent or tapered cloud is often a poor start: too long, too
+// pointed). Every start has moment estimates of taper and bend, and begins with equal weights, so points
+// the undeformed model called outliers (a banana's ends) count again. The likeliest wins. On 12 random
+// noise-free clouds of each kind (bench_fit's shapes, deformed), the undeformed solution alone recovered
+// all but 1, 1 and 3 of tapered, bent and both, these six starts all but 0, 1 and 1; on bench_fit's 20
+// tapered clouds, all but 2 (four starts, without the solution's two axis moves: all but 3). They search
+// a subset of at most kDeformedSearchPoints of the points (by the same hash, so still frame- and
+// order-invariant; 500 found nothing more): each step costs 16 evaluations here.
+EmOutcome search_deformed(const EmOutcome& best, const Eigen::Matrix3Xd& x, const Cloud& all, const Cloud& xs,
+                          const Mixture& mix, const Bounds& bounds, const FitOptions& o, int& steps) {
+  std::vector<Model> starts = switch_candidates(best.model, bounds);
+  starts.back() = best.model;  // the two axis moves and the solution itself (not the 45-degree turn)
+  const std::vector<Model> frames = starts;
+  starts.insert(starts.end(), frames.begin(), frames.end());
+  for (std::size_t i = 3; i < starts.size(); ++i) {
+    Model& c = starts[i];
+    c.e1 = c.e2 = 1.0;
+    Eigen::ArrayXd px, py, pz;
+    own_frame(c, xs, px, py, pz);
+    c.a = Eigen::Vector3d(px.square().mean(), py.square().mean(), pz.square().mean()).cwiseSqrt() * std::sqrt(3.0);
+    for (int k = 0; k < 3; ++k) c.a[k] = std::clamp(c.a[k], bounds.a_min, bounds.a_max);
+  }
+  for (Model& c : starts) estimate_deformation(c, xs, bounds);
+  const int deformed_points =
+      o.max_search_points > 0 ? std::min(o.max_search_points, kDeformedSearchPoints) : kDeformedSearchPoints;
+  const std::vector<Eigen::Index> fewer = search_subset(x, deformed_points, o.seed);
+  Cloud xd(Eigen::Index(fewer.size()), 3);
+  for (std::size_t i = 0; i < fewer.size(); ++i) xd.row(Eigen::Index(i)) = all.row(fewer[i]);
+  EmOutcome found;
+  for (const Model& c : starts) {
+    EmOutcome e = run_em<kDeformedParams>(c, xd, mix, bounds, o);
+    steps += e.lm_steps;
+    if (e.loglik > found.loglik) found = std::move(e);
+  }
+  return found;
+}
+
+// The solution back in the input frame and units, with the RMS residual of its inliers (z > 0.5).
+FitResult to_input_frame(const EmOutcome& best, const NormalisedCloud& c, bool deformed, int steps, int switches) {
+  const Model& m = best.model;
+  const double scale = c.scale;
+  Eigen::Isometry3d pose = Eigen::Isometry3d::Identity();
+  Eigen::Quaterniond q(c.frame * m.r);
+  pose.linear() = q.normalized().toRotationMatrix();
+  pose.translation() = c.centroid + scale * (c.frame * m.t);
+  Superquadric shape = Superquadric::with_axes(m.e1, m.e2, scale * m.a, pose);
+  if (deformed) {
+    // kx, ky are relative to a3 and alpha an angle in the own frame: only the curvature carries a unit.
+    const detail::DeformationMap d = deformation_map(m);
+    shape = shape.deformed({m.kx, m.ky, d.k / scale, d.k > 0.0 ? std::atan2(d.sa, d.ca) : 0.0});
+  }
+  FitResult result{shape, best.z.matrix(), 0.0, steps, best.em_iterations, switches, scale * std::sqrt(best.sigma2)};
+  const Eigen::ArrayXd& r = best.r;
+  double sum = 0.0;
+  Eigen::Index count = 0;
+  for (Eigen::Index i = 0; i < c.x.cols(); ++i) {
+    if (best.z[i] > 0.5) {
+      sum += r[i] * r[i];
+      ++count;
+    }
+  }
+  result.residual = count > 0 ? scale * std::sqrt(sum / double(count)) : std::numeric_limits<double>::quiet_NaN();
+  return result;
+}
+
+}  // namespace
+
+FitResult fit(const Eigen::Matrix3Xd& points, const FitOptions& o) {
+  check_options(o);
+  const NormalisedCloud cloud = normalise(points);
+  const Eigen::Matrix3Xd& x = cloud.x;
+  const Eigen::Index n = x.cols();
+
+  Bounds bounds;
+  bounds.e_min = o.min_exponent;
+  Mixture mix{o.outlier_ratio, 0.0};
+  const Eigen::Vector3d lo = x.rowwise().minCoeff(), hi = x.rowwise().maxCoeff();
+  const double volume = std::max((hi - lo).prod(), 1e-300);
+  mix.log_uniform = o.outlier_ratio > 0.0 ? std::log(o.outlier_ratio / volume) : 0.0;
+
+  const std::vector<Eigen::Index> subset = search_subset(x, o.max_search_points, o.seed);
+  const bool searched_all = Eigen::Index(subset.size()) == n;
+  const Cloud all = x.transpose().array();
+  Cloud xs(Eigen::Index(subset.size()), 3);
+  for (std::size_t i = 0; i < subset.size(); ++i) xs.row(Eigen::Index(i)) = all.row(subset[i]);
+  int total_steps = 0, switches = 0;
+  EmOutcome best = search_undeformed(x, xs, mix, bounds, o, total_steps, switches);
   const bool deformed = o.taper || o.bend;
   if (deformed) {
-    // The deformations bend or taper the e1 axis (own z), which the undeformed solution may have put on
-    // any principal axis: the deformed model starts with z on each of its three axes (the cyclic
-    // permutations of switching), twice: from the undeformed solution, and from an ellipsoid with moment
-    // semi-axes in that frame (an undeformed fit to a strongly bent or tapered cloud is often a poor start:
-    // too long, too pointed). Every start has moment estimates of taper and bend, and begins with equal
-    // weights, so points the undeformed model called outliers (a banana's ends) count again. The
-    // likeliest wins. On 12 random noise-free clouds of each kind (bench_fit's shapes, deformed), the
-    // undeformed solution alone recovered all but 1, 1 and 3 of tapered, bent and both, these six starts
-    // all but 0, 1 and 1; on bench_fit's 20 tapered clouds, all but 2 (four starts, without the solution's
-    // two axis moves: all but 3). They search a subset of at most kDeformedSearchPoints of the points (by
-    // the same hash, so still frame- and order-invariant; 500 found nothing more): each step costs 16
-    // evaluations here.
     bounds.taper = o.taper;
     bounds.bend = o.bend;
-    std::vector<Model> starts = switch_candidates(best.model, bounds);
-    starts.back() = best.model;  // the two axis moves and the solution itself (not the 45-degree turn)
-    const std::vector<Model> frames = starts;
-    starts.insert(starts.end(), frames.begin(), frames.end());
-    for (std::size_t i = 3; i < starts.size(); ++i) {
-      Model& c = starts[i];
-      c.e1 = c.e2 = 1.0;
-      Eigen::ArrayXd px, py, pz;
-      own_frame(c, xs, px, py, pz);
-      c.a = Eigen::Vector3d(px.square().mean(), py.square().mean(), pz.square().mean()).cwiseSqrt() * std::sqrt(3.0);
-      for (int k = 0; k < 3; ++k) c.a[k] = std::clamp(c.a[k], bounds.a_min, bounds.a_max);
-    }
-    for (Model& c : starts) estimate_deformation(c, xs, bounds);
-    const int deformed_points =
-        o.max_search_points > 0 ? std::min(o.max_search_points, kDeformedSearchPoints) : kDeformedSearchPoints;
-    const std::vector<Eigen::Index> fewer = search_subset(x, deformed_points, o.seed);
-    Cloud xd(Eigen::Index(fewer.size()), 3);
-    for (std::size_t i = 0; i < fewer.size(); ++i) xd.row(Eigen::Index(i)) = all.row(fewer[i]);
-    EmOutcome found;
-    for (const Model& c : starts) {
-      EmOutcome e = run_em<kDeformedParams>(c, xd, mix, bounds, o);
-      total_steps += e.lm_steps;
-      if (e.loglik > found.loglik) found = std::move(e);
-    }
-    best = std::move(found);
+    best = search_deformed(best, x, all, xs, mix, bounds, o, total_steps);
   }
   if (!searched_all || (deformed && x.cols() > kDeformedSearchPoints)) {
     // Refine on every point from the subset's solution and its noise level.
@@ -669,32 +730,7 @@ FitResult fit(const Eigen::Matrix3Xd& points, const FitOptions& o) {
     total_steps += best.lm_steps;
     best.em_iterations += em_subset;
   }
-
-  // Back to the input frame and units.
-  const Model& m = best.model;
-  Eigen::Isometry3d pose = Eigen::Isometry3d::Identity();
-  Eigen::Quaterniond q(frame * m.r);
-  pose.linear() = q.normalized().toRotationMatrix();
-  pose.translation() = centroid + scale * (frame * m.t);
-  Superquadric shape = Superquadric::with_axes(m.e1, m.e2, scale * m.a, pose);
-  if (deformed) {
-    // kx, ky are relative to a3 and alpha an angle in the own frame: only the curvature carries a unit.
-    const detail::DeformationMap d = deformation_map(m);
-    shape = shape.deformed({m.kx, m.ky, d.k / scale, d.k > 0.0 ? std::atan2(d.sa, d.ca) : 0.0});
-  }
-  FitResult result{
-      shape, best.z.matrix(), 0.0, total_steps, best.em_iterations, switches, scale * std::sqrt(best.sigma2)};
-  const Eigen::ArrayXd& r = best.r;
-  double sum = 0.0;
-  Eigen::Index count = 0;
-  for (Eigen::Index i = 0; i < n; ++i) {
-    if (best.z[i] > 0.5) {
-      sum += r[i] * r[i];
-      ++count;
-    }
-  }
-  result.residual = count > 0 ? scale * std::sqrt(sum / double(count)) : std::numeric_limits<double>::quiet_NaN();
-  return result;
+  return to_input_frame(best, cloud, deformed, total_steps, switches);
 }
 
 }  // namespace sqgrasp
