@@ -69,7 +69,14 @@ def test_undeformed_fit_is_bit_identical_to_before_deformations():
               "noise_outliers": sample_superquadric(truth, 1600, noise=0.01, outliers=0.2, seed=2).points}
     for name, pts in clouds.items():
         fit = sqgrasp.fit.superquadric(pts, deformations=None)
-        assert _fit_record(fit) == GOLDEN["fits"][name], name
+        got, want = _fit_record(fit), GOLDEN["fits"][name]
+        assert (got["iterations"], got["inliers"]) == (want["iterations"], want["inliers"]), name
+        # Bit for bit on the machine that wrote the golden file; on another CPU within a few ulp: numpy's
+        # and libm's transcendental functions are dispatched by CPU (AVX-512, AVX2, FMA paths) and differ
+        # in their last bits (seen on the noisy cloud after a change of machine: 1-4 ulp, same iterations
+        # and inliers). A change of method moves these values by far more than 1e-12.
+        np.testing.assert_allclose([float.fromhex(v) for v in got["values"]],
+                                   [float.fromhex(v) for v in want["values"]], rtol=1e-12, atol=0.0, err_msg=name)
         assert not fit.shape.deformed
 
 
