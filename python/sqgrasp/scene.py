@@ -26,7 +26,7 @@ import html
 import json
 import os
 from collections.abc import Mapping, Sequence
-from pathlib import Path
+from pathlib import Path, PurePath
 from typing import Any
 
 import numpy as np
@@ -118,6 +118,12 @@ def _view_of(x: Any, index: int | None, tester: Any) -> tuple[Any, str]:
     from .viz import grasp_view
 
     grasp, extra = None, ""
+    if type(x).__name__ == "PlannedObjectGrasp":  # sqgrasp.plan's answer: the grasp it simulated
+        if index is not None:
+            raise TypeError("index is only for a BatchResult")
+        pred = "" if x.predicted_quality is None else f", predicted {x.predicted_quality:.3f}"
+        return grasp_view(x.result), (f"planned ({x.strategy}, {x.simulations} simulations): epsilon "
+                                      f"{x.simulated_quality:.3f}{pred} ({x.status})")
     if isinstance(x, PlanTestResult):
         grasp = x.grasp
         extra = f" — best of {len(x.candidates)} planned"
@@ -229,7 +235,7 @@ def fit_traces(fit: Any, resolution: int = 40) -> tuple[list[dict[str, Any]], st
             traces.append({"type": "scatter3d", **_xyz(p), "mode": "markers", "name": f"{name} ({len(p)})",
                            "marker": {"size": 1.8, "color": color}, "hoverinfo": "skip",
                            "legendgroup": "outliers" if k < 0 else f"part {k}"})
-    src = f" of {rec.source}" if rec.source else ""
+    src = f" of {PurePath(rec.source).name}" if rec.source else ""  # the whole path would not fit a picture
     cloud = f"{shown} of {rec.points} points shown" if rec.cloud is not None else f"{rec.points} points, none kept"
     title = (f"fit{src}: {len(rec.parts)} superquadric{'s' if len(rec.parts) > 1 else ''}, {cloud}, "
              f"{rec.outliers} outliers")

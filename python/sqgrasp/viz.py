@@ -536,9 +536,11 @@ def export_scene(result: Any, path: str | os.PathLike[str], *, index: int | None
 # Notebooks: the objects that have a scene show it by themselves (plotly's renderers decide the format).
 
 
-# Plans live in sqgrasp.planner, which imports scikit-learn (about a second), so it is not imported here: in
-# IPython the plan types get a printer registered by name, used once sqgrasp.planner is imported.
-_PLAN_TYPES = ("PlanTestResult", "CandidateResult", "PlannedGrasp")
+# Plans live in sqgrasp.planner (which imports scikit-learn, about a second) and sqgrasp.planning (which
+# imports this module's package), so neither is imported here: in IPython the plan types get a printer
+# registered by name, used once their module is imported.
+_PLAN_TYPES = (("sqgrasp.planner", "PlanTestResult"), ("sqgrasp.planner", "CandidateResult"),
+               ("sqgrasp.planner", "PlannedGrasp"), ("sqgrasp.planning", "PlannedObjectGrasp"))
 
 
 def _attach_notebook_reprs() -> None:
@@ -565,8 +567,8 @@ def register_ipython(shell: Any = None) -> bool:
     formatter = getattr(getattr(shell, "display_formatter", None), "mimebundle_formatter", None)
     if formatter is None:
         return False
-    for name in _PLAN_TYPES:
-        formatter.for_type_by_name("sqgrasp.planner", name, repr_mimebundle)
+    for module, name in _PLAN_TYPES:
+        formatter.for_type_by_name(module, name, repr_mimebundle)
     return True
 
 

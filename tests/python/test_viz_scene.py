@@ -255,10 +255,23 @@ def test_plans_register_with_ipython_by_name() -> None:
 
     assert register_ipython(Shell()) is True
     seen = Shell.display_formatter.mimebundle_formatter.seen
-    assert {(m, n) for m, n, _ in seen} == {("sqgrasp.planner", n) for n in ("PlanTestResult", "CandidateResult",
-                                                                          "PlannedGrasp")}
+    assert {(m, n) for m, n, _ in seen} == {*(("sqgrasp.planner", n) for n in ("PlanTestResult", "CandidateResult",
+                                                                            "PlannedGrasp")),
+                                            ("sqgrasp.planning", "PlannedObjectGrasp")}
     assert all(fn is repr_mimebundle for _, _, fn in seen)
     assert register_ipython(object()) is False  # not a shell: nothing to do
+
+
+def test_a_planned_object_grasp_has_its_scene() -> None:
+    """sqgrasp.plan's answer draws the grasp it simulated: the same hand links and contacts as its result."""
+    g = sqgrasp.plan(sqgrasp.Superquadric(1.0, 1.0), strategy="random", budget=8, seed=3)
+    spec = scene_spec(g)
+    direct = scene_spec(g.result)
+    assert [t["name"] for t in spec["data"]] == [t["name"] for t in direct["data"]]
+    title = spec["layout"]["title"]["text"]
+    assert f"random, {g.simulations} simulations" in title and f"epsilon {g.simulated_quality:.3f}" in title
+    with pytest.raises(TypeError, match="index"):
+        scene_spec(g, index=0)
 
 
 def test_a_batch_row_displays_itself(grasp) -> None:
