@@ -10,7 +10,7 @@ Strategies, each spending at most `budget` simulations on the object:
   points sampled from the mesh, or on the cloud) -- transferred to the object and simulated; the best kept.
 - "learned+search" (default): the learned candidates seed the search.
 
-The shipped prior (sqgrasp/data/planner_prior_gp_table1_v1.npz, about 100 KB, no pickle; rebuilt by
+The shipped prior (sqgrasp/data/planner_prior_gp_table1_v1.npz, 53 KB compressed, no pickle; rebuilt by
 `python -m sqgrasp.planning --build-default-model`) is the GP learner (sqgrasp.learners) trained on the
 paper's dataset and selection (seed 0), kept as the RBF expansion of its posterior mean, in the paper's
 features (sqgrasp.table1.v1: e1, e2 at one 180 mm size). The GP rather than the paper's SVR because its
@@ -244,7 +244,7 @@ def _first_hits(vertices: NDArray[np.float64], faces: NDArray[np.int64], origins
 
 
 def transfer_to_mesh(cands: GraspCandidates, mesh: Any, mode: str = "keep") -> GraspCandidates:
-    """Grasps planned on a superquadric as grasps on the mesh (a sqgrasp Mesh or MeshObject): "keep" the
+    """Grasps planned on a superquadric as grasps on the mesh (a sqgrasp Mesh or any GraspObject): "keep" the
     palm pose (the grasps as they are), or "project" each contact point along its normal onto the mesh
     (the first hit from outside) with the mesh's face normal there, turned to face the side the line comes
     from, and the roll carried over (a line that misses keeps its grasp)."""
@@ -252,7 +252,9 @@ def transfer_to_mesh(cands: GraspCandidates, mesh: Any, mode: str = "keep") -> G
         raise ValueError(f"mode = {mode!r} is not a transfer: allowed {', '.join(TRANSFERS)}")
     if mode == "keep" or len(cands) == 0:
         return cands
-    m = mesh.mesh() if hasattr(mesh, "sample_surface") else mesh
+    from .objects import GraspObject
+
+    m = mesh.mesh() if isinstance(mesh, GraspObject) else mesh
     v, f = np.asarray(m.vertices, dtype=np.float64), np.asarray(m.faces, dtype=np.int64)
     size = float(np.linalg.norm(np.ptp(v, axis=0)))
     origins = cands.points + 2.0 * size * cands.normals  # outside the mesh's bounding box
@@ -301,8 +303,11 @@ class PlannedObjectGrasp:
 
 def prepare_object(obj: Any, fit_seed: int = 0, need_prior: bool = True) -> tuple[Any, Any, Any]:
     """What plan works on: (the object simulated, the superquadric the learned prior plans on or None, the
-    SuperquadricFit or None). A cloud is fitted and its superquadric simulated; a mesh is simulated itself
-    and, when the prior is needed, fitted on 2,000 points sampled from its surface (seeded by fit_seed)."""
+    SuperquadricFit or None). A cloud is fitted and its superquadric simulated; a mesh (or any other
+    GraspObject) is simulated itself and, when the prior is needed, fitted on 2,000 points sampled from its
+    surface (seeded by fit_seed): the object's own sample_surface where it has one (a MeshObject; a
+    CompositeObject's samples its union's outer surface only, none of a part's faces inside another part),
+    else its mesh's faces by area."""
     from . import fit as fitting
     from .mesh import Mesh
     from .objects import GraspObject, MeshObject
@@ -319,14 +324,19 @@ def prepare_object(obj: Any, fit_seed: int = 0, need_prior: bool = True) -> tupl
     if isinstance(obj, GraspObject):
         if not need_prior:
             return obj, None, None
-        if not isinstance(obj, MeshObject):
-            raise TypeError(f"object is a {type(obj).__name__}: the learned prior fits a superquadric to a "
-                            "MeshObject's surface; use strategy 'search' or 'random'")
-        points, _ = obj.sample_surface(_FIT_POINTS, seed=fit_seed)
+        points, _ = _surface_sampler(obj).sample_surface(_FIT_POINTS, seed=fit_seed)
         f = fitting.superquadric(points, seed=fit_seed)
         return obj, f.shape, f
     raise TypeError(f"object must be a Superquadric, a MeshObject (sqgrasp.load_mesh), a Mesh or a point cloud "
                     f"(sqgrasp.load_points, or an (N, 3) array in mm), got {type(obj).__name__}")
+
+
+def _surface_sampler(obj: Any) -> Any:
+    """What samples `obj`'s surface by area: the object itself when it has sample_surface, else a
+    MeshObject of its mesh."""
+    from .objects import MeshObject
+
+    return obj if callable(getattr(obj, "sample_surface", None)) else MeshObject(obj.mesh())
 
 
 def learned_seeds(model: Any, target: Any, shape: Any, k: int = 5, budget: int = 10_000_000
@@ -348,7 +358,7 @@ def learned_seeds(model: Any, target: Any, shape: Any, k: int = 5, budget: int =
 
 def plan(object: Any, hand: Any = None, *, strategy: str = "learned+search", budget: int = 200, seed: int = 0,
          model: Any = None, candidates: int = 5, threads: int | None = None) -> PlannedObjectGrasp:
-    """The best grasp of `object` (a Superquadric, a MeshObject or Mesh, or a point cloud: a PointCloud or
+    """The best grasp of `object` (a Superquadric, a MeshObject, a Mesh or any GraspObject, or a point cloud: a PointCloud or
     (N, 3) points in mm, fitted first) for `budget` simulations with `strategy` (one of STRATEGIES; see
     the module). `hand` defaults to sqgrasp.barrett_hand(); `model` (the svr or gp learner, or an
     RBFExpansion, in the paper's features) to the shipped prior (default_model()); `candidates` learned

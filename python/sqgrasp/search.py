@@ -113,7 +113,9 @@ class SurfacePool:
 
 def surface_pool(tester: Any, size: int = 8192, seed: int = 0) -> SurfacePool:
     """The pool of `tester`'s object: `size` points on the exact surface of a Superquadric (area-spread,
-    exact normals), area-uniform on the faces of any other object's mesh (face normals)."""
+    exact normals); from the object's own sample_surface where it has one (a MeshObject: area-uniform on
+    its faces, face normals; a CompositeObject: its union's outer surface, so no grasp starts on a part's
+    face inside another part); else area-uniform on the faces of the tester's mesh."""
     from .objects import MeshObject
     from .shapes import Superquadric
 
@@ -125,9 +127,10 @@ def surface_pool(tester: Any, size: int = 8192, seed: int = 0) -> SurfacePool:
         cloud = sample_superquadric(obj, size, seed=seed)
         points, normals = cloud.points, cloud.normals
         normals = normals / np.linalg.norm(normals, axis=1)[:, None]
+    elif obj is not None and callable(getattr(obj, "sample_surface", None)):
+        points, normals = obj.sample_surface(size, seed=seed)  # a MeshObject's faces, a composite's outer surface
     else:
-        mesh_obj = obj if isinstance(obj, MeshObject) else MeshObject(tester.mesh)
-        points, normals = mesh_obj.sample_surface(size, seed=seed)
+        points, normals = MeshObject(tester.mesh).sample_surface(size, seed=seed)
     extent = float(np.max(np.ptp(np.asarray(tester.mesh.vertices), axis=0)))
     return SurfacePool(np.ascontiguousarray(points), np.ascontiguousarray(normals), extent)
 

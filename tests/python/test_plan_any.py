@@ -155,6 +155,26 @@ def test_a_point_cloud_plans_end_to_end_on_a_real_object(hand, duck) -> None:
     assert g.simulated_quality > 0.0
 
 
+def test_a_composite_plans_with_the_learned_prior_on_its_outer_surface(hand) -> None:
+    # any GraspObject plans with the prior: a composite is fitted on its union's outer surface (its own
+    # sample_surface) and searched from it too, so no grasp starts on a part's face inside another part
+    from sqgrasp.search import surface_pool
+
+    t = np.eye(4)
+    t[:3, 3] = (0.0, 0.0, 60.0)
+    comp = sqgrasp.CompositeObject([sqgrasp.Superquadric(1.0, 1.0, axes=(40, 40, 40)),
+                                    sqgrasp.Superquadric(0.5, 0.5, axes=(30, 30, 70), pose=t)])
+    g = sqgrasp.plan(comp, hand, budget=30, seed=0)
+    assert g.fit is not None and g.tester.object is comp and g.simulations == 30
+    assert [c["transfer"] for c in g.candidates] == ["keep"] * 5 + ["project"] * 5
+    assert g.simulated_quality >= max(c["simulated_quality"] for c in g.candidates)
+    want = sqgrasp.fit.superquadric(comp.sample_surface(2000, seed=0)[0], seed=0)
+    assert g.fit.shape == want.shape and g.fit.residual == want.residual
+    pool = surface_pool(g.tester, seed=0)
+    assert np.all(comp.inside_outside(pool.points) >= 1.0 - 1e-6)  # on the union's surface, none inside a part
+    assert np.allclose(np.linalg.norm(pool.normals, axis=1), 1.0)
+
+
 @pytest.mark.parametrize("kwargs, exc, match", [
     ({"strategy": "greedy"}, ValueError, "strategy"), ({"strategy": None}, ValueError, "strategy"),
     ({"budget": 0}, ValueError, "budget"), ({"budget": 1.5}, TypeError, "budget"),
