@@ -29,7 +29,7 @@ def test_quick_report_files_and_numbers(quick_report) -> None:
     import matplotlib.image as mpimg
 
     out, results = quick_report
-    assert (out / "index.html").read_text().count("<img") == 8
+    assert (out / "index.html").read_text().count("<img") == 8 + len(results["beyond"]["figures"])
     figs = results["figures"]
     assert set(figs) == {"fig3", "fig4", "fig5", "fig6", "fig7", "fig8", "fig9", "fig10"}
     for name in figs.values():
@@ -223,3 +223,23 @@ def test_learners_section_in_the_report(quick_report) -> None:
     assert sec["learners"]["svr"]["test"] == results["training"]["test"]
     assert set(sec["learners"]["gp"]["planned"]) == set(results["planned"])
     assert "Other learners on the paper's split" in (out / "index.html").read_text()
+
+
+def test_beyond_the_paper_section_in_the_report(quick_report) -> None:
+    """Planning by simulation (sqgrasp.report_beyond): the three test shapes' curves, monotone in the
+    simulations spent, learned+search never below its learned seeds, and their pictures."""
+    import matplotlib.image as mpimg
+
+    out, results = quick_report
+    sec = json.loads((out / "results.json").read_text())["beyond"]
+    assert list(sec["objects"]) == ["(1, 0.3)", "(0.6, 0.5)", "(1.3, 0.2)"] and sec["config"]["checkpoints"][-1] == 60
+    for label, e in sec["objects"].items():
+        for name, c in e["curves"].items():
+            assert np.all(np.diff(c) >= 0.0) and 0.0 <= c[0] and c[-1] < 1.5, (label, name, c)
+        assert e["curves"]["learned+search"][-1] >= e["learned"]["quality"]
+        assert e["grasp"]["quality"] == e["final"]["learned+search"][0]
+    assert set(sec["figures"]) == {"curves", "grasp_0", "grasp_1", "grasp_2"}
+    for name in sec["figures"].values():
+        assert mpimg.imread(out / name)[..., :3].std() > 0.02, name
+    page = (out / "index.html").read_text()
+    assert "Beyond the paper" in page and "real meshes left out (quick run)" in page
