@@ -185,6 +185,9 @@ def _pictures(root: Path, section: dict[str, Any], planned: list[tuple[str, Any,
                 ls="none", label="learned only")
         ax.axhline(e["optimum"], color="k", ls="--", lw=0.8, label=f"best of {section['config']['optimum']:,} random")
         ax.set_xscale("log")
+        ax.set_xticks([e["learned"]["simulations"], *cps])  # plain numbers, not 2 x 10^1 (they overlap)
+        ax.set_xticklabels([str(e["learned"]["simulations"]), *map(str, cps)])
+        ax.minorticks_off()
         ax.set_title(label, fontsize=9)
         ax.set_xlabel("simulations")
         ax.tick_params(labelsize=7)
@@ -198,8 +201,8 @@ def _pictures(root: Path, section: dict[str, Any], planned: list[tuple[str, Any,
     for i, (label, tester, found) in enumerate(planned):
         sim = tester.test(found.point, found.normal, found.roll, found.spread)
         name = f"beyond_grasp_{i}.png"
-        render_grasp(sim, root / name, width=300, height=240,
-                     title=f"{label}: learned+search, {budget} sims, quality {sim.quality:.3f}")
+        render_grasp(sim, root / name, width=320, height=240,  # a title wider than the picture is cut off
+                     title=f"{label}: {budget} sims, q {sim.quality:.3f}")
         files[f"grasp_{i}"] = name
     return files
 
