@@ -1,0 +1,152 @@
+/// \file dynamics.hpp
+/// \brief Dynamic validation of a kinematic grasp in Bullet (issue 20): does the grasp hold the object
+/// when its fingers squeeze with a limited torque and the object's weight pulls in each direction?
+///
+/// The world is the object's frame (mm at this API, metres inside Bullet). It starts from a
+/// GraspResult's final palm pose and joint values: the object a free rigid body (mass from its enclosed
+/// volume and a density, inertia from the closed mesh by exact polyhedral integrals), the palm and every
+/// link whose joint does not close (the Barrett's knuckles: the spread is held) fixed, every closing link
+/// a dynamic body on a hinge with the model's joint limits; the Barrett holds its final joint state
+/// (worm drives) and each finger's motor pushes its distal joint further closed with a limited torque.
+/// Friction per link from the materials table the tester uses (GraspTester::link_friction()).
+///
+/// Protocol "six_axis" (the default; after MultiGripperGrasp's axis test): no gravity; a settle phase
+/// with the fingers squeezing and no load, then the object's weight (mass x 9.81 m/s^2) as a force at
+/// its centre of mass along +x, -x, +y, -y, +z, -z of the world in turn, each for `phase_time`.
+/// Outcomes: held; slipped (in which load phase) when the object moves more than `max_displacement` or
+/// turns more than `max_rotation` from its settled pose relative to the palm; lost_contact when no link
+/// touches the object at the end of a phase; unstable_start when the squeeze alone moves it more than
+/// `settle_displacement` / `settle_rotation`; not_run when the kinematic grasp did not end ok.
+///
+/// Deterministic: fixed time step and solver iterations, one Bullet world per grasp, bodies added in
+/// the same order, so the same inputs give the same bits on any thread count.
+#pragma once
+
+#include "sqgrasp/grasp_object.hpp"
+#include "sqgrasp/grasp_tester.hpp"
+#include "sqgrasp/hand.hpp"
+
+#include <Eigen/Core>
+#include <Eigen/Geometry>
+
+#include <memory>
+#include <string>
+#include <vector>
+
+namespace sqgrasp {
+
+enum class DynamicsProtocol : int {
+  SixAxis = 0,  ///< the weight along +x, -x, +y, -y, +z, -z in turn, no gravity otherwise
+};
+/// "six_axis".
+const char* protocol_name(DynamicsProtocol p);
+/// \throws std::invalid_argument naming the value and the allowed names.
+DynamicsProtocol protocol_from_name(const std::string& name);
+
+enum class DynamicOutcome : int {
+  Held = 0,           ///< every load phase ended within the thresholds, with a link touching
+  Slipped = 1,        ///< moved or turned past the thresholds under a load (DynamicsResult::phase says which)
+  LostContact = 2,    ///< no hand link touches the object at the end of a phase
+  UnstableStart = 3,  ///< the squeeze alone, with no load, moved the object past the settle thresholds
+  NotRun = 4,         ///< the kinematic grasp did not end ok (nothing to validate)
+};
+/// "held", "slipped", "lost_contact", "unstable_start", "not_run".
+const char* outcome_name(DynamicOutcome o);
+
+/// The six load directions of "six_axis", in the order applied (phase 1 = +x ... phase 6 = -z).
+const std::vector<Eigen::Vector3d>& six_axis_directions();
+
+struct DynamicsOptions {
+  DynamicsProtocol protocol = DynamicsProtocol::SixAxis;
+  /// Object density, kg/m^3: 1,000 (water; plastics are 900-1,400): the paper's 180 mm sphere is then
+  /// 3.05 kg. (The paper calls its objects metal for friction only; a solid 180 mm steel ball, 24 kg,
+  /// is far beyond any hand.)
+  double density = 1000.0;
+  double hand_density = 2700.0;  ///< the hand's links, kg/m^3 (aluminium; a Barrett finger link ~0.1 kg)
+  /// Torque limit of each finger's motor, N mm: 2,000 (2 N m; the Barrett BH8's fingertip force of up to
+  /// ~20 N at a ~0.1 m lever). With 1 N m the paper's 3 kg sphere slipped in grasps that 2 N m holds.
+  double finger_torque = 2000.0;
+  /// Closing speed of each finger's motor, rad/s (a velocity motor limited to finger_torque).
+  double finger_speed = 0.5;
+  /// The Barrett's drive (worm gear, breakaway clutch): the joints of a chain before its last moving joint
+  /// are locked where the tester stopped them, and the motor drives only the last (the distal) joint.
+  /// False: every closing joint has its own motor.
+  bool non_backdrivable = true;
+  double time_step = 1.0 / 500.0;                ///< s (fixed)
+  int solver_iterations = 50;                    ///< sequential-impulse iterations per step (fixed)
+  double settle_time = 0.3;                      ///< s of squeezing with no load before the first load phase
+  double phase_time = 0.5;                       ///< s per load direction
+  double gravity = 9.81;                         ///< m/s^2: the load is mass x gravity
+  double max_displacement = 20.0;                ///< mm from the settled pose (relative to the palm): slipped beyond
+  double max_rotation = 0.5235987755982988;      ///< rad (30 deg) from the settled pose: slipped beyond
+  double settle_displacement = 5.0;              ///< mm during the settle: unstable start beyond
+  double settle_rotation = 0.17453292519943295;  ///< rad (10 deg) during the settle: unstable start beyond
+  double friction_scale = 1.0;                   ///< multiplies every link's friction (sensitivity studies)
+  double contact_distance = 1.0;  ///< mm: a link this close to the object touches it (Bullet's contact points)
+  double margin = 0.5;            ///< mm: Bullet's collision margin on every convex shape
+  /// mm: the object is a convex hull shape when no vertex lies further than this outside any face's plane
+  /// (convexity_defect), a GImpact triangle mesh otherwise.
+  double convex_tolerance = 0.5;
+};
+
+/// \brief Range rules of DynamicsOptions, the one place they are written: density, hand_density > 0;
+/// finger_torque >= 0; time_step in (0, 0.1]; solver_iterations in [1, 10000]; settle_time, phase_time
+/// in [0, 100]; gravity >= 0; max_displacement, settle_displacement, contact_distance > 0; max_rotation,
+/// settle_rotation in (0, pi]; friction_scale >= 0; margin in [0, 10]; convex_tolerance >= 0; every value
+/// finite; finger_speed in (0, 100]. \throws std::invalid_argument naming the option, its value and the allowed range.
+void validate(const DynamicsOptions& options);
+
+struct DynamicsResult {
+  DynamicOutcome outcome = DynamicOutcome::NotRun;
+  /// Where it ended: -1 not run, 0 the settle, 1..6 the load phases (+x, -x, +y, -y, +z, -z); 6 when held.
+  int phase = -1;
+  double displacement =
+      0.0;                ///< mm, the object's centre of mass from its settled pose, relative to the palm, at the end
+  double rotation = 0.0;  ///< rad, the object's turn from its settled pose relative to the palm, at the end
+  double settle_displacement = 0.0;  ///< mm moved during the settle (from the kinematic pose)
+  double settle_rotation = 0.0;      ///< rad turned during the settle
+  double mass = 0.0;                 ///< kg, the object's
+  int steps = 0;                     ///< simulation steps run (a run stops at the first failure)
+  bool held() const { return outcome == DynamicOutcome::Held; }
+};
+
+namespace detail {
+struct DynamicsModel;
+}
+
+/// \brief Dynamic validation bound to one hand and one object (shapes and mass properties prepared once;
+/// immutable afterwards, so any number of threads may validate at once).
+class DynamicValidator {
+ public:
+  /// `link_friction`: each hand link's friction against the object (GraspTester::link_friction()).
+  /// \throws std::invalid_argument on bad options, a link_friction of the wrong size or negative, or an
+  /// object mesh that encloses no volume.
+  DynamicValidator(std::shared_ptr<const HandModel> hand, std::shared_ptr<const GraspObject> object,
+                   std::vector<double> link_friction, DynamicsOptions options = {});
+  /// The tester's hand, object and friction.
+  explicit DynamicValidator(const GraspTester& tester, DynamicsOptions options = {});
+  ~DynamicValidator();
+
+  const DynamicsOptions& options() const { return options_; }
+  double object_mass() const;     ///< kg
+  bool object_is_convex() const;  ///< true: a convex hull shape; false: a GImpact triangle mesh
+
+  /// Validate from a palm pose (object frame, mm) and joint values (rad), a GraspResult's final state.
+  /// \throws std::invalid_argument on a joint vector of the wrong size or non-finite values.
+  DynamicsResult validate(const Eigen::Isometry3d& palm_pose, const Eigen::VectorXd& joints) const;
+  /// A GraspResult: NotRun unless its status is Ok.
+  DynamicsResult validate(const GraspResult& result) const;
+  /// Many, on `threads` threads (0: hardware concurrency); `ok[i]` false gives NotRun for grasp i. Identical
+  /// results for any thread count. A bad grasp is recorded as NotRun instead of throwing.
+  std::vector<DynamicsResult> validate_many(const std::vector<Eigen::Isometry3d>& palm_poses,
+                                            const std::vector<Eigen::VectorXd>& joints, const std::vector<char>& ok,
+                                            int threads = 0) const;
+
+ private:
+  std::shared_ptr<const HandModel> hand_;
+  std::shared_ptr<const GraspObject> object_;
+  DynamicsOptions options_;
+  std::unique_ptr<const detail::DynamicsModel> model_;
+};
+
+}  // namespace sqgrasp

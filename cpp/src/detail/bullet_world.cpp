@@ -1,0 +1,310 @@
+#include "detail/bullet_world.hpp"
+
+#include "sqgrasp/mass_properties.hpp"
+
+#include <BulletCollision/Gimpact/btGImpactCollisionAlgorithm.h>
+#include <BulletCollision/Gimpact/btGImpactShape.h>
+#include <btBulletCollisionCommon.h>
+#include <btBulletDynamicsCommon.h>
+
+#include <Eigen/Eigenvalues>
+
+#include <cmath>
+#include <stdexcept>
+#include <string>
+
+namespace sqgrasp::detail {
+
+namespace {
+
+btVector3 bt(const Eigen::Vector3d& v) { return btVector3(v.x(), v.y(), v.z()); }
+Eigen::Vector3d eig(const btVector3& v) { return Eigen::Vector3d(v.x(), v.y(), v.z()); }
+
+btTransform bt_metres(const Eigen::Isometry3d& pose_mm) {
+  const Eigen::Matrix3d r = pose_mm.linear();
+  btMatrix3x3 basis(r(0, 0), r(0, 1), r(0, 2), r(1, 0), r(1, 1), r(1, 2), r(2, 0), r(2, 1), r(2, 2));
+  return btTransform(basis, bt(pose_mm.translation() * kMetresPerMm));
+}
+
+Eigen::Isometry3d eig_mm(const btTransform& t) {
+  Eigen::Isometry3d out = Eigen::Isometry3d::Identity();
+  const btMatrix3x3& b = t.getBasis();
+  for (int i = 0; i < 3; ++i)
+    for (int j = 0; j < 3; ++j) out.linear()(i, j) = b[i][j];
+  out.translation() = eig(t.getOrigin()) / kMetresPerMm;
+  return out;
+}
+
+// Principal frame of a mass distribution: origin at the centre, axes the inertia's eigenvectors
+// (right-handed), so Bullet's diagonal local inertia is exact.
+void principal_frame(const MassProperties& mp, double density_kg_m3, PreparedBody& body) {
+  body.mass = density_kg_m3 * mp.volume * 1e-9;                                           // mm^3 -> m^3
+  Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> es(mp.inertia * density_kg_m3 * 1e-15);  // mm^5 -> m^5
+  Eigen::Matrix3d axes = es.eigenvectors();
+  if (axes.determinant() < 0) axes.col(2) = -axes.col(2);
+  body.inertia = es.eigenvalues().cwiseMax(0.0);
+  body.principal = Eigen::Isometry3d::Identity();
+  body.principal.linear() = axes;
+  body.principal.translation() = mp.center;
+}
+
+Vertices to_body_metres(const Vertices& v, const Eigen::Isometry3d& principal) {
+  const Eigen::Isometry3d inv = principal.inverse();
+  Vertices out(v.rows(), 3);
+  for (Eigen::Index i = 0; i < v.rows(); ++i)
+    out.row(i) = (inv * Eigen::Vector3d(v.row(i).transpose())).transpose() * kMetresPerMm;
+  return out;
+}
+
+void require_density(double density) {
+  if (!(density > 0.0) || !std::isfinite(density))
+    throw std::invalid_argument("density = " + std::to_string(density) + " kg/m^3 is out of range: allowed > 0");
+}
+
+}  // namespace
+
+PreparedBody prepare_convex_parts(const std::vector<TriangleMesh>& parts, const TriangleMesh& whole,
+                                  double density_kg_m3, double margin_mm) {
+  require_density(density_kg_m3);
+  PreparedBody body;
+  principal_frame(mass_properties(whole), density_kg_m3, body);
+  body.convex = true;
+  for (const TriangleMesh& p : parts) body.parts.push_back(to_body_metres(p.vertices, body.principal));
+  body.margin = margin_mm * kMetresPerMm;
+  return body;
+}
+
+PreparedBody prepare_solid(const TriangleMesh& mesh, double density_kg_m3, double margin_mm,
+                           double convex_tolerance_mm) {
+  require_density(density_kg_m3);
+  PreparedBody body;
+  principal_frame(mass_properties(mesh), density_kg_m3, body);
+  body.margin = margin_mm * kMetresPerMm;
+  body.convex = convexity_defect(mesh) <= convex_tolerance_mm;
+  if (body.convex) {
+    body.parts.push_back(to_body_metres(mesh.vertices, body.principal));
+  } else {
+    body.mesh.vertices = to_body_metres(mesh.vertices, body.principal);
+    body.mesh.faces = mesh.faces;
+  }
+  return body;
+}
+
+struct BulletWorld::Impl {
+  double dt;
+  btDefaultCollisionConfiguration config;
+  btCollisionDispatcher dispatcher{&config};
+  btDbvtBroadphase broadphase;
+  btSequentialImpulseConstraintSolver solver;
+  btDiscreteDynamicsWorld world{&dispatcher, &broadphase, &solver, &config};
+  std::vector<std::unique_ptr<btCollisionShape>> shapes;  // children and compounds, owned here
+  std::vector<std::unique_ptr<btTriangleIndexVertexArray>> meshes;
+  std::vector<std::vector<int>> mesh_indices;
+  std::vector<std::vector<btScalar>> mesh_vertices;
+  std::vector<std::unique_ptr<btRigidBody>> bodies;
+  std::vector<Eigen::Isometry3d> principal;  // per body: its body frame in its source frame (mm)
+  struct Hinge {
+    std::unique_ptr<btHingeConstraint> c;
+    int parent, child;
+    btTransform in_parent, in_child;  // the joint frame in each body's frame
+    double sign = 1.0;                // Bullet's hinge angle = sign x the child's turn about +z
+  };
+  std::vector<Hinge> hinges;
+
+  Impl(double time_step, int iterations) : dt(time_step) {
+    btGImpactCollisionAlgorithm::registerAlgorithm(&dispatcher);
+    world.setGravity(btVector3(0, 0, 0));
+    btContactSolverInfo& info = world.getSolverInfo();
+    info.m_numIterations = iterations;
+    info.m_restitution = 0.0;
+    // Bullet's default is one friction direction per contact, along the sliding velocity (or an
+    // arbitrary tangent at rest): a body at rest then has static friction along one tangent only.
+    // Two directions give static friction in the whole tangent plane, the first still along the slip.
+    info.m_solverMode |= SOLVER_USE_2_FRICTION_DIRECTIONS;
+    // Bullet resolves penetrations shallower than this threshold (default 4 cm) by Baumgarte
+    // stabilisation, i.e. by adding velocity: the margins' sub-mm overlap at the kinematic start then
+    // launched the object at ~0.1 m/s. Split impulse for every penetration corrects positions only.
+    info.m_splitImpulse = 1;
+    info.m_splitImpulsePenetrationThreshold = 0.0;
+  }
+  ~Impl() {
+    for (auto& h : hinges) world.removeConstraint(h.c.get());
+    for (auto& b : bodies) world.removeRigidBody(b.get());
+  }
+  btCollisionShape* make_shape(const PreparedBody& pb) {
+    if (!pb.convex) {
+      mesh_indices.emplace_back(pb.mesh.faces.data(), pb.mesh.faces.data() + pb.mesh.faces.size());
+      mesh_vertices.emplace_back(pb.mesh.vertices.data(), pb.mesh.vertices.data() + pb.mesh.vertices.size());
+      meshes.push_back(std::make_unique<btTriangleIndexVertexArray>(
+          static_cast<int>(pb.mesh.faces.rows()), mesh_indices.back().data(), 3 * static_cast<int>(sizeof(int)),
+          static_cast<int>(pb.mesh.vertices.rows()), mesh_vertices.back().data(),
+          3 * static_cast<int>(sizeof(btScalar))));
+      auto g = std::make_unique<btGImpactMeshShape>(meshes.back().get());
+      g->setMargin(pb.margin);
+      g->updateBound();
+      shapes.push_back(std::move(g));
+      return shapes.back().get();
+    }
+    std::vector<btCollisionShape*> hulls;
+    for (const Vertices& v : pb.parts) {
+      auto h = std::make_unique<btConvexHullShape>(v.data(), static_cast<int>(v.rows()),
+                                                   3 * static_cast<int>(sizeof(double)));
+      h->setMargin(pb.margin);
+      hulls.push_back(h.get());
+      shapes.push_back(std::move(h));
+    }
+    if (hulls.size() == 1) return hulls[0];
+    auto compound = std::make_unique<btCompoundShape>(false, static_cast<int>(hulls.size()));
+    btTransform id;
+    id.setIdentity();
+    for (btCollisionShape* h : hulls) compound->addChildShape(id, h);
+    shapes.push_back(std::move(compound));
+    return shapes.back().get();
+  }
+  btRigidBody& body(int i) const {
+    if (i < 0 || i >= static_cast<int>(bodies.size())) throw std::out_of_range("body index " + std::to_string(i));
+    return *bodies[static_cast<size_t>(i)];
+  }
+};
+
+BulletWorld::BulletWorld(double time_step, int iterations) : impl_(std::make_unique<Impl>(time_step, iterations)) {}
+BulletWorld::~BulletWorld() = default;
+
+int BulletWorld::add_body(const PreparedBody& pb, const Eigen::Isometry3d& pose, bool dynamic, double friction,
+                          int group, int mask) {
+  btCollisionShape* shape = impl_->make_shape(pb);
+  const double mass = dynamic ? pb.mass : 0.0;
+  btRigidBody::btRigidBodyConstructionInfo info(mass, nullptr, shape, dynamic ? bt(pb.inertia) : btVector3(0, 0, 0));
+  info.m_startWorldTransform = bt_metres(pose * pb.principal);
+  info.m_friction = friction;
+  info.m_restitution = 0.0;
+  info.m_linearDamping = 0.0;
+  info.m_angularDamping = 0.0;
+  auto b = std::make_unique<btRigidBody>(info);
+  // Nothing may fall asleep mid-protocol: a sleeping object would "hold" under any load.
+  b->setActivationState(DISABLE_DEACTIVATION);
+  impl_->world.addRigidBody(b.get(), group, mask);
+  impl_->bodies.push_back(std::move(b));
+  impl_->principal.push_back(pb.principal);
+  return static_cast<int>(impl_->bodies.size()) - 1;
+}
+
+void BulletWorld::set_factors(int body, const Eigen::Vector3d& linear, const Eigen::Vector3d& angular) {
+  impl_->body(body).setLinearFactor(bt(linear));
+  impl_->body(body).setAngularFactor(bt(angular));
+}
+
+int BulletWorld::add_hinge(int parent, int child, const Eigen::Isometry3d& joint_frame, double lo, double hi) {
+  btRigidBody& a = impl_->body(parent);
+  btRigidBody& b = impl_->body(child);
+  const btTransform jf = bt_metres(joint_frame);
+  Impl::Hinge h;
+  h.parent = parent;
+  h.child = child;
+  h.in_parent = a.getWorldTransform().inverse() * jf;
+  h.in_child = b.getWorldTransform().inverse() * jf;
+  h.c = std::make_unique<btHingeConstraint>(a, b, h.in_parent, h.in_child, false);
+  // Bullet's hinge angle may count the child's turn about +z either way; probe it once so the limits
+  // are the model's whatever the convention.
+  btTransform turned = b.getWorldTransform() * h.in_child;
+  turned.setBasis(turned.getBasis() * btMatrix3x3(btQuaternion(btVector3(0, 0, 1), 0.1)));
+  turned = turned * h.in_child.inverse();
+  const double probe = h.c->getHingeAngle(a.getWorldTransform(), turned);
+  h.sign = probe > 0 ? 1.0 : -1.0;
+  impl_->world.addConstraint(h.c.get(), true);  // linked bodies do not collide with each other
+  impl_->hinges.push_back(std::move(h));
+  const int index = static_cast<int>(impl_->hinges.size()) - 1;
+  set_hinge_limits(index, lo, hi);
+  return index;
+}
+
+void BulletWorld::set_hinge_limits(int hinge, double lo, double hi) {
+  Impl::Hinge& h = impl_->hinges.at(static_cast<size_t>(hinge));
+  if (h.sign > 0)
+    h.c->setLimit(lo, hi);
+  else
+    h.c->setLimit(-hi, -lo);
+}
+
+void BulletWorld::set_hinge_motor(int hinge, double velocity, double max_torque) {
+  Impl::Hinge& h = impl_->hinges.at(static_cast<size_t>(hinge));
+  h.c->enableAngularMotor(true, h.sign * velocity, max_torque * impl_->dt);
+}
+
+Eigen::Vector3d BulletWorld::hinge_axis(int hinge) const {
+  const Impl::Hinge& h = impl_->hinges.at(static_cast<size_t>(hinge));
+  const btTransform f = impl_->body(h.parent).getWorldTransform() * h.in_parent;
+  return eig(f.getBasis().getColumn(2)).normalized();
+}
+
+double BulletWorld::hinge_angle(int hinge) const {
+  const Impl::Hinge& h = impl_->hinges.at(static_cast<size_t>(hinge));
+  const btTransform fa = impl_->body(h.parent).getWorldTransform() * h.in_parent;
+  const btTransform fb = impl_->body(h.child).getWorldTransform() * h.in_child;
+  const btMatrix3x3 rel = fa.getBasis().transpose() * fb.getBasis();
+  return std::atan2(rel[1][0], rel[0][0]);
+}
+
+int BulletWorld::hinge_parent(int hinge) const { return impl_->hinges.at(static_cast<size_t>(hinge)).parent; }
+int BulletWorld::hinge_child(int hinge) const { return impl_->hinges.at(static_cast<size_t>(hinge)).child; }
+
+void BulletWorld::apply_force(int body, const Eigen::Vector3d& force) {
+  impl_->body(body).applyCentralForce(bt(force));
+}
+void BulletWorld::apply_torque(int body, const Eigen::Vector3d& torque) { impl_->body(body).applyTorque(bt(torque)); }
+
+// One fixed step: maxSubSteps 0 makes Bullet take exactly dt, with no interpolation or accumulator.
+void BulletWorld::step() { impl_->world.stepSimulation(impl_->dt, 0, impl_->dt); }
+
+bool BulletWorld::is_dynamic(int body) const { return !impl_->body(body).isStaticOrKinematicObject(); }
+
+Eigen::Isometry3d BulletWorld::pose(int body) const {
+  return eig_mm(impl_->body(body).getWorldTransform()) * impl_->principal[static_cast<size_t>(body)].inverse();
+}
+
+Eigen::Vector3d BulletWorld::center_of_mass(int body) const {
+  return eig(impl_->body(body).getWorldTransform().getOrigin()) / kMetresPerMm;
+}
+
+double BulletWorld::kinetic_energy(int body) const {
+  const btRigidBody& b = impl_->body(body);
+  if (b.getInvMass() == 0) return 0.0;
+  const btVector3 v = b.getLinearVelocity(), w = b.getAngularVelocity();
+  const btMatrix3x3 inv_i = b.getInvInertiaTensorWorld();
+  return 0.5 * v.length2() / b.getInvMass() + 0.5 * w.dot(inv_i.inverse() * w);
+}
+
+bool BulletWorld::touching(int body, double distance_mm) const {
+  const btCollisionObject* me = &impl_->body(body);
+  btDispatcher* d = impl_->world.getDispatcher();
+  for (int m = 0; m < d->getNumManifolds(); ++m) {
+    const btPersistentManifold* pm = d->getManifoldByIndexInternal(m);
+    if (pm->getBody0() != me && pm->getBody1() != me) continue;
+    for (int p = 0; p < pm->getNumContacts(); ++p)
+      if (pm->getContactPoint(p).getDistance() < distance_mm * kMetresPerMm) return true;
+  }
+  return false;
+}
+
+std::vector<BulletWorld::ContactPoint> BulletWorld::contacts() const {
+  std::vector<ContactPoint> out;
+  auto index = [&](const btCollisionObject* o) {
+    for (size_t i = 0; i < impl_->bodies.size(); ++i)
+      if (impl_->bodies[i].get() == o) return static_cast<int>(i);
+    return -1;
+  };
+  btDispatcher* d = impl_->world.getDispatcher();
+  for (int m = 0; m < d->getNumManifolds(); ++m) {
+    const btPersistentManifold* pm = d->getManifoldByIndexInternal(m);
+    for (int p = 0; p < pm->getNumContacts(); ++p) {
+      const btManifoldPoint& cp = pm->getContactPoint(p);
+      out.push_back({index(pm->getBody0()), index(pm->getBody1()), cp.getDistance() / kMetresPerMm,
+                     eig(cp.getPositionWorldOnB()) / kMetresPerMm, eig(cp.m_normalWorldOnB)});
+    }
+  }
+  return out;
+}
+
+int BulletWorld::num_bodies() const { return static_cast<int>(impl_->bodies.size()); }
+
+}  // namespace sqgrasp::detail

@@ -1,0 +1,97 @@
+// A small Bullet world for dynamic validation: bodies made from sqgrasp meshes (mm) and simulated in
+// SI units. Bullet's defaults (collision margins, contact breaking threshold 0.02, split-impulse
+// penetration threshold 0.04, sleeping thresholds) are tuned for metre-sized scenes; a scene in mm
+// would be a scene of 100 m objects to them, so every length crosses this boundary once, mm -> m, and
+// nothing else in sqgrasp sees metres. Pimpl: no Bullet header leaks out of the core.
+#pragma once
+
+#include "sqgrasp/mesh.hpp"
+
+#include <Eigen/Core>
+#include <Eigen/Geometry>
+
+#include <memory>
+#include <vector>
+
+namespace sqgrasp::detail {
+
+constexpr double kMetresPerMm = 1e-3;
+
+/// A rigid body's geometry and mass, prepared once and shared read-only by any number of worlds. The
+/// body frame is the principal frame (origin at the centre of mass, axes along the principal axes of
+/// inertia), as Bullet wants it; `principal` is that frame's pose in the source frame (mm).
+struct PreparedBody {
+  double mass = 0.0;                                  ///< kg
+  Eigen::Vector3d inertia = Eigen::Vector3d::Zero();  ///< principal moments, kg m^2
+  Eigen::Isometry3d principal = Eigen::Isometry3d::Identity();
+  bool convex = true;           ///< true: `parts` are convex hulls; false: `mesh` is a GImpact triangle mesh
+  std::vector<Vertices> parts;  ///< convex parts' vertices in the body frame, metres
+  TriangleMesh mesh;            ///< the concave mesh in the body frame, metres (convex == false)
+  double margin = 0.0;          ///< m
+};
+
+/// Convex parts (closed, outward; e.g. a hand link's), mass properties of their union's mesh `whole`.
+PreparedBody prepare_convex_parts(const std::vector<TriangleMesh>& parts, const TriangleMesh& whole,
+                                  double density_kg_m3, double margin_mm);
+/// A closed object mesh: one convex hull when convexity_defect(mesh) <= convex_tolerance_mm, else GImpact.
+PreparedBody prepare_solid(const TriangleMesh& mesh, double density_kg_m3, double margin_mm,
+                           double convex_tolerance_mm);
+
+class BulletWorld {
+ public:
+  /// No gravity; `time_step` s, `iterations` solver iterations per step.
+  BulletWorld(double time_step, int iterations);
+  ~BulletWorld();
+  BulletWorld(const BulletWorld&) = delete;
+  BulletWorld& operator=(const BulletWorld&) = delete;
+
+  /// Adds a body whose source frame is at `pose` (world, mm); static (mass 0) unless `dynamic`.
+  /// Bullet multiplies two bodies' friction coefficients, so give the object 1 and each link its
+  /// table value to get the table's pair value. Collides with bodies whose group is in `mask`.
+  int add_body(const PreparedBody& body, const Eigen::Isometry3d& pose, bool dynamic, double friction, int group,
+               int mask);
+  /// Restrict a body's motion: linear and angular factors per world axis (0 locks that axis).
+  void set_factors(int body, const Eigen::Vector3d& linear, const Eigen::Vector3d& angular);
+  /// A hinge about the z axis of `joint_frame` (world, mm, at the bodies' current poses), angle 0 now;
+  /// the child's turn relative to the parent about +z is limited to [lo, hi] rad (lo <= 0 <= hi).
+  int add_hinge(int parent, int child, const Eigen::Isometry3d& joint_frame, double lo, double hi);
+  /// New limits for the child's turn since the hinge was added (lo <= hi, rad).
+  void set_hinge_limits(int hinge, double lo, double hi);
+  /// A velocity motor on the hinge: drives the child's turn about +z toward `velocity` (rad/s) with at
+  /// most `max_torque` (N m); the reaction acts on the parent.
+  void set_hinge_motor(int hinge, double velocity, double max_torque);
+  /// The hinge's z axis in the world, now (unit).
+  Eigen::Vector3d hinge_axis(int hinge) const;
+  /// The child's turn relative to the parent about the hinge's +z since it was added, rad.
+  double hinge_angle(int hinge) const;
+  int hinge_parent(int hinge) const;
+  int hinge_child(int hinge) const;
+
+  /// Force (N) at the centre of mass / torque (N m), world frame, for the next step only.
+  void apply_force(int body, const Eigen::Vector3d& force);
+  void apply_torque(int body, const Eigen::Vector3d& torque);
+  void step();
+
+  bool is_dynamic(int body) const;
+  /// The body's source frame pose in the world, mm.
+  Eigen::Isometry3d pose(int body) const;
+  Eigen::Vector3d center_of_mass(int body) const;  ///< world, mm
+  double kinetic_energy(int body) const;           ///< J
+  /// True when some contact point between `body` and any other body is closer than `distance_mm`.
+  bool touching(int body, double distance_mm) const;
+  int num_bodies() const;
+  struct ContactPoint {
+    int a = -1, b = -1;                                     // bodies
+    double distance = 0.0;                                  // mm, negative when overlapping
+    Eigen::Vector3d on_b = Eigen::Vector3d::Zero();         // world, mm
+    Eigen::Vector3d normal_on_b = Eigen::Vector3d::Zero();  // world, unit, from b toward a
+  };
+  /// Every contact point Bullet keeps now (from the last step's collision detection).
+  std::vector<ContactPoint> contacts() const;
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
+
+}  // namespace sqgrasp::detail

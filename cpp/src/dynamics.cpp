@@ -1,0 +1,296 @@
+#include "sqgrasp/dynamics.hpp"
+
+#include "detail/dynamics_model.hpp"
+
+#include <algorithm>
+#include <atomic>
+#include <cmath>
+#include <sstream>
+#include <stdexcept>
+#include <thread>
+
+namespace sqgrasp {
+
+namespace {
+
+constexpr double kPi = 3.14159265358979323846;
+// Collision groups: the hand's links touch only the object (the kinematic tester already settled
+// the hand's own collisions; link-link contacts in Bullet would only add jitter at the knuckles).
+constexpr int kHandGroup = 1;
+constexpr int kObjectGroup = 2;
+
+std::string num(double v) {
+  std::ostringstream s;
+  s << v;
+  return s.str();
+}
+
+void require(bool ok, const char* name, double value, const char* allowed) {
+  if (!ok) throw std::invalid_argument(std::string(name) + " = " + num(value) + " is out of range: allowed " + allowed);
+}
+
+}  // namespace
+
+const char* protocol_name(DynamicsProtocol p) {
+  switch (p) {
+    case DynamicsProtocol::SixAxis:
+      return "six_axis";
+  }
+  return "unknown";
+}
+
+DynamicsProtocol protocol_from_name(const std::string& name) {
+  if (name == "six_axis") return DynamicsProtocol::SixAxis;
+  throw std::invalid_argument("protocol = '" + name + "' is not a protocol: allowed six_axis");
+}
+
+const char* outcome_name(DynamicOutcome o) {
+  switch (o) {
+    case DynamicOutcome::Held:
+      return "held";
+    case DynamicOutcome::Slipped:
+      return "slipped";
+    case DynamicOutcome::LostContact:
+      return "lost_contact";
+    case DynamicOutcome::UnstableStart:
+      return "unstable_start";
+    case DynamicOutcome::NotRun:
+      return "not_run";
+  }
+  return "unknown";
+}
+
+const std::vector<Eigen::Vector3d>& six_axis_directions() {
+  static const std::vector<Eigen::Vector3d> d{Eigen::Vector3d::UnitX(), -Eigen::Vector3d::UnitX(),
+                                              Eigen::Vector3d::UnitY(), -Eigen::Vector3d::UnitY(),
+                                              Eigen::Vector3d::UnitZ(), -Eigen::Vector3d::UnitZ()};
+  return d;
+}
+
+void validate(const DynamicsOptions& o) {
+  if (o.protocol != DynamicsProtocol::SixAxis)
+    throw std::invalid_argument("protocol = " + std::to_string(static_cast<int>(o.protocol)) +
+                                " is not a protocol: allowed six_axis");
+  auto fin = [](double v) { return std::isfinite(v); };
+  require(fin(o.density) && o.density > 0, "density", o.density, "> 0 kg/m^3");
+  require(fin(o.hand_density) && o.hand_density > 0, "hand_density", o.hand_density, "> 0 kg/m^3");
+  require(fin(o.finger_torque) && o.finger_torque >= 0, "finger_torque", o.finger_torque, ">= 0 N mm");
+  require(fin(o.finger_speed) && o.finger_speed > 0 && o.finger_speed <= 100, "finger_speed", o.finger_speed,
+          "0 < finger_speed <= 100 rad/s");
+  require(fin(o.time_step) && o.time_step > 0 && o.time_step <= 0.1, "time_step", o.time_step,
+          "0 < time_step <= 0.1 s");
+  require(o.solver_iterations >= 1 && o.solver_iterations <= 10000, "solver_iterations", o.solver_iterations,
+          "1 to 10000");
+  require(fin(o.settle_time) && o.settle_time >= 0 && o.settle_time <= 100, "settle_time", o.settle_time, "0 to 100 s");
+  require(fin(o.phase_time) && o.phase_time >= 0 && o.phase_time <= 100, "phase_time", o.phase_time, "0 to 100 s");
+  require(fin(o.gravity) && o.gravity >= 0, "gravity", o.gravity, ">= 0 m/s^2");
+  require(fin(o.max_displacement) && o.max_displacement > 0, "max_displacement", o.max_displacement, "> 0 mm");
+  require(fin(o.max_rotation) && o.max_rotation > 0 && o.max_rotation <= kPi, "max_rotation", o.max_rotation,
+          "0 < max_rotation <= pi rad");
+  require(fin(o.settle_displacement) && o.settle_displacement > 0, "settle_displacement", o.settle_displacement,
+          "> 0 mm");
+  require(fin(o.settle_rotation) && o.settle_rotation > 0 && o.settle_rotation <= kPi, "settle_rotation",
+          o.settle_rotation, "0 < settle_rotation <= pi rad");
+  require(fin(o.friction_scale) && o.friction_scale >= 0, "friction_scale", o.friction_scale, ">= 0");
+  require(fin(o.contact_distance) && o.contact_distance > 0, "contact_distance", o.contact_distance, "> 0 mm");
+  require(fin(o.margin) && o.margin >= 0 && o.margin <= 10, "margin", o.margin, "0 to 10 mm");
+  require(fin(o.convex_tolerance) && o.convex_tolerance >= 0, "convex_tolerance", o.convex_tolerance, ">= 0 mm");
+}
+
+DynamicValidator::DynamicValidator(const GraspTester& tester, DynamicsOptions options)
+    : DynamicValidator(std::make_shared<const HandModel>(tester.hand()), tester.object_ptr(), tester.link_friction(),
+                       options) {}
+
+DynamicValidator::DynamicValidator(std::shared_ptr<const HandModel> hand, std::shared_ptr<const GraspObject> object,
+                                   std::vector<double> link_friction, DynamicsOptions options)
+    : hand_(std::move(hand)), object_(std::move(object)), options_(options) {
+  if (!hand_) throw std::invalid_argument("hand must be a HandModel, got null");
+  if (!object_) throw std::invalid_argument("object must be a GraspObject, got null");
+  sqgrasp::validate(options_);  // the free function, not the member
+  const int nl = hand_->num_links();
+  if (static_cast<int>(link_friction.size()) != nl)
+    throw std::invalid_argument("link_friction has " + std::to_string(link_friction.size()) + " values: expected " +
+                                std::to_string(nl) + " (one per hand link)");
+  auto m = std::make_unique<detail::DynamicsModel>();
+  m->object = detail::prepare_solid(object_->mesh(), options_.density, options_.margin, options_.convex_tolerance);
+  m->links.resize(nl);
+  m->moving.assign(nl, 0);
+  m->parent.assign(nl, -1);
+  m->close_sign.assign(nl, 1.0);
+  m->friction.resize(nl);
+  for (int i = 0; i < nl; ++i) {
+    const LinkModel& l = hand_->links()[i];
+    m->links[i] = detail::prepare_convex_parts(l.parts, l.mesh, options_.hand_density, options_.margin);
+    require(std::isfinite(link_friction[i]) && link_friction[i] >= 0, "link_friction", link_friction[i], ">= 0");
+    m->friction[i] = link_friction[i] * options_.friction_scale;
+  }
+  for (const ChainModel& c : hand_->chains()) {
+    for (size_t k = 0; k < c.joints.size(); ++k) {
+      const int link = c.links[k];
+      const JointModel& jm = hand_->joints()[c.joints[k]];
+      m->parent[link] = k == 0 ? 0 : c.links[k - 1];
+      // A joint moves when its DOF closes (the fingers); a DOF that holds while closing (the
+      // Barrett's spread, close_velocity 0) keeps its links fixed where the tester left them, as
+      // the real hand's non-backdrivable spread does. A link after a moving one moves too.
+      const bool closes = hand_->dofs()[jm.dof].close_velocity > 0;
+      m->moving[link] = closes || m->moving[m->parent[link]];
+      m->close_sign[link] = jm.ratio * hand_->dofs()[jm.dof].close_velocity >= 0 ? 1.0 : -1.0;
+    }
+  }
+  model_ = std::move(m);
+}
+
+DynamicValidator::~DynamicValidator() = default;
+
+double DynamicValidator::object_mass() const { return model_->object.mass; }
+bool DynamicValidator::object_is_convex() const { return model_->object.convex; }
+
+DynamicsResult DynamicValidator::validate(const GraspResult& result) const {
+  if (result.status != GraspStatus::Ok) {
+    DynamicsResult r;
+    r.mass = model_->object.mass;
+    return r;
+  }
+  return validate(result.palm_pose, result.joints);
+}
+
+DynamicsResult DynamicValidator::validate(const Eigen::Isometry3d& palm_pose, const Eigen::VectorXd& joints) const {
+  const HandModel& hand = *hand_;
+  const detail::DynamicsModel& m = *model_;
+  const DynamicsOptions& o = options_;
+  if (joints.size() != hand.num_joints())
+    throw std::invalid_argument("joints has " + std::to_string(joints.size()) + " values: expected " +
+                                std::to_string(hand.num_joints()) + " (one per joint)");
+  if (!joints.allFinite() || !palm_pose.matrix().allFinite())
+    throw std::invalid_argument("palm_pose and joints must be finite");
+
+  DynamicsResult res;
+  res.mass = m.object.mass;
+  detail::BulletWorld world(o.time_step, o.solver_iterations);
+  // The world is the object's frame: the object starts at the identity, as the tester left it.
+  const int obj = world.add_body(m.object, Eigen::Isometry3d::Identity(), true, 1.0, kObjectGroup, kHandGroup);
+  std::vector<Eigen::Isometry3d> poses;
+  hand.link_poses(palm_pose, joints, poses);
+  std::vector<int> body(hand.num_links());
+  for (int i = 0; i < hand.num_links(); ++i)
+    body[i] = world.add_body(m.links[i], poses[i], m.moving[i] != 0, m.friction[i], kHandGroup, kObjectGroup);
+
+  // The Barrett's drive: one motor per finger through a worm gear (not backdrivable) and a breakaway
+  // clutch that, once the proximal link is stopped, turns only the distal joint. So with
+  // non_backdrivable (the default) the joints of a chain before its last moving one hold where the
+  // tester stopped them (locked hinges), and the last is driven by a velocity motor: it closes at
+  // finger_speed until it presses with finger_torque, and squeezes with that torque from then on.
+  // A velocity motor rather than a bare torque: a 0.08 kg distal link under 2 N m reaches ~25 rad/s in
+  // one 2 ms step and kicks the object (measured: every sphere grasp ejected in the settle); a real
+  // finger's speed is limited by its motor and gear in the same way.
+  const double torque = o.finger_torque * 1e-3;  // N mm -> N m
+  for (const ChainModel& c : hand.chains()) {
+    Eigen::Isometry3d before = palm_pose * c.base;  // the frame the joint turns about (its +z)
+    for (size_t k = 0; k < c.joints.size(); ++k) {
+      const int link = c.links[k];
+      if (m.moving[link]) {
+        const JointModel& jm = hand.joints()[c.joints[k]];
+        const double q = joints[c.joints[k]];
+        // Turning about +z by dq changes theta = q + offset by dq: the model's limits on q.
+        double lo = std::min(0.0, jm.min - q), hi = std::max(0.0, jm.max - q);
+        const bool driven = !o.non_backdrivable || k + 1 == c.joints.size();
+        if (!driven) lo = hi = 0.0;
+        const int h = world.add_hinge(body[m.parent[link]], body[link], before, lo, hi);
+        if (driven) world.set_hinge_motor(h, m.close_sign[link] * o.finger_speed, torque);
+      }
+      before = poses[link];
+    }
+  }
+  // The object's pose relative to the palm (the palm is fixed here, but the measure stays right if a
+  // protocol moves it).
+  const Eigen::Isometry3d palm_inv = world.pose(body[0]).inverse();
+  auto relative = [&]() { return Eigen::Isometry3d(palm_inv * world.pose(obj)); };
+  const Eigen::Vector3d com0 = world.center_of_mass(obj);
+  auto com_rel = [&]() { return Eigen::Vector3d(palm_inv * world.center_of_mass(obj)); };
+  auto turn = [](const Eigen::Isometry3d& a, const Eigen::Isometry3d& b) {
+    return Eigen::AngleAxisd(Eigen::Matrix3d(a.linear().transpose() * b.linear())).angle();
+  };
+
+  const Eigen::Isometry3d start = relative();
+  const Eigen::Vector3d start_com = palm_inv * com0;
+  const int settle_steps = static_cast<int>(std::lround(o.settle_time / o.time_step));
+  const int phase_steps = static_cast<int>(std::lround(o.phase_time / o.time_step));
+
+  // Settle: squeeze with no load.
+  res.phase = 0;
+  for (int s = 0; s < settle_steps; ++s) {
+    world.step();
+    ++res.steps;
+    res.settle_displacement = (com_rel() - start_com).norm();
+    res.settle_rotation = turn(start, relative());
+    if (res.settle_displacement > o.settle_displacement || res.settle_rotation > o.settle_rotation) {
+      res.outcome = DynamicOutcome::UnstableStart;
+      res.displacement = res.settle_displacement;
+      res.rotation = res.settle_rotation;
+      return res;
+    }
+  }
+  if (!world.touching(obj, o.contact_distance)) {
+    res.outcome = DynamicOutcome::LostContact;
+    return res;
+  }
+
+  const Eigen::Isometry3d settled = relative();
+  const Eigen::Vector3d settled_com = com_rel();
+  const double weight = m.object.mass * o.gravity;  // N
+  const auto& dirs = six_axis_directions();
+  for (int p = 0; p < static_cast<int>(dirs.size()); ++p) {
+    res.phase = p + 1;
+    for (int s = 0; s < phase_steps; ++s) {
+      world.apply_force(obj, weight * dirs[p]);
+      world.step();
+      ++res.steps;
+      res.displacement = (com_rel() - settled_com).norm();
+      res.rotation = turn(settled, relative());
+      if (res.displacement > o.max_displacement || res.rotation > o.max_rotation) {
+        res.outcome = DynamicOutcome::Slipped;
+        return res;
+      }
+    }
+    if (!world.touching(obj, o.contact_distance)) {
+      res.outcome = DynamicOutcome::LostContact;
+      return res;
+    }
+  }
+  res.outcome = DynamicOutcome::Held;
+  return res;
+}
+
+std::vector<DynamicsResult> DynamicValidator::validate_many(const std::vector<Eigen::Isometry3d>& palm_poses,
+                                                            const std::vector<Eigen::VectorXd>& joints,
+                                                            const std::vector<char>& ok, int threads) const {
+  if (joints.size() != palm_poses.size() || ok.size() != palm_poses.size())
+    throw std::invalid_argument("palm_poses, joints and ok must have the same length");
+  const int n = static_cast<int>(palm_poses.size());
+  std::vector<DynamicsResult> out(n);
+  int nt = threads > 0 ? threads : static_cast<int>(std::thread::hardware_concurrency());
+  nt = std::max(1, std::min(nt, n));
+  std::atomic<int> next{0};
+  auto work = [&]() {
+    for (int i = next++; i < n; i = next++) {
+      out[i].mass = model_->object.mass;
+      if (!ok[i]) continue;
+      try {
+        out[i] = validate(palm_poses[i], joints[i]);
+      } catch (const std::exception&) {
+        out[i] = DynamicsResult{};
+        out[i].mass = model_->object.mass;
+      }
+    }
+  };
+  if (nt == 1) {
+    work();
+  } else {
+    std::vector<std::thread> pool;
+    for (int t = 0; t < nt; ++t) pool.emplace_back(work);
+    for (auto& th : pool) th.join();
+  }
+  return out;
+}
+
+}  // namespace sqgrasp

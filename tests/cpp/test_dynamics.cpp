@@ -1,0 +1,237 @@
+// Dynamic validation (issue 20): exact mass properties, the Bullet world's friction against Coulomb's
+// law (a box squeezed between two pads holds below 2 mu N and slips above), rest without drift, hinge
+// limits, and the Barrett protocol: a power grasp on the sphere holds in all six directions, a grasp
+// with no contact never does, results identical on any thread count, bad options refused by name.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <cstring>
+
+#include "detail/bullet_world.hpp"
+#include "sqgrasp/dynamics.hpp"
+#include "sqgrasp/mass_properties.hpp"
+#include "sqgrasp/primitives.hpp"
+#include "sqgrasp/superquadric.hpp"
+
+using namespace sqgrasp;
+using detail::BulletWorld;
+using detail::PreparedBody;
+
+namespace {
+constexpr double kPi = 3.14159265358979323846;
+
+std::shared_ptr<const HandModel> barrett() {
+  static auto hand = std::make_shared<const HandModel>(HandModel::barrett());
+  return hand;
+}
+
+TriangleMesh box(double hx, double hy, double hz) { return box_mesh({-hx, -hy, -hz}, {hx, hy, hz}); }
+
+PreparedBody solid(const TriangleMesh& m, double density = 1000.0) {
+  return detail::prepare_solid(m, density, 0.5, 0.5);
+}
+
+Eigen::Isometry3d at(double x, double y, double z) {
+  Eigen::Isometry3d t = Eigen::Isometry3d::Identity();
+  t.translation() << x, y, z;
+  return t;
+}
+
+}  // namespace
+
+TEST(MassProperties, BoxIsExact) {
+  // A 40 x 60 x 100 mm box, turned and moved: volume, centre and R I R^T of the textbook inertia.
+  Eigen::Isometry3d pose = Eigen::Isometry3d::Identity();
+  pose.linear() = Eigen::AngleAxisd(0.7, Eigen::Vector3d(1, 2, 3).normalized()).toRotationMatrix();
+  pose.translation() << 300, -200, 1000;
+  const MassProperties mp = mass_properties(transformed(box(20, 30, 50), pose));
+  const double v = 40.0 * 60.0 * 100.0;
+  EXPECT_NEAR(mp.volume, v, 1e-9 * v);
+  EXPECT_NEAR((mp.center - pose.translation()).norm(), 0.0, 1e-9);
+  Eigen::Matrix3d local = Eigen::Vector3d(v * (60 * 60 + 100 * 100) / 12.0, v * (40 * 40 + 100 * 100) / 12.0,
+                                          v * (40 * 40 + 60 * 60) / 12.0)
+                              .asDiagonal();
+  const Eigen::Matrix3d expected = pose.linear() * local * pose.linear().transpose();
+  EXPECT_LT((mp.inertia - expected).norm(), 1e-8 * expected.norm());
+}
+
+TEST(MassProperties, SphereMeshConvergesToTheBall) {
+  // The paper's sphere mesh is inscribed: its volume and inertia approach 4/3 pi r^3 and 2/5 m r^2 from below.
+  const TriangleMesh m = Superquadric(1, 1).mesh(101);
+  const MassProperties mp = mass_properties(m);
+  const double r = 90.0, v = 4.0 / 3.0 * kPi * r * r * r;
+  EXPECT_LT(mp.volume, v);
+  EXPECT_GT(mp.volume, 0.995 * v);
+  EXPECT_NEAR(mp.inertia(0, 0), 0.4 * v * r * r, 0.01 * 0.4 * v * r * r);
+  EXPECT_NEAR(mp.inertia(0, 0), mp.inertia(1, 1), 1e-3 * mp.inertia(0, 0));
+  EXPECT_LT(mp.center.norm(), 1e-9);
+}
+
+TEST(MassProperties, RefusesAnInwardMesh) {
+  TriangleMesh m = box(1, 1, 1);
+  m.faces.col(1).swap(m.faces.col(2));
+  EXPECT_THROW(mass_properties(m), std::invalid_argument);
+}
+
+TEST(MassProperties, ConvexityDefect) {
+  EXPECT_LT(convexity_defect(box(10, 10, 10)), 1e-12);
+  EXPECT_LT(convexity_defect(Superquadric(1, 1).mesh(25)), 1e-9);
+  // Two boxes 30 mm apart: the far box lies 30 + 20 mm outside the near box's facing plane.
+  const TriangleMesh two = concatenate({box(10, 10, 10), transformed(box(10, 10, 10), at(50, 0, 0))});
+  EXPECT_NEAR(convexity_defect(two), 50.0, 1e-9);
+}
+
+TEST(BulletWorld, BoxBetweenPadsHoldsBelowTwoMuN) {
+  // Coulomb: a box pressed between two pads with normal force N (each face mu) holds a load W < 2 mu N
+  // and slides for W > 2 mu N. One pad is fixed, the other free to slide along x only and pushed with N.
+  const double mu = 0.5, n_force = 10.0, limit = 2.0 * mu * n_force;
+  auto run = [&](double load) {
+    BulletWorld w(1.0 / 500.0, 50);
+    const int obj = w.add_body(solid(box(20, 20, 20)), Eigen::Isometry3d::Identity(), true, 1.0, 2, 1);
+    w.add_body(solid(box(5, 30, 30)), at(-25.5, 0, 0), false, mu, 1, 2);
+    const int pad = w.add_body(solid(box(5, 30, 30)), at(25.5, 0, 0), true, mu, 1, 2);
+    w.set_factors(pad, {1, 0, 0}, {0, 0, 0});
+    for (int s = 0; s < 100; ++s) {  // let the squeeze settle before loading
+      w.apply_force(pad, {-n_force, 0, 0});
+      w.step();
+    }
+    const Eigen::Vector3d c0 = w.center_of_mass(obj);
+    for (int s = 0; s < 250; ++s) {
+      w.apply_force(pad, {-n_force, 0, 0});
+      w.apply_force(obj, {0, 0, load});
+      w.step();
+    }
+    return (w.center_of_mass(obj) - c0).norm();
+  };
+  EXPECT_LT(run(0.95 * limit), 0.5);   // mm over 0.5 s: held
+  EXPECT_GT(run(1.05 * limit), 20.0);  // (W - 2 mu N) / m = 7.8 m/s^2: ~1 m in 0.5 s; any clear slide will do
+}
+
+TEST(BulletWorld, RestingBoxDoesNotDrift) {
+  // A 60 mm cube resting on a fixed slab under its weight for 2 s: within 0.1 mm, and its kinetic
+  // energy does not grow (no energy from the contact solver).
+  BulletWorld w(1.0 / 500.0, 50);
+  const PreparedBody cube = solid(box(30, 30, 30));
+  w.add_body(solid(box(100, 100, 5)), at(0, 0, -5.5), false, 0.2, 1, 2);
+  const int obj = w.add_body(cube, at(0, 0, 30.5), true, 1.0, 2, 1);
+  const Eigen::Vector3d weight(0, 0, -cube.mass * 9.81);
+  for (int s = 0; s < 100; ++s) {
+    w.apply_force(obj, weight);
+    w.step();
+  }
+  const Eigen::Vector3d c0 = w.center_of_mass(obj);
+  double first = 0, last = 0;
+  for (int s = 0; s < 1000; ++s) {
+    w.apply_force(obj, weight);
+    w.step();
+    (s < 500 ? first : last) = std::max(s < 500 ? first : last, w.kinetic_energy(obj));
+    ASSERT_LT((w.center_of_mass(obj) - c0).norm(), 0.1) << "step " << s;
+  }
+  EXPECT_LE(last, first + 1e-9);
+}
+
+TEST(BulletWorld, HingeTurnsAboutPlusZWithinItsLimits) {
+  // A torque about the hinge's +z turns the child the positive way and stops at the upper limit.
+  BulletWorld w(1.0 / 500.0, 50);
+  const int base = w.add_body(solid(box(10, 10, 10)), Eigen::Isometry3d::Identity(), false, 1.0, 1, 0);
+  const int arm = w.add_body(solid(box(30, 5, 5)), at(40, 0, 0), true, 1.0, 1, 0);
+  Eigen::Isometry3d frame = Eigen::Isometry3d::Identity();
+  frame.linear() = Eigen::AngleAxisd(0.3, Eigen::Vector3d::UnitX()).toRotationMatrix();  // +z tilted
+  frame.translation() << 10, 0, 0;
+  const int h = w.add_hinge(base, arm, frame, -0.2, 0.5);
+  for (int s = 0; s < 1000; ++s) {
+    w.apply_torque(arm, 0.05 * w.hinge_axis(h));
+    w.step();
+  }
+  EXPECT_NEAR(w.hinge_angle(h), 0.5, 0.02);
+  for (int s = 0; s < 1000; ++s) {
+    w.apply_torque(arm, -0.05 * w.hinge_axis(h));
+    w.step();
+  }
+  EXPECT_NEAR(w.hinge_angle(h), -0.2, 0.02);
+}
+
+namespace {
+std::shared_ptr<GraspTester> sphere_tester() {
+  static auto t = std::make_shared<GraspTester>(
+      barrett(), std::make_shared<GraspObject>(Superquadric(1, 1).mesh(25), Material::Metal));
+  return t;
+}
+// A power grasp: the palm on the sphere, all three fingers around it (spread 1 rad; the palm and each distal link
+// touch).
+GraspResult sphere_power_grasp() { return sphere_tester()->test(GraspRequest{{90, 0, 0}, {1, 0, 0}, 0.0, 1.0}); }
+}  // namespace
+
+TEST(DynamicValidator, SpherePowerGraspHoldsInAllSixDirections) {
+  const GraspResult g = sphere_power_grasp();
+  ASSERT_EQ(g.status, GraspStatus::Ok);
+  EXPECT_EQ(g.link_mask & 0b101001001u, 0b101001001u);  // the palm and the three distal links
+  const DynamicValidator v(*sphere_tester());
+  EXPECT_TRUE(v.object_is_convex());
+  EXPECT_NEAR(v.object_mass(), 1000.0 * mass_properties(sphere_tester()->object().mesh()).volume * 1e-9, 1e-12);
+  const DynamicsResult r = v.validate(g);
+  EXPECT_EQ(r.outcome, DynamicOutcome::Held) << outcome_name(r.outcome) << " in phase " << r.phase;
+  EXPECT_EQ(r.phase, 6);
+  EXPECT_LT(r.displacement, 20.0);
+}
+
+TEST(DynamicValidator, NoContactNeverHolds) {
+  // The open hand 300 mm away from the sphere, facing away: the fingers close on nothing.
+  const DynamicValidator v(*sphere_tester());
+  Eigen::Isometry3d palm = Eigen::Isometry3d::Identity();
+  palm.translation() << 400, 0, 0;
+  const DynamicsResult r = v.validate(palm, Eigen::VectorXd::Zero(barrett()->num_joints()));
+  EXPECT_FALSE(r.held());
+  EXPECT_EQ(r.outcome, DynamicOutcome::LostContact);
+  GraspResult missed;
+  missed.status = GraspStatus::NoContact;
+  EXPECT_EQ(v.validate(missed).outcome, DynamicOutcome::NotRun);
+}
+
+TEST(DynamicValidator, IdenticalOnAnyThreadCount) {
+  std::vector<Eigen::Isometry3d> poses;
+  std::vector<Eigen::VectorXd> joints;
+  std::vector<char> ok;
+  const double pts[4][3] = {{90, 0, 0}, {0, 90, 0}, {0, 0, 90}, {63.6, 63.6, 0}};
+  for (int i = 0; i < 4; ++i) {
+    const Eigen::Vector3d p(pts[i][0], pts[i][1], pts[i][2]);
+    const GraspResult g = sphere_tester()->test(GraspRequest{p, p.normalized(), 0.3 * i, 0.2 * i});
+    poses.push_back(g.palm_pose);
+    joints.push_back(g.joints);
+    ok.push_back(g.status == GraspStatus::Ok);
+  }
+  DynamicsOptions o;
+  o.phase_time = 0.2;
+  const DynamicValidator v(*sphere_tester(), o);
+  const auto one = v.validate_many(poses, joints, ok, 1);
+  const auto two = v.validate_many(poses, joints, ok, 2);
+  for (size_t i = 0; i < one.size(); ++i) {
+    EXPECT_EQ(one[i].outcome, two[i].outcome);
+    EXPECT_EQ(one[i].steps, two[i].steps);
+    EXPECT_EQ(std::memcmp(&one[i].displacement, &two[i].displacement, sizeof(double)), 0);
+    EXPECT_EQ(std::memcmp(&one[i].rotation, &two[i].rotation, sizeof(double)), 0);
+  }
+}
+
+TEST(DynamicValidator, RefusesBadOptionsByName) {
+  auto refuses = [](DynamicsOptions o, const std::string& name) {
+    try {
+      validate(o);
+    } catch (const std::invalid_argument& e) {
+      EXPECT_NE(std::string(e.what()).find(name), std::string::npos) << e.what();
+      return;
+    }
+    ADD_FAILURE() << name << " accepted";
+  };
+  DynamicsOptions o;
+  o.density = -1;
+  refuses(o, "density");
+  o = {};
+  o.time_step = 0;
+  refuses(o, "time_step");
+  o = {};
+  o.solver_iterations = 0;
+  refuses(o, "solver_iterations");
+  EXPECT_THROW(protocol_from_name("shake_it"), std::invalid_argument);
+  EXPECT_EQ(protocol_from_name("six_axis"), DynamicsProtocol::SixAxis);
+}
