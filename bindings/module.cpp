@@ -11,6 +11,7 @@ void expose_quality(py::module_& m);
 void expose_grasp_object(py::module_& m);
 void expose_tester(py::module_& m);
 void expose_fit(py::module_& m);
+void expose_dynamics(py::module_& m);
 
 PYBIND11_MODULE(_core, m) {
   m.doc() = "sqgrasp C++ core: superquadrics, the Barrett hand, the grasp tester and grasp quality.";
@@ -21,4 +22,5 @@ PYBIND11_MODULE(_core, m) {
   expose_grasp_object(m);
   expose_tester(m);
   expose_fit(m);
+  expose_dynamics(m);
 }

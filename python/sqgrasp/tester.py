@@ -337,6 +337,26 @@ class GraspTester:
             min_gap=out["min_gap"], times=out["times"], contacts=out.get("contacts"),
             link_names=tuple(self.hand.link_names), tester=self)
 
+    def validate(self, result_or_batch: Any, protocol: str = "six_axis", threads: int | None = None,
+                 **params: Any) -> Any:
+        """Validate grasps of this tester dynamically in Bullet (sqgrasp.dynamics): `result_or_batch` is a
+        GraspResult or BatchResult from this tester; grasps whose status is not ok come back "not_run".
+
+        protocol : "six_axis" (the default): no gravity; squeeze for `settle_time` (0.3 s) with no load,
+            then the object's weight along +x, -x, +y, -y, +z, -z of the object's frame for `phase_time`
+            (0.5 s) each; slipped beyond `max_displacement` (20 mm) or `max_rotation` (30 deg, in rad) from
+            the settled pose relative to the palm.
+        threads : None for all cores; the results are identical for any count (one Bullet world per grasp).
+        params : any field of sqgrasp.dynamics.DynamicsOptions (density kg/m^3, finger_torque N mm,
+            time_step s, solver_iterations, friction_scale, ...); a bad value raises ValueError naming it.
+
+        Returns a sqgrasp.dynamics.DynamicsResult: held, outcome names, phase, displacement (mm) and
+        rotation (deg) at the end, the object's mass.
+        """
+        from .dynamics import validate
+
+        return validate(self, result_or_batch, protocol=protocol, threads=threads, **params)
+
 
 def default_threads() -> int:
     """Cores available to this process (test_many's default thread count)."""

@@ -1,0 +1,161 @@
+"""Dynamic validation in Bullet (issue 20): does a kinematic grasp hold when its fingers squeeze with a
+limited torque and the object's weight pulls along each world axis in turn?
+
+The C++ core (`sqgrasp::DynamicValidator`) builds one Bullet world per grasp from the tester's final palm
+pose and joint values: the object a free rigid body (mass from its closed mesh's volume and a density,
+inertia by exact polyhedral integrals; a convex hull shape when the mesh is convex, a GImpact mesh
+otherwise), the palm and the knuckles fixed (the spread holds), each finger link on a hinge; the
+proximal joints hold where the tester stopped them (the Barrett's worm drives) and each finger's motor
+pushes its distal joint closed (velocity `finger_speed`, torque limit `finger_torque`). Protocol
+"six_axis" (the default): no gravity; `settle_time` of squeezing with no load, then the object's weight
+along +x, -x, +y, -y, +z, -z of the world (the object's frame) for `phase_time` each. Use it through
+`GraspTester.validate`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, fields
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from . import _core
+from ._validate import as_float, as_int, integer
+
+OUTCOME_NAMES: tuple[str, ...] = tuple(_core.dynamic_outcome_names())
+"""Outcome code -> name: held, slipped, lost_contact, unstable_start, not_run (the kinematic grasp did not
+end ok, so there was nothing to validate)."""
+
+PROTOCOLS: tuple[str, ...] = tuple(_core.dynamics_protocol_names())
+"""The protocols the core runs ("six_axis")."""
+
+PHASE_NAMES: tuple[str, ...] = ("settle", "+x", "-x", "+y", "-y", "+z", "-z")
+"""Phase code -> name: 0 the settle (squeeze, no load), 1..6 the load directions in the order applied."""
+
+_CORE_DEFAULTS = _core.DynamicsOptions()
+_FLOAT_OPTIONS = ("density", "hand_density", "finger_torque", "finger_speed", "time_step", "settle_time", "phase_time", "gravity",
+                  "max_displacement", "max_rotation", "settle_displacement", "settle_rotation", "friction_scale",
+                  "contact_distance", "margin", "convex_tolerance")
+_INT_OPTIONS = ("solver_iterations",)
+
+
+@dataclass(frozen=True)
+class DynamicsOptions:
+    """The validation's options, mirroring sqgrasp::DynamicsOptions (every default read from it). Lengths
+    in mm, angles in rad, time in s, density kg/m^3, torque N mm, gravity m/s^2."""
+
+    protocol: str = _CORE_DEFAULTS.protocol
+    density: float = _CORE_DEFAULTS.density  # object, kg/m^3 (1,000: water, a plastic)
+    hand_density: float = _CORE_DEFAULTS.hand_density  # links, kg/m^3 (2,700: aluminium)
+    finger_torque: float = _CORE_DEFAULTS.finger_torque  # N mm, each finger motor's limit (2,000 = 2 N m)
+    finger_speed: float = _CORE_DEFAULTS.finger_speed  # rad/s, each finger motor's closing speed
+    non_backdrivable: bool = _CORE_DEFAULTS.non_backdrivable  # proximal joints locked, motor on the distal
+    time_step: float = _CORE_DEFAULTS.time_step  # s
+    solver_iterations: int = _CORE_DEFAULTS.solver_iterations
+    settle_time: float = _CORE_DEFAULTS.settle_time  # s, squeeze with no load
+    phase_time: float = _CORE_DEFAULTS.phase_time  # s per load direction
+    gravity: float = _CORE_DEFAULTS.gravity  # m/s^2: load = mass x gravity
+    max_displacement: float = _CORE_DEFAULTS.max_displacement  # mm from the settled pose: slipped beyond
+    max_rotation: float = _CORE_DEFAULTS.max_rotation  # rad from the settled pose: slipped beyond
+    settle_displacement: float = _CORE_DEFAULTS.settle_displacement  # mm in the settle: unstable start beyond
+    settle_rotation: float = _CORE_DEFAULTS.settle_rotation  # rad in the settle: unstable start beyond
+    friction_scale: float = _CORE_DEFAULTS.friction_scale  # times every link's friction
+    contact_distance: float = _CORE_DEFAULTS.contact_distance  # mm: closer than this touches
+    margin: float = _CORE_DEFAULTS.margin  # mm, Bullet's collision margin
+    convex_tolerance: float = _CORE_DEFAULTS.convex_tolerance  # mm: hull shape when the mesh is this convex
+
+    def core(self) -> Any:
+        """The validated _core.DynamicsOptions (types converted here, ranges checked by the core)."""
+        if not isinstance(self.protocol, str) or self.protocol not in PROTOCOLS:
+            raise ValueError(f"protocol = {self.protocol!r} is not a protocol: allowed {', '.join(PROTOCOLS)}")
+        opt = _core.DynamicsOptions()
+        opt.protocol = self.protocol
+        for name in _FLOAT_OPTIONS:
+            setattr(opt, name, as_float(name, getattr(self, name)))
+        for name in _INT_OPTIONS:
+            setattr(opt, name, as_int(name, getattr(self, name)))
+        opt.non_backdrivable = bool(self.non_backdrivable)
+        opt.validate()
+        return opt
+
+
+OPTION_NAMES: tuple[str, ...] = tuple(f.name for f in fields(DynamicsOptions))
+
+
+@dataclass(frozen=True)
+class DynamicsResult:
+    """Validation outcomes over N grasps (row i is grasp i).
+
+    - held (N,) bool; outcome (N,) int32 codes into OUTCOME_NAMES (`outcome_names` gives names).
+    - phase (N,) where each run ended: 0 the settle, 1..6 the load directions +x, -x, +y, -y, +z, -z
+      (PHASE_NAMES); 6 when held; -1 not run.
+    - displacement (N,) mm and rotation_deg (N,) degrees: the object's centre of mass and orientation
+      relative to the palm, from its settled pose, at the end (a run stops at the first failure).
+    - settle_displacement (N,) mm, settle_rotation_deg (N,): how far the squeeze alone moved it.
+    - mass: the object's, kg; steps (N,) simulation steps run.
+    """
+
+    held: NDArray[np.bool_]
+    outcome: NDArray[np.int32]
+    phase: NDArray[np.int32]
+    displacement: NDArray[np.float64]
+    rotation_deg: NDArray[np.float64]
+    settle_displacement: NDArray[np.float64]
+    settle_rotation_deg: NDArray[np.float64]
+    steps: NDArray[np.int32]
+    mass: float
+    options: DynamicsOptions
+
+    def __len__(self) -> int:
+        return len(self.held)
+
+    @property
+    def outcome_names(self) -> list[str]:
+        """Each grasp's outcome as a name."""
+        return [OUTCOME_NAMES[o] for o in self.outcome]
+
+    @property
+    def phase_names(self) -> list[str]:
+        """Each grasp's last phase as a name ("" where not run)."""
+        return [PHASE_NAMES[p] if p >= 0 else "" for p in self.phase]
+
+
+def validate(tester: Any, result_or_batch: Any, *, protocol: str = "six_axis", threads: int | None = None,
+             **params: Any) -> DynamicsResult:
+    """Validate a GraspResult or BatchResult of `tester` dynamically; see `GraspTester.validate`."""
+    from .tester import BatchResult, GraspResult
+
+    unknown = sorted(set(params) - set(OPTION_NAMES) - {"protocol"})
+    if unknown:
+        raise TypeError(f"validate got unknown parameters {unknown}: allowed {', '.join(OPTION_NAMES[1:])}")
+    options = DynamicsOptions(protocol=protocol, **params)
+    core_options = options.core()
+    t = 0 if threads is None else integer("threads", threads, low=1, high=1024)
+    if isinstance(result_or_batch, GraspResult):
+        ok = np.array([result_or_batch.ok], dtype=np.int32)
+        poses = np.asarray(result_or_batch.palm_pose, dtype=np.float64)[None]
+        joints = np.asarray(result_or_batch.joints, dtype=np.float64)[None]
+    elif isinstance(result_or_batch, BatchResult):
+        ok = (np.asarray(result_or_batch.status) == 0).astype(np.int32)
+        poses = np.asarray(result_or_batch.palm_pose, dtype=np.float64)
+        joints = np.asarray(result_or_batch.joints, dtype=np.float64)
+    else:
+        raise TypeError(f"result_or_batch must be a GraspResult or BatchResult of this tester, got "
+                        f"{type(result_or_batch).__name__}")
+    owner = getattr(result_or_batch, "tester", None)
+    if owner is not None and owner is not tester:
+        raise ValueError("result_or_batch comes from another GraspTester: validate it with the tester that made it")
+    cache = tester.__dict__.setdefault("_dynamic_validators", {})
+    key = tuple(getattr(options, n) for n in OPTION_NAMES)
+    if key not in cache:
+        cache[key] = _core.DynamicValidator(tester._core, core_options)
+    v = cache[key]
+    out = v.validate_many(ok, np.ascontiguousarray(poses), np.ascontiguousarray(joints), t)
+    outcome = np.asarray(out["outcome"], dtype=np.int32)
+    return DynamicsResult(
+        held=outcome == OUTCOME_NAMES.index("held"), outcome=outcome, phase=np.asarray(out["phase"], dtype=np.int32),
+        displacement=np.asarray(out["displacement"]), rotation_deg=np.degrees(out["rotation"]),
+        settle_displacement=np.asarray(out["settle_displacement"]),
+        settle_rotation_deg=np.degrees(out["settle_rotation"]), steps=np.asarray(out["steps"], dtype=np.int32),
+        mass=float(v.object_mass), options=options)
