@@ -149,6 +149,10 @@ TEST(BulletWorld, HingeTurnsAboutPlusZWithinItsLimits) {
     w.step();
   }
   EXPECT_NEAR(w.hinge_angle(h), -0.2, 0.02);
+  // A velocity motor turns it the same way as its velocity's sign: +0.5 rad/s for 0.6 s from -0.2.
+  w.set_hinge_motor(h, 0.5, 0.05);
+  for (int s = 0; s < 300; ++s) w.step();
+  EXPECT_NEAR(w.hinge_angle(h), 0.1, 0.03);
 }
 
 namespace {
@@ -234,4 +238,28 @@ TEST(DynamicValidator, RefusesBadOptionsByName) {
   refuses(o, "solver_iterations");
   EXPECT_THROW(protocol_from_name("shake_it"), std::invalid_argument);
   EXPECT_EQ(protocol_from_name("six_axis"), DynamicsProtocol::SixAxis);
+}
+
+TEST(BulletWorld, ConcaveObjectIsAGImpactMeshAndRests) {
+  // Two 40 mm cubes 20 mm apart (one closed, non-convex solid): a GImpact mesh, not a hull (which would
+  // fill the gap), with both cubes' mass; it rests on a slab within 0.1 mm for 1 s.
+  const TriangleMesh two = concatenate({box(20, 20, 20), transformed(box(20, 20, 20), at(60, 0, 0))});
+  const PreparedBody body = solid(two);
+  EXPECT_FALSE(body.convex);
+  EXPECT_NEAR(body.mass, 1000.0 * 2 * 40 * 40 * 40 * 1e-9, 1e-12);
+  BulletWorld w(1.0 / 500.0, 50);
+  w.add_body(solid(box(100, 100, 5)), at(30, 0, -5.5), false, 0.5, 1, 2);
+  const int obj = w.add_body(body, at(0, 0, 20.6), true, 1.0, 2, 1);
+  const Eigen::Vector3d weight(0, 0, -body.mass * 9.81);
+  for (int s = 0; s < 100; ++s) {
+    w.apply_force(obj, weight);
+    w.step();
+  }
+  const Eigen::Vector3d c0 = w.center_of_mass(obj);
+  EXPECT_NEAR(c0.z(), 20.0, 1.5);  // resting on the slab (margins included), not sunk or launched
+  for (int s = 0; s < 500; ++s) {
+    w.apply_force(obj, weight);
+    w.step();
+  }
+  EXPECT_LT((w.center_of_mass(obj) - c0).norm(), 0.1);
 }

@@ -1,0 +1,108 @@
+"""Dynamic validation (issue 20) on a sample of the paper's grasps: time per validation and the held
+fraction against the paper's epsilon quality.
+
+    .venv/bin/python benchmarks/bench_dynamics.py              # 500 grasps, a few minutes on 2 cores
+    .venv/bin/python benchmarks/bench_dynamics.py --n 100      # quicker
+
+Draws `--n` grasps at random (seed `--seed`) from the 14,400 of `sqgrasp.paper_protocol()`, tests them
+kinematically (one tester per shape), validates the ok ones with `GraspTester.validate` (protocol
+six_axis, its defaults) on `--threads` threads, and prints: the median single-thread time per validation
+(`--timed` grasps spread over the shapes, each timed alone; and the held ones, which run the
+whole protocol), the outcome counts, and the held fraction in epsilon
+bins. Writes benchmarks/results/dynamics.json.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import pathlib
+import platform
+import time
+
+import numpy as np
+
+import sqgrasp
+from sqgrasp import Superquadric
+from sqgrasp.dynamics import OUTCOME_NAMES
+
+HERE = pathlib.Path(__file__).resolve().parent
+BINS = (0.0, 1e-9, 0.05, 0.1, 0.2, 0.3, 1.0)  # epsilon bin edges; the first bin is "no force closure"
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--n", type=int, default=500, help="grasps drawn from the paper's 14,400")
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--threads", type=int, default=2)
+    ap.add_argument("--timed", type=int, default=40, help="grasps timed one at a time, single thread")
+    args = ap.parse_args()
+
+    hand = sqgrasp.barrett_hand()
+    gs = sqgrasp.paper_protocol().sample()
+    pick = np.sort(np.random.default_rng(args.seed).choice(len(gs), size=min(args.n, len(gs)), replace=False))
+    eps, held, outcome, ok_all, times, timed_held, timed_steps = [], [], [], [], [], [], []
+    per_shape = -(-args.timed // len(sqgrasp.paper_training_set()))  # the timed grasps spread over the shapes
+    wall = 0.0
+    for e1, e2 in sqgrasp.paper_training_set():
+        idx = pick[(gs.e1[pick] == e1) & (gs.e2[pick] == e2)]
+        if not len(idx):
+            continue
+        t = sqgrasp.GraspTester(hand, Superquadric(e1, e2).mesh(), compute_volume=False)
+        b = t.test_many(gs.points[idx], gs.normals[idx], gs.roll[idx], gs.spread[idx], threads=args.threads)
+        t0 = time.perf_counter()
+        v = t.validate(b, threads=args.threads)
+        wall += time.perf_counter() - t0
+        ok = b.status == 0
+        eps.append(b.quality[ok])
+        held.append(v.held[ok])
+        outcome.append(v.outcome[ok])
+        ok_all.append(ok)
+        for i in np.nonzero(ok)[0][:per_shape]:
+            g = t.test(gs.points[idx[i]], gs.normals[idx[i]], float(gs.roll[idx[i]]), float(gs.spread[idx[i]]))
+            t0 = time.perf_counter()
+            one = t.validate(g, threads=1)
+            times.append(time.perf_counter() - t0)
+            timed_held.append(bool(one.held[0]))
+            timed_steps.append(int(one.steps[0]))
+    eps, held, outcome = np.concatenate(eps), np.concatenate(held), np.concatenate(outcome)
+    n_ok = len(eps)
+
+    print(f"dynamic validation, {len(pick)} grasps of paper_protocol() (seed {args.seed}), {n_ok} kinematically ok")
+    print(f"time per validation, single thread: median {1e3 * np.median(times):.1f} ms "
+          f"(p90 {1e3 * np.percentile(times, 90):.1f} ms, {len(times)} grasps)")
+    times, timed_held, timed_steps = np.asarray(times), np.asarray(timed_held), np.asarray(timed_steps)
+    full = float(np.median(times[timed_held])) if timed_held.any() else float("nan")
+    per_step = float(np.sum(times) / np.sum(timed_steps))
+    print(f"  held grasps (the full protocol, {int(timed_held.sum())} timed): median {1e3 * full:.1f} ms; "
+          f"{1e6 * per_step:.0f} us a simulation step (a run stops at its first failure)")
+    print(f"batch wall time on {args.threads} threads: {wall:.1f} s ({1e3 * wall / max(n_ok, 1):.1f} ms a grasp)")
+    counts = {name: int(np.sum(outcome == k)) for k, name in enumerate(OUTCOME_NAMES)}
+    print("outcomes:", ", ".join(f"{k} {v}" for k, v in counts.items()))
+    print(f"held overall: {held.mean():.3f}")
+    print(f"{'epsilon':>14} {'grasps':>7} {'held':>6} {'fraction':>8}")
+    rows = []
+    for lo, hi in zip(BINS[:-1], BINS[1:]):
+        sel = (eps >= lo) & (eps < hi) if lo > 0 else eps < hi
+        label = "0 (no FC)" if lo == 0 else f"[{lo:g}, {hi:g})"
+        frac = float(held[sel].mean()) if sel.any() else float("nan")
+        rows.append({"bin": label, "grasps": int(sel.sum()), "held": int(held[sel].sum()), "fraction": frac})
+        print(f"{label:>14} {int(sel.sum()):7d} {int(held[sel].sum()):6d} {frac:8.3f}")
+    fc = eps > 1e-9
+    corr = float(np.corrcoef(eps, held.astype(float))[0, 1]) if held.std() > 0 and eps.std() > 0 else float("nan")
+    print(f"force-closure grasps that fail: {int(np.sum(fc & ~held))} of {int(fc.sum())}; "
+          f"zero-epsilon grasps that hold: {int(np.sum(~fc & held))} of {int((~fc).sum())}; "
+          f"point-biserial correlation {corr:.3f}")
+    out = {"date": time.strftime("%Y-%m-%d"), "machine": platform.platform(), "n": len(pick), "n_ok": n_ok,
+           "seed": args.seed, "threads": args.threads, "median_ms": 1e3 * float(np.median(times)),
+           "p90_ms": 1e3 * float(np.percentile(times, 90)),
+           "held_median_ms": 1e3 * full, "us_per_step": 1e6 * per_step, "batch_wall_s": wall, "outcomes": counts,
+           "held_fraction": float(held.mean()), "bins": rows, "correlation": corr,
+           "fc_fail": int(np.sum(fc & ~held)), "fc": int(fc.sum()), "zero_hold": int(np.sum(~fc & held)),
+           "zero": int((~fc).sum())}
+    (HERE / "results").mkdir(exist_ok=True)
+    (HERE / "results" / "dynamics.json").write_text(json.dumps(out, indent=2))
+
+
+if __name__ == "__main__":
+    main()
