@@ -36,12 +36,17 @@ def main() -> None:
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--threads", type=int, default=2)
     ap.add_argument("--timed", type=int, default=40, help="grasps timed one at a time, single thread")
+    ap.add_argument("--sensitivity", action="store_true",
+                    help="also the held rate with the time step halved, iterations doubled, friction -/+25 %%")
     args = ap.parse_args()
 
     hand = sqgrasp.barrett_hand()
     gs = sqgrasp.paper_protocol().sample()
     pick = np.sort(np.random.default_rng(args.seed).choice(len(gs), size=min(args.n, len(gs)), replace=False))
     eps, held, outcome, ok_all, times, timed_held, timed_steps = [], [], [], [], [], [], []
+    variants = {"time step / 2": {"time_step": 0.001}, "iterations x 2": {"solver_iterations": 100},
+                "friction -25 %": {"friction_scale": 0.75}, "friction +25 %": {"friction_scale": 1.25}}
+    variant_held: dict[str, list] = {k: [] for k in variants}
     per_shape = -(-args.timed // len(sqgrasp.paper_training_set()))  # the timed grasps spread over the shapes
     wall = 0.0
     for e1, e2 in sqgrasp.paper_training_set():
@@ -54,6 +59,9 @@ def main() -> None:
         v = t.validate(b, threads=args.threads)
         wall += time.perf_counter() - t0
         ok = b.status == 0
+        if args.sensitivity:
+            for name, kw in variants.items():
+                variant_held[name].append(t.validate(b, threads=args.threads, **kw).held[ok])
         eps.append(b.quality[ok])
         held.append(v.held[ok])
         outcome.append(v.outcome[ok])
@@ -93,13 +101,20 @@ def main() -> None:
     print(f"force-closure grasps that fail: {int(np.sum(fc & ~held))} of {int(fc.sum())}; "
           f"zero-epsilon grasps that hold: {int(np.sum(~fc & held))} of {int((~fc).sum())}; "
           f"point-biserial correlation {corr:.3f}")
+    sensitivity = {}
+    if args.sensitivity:
+        for name in variants:
+            h = np.concatenate(variant_held[name])
+            sensitivity[name] = float(h.mean())
+            print(f"{name:>15}: held {h.mean():.3f} (defaults {held.mean():.3f}), same outcome on "
+                  f"{np.mean(h == held):.3f} of the grasps")
     out = {"date": time.strftime("%Y-%m-%d"), "machine": platform.platform(), "n": len(pick), "n_ok": n_ok,
            "seed": args.seed, "threads": args.threads, "median_ms": 1e3 * float(np.median(times)),
            "p90_ms": 1e3 * float(np.percentile(times, 90)),
            "held_median_ms": 1e3 * full, "us_per_step": 1e6 * per_step, "batch_wall_s": wall, "outcomes": counts,
            "held_fraction": float(held.mean()), "bins": rows, "correlation": corr,
            "fc_fail": int(np.sum(fc & ~held)), "fc": int(fc.sum()), "zero_hold": int(np.sum(~fc & held)),
-           "zero": int((~fc).sum())}
+           "zero": int((~fc).sum()), "sensitivity": sensitivity}
     (HERE / "results").mkdir(exist_ok=True)
     (HERE / "results" / "dynamics.json").write_text(json.dumps(out, indent=2))
 
