@@ -12,7 +12,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ._validate import finite_array, integer, real
-from .mesh import Mesh
+from .mesh import Mesh, area_weighted_points
 from .shapes import Superquadric
 
 __all__ = ["SampledCloud", "sample_composite", "sample_superquadric"]
@@ -45,13 +45,8 @@ def sample_superquadric(shape: Superquadric, n: int, *, noise: float = 0.0, outl
     """
     if not isinstance(shape, Superquadric):
         raise TypeError(f"shape must be a sqgrasp.Superquadric, got {type(shape).__name__}")
-    n = integer("n", n, low=1, high=100_000_000)
-    noise = real("noise", noise, low=0.0, high=1.0)
-    outliers = real("outliers", outliers, low=0.0, high=1.0, high_open=True)
-    seed = integer("seed", seed, low=0)
-    direction = _direction(view)
-    rng = np.random.default_rng(seed)
-    draw = _SurfaceDraw(shape, integer("resolution", resolution, low=8, high=1024))
+    n, noise, outliers, direction, resolution, rng = _checked(n, noise, outliers, view, seed, resolution)
+    draw = _SurfaceDraw(shape, resolution)
     chunks: list[NDArray[np.float64]] = []
     normal_chunks: list[NDArray[np.float64]] = []
     have = 0
@@ -69,6 +64,19 @@ def sample_superquadric(shape: Superquadric, n: int, *, noise: float = 0.0, outl
             break
     return _finish(np.concatenate(chunks), np.concatenate(normal_chunks), None, n, noise * shape.extent,
                    outliers, shape.pose[:3, 3], rng)
+
+
+def _checked(n: Any, noise: Any, outliers: Any, view: Any, seed: Any,
+             resolution: Any) -> tuple[int, float, float, NDArray[np.float64] | None, int, np.random.Generator]:
+    """The samplers' common arguments checked by name: n, noise, outliers, the view direction, the mesh
+    resolution, and the generator of `seed`."""
+    n = integer("n", n, low=1, high=100_000_000)
+    noise = real("noise", noise, low=0.0, high=1.0)
+    outliers = real("outliers", outliers, low=0.0, high=1.0, high_open=True)
+    seed = integer("seed", seed, low=0)
+    direction = _direction(view)
+    resolution = integer("resolution", resolution, low=8, high=1024)
+    return n, noise, outliers, direction, resolution, np.random.default_rng(seed)
 
 
 def _direction(view: Any) -> NDArray[np.float64] | None:
@@ -98,13 +106,7 @@ def sample_composite(obj: Any, n: int, *, noise: float = 0.0, outliers: float = 
 
     if not isinstance(obj, CompositeObject):
         raise TypeError(f"obj must be a sqgrasp.composite.CompositeObject, got {type(obj).__name__}")
-    n = integer("n", n, low=1, high=100_000_000)
-    noise = real("noise", noise, low=0.0, high=1.0)
-    outliers = real("outliers", outliers, low=0.0, high=1.0, high_open=True)
-    seed = integer("seed", seed, low=0)
-    direction = _direction(view)
-    resolution = integer("resolution", resolution, low=8, high=1024)
-    rng = np.random.default_rng(seed)
+    n, noise, outliers, direction, resolution, rng = _checked(n, noise, outliers, view, seed, resolution)
     parts = obj.parts
     draws = [_SurfaceDraw(p, resolution) for p in parts]
     share = np.array([d.area.sum() for d in draws])
@@ -178,13 +180,7 @@ class _SurfaceDraw:
         self.centre = shape.pose[:3, 3]
 
     def __call__(self, rng: np.random.Generator, m: int) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-        tri, area = self.tri, self.area
-        pick = rng.choice(len(tri), size=m, p=area / area.sum())
-        u, w = rng.random(m), rng.random(m)
-        flip = u + w > 1.0
-        u[flip], w[flip] = 1.0 - u[flip], 1.0 - w[flip]
-        t = tri[pick]
-        p = t[:, 0] + u[:, None] * (t[:, 1] - t[:, 0]) + w[:, None] * (t[:, 2] - t[:, 0])
+        p, _ = area_weighted_points(self.tri, self.area, m, rng)
         if self.shape.deformed:  # along the deformed radius (a bent surface need not cross a ray from the centre once)
             p = self.shape.project(p)
         else:

@@ -158,3 +158,16 @@ def as_mesh(obj: Any, name: str = "mesh") -> Mesh:
         return Mesh(obj[0], obj[1])
     raise TypeError(f"{name} must be a Mesh, a (vertices, faces) pair, a trimesh.Trimesh or a file path, "
                     f"got {type(obj).__name__}")
+
+
+def area_weighted_points(tri: NDArray[np.float64], area: NDArray[np.float64], count: int,
+                         rng: np.random.Generator) -> tuple[NDArray[np.float64], NDArray[np.intp]]:
+    """`count` points spread uniformly by area over the triangles `tri` (T, 3, 3) of areas `area` (T,),
+    and the triangle each lies in: a triangle picked by area, then a uniform point in it (the unit square's
+    far half folded back)."""
+    face = rng.choice(len(area), size=count, p=area / area.sum())
+    u, v = rng.random(count), rng.random(count)
+    flip = u + v > 1.0
+    u[flip], v[flip] = 1.0 - u[flip], 1.0 - v[flip]
+    t = tri[face]
+    return t[:, 0] + u[:, None] * (t[:, 1] - t[:, 0]) + v[:, None] * (t[:, 2] - t[:, 0]), face

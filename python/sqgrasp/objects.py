@@ -27,7 +27,7 @@ from numpy.typing import NDArray
 
 from . import _core
 from ._validate import finite_array
-from .mesh import Mesh, as_mesh, require_surface
+from .mesh import Mesh, area_weighted_points, as_mesh, require_surface
 
 __all__ = ["GraspObject", "MeshObject", "ObjectSpec", "families", "register_family", "rigid_pose"]
 
@@ -330,12 +330,7 @@ class MeshObject(GraspObject):
         cross = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
         area = np.linalg.norm(cross, axis=1)
         rng = np.random.default_rng(integer("seed", seed, low=0))
-        face = rng.choice(len(area), size=count, p=area / area.sum())
-        u, v = rng.random(count), rng.random(count)
-        flip = u + v > 1.0
-        u[flip], v[flip] = 1.0 - u[flip], 1.0 - v[flip]
-        t = tri[face]
-        points = t[:, 0] + u[:, None] * (t[:, 1] - t[:, 0]) + v[:, None] * (t[:, 2] - t[:, 0])
+        points, face = area_weighted_points(tri, area, count, rng)
         return points, cross[face] / area[face, None]
 
     @property
