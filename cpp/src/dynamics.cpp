@@ -106,6 +106,15 @@ DynamicValidator::DynamicValidator(std::shared_ptr<const HandModel> hand, std::s
     : hand_(std::move(hand)), object_(std::move(object)), options_(options) {
   if (!hand_) throw std::invalid_argument("hand must be a HandModel, got null");
   if (!object_) throw std::invalid_argument("object must be a GraspObject, got null");
+  // The Bullet world hinges each link about the z axis of the frame before its joint (the DH
+  // convention); a general or prismatic joint would be built as a wrong hinge without a word.
+  if (!hand_->all_joints_dh()) {
+    for (const JointModel& jm : hand_->joints())
+      if (jm.type != JointType::DH)
+        throw std::invalid_argument("dynamic validation supports DH revolute hands only for now: hand \"" +
+                                    hand_->name() + "\" has joint \"" + jm.name + "\" of type " +
+                                    (jm.type == JointType::Prismatic ? "prismatic" : "revolute (general)"));
+  }
   sqgrasp::validate(options_);  // the free function, not the member
   const int nl = hand_->num_links();
   if (static_cast<int>(link_friction.size()) != nl)

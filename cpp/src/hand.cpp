@@ -11,7 +11,9 @@
 namespace sqgrasp {
 
 namespace {
-// GraspIt!'s DOF tolerance: moves and lags smaller than this do not count.
+// GraspIt!'s DOF tolerance: moves and lags smaller than this do not count. In the DOF's own unit:
+// 1e-5 rad for the Barrett's, 1e-5 mm for a prismatic jaw's, both far below what the tester
+// resolves (its contact threshold is 0.2 mm), so one constant serves both units.
 constexpr double kDofEps = 1e-5;
 
 double clamp(double v, double lo, double hi) { return std::min(std::max(v, lo), hi); }
@@ -43,6 +45,41 @@ Eigen::Isometry3d dh_transform_cs(double theta, double d, double a, double ca, d
 
 Eigen::Isometry3d dh_transform(double theta, double d, double a, double alpha) {
   return dh_transform_cs(theta, d, a, std::cos(alpha), std::sin(alpha));
+}
+
+Eigen::Isometry3d general_joint_transform(const JointModel& joint, double q) {
+  const double m = q + joint.offset;
+  Eigen::Isometry3d t = joint.origin;
+  switch (joint.type) {
+    case JointType::Revolute:
+      t.rotate(Eigen::AngleAxisd(m, joint.axis));
+      return t;
+    case JointType::Prismatic:
+      t.translate(m * joint.axis);
+      return t;
+    case JointType::DH:
+      break;
+  }
+  throw std::invalid_argument("general_joint_transform: joint \"" + joint.name +
+                              "\" is a DH joint (its motion is dh_transform)");
+}
+
+int HandModel::joint_index(const std::string& name) const {
+  for (size_t i = 0; i < joints_.size(); ++i)
+    if (joints_[i].name == name) return static_cast<int>(i);
+  return -1;
+}
+
+std::vector<std::string> HandModel::joint_names() const {
+  std::vector<std::string> names;
+  for (const JointModel& j : joints_) names.push_back(j.name);
+  return names;
+}
+
+bool HandModel::all_joints_dh() const {
+  for (const JointModel& j : joints_)
+    if (j.type != JointType::DH) return false;
+  return true;
 }
 
 int HandModel::link_index(const std::string& name) const {
@@ -179,12 +216,16 @@ void HandModel::clear_stops(HandState& state) const {
 
 void HandModel::chain_poses(const ChainModel& c, const Eigen::Isometry3d& palm_pose, const Eigen::VectorXd& joints,
                             std::vector<Eigen::Isometry3d>& poses) const {
-  // Pose of link i = palm pose * chain base * DH_1 ... DH_i (§1.1).
+  // Pose of link i = palm pose * chain base * T_1 ... T_i (§1.1), T_k the joint's DH transform or its
+  // general motion; the DH arithmetic is the same whatever the other joints are (bit for bit).
   Eigen::Isometry3d t = palm_pose * c.base;
   for (size_t k = 0; k < c.joints.size(); ++k) {
     const int j = c.joints[k];
     const JointModel& jm = joints_[j];
-    t = t * dh_transform_cs(joints[j] + jm.theta_offset, jm.d, jm.a, alpha_cs_[j].first, alpha_cs_[j].second);
+    if (jm.type == JointType::DH)
+      t = t * dh_transform_cs(joints[j] + jm.theta_offset, jm.d, jm.a, alpha_cs_[j].first, alpha_cs_[j].second);
+    else
+      t = t * general_joint_transform(jm, joints[j]);
     poses[c.links[k]] = t;
   }
 }

@@ -33,12 +33,20 @@ void check_finite(double v, const std::string& path) {
   if (!std::isfinite(v)) fail(path, "expected a finite number, got " + num(v));
 }
 
-void check_limits(double lo, double hi, const std::string& path) {
+// Limits in rad (shown in degrees too) or, for mm DOFs and prismatic joints, in mm.
+void check_limits(double lo, double hi, const std::string& path, bool mm = false) {
   check_finite(lo, join(path, "min"));
   check_finite(hi, join(path, "max"));
   if (lo > hi)
-    fail(path, "min = " + num(lo) + " > max = " + num(hi) + " rad (" + num(lo / kDeg) + " > " + num(hi / kDeg) +
-                   " deg): allowed min <= max");
+    fail(path, "min = " + num(lo) + " > max = " + num(hi) +
+                   (mm ? " mm" : " rad (" + num(lo / kDeg) + " > " + num(hi / kDeg) + " deg)") +
+                   ": allowed min <= max");
+}
+
+// A range for messages, in the unit of its DOF.
+std::string shown_range(double lo, double hi, bool mm) {
+  const std::string r = "[" + num(lo) + ", " + num(hi) + "]";
+  return mm ? r + " mm" : r + " rad ([" + num(lo / kDeg) + ", " + num(hi / kDeg) + "] deg)";
 }
 
 void check_name(const std::string& name, const std::string& path) {
@@ -122,11 +130,13 @@ class HandBuilder {
       check_name(dd.name, p);
       if (h.dof_index(dd.name) >= 0) fail(join(p, "name"), "DOF name " + quoted(dd.name) + " is used twice");
       if (dd.type != DofType::Rigid && dd.type != DofType::Breakaway) fail(join(p, "type"), "unknown DOF type");
-      check_limits(dd.min, dd.max, p);
+      if (dd.unit != DofUnit::Rad && dd.unit != DofUnit::Mm) fail(join(p, "unit"), "unknown DOF unit");
+      check_limits(dd.min, dd.max, p, dd.unit == DofUnit::Mm);
       check_finite(dd.close_velocity, join(p, "close_velocity"));
       DofModel m;
       m.name = dd.name;
       m.type = dd.type;
+      m.unit = dd.unit;
       m.min = dd.min;
       m.max = dd.max;
       m.close_velocity = dd.close_velocity;
@@ -168,6 +178,31 @@ class HandBuilder {
     if (!rigid) fail(path, "expected a rigid transform (finite, orthonormal rotation with det +1)");
   }
 
+  // The DH form's fields, as they always were.
+  static void dh_fields(const JointDescription& jd, const std::string& jp, JointModel& jm) {
+    check_finite(jd.theta_offset, join(jp, "theta_offset"));
+    check_finite(jd.d, join(jp, "d"));
+    check_finite(jd.a, join(jp, "a"));
+    check_finite(jd.alpha, join(jp, "alpha"));
+    jm.theta_offset = jd.theta_offset;
+    jm.d = jd.d;
+    jm.a = jd.a;
+    jm.alpha = jd.alpha;
+  }
+
+  // The general form's: a rigid origin, a non-zero axis (stored unit), a finite offset.
+  static void general_fields(const JointDescription& jd, const std::string& jp, JointModel& jm) {
+    check_base(jd.origin, join(jp, "origin"));
+    for (int k = 0; k < 3; ++k) check_finite(jd.axis[k], at(join(jp, "axis"), static_cast<size_t>(k)));
+    if (!(jd.axis.norm() > 1e-12))
+      fail(join(jp, "axis"), "expected a non-zero axis, got [" + num(jd.axis.x()) + ", " + num(jd.axis.y()) + ", " +
+                                 num(jd.axis.z()) + "]");
+    check_finite(jd.offset, join(jp, "offset"));
+    jm.origin = jd.origin;
+    jm.axis = jd.axis.normalized();
+    jm.offset = jd.offset;
+  }
+
   static JointModel joint(const HandModel& h, const JointDescription& jd, const std::string& jp, int chain) {
     JointModel jm;
     jm.chain = chain;
@@ -180,15 +215,14 @@ class HandBuilder {
     check_finite(jd.ratio, join(jp, "ratio"));
     if (jd.ratio == 0.0) fail(join(jp, "ratio"), "expected a non-zero coupling ratio, got 0");
     jm.ratio = jd.ratio;
-    check_finite(jd.theta_offset, join(jp, "theta_offset"));
-    check_finite(jd.d, join(jp, "d"));
-    check_finite(jd.a, join(jp, "a"));
-    check_finite(jd.alpha, join(jp, "alpha"));
-    jm.theta_offset = jd.theta_offset;
-    jm.d = jd.d;
-    jm.a = jd.a;
-    jm.alpha = jd.alpha;
-    check_limits(jd.min, jd.max, jp);
+    jm.type = jd.type;
+    if (jd.type == JointType::DH)
+      dh_fields(jd, jp, jm);
+    else if (jd.type == JointType::Revolute || jd.type == JointType::Prismatic)
+      general_fields(jd, jp, jm);
+    else
+      fail(join(jp, "type"), "unknown joint type");
+    check_limits(jd.min, jd.max, jp, jd.type == JointType::Prismatic);
     jm.min = jd.min;
     jm.max = jd.max;
     return jm;
@@ -210,7 +244,12 @@ class HandBuilder {
       if (cd.joints.empty()) fail(jsp, "expected at least one joint");
       for (size_t k = 0; k < cd.joints.size(); ++k) {
         const std::string jp = at(jsp, k);
-        const JointModel jm = joint(h, cd.joints[k], jp, static_cast<int>(c));
+        JointModel jm = joint(h, cd.joints[k], jp, static_cast<int>(c));
+        // Default names are the chain's name and the joint's place in it, counted from 1.
+        jm.name = cd.joints[k].name.empty() ? cd.name + "_joint" + std::to_string(k + 1) : cd.joints[k].name;
+        if (h.joint_index(jm.name) >= 0)
+          fail(join(jp, "name"), "joint name " + quoted(jm.name) + " is used twice" +
+                                     (cd.joints[k].name.empty() ? " (the default name of this joint)" : ""));
         const int j = static_cast<int>(h.joints_.size());
         chain.joints.push_back(j);
         const std::string lp = join(jp, "link");
@@ -244,9 +283,9 @@ class HandBuilder {
       }
       if (dm.min > dm.max) {
         const DofDescription& dd = d.dofs[i];
-        fail(p, "DOF " + quoted(dm.name) + " has no range left: its own limits [" + num(dd.min) + ", " + num(dd.max) +
-                    "] rad ([" + num(dd.min / kDeg) + ", " + num(dd.max / kDeg) +
-                    "] deg) and its joints' limits / ratio do not overlap");
+        fail(p, "DOF " + quoted(dm.name) + " has no range left: its own limits " +
+                    shown_range(dd.min, dd.max, dd.unit == DofUnit::Mm) +
+                    " and its joints' limits / ratio do not overlap");
       }
     }
   }

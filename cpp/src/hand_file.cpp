@@ -2,7 +2,10 @@
 // into the model: every field is checked and every error names the field by its path in the file
 // ("chains[1].joints[0].a: expected a number, got \"x\""). Angles are in degrees in the file (fields
 // ending in _deg) and radians in the description; lengths are mm in both. This file checks the file's
-// own rules (types, known fields, units, written ranges); the builder checks the hand.
+// own rules (types, known fields, units, written ranges, the version a field needs); the builder
+// checks the hand. Version 2 adds general (URDF-style) revolute and prismatic joints, joint names,
+// DOFs in mm, 3x4 matrix transform steps and mesh parts; a version 1 file using them is refused by
+// name, so an old reader's file can never mean something else to a new one.
 #include "sqgrasp/hand.hpp"
 #include "sqgrasp/hand_builder.hpp"
 #include "sqgrasp/primitives.hpp"
@@ -46,6 +49,16 @@ std::string shown(const json& j) {
 [[noreturn]] void fail(const std::string& path, const std::string& what) {
   throw std::invalid_argument(path + ": " + what);
 }
+
+// The file's format version (1 when it names none): fields new in version 2 need it said.
+struct Version {
+  int number = 1;
+  void need_2(const std::string& path) const {
+    if (number < 2)
+      fail(path, "this field needs \"version\": 2 at the top of the file (this file is version " +
+                     std::to_string(number) + ")");
+  }
+};
 
 // Keys every object may carry for people (ignored); everything else must be known, so that a typo
 // ("theta_ofset_deg") is an error instead of a silently missing value.
@@ -148,9 +161,38 @@ TriangleMesh built(const std::string& path, F&& f) {
   }
 }
 
-TriangleMesh parse_part(const json& j, const std::string& path) {
+// A part given as its triangles (version 2): vertices mm in the link frame, faces index triples into
+// them. Whether it is closed, outward and convex is the builder's check, as for every part.
+TriangleMesh parse_mesh_part(const json& j, const std::string& path) {
+  only_keys(j, path, {"type", "vertices", "faces"});
+  const std::string vpath = join(path, "vertices"), fpath = join(path, "faces");
+  const json& vj = array(member(j, path, "vertices"), vpath);
+  const json& fj = array(member(j, path, "faces"), fpath);
+  TriangleMesh m;
+  m.vertices.resize(static_cast<Eigen::Index>(vj.size()), 3);
+  for (size_t i = 0; i < vj.size(); ++i) m.vertices.row(static_cast<Eigen::Index>(i)) = vec<3>(vj[i], at(vpath, i));
+  m.faces.resize(static_cast<Eigen::Index>(fj.size()), 3);
+  for (size_t f = 0; f < fj.size(); ++f) {
+    const std::string face = at(fpath, f);
+    if (!fj[f].is_array() || fj[f].size() != 3) fail(face, "expected 3 vertex indices, got " + shown(fj[f]));
+    for (size_t k = 0; k < 3; ++k) {
+      const int v = integer(fj[f][k], at(face, k));
+      if (v < 0 || static_cast<size_t>(v) >= vj.size())
+        fail(at(face, k), "vertex index " + std::to_string(v) + " is out of range: allowed 0 <= index < " +
+                              std::to_string(vj.size()));
+      m.faces(static_cast<Eigen::Index>(f), static_cast<Eigen::Index>(k)) = v;
+    }
+  }
+  return m;
+}
+
+TriangleMesh parse_part(const json& j, const std::string& path, const Version& version) {
   object(j, path);
   const std::string type = string(member(j, path, "type"), join(path, "type"));
+  if (type == "mesh") {
+    version.need_2(join(path, "type"));
+    return parse_mesh_part(j, path);
+  }
   if (type == "box") {
     only_keys(j, path, {"type", "min", "max"});
     const Eigen::Vector3d lo = vec<3>(member(j, path, "min"), join(path, "min"));
@@ -199,20 +241,21 @@ TriangleMesh parse_part(const json& j, const std::string& path) {
       return prism_mesh(axis, p, r.first, r.second);
     });
   }
-  fail(join(path, "type"), "part type \"" + type + "\" is unknown: allowed \"box\", \"prism\", \"cylinder\"");
+  fail(join(path, "type"),
+       "part type \"" + type + "\" is unknown: allowed \"box\", \"prism\", \"cylinder\", \"mesh\" (version 2)");
 }
 
-std::vector<TriangleMesh> parse_parts(const json& j, const std::string& path) {
+std::vector<TriangleMesh> parse_parts(const json& j, const std::string& path, const Version& version) {
   array(j, path);
   if (j.empty()) fail(path, "expected at least one part");
   std::vector<TriangleMesh> parts;
-  for (size_t i = 0; i < j.size(); ++i) parts.push_back(parse_part(j[i], at(path, i)));
+  for (size_t i = 0; i < j.size(); ++i) parts.push_back(parse_part(j[i], at(path, i), version));
   return parts;
 }
 
 using Shapes = std::map<std::string, std::vector<TriangleMesh>>;
 
-LinkDescription parse_link(const json& j, const std::string& path, const Shapes& shapes) {
+LinkDescription parse_link(const json& j, const std::string& path, const Shapes& shapes, const Version& version) {
   object(j, path);
   only_keys(j, path, {"name", "material", "shape", "parts"});
   LinkDescription b;
@@ -237,19 +280,46 @@ LinkDescription parse_link(const json& j, const std::string& path, const Shapes&
     }
     b.parts = it->second;
   } else {
-    b.parts = parse_parts(j["parts"], join(path, "parts"));
+    b.parts = parse_parts(j["parts"], join(path, "parts"), version);
   }
   return b;
 }
 
-// A chain's base: steps applied left to right, each multiplied on the right (§1.1).
-Eigen::Isometry3d parse_base(const json& j, const std::string& path) {
+// {"matrix": [[r00, r01, r02, tx], [r10, ...], [r20, ...]]} (version 2): a rigid transform written
+// out, t in mm. Checked rigid here, to 1e-9, so that the step at fault is named (the builder only
+// sees the product of a chain's steps).
+Eigen::Isometry3d parse_matrix_step(const json& s, const std::string& spath) {
+  only_keys(s, spath, {"matrix"});
+  const std::string mpath = join(spath, "matrix");
+  const json& mj = s["matrix"];
+  if (!mj.is_array() || mj.size() != 3) fail(mpath, "expected 3 rows of 4 numbers (3x4, row-major), got " + shown(mj));
+  Eigen::Isometry3d t = Eigen::Isometry3d::Identity();
+  for (size_t r = 0; r < 3; ++r) {
+    const Eigen::Vector4d row = vec<4>(mj[r], at(mpath, r));
+    t.matrix().block<1, 4>(static_cast<Eigen::Index>(r), 0) = row.transpose();
+  }
+  const Eigen::Matrix3d rot = t.linear();
+  const double err = (rot.transpose() * rot - Eigen::Matrix3d::Identity()).cwiseAbs().maxCoeff();
+  if (!(err <= 1e-9) || !(rot.determinant() > 0.0)) {
+    std::ostringstream m;
+    m << "expected a rigid transform: its 3x3 rotation has |R^T R - I| = " << err << " (allowed 1e-9) and det "
+      << rot.determinant() << " (allowed +1)";
+    fail(mpath, m.str());
+  }
+  return t;
+}
+
+// A chain's base or a joint's origin: steps applied left to right, each multiplied on the right (§1.1).
+Eigen::Isometry3d parse_base(const json& j, const std::string& path, const Version& version) {
   array(j, path);
   Eigen::Isometry3d t = Eigen::Isometry3d::Identity();
   for (size_t i = 0; i < j.size(); ++i) {
     const std::string spath = at(path, i);
     const json& s = object(j[i], spath);
-    if (s.contains("translate")) {
+    if (s.contains("matrix")) {
+      version.need_2(join(spath, "matrix"));
+      t = t * parse_matrix_step(s, spath);
+    } else if (s.contains("translate")) {
       only_keys(s, spath, {"translate"});
       t.translate(vec<3>(s["translate"], join(spath, "translate")));
     } else if (s.contains("rotate_deg")) {
@@ -268,8 +338,8 @@ Eigen::Isometry3d parse_base(const json& j, const std::string& path) {
       t.rotate(Eigen::AngleAxisd(angle, axis));
     } else {
       fail(spath,
-           "expected {\"translate\": [x, y, z]} or {\"rotate_deg\": angle, \"axis\": \"x\"|\"y\"|\"z\"|[x, y, z]}, "
-           "got " +
+           "expected {\"translate\": [x, y, z]}, {\"rotate_deg\": angle, \"axis\": \"x\"|\"y\"|\"z\"|[x, y, z]} or "
+           "{\"matrix\": [[r00, r01, r02, tx], [r10, r11, r12, ty], [r20, r21, r22, tz]]} (version 2), got " +
                shown(s));
     }
   }
@@ -286,15 +356,37 @@ std::pair<double, double> limits_deg(const json& obj, const std::string& path) {
   return {lo * kDeg, hi * kDeg};
 }
 
+// Limits in mm ("min", "max"): a mm DOF's and a prismatic joint's.
+std::pair<double, double> limits_mm(const json& obj, const std::string& path) {
+  const double lo = number_field(obj, path, "min"), hi = number_field(obj, path, "max");
+  if (lo > hi) {
+    std::ostringstream s;
+    s << "min = " << lo << " > max = " << hi << " mm: allowed min <= max";
+    fail(path, s.str());
+  }
+  return {lo, hi};
+}
+
+// A field that belongs to the other unit (min_deg on a mm DOF, min on a prismatic joint's revolute
+// twin, ...) gets its own message: "unknown field" would not say why.
+void refuse_other_unit(const json& obj, const std::string& path, std::initializer_list<const char*> keys,
+                       const std::string& why) {
+  for (const char* k : keys)
+    if (obj.contains(k)) fail(join(path, k), why);
+}
+
 // The file's header: format, version, units, name, approach.
-void read_header(const json& root, HandDescription& d) {
+void read_header(const json& root, HandDescription& d, Version& version) {
   object(root, "(file)");
   only_keys(root, "",
             {"format", "version", "name", "units", "approach", "dofs", "shapes", "palm", "chains", "self_collision"});
   if (root.contains("format") && string(root["format"], "format") != "sqgrasp-hand")
     fail("format", "expected \"sqgrasp-hand\", got " + shown(root["format"]));
-  if (root.contains("version") && integer(root["version"], "version") != 1)
-    fail("version", "version " + shown(root["version"]) + " is not supported: allowed 1");
+  if (root.contains("version")) {
+    version.number = integer(root["version"], "version");
+    if (version.number != 1 && version.number != 2)
+      fail("version", "version " + shown(root["version"]) + " is not supported: allowed 1, 2");
+  }
   if (root.contains("units")) {
     const json& u = object(root["units"], "units");
     only_keys(u, "units", {"length", "angle"});
@@ -312,13 +404,32 @@ void read_header(const json& root, HandDescription& d) {
   }
 }
 
-void read_dofs(const json& root, HandDescription& d) {
+void read_dofs(const json& root, HandDescription& d, const Version& version) {
   const json& dj = array(member(root, "", "dofs"), "dofs");
   for (size_t i = 0; i < dj.size(); ++i) {
     const std::string p = at("dofs", i);
     object(dj[i], p);
-    only_keys(dj[i], p, {"name", "type", "min_deg", "max_deg", "close_velocity"});
     DofDescription dof;
+    if (dj[i].contains("unit")) {
+      version.need_2(join(p, "unit"));
+      const std::string unit = string(dj[i]["unit"], join(p, "unit"));
+      if (unit == "mm")
+        dof.unit = DofUnit::Mm;
+      else if (unit != "deg")
+        fail(join(p, "unit"), "DOF unit \"" + unit + "\" is unknown: allowed \"deg\", \"mm\"");
+    }
+    const bool mm = dof.unit == DofUnit::Mm;
+    if (mm)
+      refuse_other_unit(dj[i], p, {"min_deg", "max_deg"},
+                        "a DOF with \"unit\": \"mm\" has its limits in \"min\" and \"max\" (mm)");
+    else
+      refuse_other_unit(dj[i], p, {"min", "max"},
+                        "\"min\" and \"max\" (mm) are for a DOF with \"unit\": \"mm\"; this DOF is in degrees "
+                        "(\"min_deg\", \"max_deg\")");
+    if (mm)
+      only_keys(dj[i], p, {"name", "type", "unit", "min", "max", "close_velocity"});
+    else
+      only_keys(dj[i], p, {"name", "type", "unit", "min_deg", "max_deg", "close_velocity"});
     dof.name = string(member(dj[i], p, "name"), join(p, "name"));
     const std::string type = string(member(dj[i], p, "type"), join(p, "type"));
     if (type == "rigid") {
@@ -328,7 +439,7 @@ void read_dofs(const json& root, HandDescription& d) {
     } else {
       fail(join(p, "type"), "DOF type \"" + type + "\" is unknown: allowed \"rigid\", \"breakaway\"");
     }
-    const auto lim = limits_deg(dj[i], p);
+    const auto lim = mm ? limits_mm(dj[i], p) : limits_deg(dj[i], p);
     dof.min = lim.first;
     dof.max = lim.second;
     dof.close_velocity = number_field(dj[i], p, "close_velocity");
@@ -337,22 +448,70 @@ void read_dofs(const json& root, HandDescription& d) {
 }
 
 // Named shapes that several links share (the three fingers' links).
-Shapes read_shapes(const json& root) {
+Shapes read_shapes(const json& root, const Version& version) {
   Shapes shapes;
   if (root.contains("shapes")) {
     const json& sj = object(root["shapes"], "shapes");
     for (auto it = sj.begin(); it != sj.end(); ++it) {
       if (is_note(it.key())) continue;
-      shapes[it.key()] = parse_parts(it.value(), join("shapes", it.key()));
+      shapes[it.key()] = parse_parts(it.value(), join("shapes", it.key()), version);
     }
   }
   return shapes;
 }
 
-JointDescription read_joint(const json& j, const std::string& jp, const Shapes& shapes) {
-  object(j, jp);
-  only_keys(j, jp, {"dof", "ratio", "theta_offset_deg", "d", "a", "alpha_deg", "min_deg", "max_deg", "link"});
+// A joint's optional name (version 2); empty leaves the builder's default.
+std::string joint_name(const json& j, const std::string& jp, const Version& version) {
+  if (!j.contains("name")) return {};
+  version.need_2(join(jp, "name"));
+  const std::string name = string(j["name"], join(jp, "name"));
+  if (name.empty()) fail(join(jp, "name"), "expected a non-empty name (leave it out for the default)");
+  return name;
+}
+
+// The general form (version 2), chosen by "type": origin steps, axis, offset and limits in the joint's
+// unit (degrees for revolute, mm for prismatic).
+JointDescription read_general_joint(const json& j, const std::string& jp, const Shapes& shapes,
+                                    const Version& version) {
+  version.need_2(join(jp, "type"));
   JointDescription jd;
+  const std::string type = string(j["type"], join(jp, "type"));
+  if (type == "revolute") {
+    jd.type = JointType::Revolute;
+    refuse_other_unit(j, jp, {"min", "max", "offset"},
+                      "a revolute joint's limits and offset are in degrees: \"min_deg\", \"max_deg\", \"offset_deg\"");
+    only_keys(j, jp, {"name", "type", "origin", "axis", "dof", "ratio", "offset_deg", "min_deg", "max_deg", "link"});
+  } else if (type == "prismatic") {
+    jd.type = JointType::Prismatic;
+    refuse_other_unit(j, jp, {"min_deg", "max_deg", "offset_deg"},
+                      "a prismatic joint's limits and offset are in mm: \"min\", \"max\", \"offset\"");
+    only_keys(j, jp, {"name", "type", "origin", "axis", "dof", "ratio", "offset", "min", "max", "link"});
+  } else {
+    fail(join(jp, "type"), "joint type \"" + type + "\" is unknown: allowed \"revolute\", \"prismatic\"");
+  }
+  const bool prismatic = jd.type == JointType::Prismatic;
+  jd.name = joint_name(j, jp, version);
+  if (j.contains("origin")) jd.origin = parse_base(j["origin"], join(jp, "origin"), version);
+  jd.axis = vec<3>(member(j, jp, "axis"), join(jp, "axis"));
+  jd.dof = string(member(j, jp, "dof"), join(jp, "dof"));
+  jd.ratio = j.contains("ratio") ? number(j["ratio"], join(jp, "ratio")) : 1.0;
+  if (prismatic)
+    jd.offset = j.contains("offset") ? number(j["offset"], join(jp, "offset")) : 0.0;
+  else
+    jd.offset = j.contains("offset_deg") ? number(j["offset_deg"], join(jp, "offset_deg")) * kDeg : 0.0;
+  const auto lim = prismatic ? limits_mm(j, jp) : limits_deg(j, jp);
+  jd.min = lim.first;
+  jd.max = lim.second;
+  jd.link = parse_link(member(j, jp, "link"), join(jp, "link"), shapes, version);
+  return jd;
+}
+
+JointDescription read_joint(const json& j, const std::string& jp, const Shapes& shapes, const Version& version) {
+  object(j, jp);
+  if (j.contains("type")) return read_general_joint(j, jp, shapes, version);
+  only_keys(j, jp, {"name", "dof", "ratio", "theta_offset_deg", "d", "a", "alpha_deg", "min_deg", "max_deg", "link"});
+  JointDescription jd;
+  jd.name = joint_name(j, jp, version);
   jd.dof = string(member(j, jp, "dof"), join(jp, "dof"));
   jd.ratio = j.contains("ratio") ? number(j["ratio"], join(jp, "ratio")) : 1.0;
   jd.theta_offset = number_field(j, jp, "theta_offset_deg") * kDeg;
@@ -362,11 +521,11 @@ JointDescription read_joint(const json& j, const std::string& jp, const Shapes& 
   const auto lim = limits_deg(j, jp);
   jd.min = lim.first;
   jd.max = lim.second;
-  jd.link = parse_link(member(j, jp, "link"), join(jp, "link"), shapes);
+  jd.link = parse_link(member(j, jp, "link"), join(jp, "link"), shapes, version);
   return jd;
 }
 
-void read_chains(const json& root, const Shapes& shapes, HandDescription& d) {
+void read_chains(const json& root, const Shapes& shapes, HandDescription& d, const Version& version) {
   const json& cj = array(member(root, "", "chains"), "chains");
   for (size_t c = 0; c < cj.size(); ++c) {
     const std::string cp = at("chains", c);
@@ -374,10 +533,10 @@ void read_chains(const json& root, const Shapes& shapes, HandDescription& d) {
     only_keys(cj[c], cp, {"name", "base", "joints"});
     ChainDescription chain;
     chain.name = string(member(cj[c], cp, "name"), join(cp, "name"));
-    chain.base = parse_base(member(cj[c], cp, "base"), join(cp, "base"));
+    chain.base = parse_base(member(cj[c], cp, "base"), join(cp, "base"), version);
     const std::string jsp = join(cp, "joints");
     const json& jj = array(member(cj[c], cp, "joints"), jsp);
-    for (size_t k = 0; k < jj.size(); ++k) chain.joints.push_back(read_joint(jj[k], at(jsp, k), shapes));
+    for (size_t k = 0; k < jj.size(); ++k) chain.joints.push_back(read_joint(jj[k], at(jsp, k), shapes, version));
     d.chains.push_back(std::move(chain));
   }
 }
@@ -434,11 +593,12 @@ HandDescription hand_description_from_json_text(const std::string& text, const s
   try {
     HandDescription d;
     d.source = source;
-    read_header(root, d);
-    read_dofs(root, d);
-    const Shapes shapes = read_shapes(root);
-    d.palm = parse_link(member(root, "", "palm"), "palm", shapes);
-    read_chains(root, shapes, d);
+    Version version;
+    read_header(root, d, version);
+    read_dofs(root, d, version);
+    const Shapes shapes = read_shapes(root, version);
+    d.palm = parse_link(member(root, "", "palm"), "palm", shapes, version);
+    read_chains(root, shapes, d, version);
     read_self_collision(root, d.self_collision);
     return d;
   } catch (const std::invalid_argument& e) {

@@ -53,6 +53,7 @@ inline void expect_same_hand(const sqgrasp::HandModel& a, const sqgrasp::HandMod
     const DofModel &x = a.dofs()[i], &y = b.dofs()[i];
     EXPECT_EQ(x.name, y.name);
     EXPECT_EQ(x.type, y.type) << x.name;
+    EXPECT_EQ(x.unit, y.unit) << x.name;
     EXPECT_EQ(x.min, y.min) << x.name;
     EXPECT_EQ(x.max, y.max) << x.name;
     EXPECT_EQ(x.close_velocity, y.close_velocity) << x.name;
@@ -61,6 +62,12 @@ inline void expect_same_hand(const sqgrasp::HandModel& a, const sqgrasp::HandMod
   ASSERT_EQ(a.num_joints(), b.num_joints());
   for (int j = 0; j < a.num_joints(); ++j) {
     const JointModel &x = a.joints()[j], &y = b.joints()[j];
+    EXPECT_EQ(x.name, y.name) << j;
+    EXPECT_EQ(a.joint_index(x.name), j);
+    EXPECT_EQ(x.type, y.type) << j;
+    EXPECT_TRUE(x.origin.matrix() == y.origin.matrix()) << j;
+    EXPECT_TRUE(x.axis == y.axis) << j;
+    EXPECT_EQ(x.offset, y.offset) << j;
     EXPECT_EQ(x.dof, y.dof) << j;
     EXPECT_EQ(x.ratio, y.ratio) << j;
     EXPECT_EQ(x.theta_offset, y.theta_offset) << j;

@@ -119,8 +119,9 @@ struct DynamicsModel;
 class DynamicValidator {
  public:
   /// `link_friction`: each hand link's friction against the object (GraspTester::link_friction()).
-  /// \throws std::invalid_argument on bad options, a link_friction of the wrong size or negative, or an
-  /// object mesh that encloses no volume.
+  /// \throws std::invalid_argument on bad options, a link_friction of the wrong size or negative, an
+  /// object mesh that encloses no volume, or a hand with a general (URDF-style revolute or prismatic)
+  /// joint: its links are hinged the DH way, so dynamic validation supports DH revolute hands only for now.
   DynamicValidator(std::shared_ptr<const HandModel> hand, std::shared_ptr<const GraspObject> object,
                    std::vector<double> link_friction, DynamicsOptions options = {});
   /// The tester's hand, object and friction.

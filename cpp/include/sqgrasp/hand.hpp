@@ -25,23 +25,46 @@ class HandBuilder;  // hand_builder.cpp: the steps of HandModel::build
 
 enum class DofType { Rigid, Breakaway };
 
+/// The unit of a DOF's value, limits and close_velocity (per unit of the close parameter): a motor
+/// turning a revolute joint is in rad, one sliding a prismatic jaw in mm. The 1e-5 tolerance of the
+/// coupling and breakaway rules is in the DOF's own unit (1e-5 rad or 1e-5 mm, both far below what
+/// the tester resolves).
+enum class DofUnit { Rad, Mm };
+
+/// How a joint moves its link (JointModel).
+enum class JointType {
+  DH,         ///< revolute, standard DH parameters (the Barrett's joints; hand files' joints without "type")
+  Revolute,   ///< general (URDF-style): origin * rotation about `axis` by the motion value, rad
+  Prismatic,  ///< general (URDF-style): origin * translation along `axis` by the motion value, mm
+};
+
 /// \brief A motor: drives one or more joints through coupling ratios.
 struct DofModel {
   std::string name;
   DofType type = DofType::Rigid;
-  double min = 0.0, max = 0.0;  ///< rad; the tightest of the file's DOF limits and joint limits / ratio
+  DofUnit unit = DofUnit::Rad;
+  double min = 0.0, max = 0.0;  ///< rad or mm (unit); the tightest of the file's DOF limits and joint limits / ratio
   /// Closing speed relative to the other DOFs (GraspIt!'s defaultVelocity): the fingers 1, the spread
-  /// 0 (held while closing).
+  /// 0 (held while closing). In the DOF's unit per unit of the tester's close parameter.
   double close_velocity = 0.0;
 };
 
-/// \brief A revolute joint with standard DH parameters: Rz(theta) Tz(d) Tx(a) Rx(alpha),
-/// theta = ratio * q_dof + theta_offset; q (without the offset) is limited to [min, max].
+/// \brief A joint: q = ratio * (DOF value), limited to [min, max], moves the link after it.
+/// - DH (the Barrett's): link frame = frame before * Rz(q + theta_offset) Tz(d) Tx(a) Rx(alpha).
+/// - Revolute / Prismatic (URDF-style): with the motion value m = q + offset, link frame = frame before
+///   * origin * Rot(axis, m) (m rad), or * Trans(m * axis) (m mm). The frame before is the previous
+///   link's frame in the chain, or palm * chain base for the first joint.
+/// q is in the joint's unit (rad for DH and revolute, mm for prismatic); ratio maps the DOF's unit onto it.
 struct JointModel {
+  std::string name;  ///< unique among the hand's joints ("<chain>_joint<k>", k from 1, when the file has none)
+  JointType type = JointType::DH;
   int dof = 0;
   double ratio = 1.0;
-  double theta_offset = 0.0, d = 0.0, a = 0.0, alpha = 0.0;  ///< rad and mm
-  double min = 0.0, max = 0.0;                               ///< rad
+  double theta_offset = 0.0, d = 0.0, a = 0.0, alpha = 0.0;  ///< DH only: rad and mm
+  Eigen::Isometry3d origin = Eigen::Isometry3d::Identity();  ///< general only: frame before -> joint frame
+  Eigen::Vector3d axis = Eigen::Vector3d::UnitZ();           ///< general only: unit, in the joint frame
+  double offset = 0.0;                                       ///< general only: m = q + offset (rad or mm)
+  double min = 0.0, max = 0.0;                               ///< limits of q: rad, or mm for prismatic
   int chain = 0;                                             ///< chain it belongs to
 };
 
@@ -70,8 +93,8 @@ struct ChainModel {
 
 /// \brief Per-grasp mutable kinematic state.
 struct HandState {
-  Eigen::VectorXd dofs;         ///< DOF values, rad
-  Eigen::VectorXd joints;       ///< joint values q, rad (without theta offsets)
+  Eigen::VectorXd dofs;         ///< DOF values, rad or mm (DofModel::unit)
+  Eigen::VectorXd joints;       ///< joint values q, rad or mm (prismatic), without offsets
   std::vector<char> stopped;    ///< per joint: stopped in the closing (positive) direction
   std::vector<char> breakaway;  ///< per joint: left behind by its still-moving DOF
 };
@@ -83,7 +106,8 @@ class HandModel {
   /// meshes). Every reader (the JSON one here, a URDF one later) fills a HandDescription and calls it.
   /// \throws std::invalid_argument naming the field as a hand file would ("chains[0].joints[1].dof: ..."):
   /// empty or repeated names, a DOF that no joint follows or that a joint names but does not exist, a
-  /// zero ratio, min > max, a DOF with no range left, a zero approach direction, a non-rigid base, a
+  /// zero ratio, min > max, a DOF with no range left, a zero approach direction, a non-rigid base or
+  /// joint origin, a zero or non-finite joint axis, a repeated joint name (defaults included), a
   /// part that is not closed, outward and convex (naming the link and the part), unknown or repeated
   /// self-collision pairs.
   static HandModel build(const HandDescription& description);
@@ -122,6 +146,11 @@ class HandModel {
   /// Index of the link / DOF with that name, or -1.
   int link_index(const std::string& name) const;
   int dof_index(const std::string& name) const;
+  int joint_index(const std::string& name) const;
+  /// Joint names in joints() order.
+  std::vector<std::string> joint_names() const;
+  /// True when every joint is a DH one (what the dynamic validator supports so far).
+  bool all_joints_dh() const;
   /// Indices into joints() of the joints DOF `dof` drives.
   const std::vector<int>& dof_joints(int dof) const { return dof_joints_.at(static_cast<size_t>(dof)); }
   /// Static friction between link `link` and an object of material `object` (friction table, §2).
@@ -143,11 +172,12 @@ class HandModel {
   /// joint keeps its value. Pure: the state is not changed.
   /// A rigid DOF with any stopped joint does not move at all, and a DOF moving in the opening
   /// direction with any stopped joint stays too (§3.5); a joint in breakaway stays until the DOF
-  /// comes back more than 1e-5 rad below it, then follows again.
+  /// comes back more than 1e-5 (rad or mm, the DOF's unit) below it, then follows again.
   void joints_for(const HandState& state, const Eigen::VectorXd& dof_values, Eigen::VectorXd& joints) const;
 
   /// \brief Moves the state's DOFs to `dof_values` (clamped to limits) with joints_for, and records
-  /// breakaway: a joint whose value falls behind ratio * q_dof by more than 1e-5 rad is in breakaway.
+  /// breakaway: a joint whose value falls behind ratio * q_dof by more than 1e-5 (the DOF's unit) is in
+  /// breakaway.
   /// The DOF value moves only if one of its joints moved (a finished finger keeps the value at which
   /// it finished).
   void advance(HandState& state, const Eigen::VectorXd& dof_values) const;
@@ -165,7 +195,7 @@ class HandModel {
   /// so a left-behind joint re-engages only once its DOF comes back below it.
   void clear_stops(HandState& state) const;
 
-  /// \brief World pose of every link (palm first) for a palm pose and joint values.
+  /// \brief World pose of every link (palm first) for a palm pose and joint values (rad or mm per joint).
   void link_poses(const Eigen::Isometry3d& palm_pose, const Eigen::VectorXd& joints,
                   std::vector<Eigen::Isometry3d>& poses) const;
   /// \brief The same for a `poses` that already holds link_poses(previous_palm, previous_joints):
@@ -206,6 +236,11 @@ class HandModel {
   std::vector<char> collide_matrix_;                 // num_links^2
   std::vector<std::pair<double, double>> alpha_cs_;  // per joint: cos and sin of its fixed alpha
 };
+
+/// \brief The motion of a general (Revolute or Prismatic) joint at joint value q: origin * Rot(axis,
+/// q + offset), or origin * Trans((q + offset) axis); the link frame in the frame before the joint.
+/// \throws std::invalid_argument for a DH joint (dh_transform is its motion).
+Eigen::Isometry3d general_joint_transform(const JointModel& joint, double q);
 
 /// \brief Standard DH transform Rz(theta) Tz(d) Tx(a) Rx(alpha).
 Eigen::Isometry3d dh_transform(double theta, double d, double a, double alpha);

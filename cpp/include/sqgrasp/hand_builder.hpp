@@ -13,19 +13,17 @@
 /// reader's do ("chains[1].joints[0].dof: DOF \"grap\" is not in dofs"); a reader of another format
 /// maps them back to its own elements if it wants (HandModel::from_json_text adds " (in <source>)").
 ///
-/// What the next readers will need (not implemented; the builder takes revolute DH joints only):
-/// - A prismatic joint (parallel jaws, linear fingers): a joint type here and in JointModel; for a DH
-///   prismatic joint the joint value moves d (Rz(theta) Tz(q + d_offset) Tx(a) Rx(alpha)) instead of
-///   theta, so HandModel::chain_poses switches per joint (the cos/sin cache then holds theta's too).
-///   Its value and limits are mm, so HandState::joints mixes mm and rad per joint: the 1e-5 DOF
-///   tolerance (kDofEps in hand.cpp, in rad) and the tester's closing step need a per-DOF scale, a ratio
-///   maps the DOF's unit onto mm, and close_velocity is then mm per step unit. stop_from_link,
-///   breakaway and the coupling rules themselves stay as they are.
-/// - General (URDF/MJCF) joints: a fixed `origin` (the joint frame in the parent link's frame, URDF's
-///   <origin xyz rpy>) and a unit `axis`; the link pose is origin * Rot(axis, ratio q + offset) for a
-///   revolute joint and origin * Trans(axis (ratio q + offset)) for a prismatic one. The link frames are
-///   then the URDF link frames and the parts are given in them. URDF's <mimic multiplier offset> is this
-///   struct's ratio and theta_offset; an actuated joint is a DOF with ratio 1.
+/// Joints come in two forms (JointType): the DH revolute joints of the Barrett, and general URDF-style
+/// joints, revolute or prismatic, with a fixed `origin` (the joint frame in the previous link's frame,
+/// URDF's <origin xyz rpy>) and a unit `axis`: the link pose is origin * Rot(axis, ratio q + offset)
+/// for a revolute joint and origin * Trans(axis (ratio q + offset)) for a prismatic one, so the link
+/// frames are the URDF link frames and the parts are given in them. URDF's <mimic multiplier offset>
+/// is this struct's ratio and offset; an actuated joint is a DOF with ratio 1. A chain may mix forms.
+/// A prismatic joint's value and limits are mm, so HandState::joints mixes mm and rad per joint and a
+/// DOF has a unit (DofUnit); the ratio maps the DOF's unit onto the joint's. Fixed joints are not a
+/// type: a reader folds them into the next joint's origin or into a chain's base.
+///
+/// What the next readers will need (not implemented):
 /// - Several independent DOFs per chain, branching trees (a dexterous hand's palm with a thumb
 ///   carrying two chains) and fixed joints: a fixed joint folds into the next joint's origin or into a
 ///   chain's base; a tree is a chain per branch whose base is a link of another chain (a `parent`
@@ -60,13 +58,22 @@ struct LinkDescription {
 /// The name before sqgrasp settled on "link" for a hand's rigid parts; kept one release.
 using BodyDescription [[deprecated("use LinkDescription")]] = LinkDescription;
 
-/// \brief A revolute joint with standard DH parameters, Rz(theta) Tz(d) Tx(a) Rx(alpha) with
-/// theta = q + theta_offset and q = ratio * (DOF value) limited to [min, max]; and the link after it.
+/// \brief A joint and the link after it; q = ratio * (DOF value) limited to [min, max]. By `type`:
+/// - DH: Rz(theta) Tz(d) Tx(a) Rx(alpha) with theta = q + theta_offset (origin, axis, offset unused);
+/// - Revolute / Prismatic: origin * Rot(axis, m) or origin * Trans(m axis), m = q + offset (the DH
+///   fields unused). The builder normalises the axis.
 struct JointDescription {
+  /// Unique among the hand's joints; empty: the builder names it "<chain name>_joint<k>", k = 1, 2, ...
+  /// its place in its chain.
+  std::string name;
+  JointType type = JointType::DH;
   std::string dof;     ///< name of the DOF in HandDescription::dofs that drives it
   double ratio = 1.0;  ///< coupling: q = ratio * DOF value; finite, non-zero (negative closes the other way)
-  double theta_offset = 0.0, d = 0.0, a = 0.0, alpha = 0.0;  ///< rad, mm, mm, rad
-  double min = 0.0, max = 0.0;                               ///< limits of q, rad; min <= max
+  double theta_offset = 0.0, d = 0.0, a = 0.0, alpha = 0.0;  ///< DH: rad, mm, mm, rad
+  Eigen::Isometry3d origin = Eigen::Isometry3d::Identity();  ///< general: rigid, mm
+  Eigen::Vector3d axis = Eigen::Vector3d::UnitZ();           ///< general: finite, non-zero
+  double offset = 0.0;                                       ///< general: rad (revolute) or mm (prismatic)
+  double min = 0.0, max = 0.0;                               ///< limits of q, rad (mm if prismatic); min <= max
   LinkDescription link;                                      ///< the link this joint moves
 };
 
@@ -83,8 +90,10 @@ struct DofDescription {
   /// Rigid: all its joints move or none; Breakaway: a stopped joint stays while the others go on
   /// (graspit-facts.md §3.5).
   DofType type = DofType::Rigid;
-  double min = 0.0, max = 0.0;  ///< rad; min <= max
-  double close_velocity = 0.0;  ///< closing speed relative to the other DOFs (0: held while closing)
+  DofUnit unit = DofUnit::Rad;  ///< of its value, limits and close_velocity
+  double min = 0.0, max = 0.0;  ///< rad or mm (unit); min <= max
+  /// Closing speed relative to the other DOFs (0: held while closing), unit per unit of the close parameter.
+  double close_velocity = 0.0;
 };
 
 /// \brief Which link pairs can collide with each other.
@@ -114,8 +123,9 @@ struct HandDescription {
   SelfCollisionDescription self_collision;
 };
 
-/// \brief Reads a hand file's text (JSON, the format of barrett.json) into a description, resolving
-/// named shapes into parts and degrees into radians. Only the file's own rules are checked here (types,
+/// \brief Reads a hand file's text (JSON, the format of barrett.json; "version" 1, or 2 for the general
+/// joints, mm DOFs, matrix steps and mesh parts) into a description, resolving named shapes into parts
+/// and degrees into radians. Only the file's own rules are checked here (types,
 /// known fields, units, ranges written lo < hi); everything about the hand itself is HandModel::build's.
 /// \throws std::invalid_argument naming the field, with " (in <source>)" at the end.
 HandDescription hand_description_from_json_text(const std::string& text, const std::string& source = "<string>");

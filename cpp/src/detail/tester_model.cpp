@@ -12,10 +12,25 @@ namespace sqgrasp::detail {
 
 namespace {
 
-// Upper bounds of a vertex's distance from each joint axis up the link's chain. A vertex of a link
-// after joint k, seen from the origin of the frame joint k turns in, is at a fixed distance rho (the
-// turn is about an axis through that origin). Joints further up add the constant origin-to-origin
-// offsets sqrt(d^2 + a^2) of the joints in between.
+// Upper bounds of a vertex's distance from each joint axis up the link's chain, per unit of joint speed
+// (for a prismatic joint: 1, the speed every point of the links after it moves at).
+//
+// Why they are conservative: a point of the link moves, per unit of the close parameter, at most the
+// sum over the moving joints of |dq/ds| times its distance from that joint's axis (revolute: |w x (p -
+// o)| <= |p - o| for any point o on the axis) or times |axis| = 1 (prismatic); the straight distance a
+// point travels in a step is at most the length of its path (a chord is shorter than its arc). So it
+// suffices to bound |p - o| over every configuration, which the walk below does with the triangle
+// inequality, from the link outward to the chain base, carrying a bound `r` on the vertex's distance
+// from a point fixed in the current frame:
+//  - a DH joint turns about the z axis of the frame before it, through that frame's origin; for the
+//    link's own DH joint the distance from it is |Tz(d) Tx(a) Rx(alpha) v| exactly (the turn Rz keeps
+//    it), and going up one DH joint adds the fixed origin-to-origin offset sqrt(d^2 + a^2);
+//  - a general revolute joint turns about an axis through its joint frame's origin, which is the link
+//    frame's origin (a rotation fixes it), so the distance from it is at most |v| for its own link;
+//    going up adds |origin translation| (the joint frame's origin in the frame before);
+//  - a prismatic joint moves its link frame's origin by m * axis in the joint frame, m its motion value
+//    in [min + offset, max + offset]: going up adds |origin translation| + max |m|.
+// For a chain of DH joints only this is the computation it always was (bit for bit).
 using Vertices = Eigen::Matrix<double, Eigen::Dynamic, 3, Eigen::RowMajor>;
 std::vector<std::pair<int, double>> chain_levers(const HandModel& hand, const LinkModel& link,
                                                  const Vertices& vertices) {
@@ -26,16 +41,30 @@ std::vector<std::pair<int, double>> chain_levers(const HandModel& hand, const Li
   const auto at = std::find(chain.joints.begin(), chain.joints.end(), link.joint);
   const int idx = static_cast<int>(at - chain.joints.begin());
   const JointModel& jk = joints[link.joint];
-  const Eigen::Isometry3d fixed = dh_transform(0.0, jk.d, jk.a, jk.alpha);
+  // r bounds the distance from the frame before joint m (DH) or from joint m's link frame origin
+  // (general) while joint m is visited.
   double rho = 0;
-  for (Eigen::Index i = 0; i < vertices.rows(); ++i)
-    rho = std::max(rho, (fixed * Eigen::Vector3d(vertices.row(i).transpose())).norm());
+  if (jk.type == JointType::DH) {
+    const Eigen::Isometry3d fixed = dh_transform(0.0, jk.d, jk.a, jk.alpha);
+    for (Eigen::Index i = 0; i < vertices.rows(); ++i)
+      rho = std::max(rho, (fixed * Eigen::Vector3d(vertices.row(i).transpose())).norm());
+  } else {
+    for (Eigen::Index i = 0; i < vertices.rows(); ++i) rho = std::max(rho, vertices.row(i).norm());
+  }
   double lever = rho;
   for (int m = idx; m >= 0; --m) {
-    out.emplace_back(chain.joints[m], lever);
+    const JointModel& jm = joints[chain.joints[m]];
+    if (jm.type == JointType::Prismatic) {
+      out.emplace_back(chain.joints[m], 1.0);
+      lever += jm.origin.translation().norm() + std::max(std::abs(jm.min + jm.offset), std::abs(jm.max + jm.offset));
+    } else {
+      out.emplace_back(chain.joints[m], lever);
+      if (jm.type == JointType::Revolute) lever += jm.origin.translation().norm();
+    }
+    // Now r bounds the distance from the frame before joint m, the link frame of joint m - 1.
     if (m > 0) {
-      const JointModel& jm = joints[chain.joints[m - 1]];
-      lever += std::hypot(jm.d, jm.a);
+      const JointModel& jp = joints[chain.joints[m - 1]];
+      if (jp.type == JointType::DH) lever += std::hypot(jp.d, jp.a);
     }
   }
   return out;

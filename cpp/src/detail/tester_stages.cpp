@@ -54,10 +54,20 @@ bool closing_pushes_into(const HandModel& hand, const Workspace& ws, int b, cons
     const int j = chain.joints[k];
     const JointModel& jm = hand.joints()[j];
     if (!ws.state.stopped[j] && !done[jm.dof]) {
-      // Joint k turns about the z axis of the frame before it: the chain base, or link k-1.
+      // A DH joint k turns about the z axis of the frame before it: the chain base, or link k-1. A
+      // general one turns about (or slides along) its axis in its joint frame, frame before * origin.
       const Eigen::Isometry3d frame = k == 0 ? Eigen::Isometry3d(ws.palm * chain.base) : ws.poses[chain.links[k - 1]];
       const double rate = jm.ratio * hand.dofs()[jm.dof].close_velocity;
-      v += rate * frame.linear().col(2).cross(on_hand - frame.translation());
+      if (jm.type == JointType::DH) {
+        v += rate * frame.linear().col(2).cross(on_hand - frame.translation());
+      } else {
+        const Eigen::Isometry3d joint_frame = frame * jm.origin;
+        const Eigen::Vector3d w = joint_frame.linear() * jm.axis;
+        if (jm.type == JointType::Revolute)
+          v += rate * w.cross(on_hand - joint_frame.translation());
+        else
+          v += rate * w;
+      }
     }
     if (j == link.joint) break;
   }
@@ -88,7 +98,8 @@ bool closing_room(const HandModel& hand, const Workspace& ws, std::vector<char>&
 }
 
 // A link's motion per unit of the close parameter: the sum over its moving joints of
-// |ratio * velocity| times its lever about that joint (a chord is shorter than its arc).
+// |ratio * velocity| times its lever about that joint (a chord is shorter than its arc), the lever 1
+// for a prismatic joint (chain_levers in tester_model.cpp says why this bounds every configuration).
 void motion_bounds(const TesterModel& m, const Workspace& ws, const std::vector<char>& done,
                    std::vector<double>& bound) {
   const auto& dof_models = m.hand.dofs();

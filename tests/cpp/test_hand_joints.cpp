@@ -1,0 +1,479 @@
+// General (URDF-style) joints, prismatic joints, mm DOFs and mesh parts (hand file version 2):
+// kinematics against transforms composed by hand, a DH chain written in general form, the tester's
+// parallel jaw (tests/cpp/data/parallel_jaw.json) on boxes and a sphere measured from the link poses,
+// mimic coupling, joint limits, the tester's motion bounds checked against sampled motions, and bad
+// files refused naming the field.
+#include <gtest/gtest.h>
+
+#include "detail/tester_model.hpp"
+#include "sqgrasp/dynamics.hpp"
+#include "sqgrasp/grasp_tester.hpp"
+#include "sqgrasp/hand.hpp"
+#include "sqgrasp/hand_builder.hpp"
+#include "sqgrasp/primitives.hpp"
+#include "sqgrasp/superquadric.hpp"
+
+#include <cmath>
+#include <fstream>
+#include <functional>
+#include <memory>
+#include <random>
+#include <sstream>
+#include <stdexcept>
+#include <string>
+
+using namespace sqgrasp;
+
+namespace {
+constexpr double kPi = 3.14159265358979323846;
+constexpr double kDeg = kPi / 180.0;
+
+std::string read(const std::string& path) {
+  std::ifstream in(path);
+  EXPECT_TRUE(in) << path;
+  std::stringstream s;
+  s << in.rdbuf();
+  return s.str();
+}
+
+std::string data(const std::string& name) { return std::string(SQGRASP_TEST_DATA_DIR) + "/" + name; }
+
+std::shared_ptr<const HandModel> parallel_jaw() {
+  static auto hand = std::make_shared<const HandModel>(HandModel::load(data("parallel_jaw.json")));
+  return hand;
+}
+
+std::string error_of(const std::string& text) {
+  try {
+    HandModel::from_json_text(text, "test.json");
+  } catch (const std::invalid_argument& e) {
+    return e.what();
+  }
+  return "(no error)";
+}
+
+// Replaces the one occurrence of `from` in `text` (fails the test when it is not exactly one).
+std::string with(std::string text, const std::string& from, const std::string& to) {
+  const size_t at = text.find(from);
+  EXPECT_NE(at, std::string::npos) << from;
+  EXPECT_EQ(text.find(from, at + 1), std::string::npos) << "ambiguous: " << from;
+  if (at != std::string::npos) text.replace(at, from.size(), to);
+  return text;
+}
+
+Eigen::Isometry3d pose(const Eigen::Vector3d& t, double angle, const Eigen::Vector3d& axis) {
+  Eigen::Isometry3d p = Eigen::Isometry3d::Identity();
+  p.translate(t);
+  p.rotate(Eigen::AngleAxisd(angle, axis.normalized()));
+  return p;
+}
+
+LinkDescription box_link(const std::string& name, const Eigen::Vector3d& lo, const Eigen::Vector3d& hi) {
+  LinkDescription l;
+  l.name = name;
+  l.parts = {box_mesh(lo, hi)};
+  return l;
+}
+
+DofDescription dof(const std::string& name, DofUnit unit, double lo, double hi, double v) {
+  DofDescription d;
+  d.name = name;
+  d.type = DofType::Breakaway;
+  d.unit = unit;
+  d.min = lo;
+  d.max = hi;
+  d.close_velocity = v;
+  return d;
+}
+
+JointDescription general(JointType type, const std::string& dof_name, double ratio, const Eigen::Isometry3d& origin,
+                         const Eigen::Vector3d& axis, double offset, double lo, double hi, LinkDescription link) {
+  JointDescription j;
+  j.type = type;
+  j.dof = dof_name;
+  j.ratio = ratio;
+  j.origin = origin;
+  j.axis = axis;
+  j.offset = offset;
+  j.min = lo;
+  j.max = hi;
+  j.link = std::move(link);
+  return j;
+}
+
+// A three-joint chain mixing the forms' general kinds: revolute, prismatic, revolute, with tilted
+// origins and axes, a rad DOF "bend" (two joints, the second mimicking at -0.5) and a mm DOF "slide".
+HandDescription mixed_chain() {
+  HandDescription h;
+  h.name = "mixed";
+  h.dofs = {dof("bend", DofUnit::Rad, -1.0, 1.0, 1.0), dof("slide", DofUnit::Mm, 0.0, 30.0, 2.0)};
+  h.palm = box_link("palm", {-20, -20, -10}, {20, 20, 0});
+  ChainDescription c;
+  c.name = "arm";
+  c.base = pose({5, -3, 2}, 0.3, {0, 1, 1});
+  c.joints.push_back(general(JointType::Revolute, "bend", 1.0, pose({0, 0, 10}, 0.7, {1, 0, 0}), {1, 2, 3}, 0.2, -1.0,
+                             1.0, box_link("l1", {0, -3, -3}, {20, 3, 3})));
+  c.joints.push_back(general(JointType::Prismatic, "slide", 1.0, pose({20, 0, 0}, -0.4, {0, 0, 1}), {0, 1, 1}, 5.0, 0.0,
+                             30.0, box_link("l2", {-2, -2, -2}, {2, 2, 15})));
+  c.joints.push_back(general(JointType::Revolute, "bend", -0.5, pose({0, 1, 15}, 1.1, {1, -1, 0}), {0, 0, -1}, -0.3,
+                             -0.5, 0.5, box_link("l3", {0, -2, -2}, {12, 2, 2})));
+  h.chains = {c};
+  h.self_collision.rule = SelfCollisionRule::None;
+  return h;
+}
+}  // namespace
+
+TEST(GeneralJoints, ForwardKinematicsIsOriginTimesMotionComposedByHand) {
+  const HandModel h = HandModel::build(mixed_chain());
+  ASSERT_EQ(h.num_joints(), 3);
+  EXPECT_EQ(h.joints()[0].type, JointType::Revolute);
+  EXPECT_EQ(h.joints()[1].type, JointType::Prismatic);
+  EXPECT_EQ(h.dofs()[1].unit, DofUnit::Mm);
+  EXPECT_EQ(h.joint_names(), (std::vector<std::string>{"arm_joint1", "arm_joint2", "arm_joint3"}));
+  const HandDescription d = mixed_chain();
+  const Eigen::Isometry3d palm = pose({100, -50, 30}, 2.0, {3, -1, 2});
+  std::mt19937 rng(7);
+  std::uniform_real_distribution<double> u(0.0, 1.0);
+  for (int trial = 0; trial < 20; ++trial) {
+    Eigen::VectorXd q(3);
+    q << -1.0 + 2.0 * u(rng), 30.0 * u(rng), -0.5 + u(rng);
+    std::vector<Eigen::Isometry3d> poses;
+    h.link_poses(palm, q, poses);
+    Eigen::Isometry3d t = palm * d.chains[0].base;
+    for (int k = 0; k < 3; ++k) {
+      const JointDescription& jd = d.chains[0].joints[static_cast<size_t>(k)];
+      const Eigen::Vector3d n = jd.axis.normalized();
+      const double m = q[k] + jd.offset;
+      if (jd.type == JointType::Revolute)
+        t = t * jd.origin * Eigen::AngleAxisd(m, n);
+      else
+        t = t * jd.origin * Eigen::Translation3d(m * n);
+      EXPECT_LT((poses[static_cast<size_t>(k + 1)].matrix() - t.matrix()).cwiseAbs().maxCoeff(), 1e-12)
+          << "trial " << trial << " joint " << k;
+    }
+  }
+}
+
+TEST(GeneralJoints, DhChainInGeneralFormGivesTheSamePosesAndParts) {
+  // two_finger_general.json is two_finger.json with each DH joint as a revolute joint about z whose
+  // origin is the previous joint's Tx(a): its link frames are the DH ones times Tx(-a).
+  const HandModel dh = HandModel::load(data("two_finger.json"));
+  const HandModel gen = HandModel::load(data("two_finger_general.json"));
+  ASSERT_EQ(dh.num_links(), gen.num_links());
+  for (const JointModel& j : gen.joints()) EXPECT_EQ(j.type, JointType::Revolute);
+  for (const JointModel& j : dh.joints()) EXPECT_EQ(j.type, JointType::DH);
+  for (int trial = 0; trial < 10; ++trial) {
+    const Eigen::Vector2d dofs(trial * 9.0 * kDeg, trial * 12.0 * kDeg);
+    const Eigen::Isometry3d palm = pose({10.0 * trial, -3, 7}, 0.4 + trial, {1, 2, 3});
+    std::vector<Eigen::Isometry3d> pd, pg;
+    dh.link_poses(palm, dh.initial_state(dofs).joints, pd);
+    gen.link_poses(palm, gen.initial_state(dofs).joints, pg);
+    EXPECT_LT((pd[0].matrix() - pg[0].matrix()).cwiseAbs().maxCoeff(), 1e-9);
+    for (int b = 1; b < dh.num_links(); ++b) {
+      const JointModel& jm = dh.joints()[static_cast<size_t>(dh.links()[b].joint)];
+      const Eigen::Isometry3d shift(Eigen::Translation3d(jm.a, 0, 0));
+      EXPECT_LT((pd[b].matrix() - (pg[b] * shift).matrix()).cwiseAbs().maxCoeff(), 1e-9) << dh.links()[b].name;
+      // The parts, moved into place, are the same points.
+      const TriangleMesh a = transformed(dh.links()[b].mesh, pd[b]), c = transformed(gen.links()[b].mesh, pg[b]);
+      ASSERT_EQ(a.vertices.rows(), c.vertices.rows());
+      EXPECT_LT((a.vertices - c.vertices).cwiseAbs().maxCoeff(), 1e-9) << dh.links()[b].name;
+    }
+  }
+}
+
+TEST(GeneralJoints, DhChainInGeneralFormGraspsAlike) {
+  // The same hand in both forms closes on the same box between its fingers to the same grasp (palm and
+  // both proximal links; the motion bounds differ, so the steps may, and the results agree to 1e-3, not
+  // to the bit).
+  auto dh = std::make_shared<const HandModel>(HandModel::load(data("two_finger.json")));
+  auto gen = std::make_shared<const HandModel>(HandModel::load(data("two_finger_general.json")));
+  auto object = std::make_shared<GraspObject>(box_mesh({-10, -10, 20}, {10, 10, 50}), Material::Metal);
+  const GraspTester td(dh, object), tg(gen, object);
+  const Eigen::Isometry3d start = pose({0, 0, -40}, 0.0, {0, 0, 1});
+  const GraspResult rd = td.test_pose(start, 0.0), rg = tg.test_pose(start, 0.0);
+  EXPECT_EQ(rd.status, GraspStatus::Ok);
+  EXPECT_GT(rd.contacts.size(), 1u);
+  EXPECT_EQ(rd.status, rg.status);
+  EXPECT_EQ(rd.contacts.size(), rg.contacts.size());
+  EXPECT_EQ(rd.link_mask, rg.link_mask);
+  EXPECT_LT((rd.joints - rg.joints).cwiseAbs().maxCoeff(), 1e-3);
+  EXPECT_NEAR(rd.quality, rg.quality, 1e-3);
+}
+
+namespace {
+// The jaws' inner faces are their link frames' x = 0 planes (parallel_jaw.json).
+double jaw_gap(const HandModel& h, const GraspResult& r) {
+  std::vector<Eigen::Isometry3d> poses;
+  h.link_poses(r.palm_pose, r.joints, poses);
+  return poses[static_cast<size_t>(h.link_index("right_jaw"))].translation().x() -
+         poses[static_cast<size_t>(h.link_index("left_jaw"))].translation().x();
+}
+
+int contacts_on(const GraspResult& r, int link) {
+  int n = 0;
+  for (const Contact& c : r.contacts) n += c.link == link;
+  return n;
+}
+
+// Palm 60 mm below the object frame's origin, approaching along +z.
+GraspResult jaw_grasp(const TriangleMesh& object) {
+  const GraspTester t(parallel_jaw(), std::make_shared<GraspObject>(object, Material::Metal));
+  return t.test_pose(pose({0, 0, -60}, 0.0, {0, 0, 1}), 0.0);
+}
+}  // namespace
+
+TEST(ParallelJaw, LoadsWithNamesTypesAndUnits) {
+  const HandModel& h = *parallel_jaw();
+  EXPECT_EQ(h.joint_names(), (std::vector<std::string>{"left_jaw_joint", "right_jaw_joint"}));
+  EXPECT_EQ(h.joint_index("right_jaw_joint"), 1);
+  for (const JointModel& j : h.joints()) EXPECT_EQ(j.type, JointType::Prismatic);
+  EXPECT_EQ(h.dofs()[0].unit, DofUnit::Mm);
+  EXPECT_EQ(h.dofs()[0].min, 0.0);
+  EXPECT_EQ(h.dofs()[0].max, 45.0);
+  // The axis is stored unit ([2, 0, 0] in the file); the left base is a matrix step, the right origin a translation.
+  EXPECT_TRUE(h.joints()[0].axis == Eigen::Vector3d(1, 0, 0));
+  EXPECT_TRUE(h.chains()[0].base.translation() == Eigen::Vector3d(-50, 0, 0));
+  EXPECT_TRUE(h.joints()[1].origin.translation() == Eigen::Vector3d(50, 0, 0));
+  std::vector<Eigen::Isometry3d> poses;
+  h.link_poses(Eigen::Isometry3d::Identity(), h.initial_state(Eigen::VectorXd::Constant(1, 12.5)).joints, poses);
+  EXPECT_TRUE(poses[1].translation() == Eigen::Vector3d(-37.5, 0, 0));
+  EXPECT_TRUE(poses[2].translation() == Eigen::Vector3d(37.5, 0, 0));
+}
+
+TEST(ParallelJaw, ClosesOnABoxFaceOnCentredAndOffset) {
+  const HandModel& h = *parallel_jaw();
+  const int left = h.link_index("left_jaw"), right = h.link_index("right_jaw");
+  for (const double shift : {0.0, 10.0, -12.0}) {
+    const GraspResult r = jaw_grasp(box_mesh({-20 + shift, -15, -20}, {20 + shift, 15, 20}));
+    ASSERT_EQ(r.status, GraspStatus::Ok) << shift;
+    EXPECT_GT(contacts_on(r, left), 0) << shift;
+    EXPECT_GT(contacts_on(r, right), 0) << shift;
+    const double gap = jaw_gap(h, r);
+    EXPECT_GE(gap, 40.0) << shift;  // never into the box
+    EXPECT_LE(gap, 40.0 + 0.2 + 1e-9) << shift;
+    // Each jaw stopped on its own: the left one at its face of the box.
+    EXPECT_NEAR(r.joints[0], 30.0 + shift, 0.2) << shift;
+    EXPECT_NEAR(r.joints[1], 30.0 - shift, 0.2) << shift;
+    for (const Contact& c : r.contacts)
+      if (c.link == left || c.link == right) EXPECT_NEAR(std::abs(c.normal.x()), 1.0, 1e-9) << shift;
+  }
+}
+
+TEST(ParallelJaw, ClosesOnASphereWithTwoAntipodalContacts) {
+  TriangleMesh sphere = Superquadric(1.0, 1.0).mesh(25);
+  sphere.vertices *= 20.0 / sphere.vertices.rowwise().norm().maxCoeff();  // radius 20 mm
+  const GraspResult r = jaw_grasp(sphere);
+  ASSERT_EQ(r.status, GraspStatus::Ok);
+  const HandModel& h = *parallel_jaw();
+  const int left = h.link_index("left_jaw"), right = h.link_index("right_jaw");
+  ASSERT_EQ(contacts_on(r, left), 1);
+  ASSERT_EQ(contacts_on(r, right), 1);
+  Eigen::Vector3d nl, nr;
+  for (const Contact& c : r.contacts) {
+    if (c.link == left) nl = c.normal;
+    if (c.link == right) nr = c.normal;
+  }
+  EXPECT_GT(-nl.normalized().dot(nr.normalized()), std::cos(1.0 * kDeg));
+  EXPECT_NEAR(jaw_gap(h, r), 40.0, 0.2 + 1e-9);
+}
+
+TEST(ParallelJaw, ClosingOnNothingEndsAtTheJointLimits) {
+  // A plate under the palm stops the approach; the jaws, 12 mm above the palm face, pass over it.
+  const GraspResult r = jaw_grasp(box_mesh({-30, -15, -5}, {30, 15, 5}));
+  EXPECT_EQ(r.status, GraspStatus::NoFingerContact);
+  // At the limit to the DOF tolerance (a DOF within 1e-5 of its max counts as there).
+  EXPECT_NEAR(r.joints[0], 45.0, 1e-5);
+  EXPECT_NEAR(r.joints[1], 45.0, 1e-5);
+  EXPECT_NEAR(r.dofs[0], 45.0, 1e-5);
+  const HandModel& h = *parallel_jaw();
+  EXPECT_EQ(contacts_on(r, h.link_index("left_jaw")) + contacts_on(r, h.link_index("right_jaw")), 0);
+  // The state machine agrees: past the limit the joints stay at max and the DOF cannot close.
+  HandState s = h.initial_state(Eigen::VectorXd::Constant(1, 40.0));
+  h.advance(s, Eigen::VectorXd::Constant(1, 80.0));
+  EXPECT_EQ(s.joints[0], 45.0);
+  EXPECT_EQ(s.joints[1], 45.0);
+  EXPECT_FALSE(h.dof_can_close(s, 0));
+}
+
+TEST(GeneralJoints, MimicJointsMoveTogetherExactly) {
+  HandDescription d;
+  d.name = "mimic";
+  d.dofs = {dof("close", DofUnit::Mm, 0.0, 100.0, 1.0)};
+  d.palm = box_link("palm", {-20, -20, -10}, {20, 20, 0});
+  for (int c = 0; c < 2; ++c) {
+    ChainDescription ch;
+    ch.name = c == 0 ? "lead" : "follow";
+    const double ratio = c == 0 ? 1.0 : -0.5, offset = c == 0 ? 3.0 : -2.0;
+    // The follower closes the other way (ratio < 0), so its range is negative; its -20 limits the DOF to 40.
+    ch.joints.push_back(general(JointType::Prismatic, "close", ratio,
+                                Eigen::Isometry3d(Eigen::Translation3d(c == 0 ? -40 : 40, 0, 5)), {1, 0, 0}, offset,
+                                c == 0 ? 0.0 : -20.0, c == 0 ? 50.0 : 0.0,
+                                box_link(ch.name + "_jaw", {-2, -2, 0}, {2, 2, 10})));
+    d.chains.push_back(ch);
+  }
+  const HandModel h = HandModel::build(d);
+  EXPECT_EQ(h.dofs()[0].max, 40.0);
+  HandState s = h.initial_state(Eigen::VectorXd::Zero(1));
+  for (const double v : {0.0, 7.25, 19.5, 33.0, 40.0, 55.0}) {
+    h.advance(s, Eigen::VectorXd::Constant(1, v));
+    const double dv = std::min(v, 40.0);
+    EXPECT_EQ(s.dofs[0], dv);
+    EXPECT_EQ(s.joints[0], dv);
+    EXPECT_EQ(s.joints[1], -0.5 * dv);
+    EXPECT_FALSE(s.breakaway[0] || s.breakaway[1]);
+    std::vector<Eigen::Isometry3d> poses;
+    h.link_poses(Eigen::Isometry3d::Identity(), s.joints, poses);
+    EXPECT_EQ(poses[1].translation().x(), -40.0 + (dv + 3.0));
+    EXPECT_EQ(poses[2].translation().x(), 40.0 + (-0.5 * dv - 2.0));
+    EXPECT_TRUE(poses[1].linear() == Eigen::Matrix3d::Identity());
+  }
+}
+
+TEST(GeneralJoints, TesterMotionBoundsCoverSampledMotions) {
+  // The close stage's conservative advancement is only as safe as the levers: every vertex's
+  // displacement for a joint step dq must be at most sum_j |dq_j| lever_j (chain_levers).
+  auto hand = std::make_shared<const HandModel>(HandModel::build(mixed_chain()));
+  auto object = std::make_shared<GraspObject>(box_mesh({200, 200, 200}, {210, 210, 210}), Material::Metal);
+  const detail::TesterModel m(hand, object, TesterOptions{});
+  std::mt19937 rng(3);
+  std::uniform_real_distribution<double> u(0.0, 1.0);
+  const Eigen::Isometry3d palm = pose({1, 2, 3}, 0.5, {0, 1, 0});
+  for (int trial = 0; trial < 300; ++trial) {
+    Eigen::VectorXd q(3), q2(3);
+    q << -1.0 + 2.0 * u(rng), 30.0 * u(rng), -0.5 + u(rng);
+    q2 = q;
+    const int moving = trial % 3;
+    q2[moving] = std::min(hand->joints()[moving].max, q[moving] + 0.05 * u(rng) * (moving == 1 ? 30.0 : 1.0));
+    std::vector<Eigen::Isometry3d> a, b;
+    hand->link_poses(palm, q, a);
+    hand->link_poses(palm, q2, b);
+    for (int l = 1; l < hand->num_links(); ++l) {
+      double bound = 0;
+      for (const auto& [j, lever] : m.links[l].lever) bound += std::abs(q2[j] - q[j]) * lever;
+      const auto& v = m.links[l].vertices;
+      for (Eigen::Index i = 0; i < v.rows(); ++i) {
+        const Eigen::Vector3d p = v.row(i).transpose();
+        EXPECT_LE((b[l] * p - a[l] * p).norm(), bound + 1e-9) << "trial " << trial << " link " << l;
+      }
+    }
+  }
+  // And the prismatic joint's lever is 1, the revolute ones larger than the link's own reach.
+  EXPECT_EQ(m.links[2].lever.front().second, 1.0);
+  EXPECT_GE(m.links[3].lever.back().second, 12.0);
+}
+
+TEST(GeneralJoints, DynamicValidationRefusesNonDhHands) {
+  auto object = std::make_shared<GraspObject>(box_mesh({-20, -15, -20}, {20, 15, 20}), Material::Metal);
+  try {
+    DynamicValidator v(parallel_jaw(), object, std::vector<double>(3, 0.5));
+    FAIL() << "no error";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("dynamic validation supports DH revolute hands only for now"),
+              std::string::npos)
+        << e.what();
+  }
+}
+
+TEST(GeneralJoints, JointNamesDefaultAndMustBeUnique) {
+  const HandModel two = HandModel::load(data("two_finger.json"));
+  EXPECT_EQ(two.joint_names(),
+            (std::vector<std::string>{"left_joint1", "left_joint2", "right_joint1", "right_joint2"}));
+  const HandModel b = HandModel::barrett();
+  EXPECT_EQ(b.joint_names().front(), b.chains()[0].name + "_joint1");
+  HandDescription d = mixed_chain();
+  d.chains[0].joints[2].name = "arm_joint1";  // the default name of joint 0
+  try {
+    HandModel::build(d);
+    FAIL() << "no error";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("chains[0].joints[2].name: joint name \"arm_joint1\" is used twice"),
+              std::string::npos)
+        << e.what();
+  }
+}
+
+TEST(GeneralJoints, BuilderChecksTheGeneralFields) {
+  struct Case {
+    std::function<void(HandDescription&)> change;
+    std::string expect;
+  };
+  const Case cases[] = {
+      {[](HandDescription& d) { d.chains[0].joints[1].axis.setZero(); },
+       "chains[0].joints[1].axis: expected a non-zero axis"},
+      {[](HandDescription& d) { d.chains[0].joints[0].axis[2] = NAN; }, "chains[0].joints[0].axis[2]"},
+      {[](HandDescription& d) { d.chains[0].joints[2].origin.linear()(0, 1) = 0.1; },
+       "chains[0].joints[2].origin: expected a rigid transform"},
+      {[](HandDescription& d) { d.chains[0].joints[0].offset = INFINITY; }, "chains[0].joints[0].offset"},
+      {[](HandDescription& d) { d.chains[0].joints[1].min = 40; }, "chains[0].joints[1]: min = 40 > max = 30 mm"},
+      {[](HandDescription& d) { d.dofs[1].min = 50; }, "dofs[1]: min = 50 > max = 30 mm"},
+      {[](HandDescription& d) { d.chains[0].joints[0].type = static_cast<JointType>(7); },
+       "chains[0].joints[0].type: unknown joint type"},
+  };
+  for (const Case& c : cases) {
+    HandDescription d = mixed_chain();
+    c.change(d);
+    std::string e = "(no error)";
+    try {
+      HandModel::build(d);
+    } catch (const std::invalid_argument& ex) {
+      e = ex.what();
+    }
+    EXPECT_NE(e.find(c.expect), std::string::npos) << "want \"" << c.expect << "\"\n got \"" << e << "\"";
+  }
+}
+
+TEST(HandFileV2, BadFilesNameTheField) {
+  const std::string ok = read(data("parallel_jaw.json"));
+  ASSERT_NO_THROW(HandModel::from_json_text(ok));
+  const std::string two = read(data("two_finger.json"));
+  const std::string v1 = with(ok, "\"version\": 2", "\"version\": 1");
+  struct Case {
+    std::string text, expect;
+  };
+  const std::string left_joint = "\"name\": \"left_jaw_joint\", \"type\": \"prismatic\"";
+  const Case cases[] = {
+      {with(ok, left_joint, "\"name\": \"left_jaw_joint\", \"type\": \"helical\""),
+       "chains[0].joints[0].type: joint type \"helical\" is unknown: allowed \"revolute\", \"prismatic\""},
+      {with(ok, "\"axis\": [2, 0, 0]", "\"axis\": [0, 0, 0]"), "chains[0].joints[0].axis: expected a non-zero axis"},
+      {with(ok, "[[1, 0, 0, -50], [0, 1, 0, 0], [0, 0, 1, 0]]", "[[1, 0, 0, -50], [0, 1, 0.1, 0], [0, 0, 1, 0]]"),
+       "chains[0].base[0].matrix: expected a rigid transform"},
+      {with(ok, "[[1, 0, 0, -50], [0, 1, 0, 0], [0, 0, 1, 0]]", "[[-1, 0, 0, -50], [0, 1, 0, 0], [0, 0, 1, 0]]"),
+       "chains[0].base[0].matrix: expected a rigid transform"},
+      {with(ok, "[[1, 0, 0, -50], [0, 1, 0, 0], [0, 0, 1, 0]]", "[[1, 0, 0, -50], [0, 1, 0, 0]]"),
+       "chains[0].base[0].matrix: expected 3 rows of 4 numbers"},
+      {with(ok, "\"ratio\": 1,\n        \"min\": 0, \"max\": 45,",
+            "\"ratio\": 1,\n        \"min_deg\": 0, \"max\": 45,"),
+       "chains[0].joints[0].min_deg: a prismatic joint's limits and offset are in mm"},
+      {with(ok, "\"unit\": \"mm\", \"min\": 0, \"max\": 45", "\"unit\": \"mm\", \"min_deg\": 0, \"max\": 45"),
+       "dofs[0].min_deg: a DOF with \"unit\": \"mm\" has its limits in \"min\" and \"max\" (mm)"},
+      {with(ok, "\"unit\": \"mm\"", "\"unit\": \"inch\""), "dofs[0].unit: DOF unit \"inch\" is unknown"},
+      {with(ok, "\"name\": \"right_jaw_joint\"", "\"name\": \"left_jaw_joint\""),
+       "chains[1].joints[0].name: joint name \"left_jaw_joint\" is used twice"},
+      {with(ok, "[0, -10, 12], [8, -10, 12], [8, 10, 12]", "[0, -10, 12], [8, -10, 12], [4, 5, 20]"),
+       "chains[1].joints[0].link.parts[0] (link \"right_jaw\", part 0): not convex"},
+      {with(ok, "[0, 2, 1], [0, 3, 2]", "[0, 2, 1], [0, 3, 9]"),
+       "chains[1].joints[0].link.parts[0].faces[1][2]: vertex index 9 is out of range"},
+      {with(ok, "\"type\": \"prismatic\", \"origin\"", "\"type\": \"revolute\", \"origin\""),
+       "chains[1].joints[0].min: a revolute joint's limits and offset are in degrees"},
+      // The new fields under version 1 (or no version) are refused by name.
+      {v1, "dofs[0].unit: this field needs \"version\": 2 at the top of the file (this file is version 1)"},
+      {with(v1, "\"unit\": \"mm\", \"min\": 0, \"max\": 45", "\"min_deg\": 0, \"max_deg\": 45"),
+       "chains[0].base[0].matrix: this field needs \"version\": 2"},
+      {with(with(v1, "\"unit\": \"mm\", \"min\": 0, \"max\": 45", "\"min_deg\": 0, \"max_deg\": 45"),
+            "[{\"matrix\": [[1, 0, 0, -50], [0, 1, 0, 0], [0, 0, 1, 0]]}]", "[{\"translate\": [-50, 0, 0]}]"),
+       "chains[0].joints[0].type: this field needs \"version\": 2"},
+      {with(two, "{\"dof\": \"tip\", \"ratio\": 0.5", "{\"name\": \"rt\", \"dof\": \"tip\", \"ratio\": 0.5"),
+       "chains[1].joints[1].name: this field needs \"version\": 2"},
+      {with(two, "\"dof\": \"grip\", \"ratio\": -1,", "\"type\": \"revolute\", \"dof\": \"grip\", \"ratio\": -1,"),
+       "chains[0].joints[0].type: this field needs \"version\": 2"},
+      {with(two, "\"parts\": [{\"type\": \"cylinder\"",
+            "\"parts\": [{\"type\": \"mesh\", \"vertices\": [], \"faces\": []}, {\"type\": \"cylinder\""),
+       "palm.parts[0].type: this field needs \"version\": 2"},
+      {with(ok, "\"version\": 2", "\"version\": 3"), "version: version 3 is not supported: allowed 1, 2"},
+  };
+  for (const Case& c : cases) {
+    const std::string e = error_of(c.text);
+    EXPECT_NE(e.find(c.expect), std::string::npos) << "want \"" << c.expect << "\"\n got \"" << e << "\"";
+    EXPECT_NE(e.find("(in test.json)"), std::string::npos) << e;
+  }
+}
