@@ -60,7 +60,8 @@ void expose_hand(py::module_& m) {
       py::arg("a"), py::arg("b"), "Static friction coefficient between two materials (by name).");
 
   py::class_<HandState>(m, "HandState",
-                        "Per-grasp kinematic state: DOF and joint values (rad), stop and breakaway flags.")
+                        "Per-grasp kinematic state: DOF and joint values (rad, or mm for mm DOFs and prismatic "
+                        "joints), stop and breakaway flags.")
       .def_readonly("dofs", &HandState::dofs)
       .def_readonly("joints", &HandState::joints)
       .def_property_readonly("stopped", [](const HandState& s) { return flags(s.stopped); })
@@ -96,13 +97,21 @@ void expose_hand(py::module_& m) {
                                return v;
                              })
       .def_property_readonly(
+          "dof_units",
+          [](const HandModel& h) {
+            std::vector<std::string> v;
+            for (const auto& d : h.dofs()) v.push_back(d.unit == DofUnit::Mm ? "mm" : "rad");
+            return v;
+          },
+          "\"rad\" or \"mm\" per DOF: the unit of its value, limits and close velocity.")
+      .def_property_readonly(
           "dof_limits",
           [](const HandModel& h) {
             Eigen::MatrixX2d l(h.num_dofs(), 2);
             for (int i = 0; i < h.num_dofs(); ++i) l.row(i) << h.dofs()[i].min, h.dofs()[i].max;
             return l;
           },
-          "(D, 2) [min, max] rad, the tightest of the DOF's and its joints' limits.")
+          "(D, 2) [min, max] in each DOF's unit (dof_units), the tightest of the DOF's and its joints' limits.")
       .def_property_readonly("dof_close_velocities",
                              [](const HandModel& h) {
                                Eigen::VectorXd v(h.num_dofs());
@@ -110,6 +119,16 @@ void expose_hand(py::module_& m) {
                                return v;
                              })
       .def("dof_joints", &HandModel::dof_joints, py::arg("dof"))
+      .def_property_readonly("joint_names", &HandModel::joint_names)
+      .def_property_readonly(
+          "joint_types",
+          [](const HandModel& h) {
+            std::vector<std::string> v;
+            for (const auto& j : h.joints())
+              v.push_back(j.type == JointType::DH ? "dh" : j.type == JointType::Revolute ? "revolute" : "prismatic");
+            return v;
+          },
+          "\"dh\", \"revolute\" or \"prismatic\" per joint.")
       .def_property_readonly("joint_dofs",
                              [](const HandModel& h) {
                                std::vector<int> v;
@@ -139,7 +158,7 @@ void expose_hand(py::module_& m) {
             }
             return l;
           },
-          "(J, 4) [theta_offset rad, d mm, a mm, alpha rad].")
+          "(J, 4) [theta_offset rad, d mm, a mm, alpha rad] (zeros for a general joint).")
       .def_property_readonly("link_names",
                              [](const HandModel& h) {
                                std::vector<std::string> v;

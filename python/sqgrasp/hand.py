@@ -1,6 +1,7 @@
 """Robot hands read from hand files (JSON, read by the C++ core): the Barrett hand shipped with
-sqgrasp, or any serial-chain hand described in the same format. Forward kinematics, rigid DOF
-coupling, link geometry (convex parts, in each link's frame) and materials; mm and radians.
+sqgrasp, or any serial-chain hand described in the same format (version 2 adds URDF-style revolute
+and prismatic joints and DOFs in mm). Forward kinematics, rigid DOF coupling, link geometry (convex
+parts, in each link's frame) and materials; mm and radians (a DOF is in rad or mm, `Hand.dof_units`).
 
 Links are in the hand file's order with the palm first: for the Barrett hand `palm`,
 then `finger1_knuckle`, `finger1_proximal`, `finger1_distal`, the same for `finger2`, then
@@ -53,8 +54,9 @@ def rigid_transform(name: str, value: Any, tol: float = 1e-6) -> NDArray[np.floa
 
 
 class Hand:
-    """A serial-chain robot hand: DOFs coupled to revolute DH joints, one rigid link after each joint,
-    and the palm. Immutable; `_core` is the C++ HandModel the grasp tester takes."""
+    """A serial-chain robot hand: DOFs coupled to joints (revolute DH joints like the Barrett's, or
+    URDF-style revolute and prismatic joints), one rigid link after each joint, and the palm.
+    Immutable; `_core` is the C++ HandModel the grasp tester takes."""
 
     def __init__(self, core: Any) -> None:
         if not isinstance(core, _core.HandModel):
@@ -73,7 +75,7 @@ class Hand:
     name = property(lambda self: self._core.name, doc="The hand's name from its file.")
     source = property(lambda self: self._core.source, doc="The file it was read from.")
     num_dofs = property(lambda self: self._core.num_dofs, doc="Number of DOFs (motors).")
-    num_joints = property(lambda self: self._core.num_joints, doc="Number of revolute joints.")
+    num_joints = property(lambda self: self._core.num_joints, doc="Number of joints.")
     num_links = property(lambda self: self._core.num_links, doc="Number of links, the palm included.")
 
     @property
@@ -87,9 +89,24 @@ class Hand:
         return list(self._core.dof_types)
 
     @property
+    def dof_units(self) -> list[str]:
+        """"rad" or "mm" per DOF: the unit of its value, limits and close velocity."""
+        return list(self._core.dof_units)
+
+    @property
+    def joint_names(self) -> list[str]:
+        """Joint names in joint order (the file's, or "<chain>_joint<k>" with k from 1)."""
+        return list(self._core.joint_names)
+
+    @property
+    def joint_types(self) -> list[str]:
+        """"dh", "revolute" or "prismatic" per joint (a prismatic joint's value is mm, the others' rad)."""
+        return list(self._core.joint_types)
+
+    @property
     def dof_limits(self) -> NDArray[np.float64]:
-        """(D, 2) [min, max] per DOF, rad (read-only): the tightest of the DOF's own limits and its
-        joints' limits divided by their coupling ratios."""
+        """(D, 2) [min, max] per DOF in its unit (dof_units: rad or mm; read-only): the tightest of the
+        DOF's own limits and its joints' limits divided by their coupling ratios."""
         return self._dof_limits
 
     @property
@@ -134,25 +151,28 @@ class Hand:
         bad = np.flatnonzero((q < lo - 1e-9) | (q > hi + 1e-9))
         if bad.size:
             i = int(bad[0])
+            if self._core.dof_units[i] == "mm":
+                raise ValueError(f"dofs[{i}] ({self.dof_names[i]}) = {q[i]:g} mm is out of range: "
+                                 f"allowed {lo[i]:g} <= dofs[{i}] <= {hi[i]:g} mm")
             raise ValueError(f"dofs[{i}] ({self.dof_names[i]}) = {q[i]:g} rad ({np.degrees(q[i]):g} deg) is out of "
                              f"range: allowed {lo[i]:g} <= dofs[{i}] <= {hi[i]:g} rad "
                              f"({np.degrees(lo[i]):g} to {np.degrees(hi[i]):g} deg)")
         return np.clip(q, lo, hi)
 
     def joint_values(self, dofs: Any) -> NDArray[np.float64]:
-        """(J,) joint values, rad, for DOF values `dofs` (D,) with the joints rigidly coupled (no contact):
-        each joint = its coupling ratio x its DOF."""
+        """(J,) joint values (rad, mm for prismatic joints) for DOF values `dofs` (D,) with the joints
+        rigidly coupled (no contact): each joint = its coupling ratio x its DOF, within its limits."""
         return np.asarray(self._core.initial_state(self._dofs(dofs)).joints, dtype=np.float64)
 
     def link_poses(self, dofs: Any, palm_pose: Any = None) -> NDArray[np.float64]:
-        """(B, 4, 4) pose of every link, palm first, for DOF values `dofs` (D,) rad and the palm's pose
-        (a rigid (4, 4) transform, mm; default identity, i.e. the palm frame)."""
+        """(B, 4, 4) pose of every link, palm first, for DOF values `dofs` (D,) in their units (rad or mm,
+        dof_units) and the palm's pose (a rigid (4, 4) transform, mm; default identity, i.e. the palm frame)."""
         palm = np.eye(4) if palm_pose is None else rigid_transform("palm_pose", palm_pose)
         return np.asarray(self._core.link_poses(palm, self.joint_values(dofs)))
 
     def link_poses_from_joints(self, joints: Any, palm_pose: Any = None) -> NDArray[np.float64]:
-        """(B, 4, 4) pose of every link for joint values `joints` (J,) rad, e.g. a grasp's final joints
-        with breakaway, and the palm's pose (default identity)."""
+        """(B, 4, 4) pose of every link for joint values `joints` (J,) (rad, mm for prismatic joints), e.g.
+        a grasp's final joints with breakaway, and the palm's pose (default identity)."""
         q = finite_array("joints", joints, shape=(self.num_joints,))
         palm = np.eye(4) if palm_pose is None else rigid_transform("palm_pose", palm_pose)
         return np.asarray(self._core.link_poses(palm, q))

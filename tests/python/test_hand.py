@@ -13,6 +13,7 @@ import sqgrasp
 from sqgrasp import Hand, Mesh, barrett_hand, load_hand
 
 TWO_FINGER = Path(__file__).resolve().parents[1] / "cpp" / "data" / "two_finger.json"
+PARALLEL_JAW = Path(__file__).resolve().parents[1] / "cpp" / "data" / "parallel_jaw.json"
 BARRETT = Path(sqgrasp.__file__).resolve().parent / "data" / "hands" / "barrett.json"
 LINKS = ["palm", "finger1_knuckle", "finger1_proximal", "finger1_distal", "finger2_knuckle", "finger2_proximal",
          "finger2_distal", "thumb_proximal", "thumb_distal"]
@@ -137,6 +138,29 @@ def test_second_hand_file_loads_and_moves() -> None:
     np.testing.assert_allclose(p[4, :3, 3], (20 - 70 * np.sin(np.pi / 6), 0, 70 * np.cos(np.pi / 6)), atol=1e-9)
     np.testing.assert_allclose(np.degrees(h.joint_values(deg(30, 60))), [-30, -30, 30, 30])
     assert h.link_materials == ["metal", "wood", "rubber", "wood", "rubber"]
+
+
+def test_parallel_jaw_prismatic_joints_and_mm_dof() -> None:
+    # Hand file version 2: two prismatic jaws with opposite axes on one DOF in mm.
+    h = load_hand(PARALLEL_JAW)
+    assert h.joint_names == ["left_jaw_joint", "right_jaw_joint"]
+    assert h.joint_types == ["prismatic", "prismatic"]
+    assert h.dof_units == ["mm"]
+    np.testing.assert_array_equal(h.dof_limits, [[0.0, 45.0]])
+    np.testing.assert_array_equal(h.joint_values([12.5]), [12.5, 12.5])
+    palm = np.eye(4)
+    palm[:3, 3] = (1.0, 2.0, 3.0)
+    p = h.link_poses([12.5], palm)
+    # left: base x = -50, axis +x; right: origin x = +50, axis -x; both moved 12.5 mm inward.
+    np.testing.assert_allclose(p[1, :3, 3], (1.0 - 50.0 + 12.5, 2.0, 3.0), atol=1e-12)
+    np.testing.assert_allclose(p[2, :3, 3], (1.0 + 50.0 - 12.5, 2.0, 3.0), atol=1e-12)
+    np.testing.assert_allclose(p[1:, :3, :3], np.broadcast_to(np.eye(3), (2, 3, 3)), atol=1e-15)
+    with pytest.raises(ValueError, match=r"dofs\[0\] \(close\) = 50 mm is out of range: allowed 0 <= dofs\[0\] <= 45 mm"):
+        h.link_poses([50.0])
+    # The Barrett is all DH joints in rad.
+    b = barrett_hand()
+    assert b.joint_types == ["dh"] * 8 and b.dof_units == ["rad"] * 4
+    assert b.joint_names[0] == "finger1_joint1" and len(set(b.joint_names)) == 8
 
 
 @pytest.mark.parametrize("dofs, match", [
