@@ -329,37 +329,95 @@ TEST(GeneralJoints, MimicJointsMoveTogetherExactly) {
   }
 }
 
-TEST(GeneralJoints, TesterMotionBoundsCoverSampledMotions) {
-  // The close stage's conservative advancement is only as safe as the levers: every vertex's
-  // displacement for a joint step dq must be at most sum_j |dq_j| lever_j (chain_levers).
-  auto hand = std::make_shared<const HandModel>(HandModel::build(mixed_chain()));
-  auto object = std::make_shared<GraspObject>(box_mesh({200, 200, 200}, {210, 210, 210}), Material::Metal);
+namespace {
+// A chain mixing both forms, with long origins and small links so that the origin terms of the levers
+// dominate: DH, general revolute (origin 30 mm out), prismatic (origin 100 mm out, motion 4 to 24 mm),
+// DH again.
+HandDescription mixed_forms() {
+  HandDescription h;
+  h.name = "mixed_forms";
+  h.dofs = {dof("bend", DofUnit::Rad, -1.0, 1.0, 1.0), dof("slide", DofUnit::Mm, 0.0, 20.0, 3.0)};
+  h.palm = box_link("palm", {-20, -20, -10}, {20, 20, 0});
+  ChainDescription c;
+  c.name = "f";
+  JointDescription j0;
+  j0.dof = "bend";
+  j0.theta_offset = 0.3;
+  j0.d = 10;
+  j0.a = 50;
+  j0.alpha = 0.5;
+  j0.min = -1;
+  j0.max = 1;
+  j0.link = box_link("dh1", {-50, -3, -3}, {0, 3, 3});
+  c.joints.push_back(j0);
+  c.joints.push_back(general(JointType::Revolute, "bend", 0.7, pose({30, 0, 5}, 0.4, {0, 1, 0}), {0, 1, 0}, 0.1, -0.7,
+                             0.7, box_link("rev", {-2, -2, -2}, {2, 2, 2})));
+  c.joints.push_back(general(JointType::Prismatic, "slide", 1.0, pose({100, 0, 0}, 0.0, {0, 0, 1}), {1, 1, 0}, 4.0, 0.0,
+                             20.0, box_link("pri", {-2, -2, -2}, {2, 2, 2})));
+  JointDescription j3 = j0;
+  j3.ratio = -0.5;
+  j3.theta_offset = 0;
+  j3.d = 0;
+  j3.a = 20;
+  j3.alpha = 0;
+  j3.min = -0.5;
+  j3.max = 0.5;
+  j3.link = box_link("dh2", {-20, -3, -3}, {0, 3, 3});
+  c.joints.push_back(j3);
+  h.chains = {c};
+  h.self_collision.rule = SelfCollisionRule::None;
+  return h;
+}
+
+// The close stage's conservative advancement is only as safe as the levers: moving joint j alone by dq
+// must move every vertex of every link by at most |dq| lever_j (0 when j is not up its chain).
+void expect_levers_cover_motions(const HandDescription& d) {
+  auto hand = std::make_shared<const HandModel>(HandModel::build(d));
+  auto object = std::make_shared<GraspObject>(box_mesh({500, 500, 500}, {510, 510, 510}), Material::Metal);
   const detail::TesterModel m(hand, object, TesterOptions{});
   std::mt19937 rng(3);
   std::uniform_real_distribution<double> u(0.0, 1.0);
   const Eigen::Isometry3d palm = pose({1, 2, 3}, 0.5, {0, 1, 0});
-  for (int trial = 0; trial < 300; ++trial) {
-    Eigen::VectorXd q(3), q2(3);
-    q << -1.0 + 2.0 * u(rng), 30.0 * u(rng), -0.5 + u(rng);
-    q2 = q;
-    const int moving = trial % 3;
-    q2[moving] = std::min(hand->joints()[moving].max, q[moving] + 0.05 * u(rng) * (moving == 1 ? 30.0 : 1.0));
+  const int nj = hand->num_joints();
+  double tightest = 0;  // the largest displacement / bound seen: the bounds are not vacuous
+  for (int trial = 0; trial < 400; ++trial) {
+    Eigen::VectorXd q(nj);
+    for (int j = 0; j < nj; ++j)
+      q[j] = hand->joints()[j].min + u(rng) * (hand->joints()[j].max - hand->joints()[j].min);
+    const int moving = trial % nj;
+    const JointModel& jm = hand->joints()[moving];
+    Eigen::VectorXd q2 = q;
+    q2[moving] = std::min(jm.max, q[moving] + 0.02 * (jm.max - jm.min));
+    const double dq = std::abs(q2[moving] - q[moving]);
     std::vector<Eigen::Isometry3d> a, b;
     hand->link_poses(palm, q, a);
     hand->link_poses(palm, q2, b);
     for (int l = 1; l < hand->num_links(); ++l) {
-      double bound = 0;
-      for (const auto& [j, lever] : m.links[l].lever) bound += std::abs(q2[j] - q[j]) * lever;
+      double lever = 0;
+      for (const auto& [j, r] : m.links[l].lever)
+        if (j == moving) lever = r;
       const auto& v = m.links[l].vertices;
       for (Eigen::Index i = 0; i < v.rows(); ++i) {
         const Eigen::Vector3d p = v.row(i).transpose();
-        EXPECT_LE((b[l] * p - a[l] * p).norm(), bound + 1e-9) << "trial " << trial << " link " << l;
+        const double moved = (b[l] * p - a[l] * p).norm();
+        EXPECT_LE(moved, dq * lever + 1e-9) << d.name << " trial " << trial << " link " << l << " joint " << moving;
+        if (dq > 0 && lever > 0) tightest = std::max(tightest, moved / (dq * lever));
       }
     }
   }
-  // And the prismatic joint's lever is 1, the revolute ones larger than the link's own reach.
-  EXPECT_EQ(m.links[2].lever.front().second, 1.0);
-  EXPECT_GE(m.links[3].lever.back().second, 12.0);
+  EXPECT_GT(tightest, 0.9) << d.name;
+}
+}  // namespace
+
+TEST(GeneralJoints, TesterMotionBoundsCoverSampledMotions) {
+  expect_levers_cover_motions(mixed_chain());
+  expect_levers_cover_motions(mixed_forms());
+  // A prismatic joint's lever is 1: every point of the links after it moves as far as the joint.
+  auto hand = std::make_shared<const HandModel>(HandModel::build(mixed_chain()));
+  auto object = std::make_shared<GraspObject>(box_mesh({500, 500, 500}, {510, 510, 510}), Material::Metal);
+  const detail::TesterModel m(hand, object, TesterOptions{});
+  EXPECT_EQ(m.links[2].lever.front(), std::make_pair(1, 1.0));
+  EXPECT_EQ(m.links[3].lever[1], std::make_pair(1, 1.0));
 }
 
 TEST(GeneralJoints, DynamicValidationRefusesNonDhHands) {
