@@ -3,7 +3,7 @@ Ferrari-Canny epsilon quality, and the SVM learning and planning of Pelossof et 
 
 from __future__ import annotations
 
-from .hand import MATERIALS, Hand, barrett_hand, load_hand, static_friction
+from .hand import MATERIALS, Hand, barrett_hand, hand, hands, load_hand, static_friction
 from .mesh import Mesh
 from .objects import GraspObject, MeshObject, ObjectSpec
 from .loading import load_mesh
@@ -20,7 +20,7 @@ from .dataset import load_dataset
 
 __all__ = ["quality", "viz", "fit", "Mesh", "GraspObject", "MeshObject", "ObjectSpec", "load_mesh", "load_points", "PointCloud", "Superquadric", "CompositeObject",
            "paper_training_set", "__version__",
-           "MATERIALS", "Hand", "barrett_hand", "load_hand", "static_friction"]
+           "MATERIALS", "Hand", "barrett_hand", "hand", "hands", "load_hand", "static_friction"]
 
 # Learning and planning import scikit-learn (about a second), so they load on first use.
 _LAZY = {

@@ -58,11 +58,12 @@ class Hand:
     URDF-style revolute and prismatic joints), one rigid link after each joint, and the palm.
     Immutable; `_core` is the C++ HandModel the grasp tester takes."""
 
-    def __init__(self, core: Any) -> None:
+    def __init__(self, core: Any, hand_file: str | None = None) -> None:
         if not isinstance(core, _core.HandModel):
             raise TypeError(f"core must be a sqgrasp._core.HandModel, got {type(core).__name__}; "
                             "use sqgrasp.load_hand(path) or sqgrasp.barrett_hand()")
         self._core = core
+        self._hand_file = hand_file  # the hand file's text when it was made in memory (a URDF's conversion)
         limits = np.asarray(core.dof_limits, dtype=np.float64)
         limits.setflags(write=False)
         self._dof_limits = limits
@@ -189,18 +190,51 @@ class Hand:
             self._parts = [[Mesh(v, f) for v, f in self._core.link_parts(b)] for b in range(self.num_links)]
         return [list(p) for p in self._parts]
 
+    def hand_file(self) -> str:
+        """The hand file (JSON text) this hand was built from: the converted file of a URDF hand, else the
+        text of the file it was read from."""
+        if self._hand_file is not None:
+            return self._hand_file
+        if self.source == "<embedded barrett.json>":  # HandModel::kEmbeddedBarrettSource: the shipped file's copy
+            return (hands_dir() / "barrett.json").read_text()
+        return Path(self.source).read_text()
+
+    def save(self, path: str | os.PathLike[str]) -> Path:
+        """Writes `hand_file()` to `path` (a hand file that `load_hand` reads back to the same hand)."""
+        if not isinstance(path, (str, os.PathLike)):
+            raise TypeError(f"path must be a str or os.PathLike, got {type(path).__name__}")
+        out = Path(path)
+        out.write_text(self.hand_file())
+        return out
+
     def world_meshes(self, dofs: Any, palm_pose: Any = None) -> list[Mesh]:
         """link_meshes() moved to their poses for `dofs` and `palm_pose` (for pictures and checks)."""
         poses = self.link_poses(dofs, palm_pose)
         return [Mesh(m.vertices @ T[:3, :3].T + T[:3, 3], m.faces) for m, T in zip(self.link_meshes(), poses)]
 
 
-def load_hand(path: str | os.PathLike[str]) -> Hand:
-    """Read a hand file (JSON, the format of data/hands/barrett.json). A bad file raises ValueError
-    naming the field, e.g. 'chains[1].joints[0].a: expected a number, got "x"'."""
+def load_hand(path: str | os.PathLike[str], *, base_link: str | None = None, config: Any = None) -> Hand:
+    """Read a hand: a hand file (JSON, the format of data/hands/barrett.json), or a URDF (`.urdf`) with its
+    side file (`config`: a dict, a path, or None for `<stem>.sqgrasp.json` beside it; see
+    sqgrasp.urdf_hand) taking the subtree from `base_link`. A bad file raises ValueError naming the field
+    ('chains[1].joints[0].a: expected a number, got "x"') or the URDF element ("joint 'j2': its child
+    link 'l9' is not a link of the URDF")."""
     if not isinstance(path, (str, os.PathLike)):
         raise TypeError(f"path must be a str or os.PathLike, got {type(path).__name__}")
-    return Hand(_core.HandModel.load(os.fspath(path)))
+    p = Path(path)
+    if p.suffix.lower() == ".urdf":
+        import json
+
+        from .urdf_hand import hand_file_from_urdf
+
+        text = json.dumps(hand_file_from_urdf(p, base_link=base_link, config=config), indent=1)
+        return Hand(_core.HandModel.from_json_text(text, str(p)), hand_file=text)
+    if base_link is not None or config is not None:
+        raise ValueError(f"base_link and config are for URDF hands; {str(p)!r} is a hand file (.json)")
+    if p.suffix.lower() in (".xml", ".mjcf"):
+        raise ValueError(f"path {str(p)!r}: MJCF hands are not read yet; convert the hand to URDF (allowed: "
+                         "a sqgrasp hand file .json or a URDF .urdf)")
+    return Hand(_core.HandModel.load(os.fspath(p)))
 
 
 HANDS_DIR_ENV = "SQGRASP_HANDS_DIR"
@@ -224,3 +258,29 @@ def _cached_hand(path: str) -> Hand:
 def barrett_hand() -> Hand:
     """The Barrett hand (GraspIt!'s kinematics, our own geometry) from `barrett_file()`; loaded once per file."""
     return _cached_hand(str(barrett_file().resolve()))
+
+
+def _hand_files() -> dict[str, Path]:
+    files = {p.stem: p for p in sorted(hands_dir().glob("*.json"))}
+    override = os.environ.get(HANDS_DIR_ENV)
+    if override and Path(override).is_dir():
+        files.update({p.stem: p for p in sorted(Path(override).glob("*.json"))})
+    return files
+
+
+def hands() -> list[str]:
+    """Names of the hands `hand(name)` loads: those shipped with sqgrasp (barrett, panda, robotiq_2f85,
+    allegro; the last three converted from the URDFs in the repository's third_party/hands) and the hand
+    files in $SQGRASP_HANDS_DIR, which override a shipped one of the same name."""
+    return sorted(_hand_files())
+
+
+def hand(name: str) -> Hand:
+    """The hand called `name` (one of `hands()`), loaded once; "barrett" is `barrett_hand()`."""
+    if not isinstance(name, str):
+        raise TypeError(f"name must be a hand name (str), got {type(name).__name__} {name!r}")
+    files = _hand_files()
+    if name not in files:
+        raise ValueError(f"name = {name!r} is not a known hand: allowed {', '.join(map(repr, sorted(files)))} "
+                         "(or sqgrasp.load_hand(path) for a hand file or URDF)")
+    return barrett_hand() if name == "barrett" else _cached_hand(str(files[name].resolve()))
