@@ -363,7 +363,10 @@ def plan(object: Any, hand: Any = None, *, strategy: str = "learned+search", bud
     the module). `hand` defaults to sqgrasp.barrett_hand(); `model` (the svr or gp learner, or an
     RBFExpansion, in the paper's features) to the shipped prior (default_model()); `candidates` learned
     grasps (each simulated once per transfer on a mesh); `threads` for test_many (None: all cores).
-    Deterministic for a seed and the same for any thread count."""
+    Deterministic for a seed and the same for any thread count.
+
+    The shipped prior is learned for the Barrett hand: with another hand and no `model`, "learned+search"
+    plans as "search" (the returned strategy says so) and "learned" is refused."""
     from . import barrett_hand
     from .tester import GraspTester
 
@@ -373,9 +376,14 @@ def plan(object: Any, hand: Any = None, *, strategy: str = "learned+search", bud
     budget = integer("budget", budget, low=1, high=10_000_000)
     seed = integer("seed", seed, low=0)
     k = integer("candidates", candidates, low=1, high=1000)
+    hand = barrett_hand() if hand is None else hand
+    if model is None and strategy.startswith("learned") and hand.name != "barrett":
+        if strategy == "learned":
+            raise ValueError(f"strategy = 'learned' needs a model for the {hand.name!r} hand: the shipped prior is "
+                             "learned for the Barrett hand (pass model=..., or use 'search')")
+        strategy = "search"
     learned = strategy.startswith("learned")
     target, shape, fit = prepare_object(object, seed, learned)
-    hand = barrett_hand() if hand is None else hand
     tester = GraspTester(hand, target)
     t1 = time.perf_counter()
     rows: list[dict[str, Any]] = []

@@ -11,6 +11,17 @@ from typing import Any
 from ._paths import output_file, say
 
 
+def hand_from_arg(value: str) -> Any:
+    """The hand `--hand` names: one of sqgrasp.hands(), else a hand file or URDF path."""
+    from ..hand import hand, hands, load_hand
+
+    if value in hands():
+        return hand(value)
+    if not Path(value).is_file():
+        raise ValueError(f"--hand {value!r} is neither a known hand ({', '.join(hands())}) nor a file")
+    return load_hand(value)
+
+
 def cmd_test(args: argparse.Namespace) -> int:
     """`sqgrasp test OBJECT`: random grasps on a mesh file, what the mesh is and the best grasps."""
     import json
@@ -19,7 +30,6 @@ def cmd_test(args: argparse.Namespace) -> int:
 
     import numpy as np
 
-    from ..hand import barrett_hand
     from ..loading import load_mesh
     from ..tester import STATUS_NAMES, GraspTester
 
@@ -30,7 +40,7 @@ def cmd_test(args: argparse.Namespace) -> int:
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         obj = load_mesh(args.object, units=args.units, scale=args.scale, repair=args.repair)
-        tester = GraspTester(barrett_hand(), obj, object_material=args.material)
+        tester = GraspTester(hand_from_arg(args.hand), obj, object_material=args.material)
     for w in caught:
         print(f"sqgrasp test: warning: {w.message}", file=sys.stderr)
     points, normals = obj.sample_surface(args.grasps, seed=args.seed)

@@ -154,6 +154,9 @@ def _add_plan(sub: Any, commands: dict[str, Command]) -> None:
                    help="distinct local maxima to keep (default 5; the paper's single ascent is always one of them; "
                         "1 gives the paper's plan alone)")
     p.add_argument("--simulate", action="store_true", help="re-simulate the candidates with the grasp tester")
+    p.add_argument("--hand", default="barrett",
+                   help="the hand: a name from sqgrasp.hands() (barrett, panda, robotiq_2f85, allegro), a hand file "
+                        "(.json) or a URDF (.urdf, with its .sqgrasp.json side file) (default barrett)")
     p.add_argument("--json", action="store_true", help="print JSON instead of a table")
     commands["plan"] = plan_commands.cmd_plan
 
@@ -172,6 +175,9 @@ def _add_test(sub: Any, commands: dict[str, Command]) -> None:
     p.add_argument("--seed", type=int, default=0, help="seed of the grasps (default 0)")
     p.add_argument("--material", default="metal", help="the object's material (default metal)")
     p.add_argument("--out", default=None, help="write every grasp as CSV (point, normal, roll, spread, status, quality)")
+    p.add_argument("--hand", default="barrett",
+                   help="the hand: a name from sqgrasp.hands() (barrett, panda, robotiq_2f85, allegro), a hand file "
+                        "(.json) or a URDF (.urdf, with its .sqgrasp.json side file) (default barrett)")
     p.add_argument("--json", action="store_true", help="print JSON instead of a table")
     commands["test"] = object_commands.cmd_test
 

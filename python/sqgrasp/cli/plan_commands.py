@@ -94,10 +94,13 @@ def cmd_plan_object(args: argparse.Namespace) -> int:
                 model = load_model(args.model)
             except FileNotFoundError as exc:
                 raise ValueError(str(exc)) from None
-        g = plan(obj, strategy=args.strategy, budget=args.budget, seed=args.seed, model=model)
+        from .object_commands import hand_from_arg
+
+        g = plan(obj, hand_from_arg(args.hand), strategy=args.strategy, budget=args.budget, seed=args.seed,
+                 model=model)
     for w in caught:
         print(f"sqgrasp plan: warning: {w.message}", file=sys.stderr)
-    info = {"object": str(args.mesh or args.cloud), "strategy": g.strategy, "simulations": g.simulations,
+    info = {"object": str(args.mesh or args.cloud), "hand": g.tester.hand.name, "strategy": g.strategy, "simulations": g.simulations,
             "simulated_quality": g.simulated_quality, "predicted_quality": g.predicted_quality, "status": g.status,
             "point_mm": g.point.round(3).tolist(), "normal": g.normal.round(6).tolist(),
             "roll_deg": round(math.degrees(g.roll), 3), "spread_deg": round(math.degrees(g.spread), 3),

@@ -104,19 +104,22 @@ def _tester_option_defaults() -> dict[str, Any]:
 
 def tester_config(*, resolution: int = 25, hand: str | os.PathLike[str] = "barrett", object_material: str = "metal",
                   contact_threshold: float = 0.2, tester_options: dict[str, Any] | None = None) -> TesterConfig:
-    """A validated TesterConfig: the mesh `resolution` (the paper: 25), the hand ('barrett' or a hand file),
-    the object material, the contact threshold (mm) and further GraspTester options (default
-    compute_volume=True; every other option at the tester's default, recorded explicitly). The hand file's
-    SHA-256 is filled in. Building a tester for real is left to the first chunk (see `generate`)."""
+    """A validated TesterConfig: the mesh `resolution` (the paper: 25), the hand ('barrett', looked up on each
+    worker; another shipped hand's name, recorded as its file; or a hand file), the object material, the
+    contact threshold (mm) and further GraspTester options (default compute_volume=True; every other option
+    at the tester's default, recorded explicitly). The hand file's SHA-256 is filled in. Building a tester for real is left to the first chunk (see `generate`)."""
     resolution = integer("resolution", resolution, low=4, high=4096)
     if isinstance(hand, os.PathLike):
         hand = os.fspath(hand)
     if not isinstance(hand, str):
         raise TypeError(f"hand must be 'barrett' or a hand file path, got {type(hand).__name__} {hand!r}")
     if hand != "barrett":
-        p = Path(hand)
+        from ..hand import _hand_files
+
+        p = _hand_files().get(hand, Path(hand))  # another shipped hand by name: its hand file
         if not p.is_file():
-            raise ValueError(f"hand = {hand!r} is neither 'barrett' nor an existing hand file")
+            raise ValueError(f"hand = {hand!r} is neither a shipped hand ({', '.join(sorted(_hand_files()))}) "
+                             "nor an existing hand file")
         hand = str(p.resolve())
     if not isinstance(object_material, str):
         raise TypeError(f"object_material must be a material name (str), got {type(object_material).__name__}")
