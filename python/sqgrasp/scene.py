@@ -150,8 +150,8 @@ def scene(x: Any, *, index: int | None = None, tester: Any = None, dofs: Any = N
           cones: bool = True, cone_height: float = 12.0, approach: bool = True, points: Any = None,
           parts: Sequence[Any] | None = None, path: Any = None, height: int = 560) -> Any:
     """The interactive 3-D scene of `x` as a plotly Figure (see the module docstring for what `x` may be);
-    `index`/`tester` as in `sqgrasp.viz.grasp_view`; `dofs` (rad) poses a Hand shown alone. `cones` draws
-    each contact's friction pyramid (`cone_height` mm), `approach` the approach direction; `points` (N, 3),
+    `index`/`tester` as in `sqgrasp.viz.grasp_view`; `dofs` (rad, or mm per `Hand.dof_units`) poses a Hand
+    shown alone. `cones` draws each contact's friction pyramid (`cone_height` mm), `approach` the approach direction; `points` (N, 3),
     `parts` (meshes) and `path` ((N, 3) positions or (N, 4, 4) poses of the object) add layers. `title`
     replaces the default one (status, quality, grasp parameters). `.write_html(path)` writes it offline."""
     go = _go()

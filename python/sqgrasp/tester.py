@@ -121,7 +121,8 @@ class BatchResult:
       tester computes it).
     - num_contacts (N,); link_mask (N,) uint64, a bit per hand link: bit b set when link b
       (`hand.link_names[b]`, the palm is 0) touches; `links_in_contact(i)` gives grasp i's names.
-    - dofs (N, D) final DOF values, joints (N, J) joint values, breakaway (N, chains): rad.
+    - dofs (N, D) final DOF values, joints (N, J) joint values, breakaway (N, chains): rad (mm for a DOF in
+      mm, `hand.dof_units`, and a prismatic joint, `hand.joint_types`).
     - palm_pose (N, 4, 4) final palm pose in the object frame (mm); approach_distance (N,) mm travelled;
       min_gap (N,) mm; times (N, stages) seconds per stage.
     - contacts: only with `test_many(..., contacts=True)` (None otherwise): flat arrays over all the

@@ -424,8 +424,8 @@ def render_grasp(result: Any, path: str | os.PathLike[str], *, index: int | None
 def render_hand(hand: Any, path: str | os.PathLike[str], dofs: Any = None, *, palm_pose: Any = None,
                 width: int = 640, height: int = 480, elev: float = 25.0, azim: float = -60.0,
                 title: str | None = None) -> Path:
-    """A PNG of the hand alone at DOF values `dofs` (rad; default: open), rigidly coupled, palm at
-    `palm_pose` (default identity)."""
+    """A PNG of the hand alone at DOF values `dofs` (rad, or mm per `hand.dof_units`; default: open),
+    rigidly coupled, palm at `palm_pose` (default identity)."""
     d = np.zeros(len(hand.dof_names)) if dofs is None else dofs
     joints = hand.joint_values(d)
     pose = np.eye(4) if palm_pose is None else palm_pose

@@ -18,8 +18,8 @@ struct GraspBatch {
   Eigen::VectorXd quality, volume;       ///< epsilon, wrench-space volume
   Eigen::VectorXi num_contacts;          ///< contacts of each grasp
   std::vector<std::uint64_t> link_mask;  ///< bit b: hand link b touches
-  Rows dofs;                             ///< N x DOFs, rad (NaN for an invalid request)
-  Rows joints;                           ///< N x joints, rad (NaN for an invalid request)
+  Rows dofs;                             ///< N x DOFs, rad or mm (DofModel::unit; NaN for an invalid request)
+  Rows joints;                           ///< N x joints, rad or mm (prismatic; NaN for an invalid request)
   Eigen::Matrix<bool, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor> breakaway;  ///< N x joints
   Rows palm_pose;  ///< N x 16: the final palm pose, row-major 4x4 (object frame, mm)
   Eigen::VectorXd approach_distance, backoff, min_gap;  ///< mm

@@ -86,8 +86,8 @@ struct GraspResult {
   double volume = 0.0;                                          ///< L1 grasp wrench space volume
   Contacts contacts;                                            ///< object-side contacts, normals into the object
   std::uint64_t link_mask = 0;                                  ///< bit b set when hand link b touches the object
-  Eigen::VectorXd dofs;                                         ///< final DOF values, rad
-  Eigen::VectorXd joints;                                       ///< final joint values, rad
+  Eigen::VectorXd dofs;                                         ///< final DOF values, rad or mm (DofModel::unit)
+  Eigen::VectorXd joints;                                       ///< final joint values, rad or mm (prismatic)
   std::vector<char> breakaway;                                  ///< per joint
   Eigen::Isometry3d palm_pose = Eigen::Isometry3d::Identity();  ///< after the approach (object frame)
   double approach_distance = 0.0;                               ///< mm travelled from the start pose
