@@ -140,7 +140,7 @@ def test_second_hand_file_loads_and_moves() -> None:
     assert h.link_materials == ["metal", "wood", "rubber", "wood", "rubber"]
 
 
-def test_parallel_jaw_prismatic_joints_and_mm_dof() -> None:
+def test_parallel_jaw_prismatic_joints_and_mm_dof(tmp_path: Path) -> None:
     # Hand file version 2: two prismatic jaws with opposite axes on one DOF in mm.
     h = load_hand(PARALLEL_JAW)
     assert h.joint_names == ["left_jaw_joint", "right_jaw_joint"]
@@ -157,6 +157,10 @@ def test_parallel_jaw_prismatic_joints_and_mm_dof() -> None:
     np.testing.assert_allclose(p[1:, :3, :3], np.broadcast_to(np.eye(3), (2, 3, 3)), atol=1e-15)
     with pytest.raises(ValueError, match=r"dofs\[0\] \(close\) = 50 mm is out of range: allowed 0 <= dofs\[0\] <= 45 mm"):
         h.link_poses([50.0])
+    # The new fields need version 2, and say so by name.
+    (tmp_path / "v1.json").write_text(PARALLEL_JAW.read_text().replace('"version": 2', '"version": 1'))
+    with pytest.raises(ValueError, match=r'dofs\[0\]\.unit: this field needs "version": 2'):
+        load_hand(tmp_path / "v1.json")
     # The Barrett is all DH joints in rad.
     b = barrett_hand()
     assert b.joint_types == ["dh"] * 8 and b.dof_units == ["rad"] * 4
