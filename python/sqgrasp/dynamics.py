@@ -121,6 +121,34 @@ class DynamicsResult:
         return [PHASE_NAMES[p] if p >= 0 else "" for p in self.phase]
 
 
+def as_options(value: Any, name: str = "validate") -> DynamicsOptions | None:
+    """`value` as DynamicsOptions: None (no validation), a protocol name (its defaults), a DynamicsOptions,
+    or a dict of DynamicsOptions fields (`protocol` among them, default six_axis). The options are checked
+    here (the core's ranges), so a bad one fails before any grasp is tested; errors name `name`."""
+    if value is None:
+        return None
+    if isinstance(value, DynamicsOptions):
+        options = value
+    elif isinstance(value, str):
+        if value not in PROTOCOLS:
+            raise ValueError(f"{name} = {value!r} is not a protocol: allowed None, {', '.join(map(repr, PROTOCOLS))}, "
+                             "a sqgrasp.dynamics.DynamicsOptions or a dict of its fields")
+        options = DynamicsOptions(protocol=value)
+    elif isinstance(value, dict):
+        unknown = sorted(str(k) for k in value if k not in OPTION_NAMES)
+        if unknown:
+            raise ValueError(f"{name} = {value!r} has unknown fields {unknown}: allowed {', '.join(OPTION_NAMES)}")
+        options = DynamicsOptions(**value)
+    else:
+        raise TypeError(f"{name} must be None, a protocol name ({', '.join(PROTOCOLS)}), a sqgrasp.dynamics."
+                        f"DynamicsOptions or a dict of its fields, got {type(value).__name__} {value!r}")
+    try:
+        options.core()
+    except (ValueError, TypeError) as exc:
+        raise type(exc)(f"{name} = {value!r}: {exc}") from None
+    return options
+
+
 def validate(tester: Any, result_or_batch: Any, *, protocol: str = "six_axis", threads: int | None = None,
              **params: Any) -> DynamicsResult:
     """Validate a GraspResult or BatchResult of `tester` dynamically; see `GraspTester.validate`."""
@@ -130,7 +158,6 @@ def validate(tester: Any, result_or_batch: Any, *, protocol: str = "six_axis", t
     if unknown:
         raise TypeError(f"validate got unknown parameters {unknown}: allowed {', '.join(OPTION_NAMES[1:])}")
     options = DynamicsOptions(protocol=protocol, **params)
-    core_options = options.core()
     t = 0 if threads is None else integer("threads", threads, low=1, high=1024)
     if isinstance(result_or_batch, GraspResult):
         ok = np.array([result_or_batch.ok], dtype=np.int32)
@@ -146,12 +173,24 @@ def validate(tester: Any, result_or_batch: Any, *, protocol: str = "six_axis", t
     owner = getattr(result_or_batch, "tester", None)
     if owner is not None and owner is not tester:
         raise ValueError("result_or_batch comes from another GraspTester: validate it with the tester that made it")
+    return validate_arrays(tester, ok, poses, joints, options, t)
+
+
+def validate_arrays(tester: Any, ok: Any, poses: Any, joints: Any, options: DynamicsOptions,
+                    threads: int = 0) -> DynamicsResult:
+    """The batch call behind `validate`: grasp i (palm pose `poses[i]` (4, 4) in the object frame, mm, and
+    joint values `joints[i]`, rad) is validated where `ok[i]` is true, "not_run" elsewhere; `threads` 0
+    for all cores. The validator is built once per tester and options and kept on the tester."""
+    core_options = options.core()
     cache = tester.__dict__.setdefault("_dynamic_validators", {})
     key = tuple(getattr(options, n) for n in OPTION_NAMES)
     if key not in cache:
         cache[key] = _core.DynamicValidator(tester._core, core_options)
     v = cache[key]
-    out = v.validate_many(ok, np.ascontiguousarray(poses), np.ascontiguousarray(joints), t)
+    ok = np.ascontiguousarray(np.asarray(ok).astype(np.int32).reshape(-1))
+    poses = np.ascontiguousarray(np.asarray(poses, dtype=np.float64).reshape(len(ok), 4, 4))
+    joints = np.ascontiguousarray(np.asarray(joints, dtype=np.float64))
+    out = v.validate_many(ok, poses, joints, int(threads))
     outcome = np.asarray(out["outcome"], dtype=np.int32)
     return DynamicsResult(
         held=outcome == OUTCOME_NAMES.index("held"), outcome=outcome, phase=np.asarray(out["phase"], dtype=np.int32),
@@ -159,3 +198,4 @@ def validate(tester: Any, result_or_batch: Any, *, protocol: str = "six_axis", t
         settle_displacement=np.asarray(out["settle_displacement"]),
         settle_rotation_deg=np.degrees(out["settle_rotation"]), steps=np.asarray(out["steps"], dtype=np.int32),
         mass=float(v.object_mass), options=options)
+

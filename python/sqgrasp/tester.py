@@ -127,6 +127,10 @@ class BatchResult:
     - contacts: only with `test_many(..., contacts=True)` (None otherwise): flat arrays over all the
       batch's contacts, "grasp" (which row), "position" (M, 3) mm on the object, "normal" (M, 3) into the
       object, "mu", "gap" mm and "link" (hand link index).
+    - held (N,) bool, dyn_outcome (N,) str (sqgrasp.dynamics.OUTCOME_NAMES: held, slipped, lost_contact,
+      unstable_start, not_run) and dyn_displacement (N,) mm: only with `test_many(..., validate=...)`
+      (None otherwise): the dynamic validation of the ok grasps (the others False, "not_run" and NaN);
+      `dynamics` is the whole sqgrasp.dynamics.DynamicsResult (phases, rotations, options).
     """
 
     status: NDArray[np.int32]
@@ -143,6 +147,10 @@ class BatchResult:
     times: NDArray[np.float64]
     contacts: dict[str, NDArray[Any]] | None = None
     link_names: tuple[str, ...] = ()
+    held: NDArray[np.bool_] | None = None
+    dyn_outcome: NDArray[np.str_] | None = None
+    dyn_displacement: NDArray[np.float64] | None = None
+    dynamics: Any = None  # the sqgrasp.dynamics.DynamicsResult behind held / dyn_* (None without validate)
     tester: Any = field(default=None, repr=False, compare=False)  # the GraspTester that produced it
 
     def __len__(self) -> int:
@@ -312,9 +320,19 @@ class GraspTester:
         return self._wrap(self._core.test_pose(pose, spread), spread)
 
     def test_many(self, points: Any, normals: Any, rolls: Any, spreads: Any, *, threads: int | None = None,
-                  contacts: bool = False) -> BatchResult:
+                  contacts: bool = False, validate: Any = None) -> BatchResult:
         """Test N grasps in one C++ call on `threads` threads (None: all cores); identical results for
-        any thread count. With `contacts=True` the contact points come back flat, with a `grasp` index."""
+        any thread count. With `contacts=True` the contact points come back flat, with a `grasp` index.
+
+        validate : None (the default: the kinematic test only, results exactly as without it), a protocol
+            name ("six_axis", see `validate`), a sqgrasp.dynamics.DynamicsOptions or a dict of its fields:
+            the ok grasps are then validated in Bullet on the same threads and the batch's `held`,
+            `dyn_outcome` and `dyn_displacement` are filled in (False, "not_run", NaN for the others).
+            Checked before any grasp is tested.
+        """
+        from .dynamics import OUTCOME_NAMES, as_options, validate_arrays
+
+        dyn_options = as_options(validate, "validate")
         p = finite_array("points", points, shape=(None, 3))
         n = finite_array("normals", normals, shape=(len(p), 3))
         r = finite_array("rolls", rolls, shape=(len(p),))
@@ -330,12 +348,18 @@ class GraspTester:
                 raise ValueError(f"spreads[{i}] = {s[i]!r} is out of range: allowed -pi <= spread <= pi")
         t = 0 if threads is None else integer("threads", threads, low=1, high=1024)
         out = self._core.test_many(p, n, r, s, t, bool(contacts))
+        dyn: dict[str, Any] = {}
+        if dyn_options is not None:
+            v = validate_arrays(self, np.asarray(out["status"]) == 0, out["palm_pose"], out["joints"], dyn_options, t)
+            ran = v.outcome != OUTCOME_NAMES.index("not_run")
+            dyn = {"held": v.held, "dyn_outcome": np.asarray(v.outcome_names, dtype=str).reshape(-1),
+                   "dyn_displacement": np.where(ran, v.displacement, np.nan), "dynamics": v}
         return BatchResult(
             status=out["status"], quality=out["quality"], volume=out["volume"], num_contacts=out["num_contacts"],
             link_mask=out["link_mask"], dofs=out["dofs"], joints=out["joints"],
             breakaway=out["breakaway"], palm_pose=out["palm_pose"], approach_distance=out["approach_distance"],
             min_gap=out["min_gap"], times=out["times"], contacts=out.get("contacts"),
-            link_names=tuple(self.hand.link_names), tester=self)
+            link_names=tuple(self.hand.link_names), tester=self, **dyn)
 
     def validate(self, result_or_batch: Any, protocol: str = "six_axis", threads: int | None = None,
                  **params: Any) -> Any:

@@ -77,3 +77,49 @@ def test_options_mirror_the_core() -> None:
     o = DynamicsOptions()
     assert o.protocol == "six_axis" and o.density == 1000.0 and o.time_step > 0
     assert OUTCOME_NAMES == ("held", "slipped", "lost_contact", "unstable_start", "not_run")
+
+
+# ------------------------------------------------------------------------------ test_many(validate=...)
+
+def _three_grasps():
+    # the sphere power grasp, a second grasp on the sphere, and one that misses it (not ok: not run)
+    pts = np.array([[90.0, 0.0, 0.0], [0.0, 0.0, 90.0], [300.0, 300.0, 0.0]])
+    nrm = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, 1.0], [0.0, 1.0, 0.0]])
+    return pts, nrm, np.array([0.0, 0.5, 0.0]), np.array([1.0, 0.3, 0.0])
+
+
+def test_test_many_validate_adds_the_columns(sphere_tester) -> None:
+    pts, nrm, rolls, spreads = _three_grasps()
+    plain = sphere_tester.test_many(pts, nrm, rolls, spreads, threads=1)
+    assert plain.held is None and plain.dyn_outcome is None and plain.dyn_displacement is None
+    b = sphere_tester.test_many(pts, nrm, rolls, spreads, threads=1, validate={"phase_time": 0.2})
+    # the kinematic results are those of a run without validation, bit for bit
+    for name in ("status", "quality", "palm_pose", "joints", "dofs", "num_contacts", "link_mask"):
+        np.testing.assert_array_equal(getattr(b, name), getattr(plain, name))
+    assert b.status_names[0] == "ok" and b.status_names[2] != "ok"
+    v = sphere_tester.validate(plain, threads=1, phase_time=0.2)
+    assert b.dyn_outcome.tolist() == v.outcome_names
+    np.testing.assert_array_equal(b.held, v.held)
+    assert b.held.dtype == bool and bool(b.held[0]) and not b.held[2]
+    assert b.dyn_outcome[0] == "held" and b.dyn_outcome[2] == "not_run"
+    assert b.dyn_displacement[0] == v.displacement[0] and np.isnan(b.dyn_displacement[2])
+    assert b.dynamics.options.phase_time == 0.2
+    # a protocol name and DynamicsOptions give the same as the equivalent dict
+    by_name = sphere_tester.test_many(pts[:1], nrm[:1], rolls[:1], spreads[:1], threads=1, validate="six_axis")
+    by_opts = sphere_tester.test_many(pts[:1], nrm[:1], rolls[:1], spreads[:1], threads=1,
+                                      validate=DynamicsOptions())
+    assert by_name.dyn_outcome.tolist() == by_opts.dyn_outcome.tolist() == ["held"]
+    assert by_name.dyn_displacement[0] == by_opts.dyn_displacement[0]
+
+
+def test_test_many_refuses_bad_validate_by_name(sphere_tester) -> None:
+    pts, nrm, rolls, spreads = _three_grasps()
+    cases = [("shake", ValueError, r"validate = 'shake' is not a protocol: allowed None, 'six_axis'"),
+             (3, TypeError, r"validate must be None, a protocol name .* got int 3"),
+             (True, TypeError, r"validate must be None.* got bool True"),
+             ({"densty": 1.0}, ValueError, r"validate = .*unknown fields \['densty'\]: allowed protocol, density"),
+             ({"density": -1.0}, ValueError, r"validate = .*density = -1 is out of range"),
+             ({"protocol": "shake"}, ValueError, r"validate = .*protocol = 'shake' is not a protocol")]
+    for value, exc, msg in cases:
+        with pytest.raises(exc, match=msg):
+            sphere_tester.test_many(pts, nrm, rolls, spreads, validate=value)
