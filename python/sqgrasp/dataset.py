@@ -24,7 +24,10 @@ link, bit i = link i; named bodies_in_contact in format v1, renamed when a v1 da
 dof_<name> (one column per hand DOF, named in manifest["config"]["hand"]["dof_names"]); joints and
 breakaway (fixed-size lists, one value per joint); palm_pose (the final palm pose, a fixed-size list of 16,
 the 4x4 matrix row by row); approach_distance, min_gap; and the stage times time_place, time_approach,
-time_close, time_contacts, time_quality.
+time_close, time_contacts, time_quality. A dataset generated with `validate=` (dynamic validation in
+Bullet, recorded as manifest["config"]["dynamics"]) has three more, last: held (bool, False where not run),
+dyn_outcome (held, slipped, lost_contact, unstable_start, or not_run where the grasp was not ok) and
+dyn_displacement (mm, the object's displacement relative to the palm at the end; NaN where not run).
 """
 
 from __future__ import annotations
@@ -42,7 +45,7 @@ import numpy as np
 import pyarrow as pa
 import pyarrow.parquet as pq
 
-__all__ = ["CHUNK_DIR", "FEATURE_COLUMNS", "FORMAT", "MANIFEST", "READABLE_FORMATS", "RENAMED_COLUMNS", "STAGES", "ChunkState", "FolderLock", "check_folder",
+__all__ = ["CHUNK_DIR", "DYNAMICS_COLUMNS", "FEATURE_COLUMNS", "FORMAT", "MANIFEST", "READABLE_FORMATS", "RENAMED_COLUMNS", "STAGES", "ChunkState", "FolderLock", "check_folder",
            "chunk_states", "new_manifest", "open_dataset",
            "config_differences", "load_dataset", "protocol_from_manifest", "read_manifest"]
 
@@ -156,7 +159,7 @@ def remove_stray_temporaries(root: str | os.PathLike[str]) -> int:
 
 
 # Dictionary-encoded: the string columns (one chunk id, a few statuses and link sets per chunk).
-_DICTIONARY_COLUMNS = ["chunk_id", "status_name", "links_in_contact"]
+_DICTIONARY_COLUMNS = ["chunk_id", "status_name", "links_in_contact", "dyn_outcome"]
 
 
 def encode_chunk(table: pa.Table) -> bytes:
@@ -357,10 +360,15 @@ def dof_columns(dof_names: Sequence[str], num_dofs: int) -> list[str]:
     return names
 
 
+DYNAMICS_COLUMNS: tuple[str, ...] = ("held", "dyn_outcome", "dyn_displacement")
+"""The columns a dataset generated with dynamic validation has in addition (last, in this order)."""
+
+
 def rows_table(grasps: Any, result: Any, *, link_names: Sequence[str], dof_names: Sequence[str],
-               status_names: Sequence[str]) -> pa.Table:
+               status_names: Sequence[str], dynamics: Any = None) -> pa.Table:
     """The rows of one batch: a GraspSet and the tester's BatchResult for it, as an Arrow table with the
-    columns listed in this module's docstring."""
+    columns listed in this module's docstring; with `dynamics` (the batch's sqgrasp.dynamics.DynamicsResult)
+    also DYNAMICS_COLUMNS."""
     n = len(grasps)
     feats = grasps.features() if n else np.zeros((0, 9))
     status = np.asarray(result.status, dtype=np.int32)
@@ -405,6 +413,11 @@ def rows_table(grasps: Any, result: Any, *, link_names: Sequence[str], dof_names
     cols["min_gap"] = np.asarray(result.min_gap, dtype=np.float64)
     for i, stage in enumerate(STAGES):
         cols[f"time_{stage}"] = times[:, i]
+    if dynamics is not None:
+        names = dynamics.outcome_names
+        cols["held"] = _bools(dynamics.held)
+        cols["dyn_outcome"] = _strings(names)
+        cols["dyn_displacement"] = np.where([o != "not_run" for o in names], dynamics.displacement, np.nan)
     return pa.Table.from_arrays([v if isinstance(v, pa.Array) else _numeric(v, pa.float64()) for v in cols.values()],
                                 names=list(cols))
 

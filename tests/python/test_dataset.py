@@ -516,3 +516,59 @@ def test_a_format_v1_dataset_reads_with_today_s_column_names(reference: tuple[Pa
     _as_format_v1(out, unfinished, drop_last_chunk=True)
     with pytest.raises(ValueError, match="unfinished dataset of format 'sqgrasp.dataset.v1'"):
         sqgrasp.generate(SMALL, unfinished, workers=0, progress=False, resolution=RES)
+
+
+# Dynamic validation as part of generation: tiny (two chunks of three sphere grasps) and a short protocol.
+DYN = grid_protocol([(1.0, 1.0)], etas=[0.0, 0.5], omegas=[0.3], n_per_position=3, seed=3, name="dyn")
+DYN_OPTIONS = {"settle_time": 0.1, "phase_time": 0.1}
+
+
+def test_generate_with_validate_adds_columns_records_them_and_resumes(tmp_path: Path) -> None:
+    out = tmp_path / "dyn"
+    plain = tmp_path / "plain"
+    sqgrasp.generate(DYN, plain, workers=0, progress=False, resolution=RES)
+    s = sqgrasp.generate(DYN, out, workers=0, progress=False, resolution=RES, validate=DYN_OPTIONS)
+    assert s.n_grasps == 6
+    table = sqgrasp.load_dataset(out)
+    base = sqgrasp.load_dataset(plain)
+    assert table.column_names == base.column_names + list(ds.DYNAMICS_COLUMNS)
+    assert "held" not in base.column_names  # the default adds nothing...
+    m, m_plain = ds.read_manifest(out), ds.read_manifest(plain)
+    assert "dynamics" not in m_plain["config"]  # ...and records nothing: the default's digest is unchanged
+    assert m_plain["config_sha256"] == ds.digest(m_plain["config"])
+    assert m["config"]["dynamics"]["phase_time"] == 0.1 and m["config"]["dynamics"]["protocol"] == "six_axis"
+    assert m["config"]["dynamics"]["density"] == 1000.0  # defaults recorded explicitly
+    # the kinematic columns are those of the run without validation
+    _same_rows(table.select(base.column_names), base)
+    # the dynamic columns are GraspTester.validate's on the same grasps
+    tester = sqgrasp.GraspTester.for_object(sqgrasp.barrett_hand(), sqgrasp.Superquadric(1.0, 1.0), RES,
+                                            compute_volume=True)
+    g = DYN.sample()
+    b = tester.test_many(g.points, g.normals, g.roll, g.spread, threads=1, validate=DYN_OPTIONS)
+    assert table.column("dyn_outcome").to_pylist() == b.dyn_outcome.tolist()
+    assert table.column("held").to_pylist() == b.held.tolist()
+    np.testing.assert_array_equal(table.column("dyn_displacement").to_numpy(), b.dyn_displacement)
+    ok = table.column("status_name").to_numpy(zero_copy_only=False) == "ok"
+    dyn_outcome = np.asarray(table.column("dyn_outcome").to_pylist())
+    assert np.all((dyn_outcome == "not_run") == ~ok)
+    assert np.all(np.isnan(table.column("dyn_displacement").to_numpy()) == ~ok)
+    assert table.schema.field("held").type == pa.bool_()
+    # resume: a lost chunk is written again, the rows are those of the uninterrupted run
+    first = DYN.chunks()[0].id
+    (out / "chunks" / f"{first}.json").unlink()
+    again = sqgrasp.generate(DYN, out, workers=0, progress=False, resolution=RES, validate=DYN_OPTIONS)
+    assert (again.chunks_run, again.chunks_skipped) == (1, 1)
+    _same_rows(sqgrasp.load_dataset(out), table)
+    # resuming with other validation options, or none, is refused, naming the field
+    for other, field in ((None, "dynamics: existing"), ("six_axis", "dynamics.phase_time: existing 0.1, requested 0.5")):
+        with pytest.raises(ValueError, match="different configuration") as err:
+            sqgrasp.generate(DYN, out, workers=0, progress=False, resolution=RES, validate=other)
+        assert field in str(err.value)
+    with pytest.raises(ValueError, match=r"(?s)different configuration.*dynamics: existing \(absent\)"):
+        sqgrasp.generate(DYN, plain, workers=0, progress=False, resolution=RES, validate=DYN_OPTIONS)
+    # bad values are refused by name before any work
+    with pytest.raises(ValueError, match="validate = 'shake' is not a protocol"):
+        sqgrasp.generate(DYN, tmp_path / "bad", workers=0, progress=False, resolution=RES, validate="shake")
+    with pytest.raises(ValueError, match="validate = .*time_step"):
+        sqgrasp.generate(DYN, tmp_path / "bad", workers=0, progress=False, resolution=RES, validate={"time_step": 0})
+    assert not (tmp_path / "bad").exists()

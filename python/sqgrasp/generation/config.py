@@ -86,11 +86,20 @@ class TesterConfig:
     object_material: str = "metal"
     contact_threshold: float = 0.2
     options: tuple[tuple[str, Any], ...] = tuple(sorted(_DEFAULT_OPTIONS.items()))
+    dynamics: tuple[tuple[str, Any], ...] | None = None  # DynamicsOptions as sorted pairs; None: no validation
 
     def tester_kwargs(self) -> dict[str, Any]:
         """Keyword arguments of GraspTester (besides the hand and the mesh)."""
         return {"object_material": self.object_material, "contact_threshold": self.contact_threshold,
                 **dict(self.options)}
+
+    def dynamics_options(self) -> Any:
+        """The sqgrasp.dynamics.DynamicsOptions every chunk's ok grasps are validated with (None: none)."""
+        if self.dynamics is None:
+            return None
+        from ..dynamics import DynamicsOptions
+
+        return DynamicsOptions(**dict(self.dynamics))
 
 
 def _tester_option_defaults() -> dict[str, Any]:
@@ -103,11 +112,21 @@ def _tester_option_defaults() -> dict[str, Any]:
 
 
 def tester_config(*, resolution: int = 25, hand: str | os.PathLike[str] = "barrett", object_material: str = "metal",
-                  contact_threshold: float = 0.2, tester_options: dict[str, Any] | None = None) -> TesterConfig:
+                  contact_threshold: float = 0.2, tester_options: dict[str, Any] | None = None,
+                  validate: Any = None) -> TesterConfig:
     """A validated TesterConfig: the mesh `resolution` (the paper: 25), the hand ('barrett' or a hand file),
     the object material, the contact threshold (mm) and further GraspTester options (default
     compute_volume=True; every other option at the tester's default, recorded explicitly). The hand file's
-    SHA-256 is filled in. Building a tester for real is left to the first chunk (see `generate`)."""
+    SHA-256 is filled in. Building a tester for real is left to the first chunk (see `generate`).
+
+    validate : None (the default: no dynamic validation), a protocol name, a sqgrasp.dynamics.DynamicsOptions
+        or a dict of its fields (as `GraspTester.test_many(validate=...)`): every chunk's ok grasps are then
+        validated in Bullet and the rows gain held, dyn_outcome and dyn_displacement; every option is
+        recorded (defaults included)."""
+    from ..dynamics import OPTION_NAMES, as_options
+
+    dyn = as_options(validate, "validate")
+    dynamics = None if dyn is None else tuple(sorted((n, getattr(dyn, n)) for n in OPTION_NAMES))
     resolution = integer("resolution", resolution, low=4, high=4096)
     if isinstance(hand, os.PathLike):
         hand = os.fspath(hand)
@@ -141,7 +160,8 @@ def tester_config(*, resolution: int = 25, hand: str | os.PathLike[str] = "barre
         if not isinstance(v, (bool, int, float, str, type(None))) or (isinstance(v, float) and not math.isfinite(v)):
             raise TypeError(f"tester_options[{k!r}] must be a finite number, a bool, a str or None, got {v!r}")
     sha = _ds.file_sha256(hand_file(hand))
-    return TesterConfig(resolution, hand, sha, object_material, contact_threshold, tuple(sorted(opts.items())))
+    return TesterConfig(resolution, hand, sha, object_material, contact_threshold, tuple(sorted(opts.items())),
+                        dynamics)
 
 
 def hand_file(spec: str) -> str:
@@ -184,4 +204,6 @@ def dataset_config(protocol: SamplingProtocol, config: TesterConfig, hand: Any) 
         "feature_names": list(FEATURE_NAMES),
         "status_names": list(STATUS_NAMES),
     }
+    if config.dynamics is not None:  # only then: a dataset without validation keeps its configuration and digest
+        cfg["dynamics"] = dict(config.dynamics)
     return json.loads(json.dumps(cfg, allow_nan=False))  # tuples -> lists, exactly as read back

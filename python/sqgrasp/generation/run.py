@@ -109,7 +109,7 @@ def generate(protocol: Any, out: str | os.PathLike[str], *, workers: int | None 
              scheduler: Any = None, progress: bool = True, seed: int | None = None, resolution: int = 25,
              hand: str | os.PathLike[str] = "barrett", object_material: str = "metal",
              contact_threshold: float = 0.2, tester_options: dict[str, Any] | None = None,
-             retries: int = 1, connect_timeout: float | None = None) -> GenerateSummary:
+             retries: int = 1, connect_timeout: float | None = None, validate: Any = None) -> GenerateSummary:
     """Test every grasp of `protocol` and write the dataset folder `out`; returns a GenerateSummary.
 
     Parameters
@@ -129,6 +129,11 @@ def generate(protocol: Any, out: str | os.PathLike[str], *, workers: int | None 
     retries : how many times a chunk whose worker raised is tried again before it is reported.
     connect_timeout : seconds to wait for the dask scheduler at a `scheduler` address (default: dask's
         configuration, 30 s); an unreachable one raises ConnectionError naming the address.
+    validate : None (the default: the kinematic test only; the files are exactly those of a sqgrasp without
+        it), a protocol name ("six_axis"), a sqgrasp.dynamics.DynamicsOptions or a dict of its fields:
+        each chunk's ok grasps are also validated in Bullet (single-threaded in its worker) and the rows
+        gain held, dyn_outcome and dyn_displacement. Recorded in the manifest (config "dynamics"), so a
+        folder generated with other validation options (or none) is refused, like any other difference.
 
     Every argument is checked, the hand loaded and the folder prepared before any grasp is tested. If a
     chunk fails in every attempt, the run still does all the others, then raises GenerationError.
@@ -154,7 +159,7 @@ def generate(protocol: Any, out: str | os.PathLike[str], *, workers: int | None 
     if connect_timeout is not None:
         connect_timeout = real("connect_timeout", connect_timeout, low=0.0, low_open=True)
     config = tester_config(resolution=resolution, hand=hand, object_material=object_material,
-                           contact_threshold=contact_threshold, tester_options=tester_options)
+                           contact_threshold=contact_threshold, tester_options=tester_options, validate=validate)
     # A local pool is started first, so its workers start up while the set-up below runs.
     local = executor is None and scheduler is None
     runner = make_runner(workers, None, None, "") if local else None

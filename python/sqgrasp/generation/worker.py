@@ -141,8 +141,15 @@ def _chunk_table(chunk: ChunkSpec, config: TesterConfig) -> tuple[Any, int]:
     grasps = chunk.sample()
     tester = tester_for(chunk, config)
     result, errors = _test_batch(tester, grasps)
+    dynamics = None
+    options = config.dynamics_options()
+    if options is not None:  # single-threaded too: a worker process is one core's share
+        from ..dynamics import validate_arrays
+
+        dynamics = validate_arrays(tester, np.asarray(result.status) == 0, result.palm_pose, result.joints, options,
+                                   threads=1)
     table = _ds.rows_table(grasps, result, link_names=list(tester.hand.link_names),
-                           dof_names=list(tester.hand.dof_names), status_names=STATUS_NAMES)
+                           dof_names=list(tester.hand.dof_names), status_names=STATUS_NAMES, dynamics=dynamics)
     return table, errors
 
 
