@@ -199,3 +199,27 @@ def validate_arrays(tester: Any, ok: Any, poses: Any, joints: Any, options: Dyna
         settle_rotation_deg=np.degrees(out["settle_rotation"]), steps=np.asarray(out["steps"], dtype=np.int32),
         mass=float(v.object_mass), options=options)
 
+
+EPSILON_BINS: tuple[tuple[str, float, float], ...] = (
+    ("0", 0.0, 0.0), ("0-0.1", 0.0, 0.1), ("0.1-0.2", 0.1, 0.2), ("0.2-0.3", 0.2, 0.3), (">=0.3", 0.3, float("inf")))
+"""The epsilon bins held rates are reported in: (label, low, high); "0" is epsilon exactly 0 (not force
+closure), "0-0.1" is 0 < epsilon < 0.1, the others low <= epsilon < high."""
+
+
+def held_by_epsilon(quality: Any, held: Any, validated: Any) -> list[dict[str, Any]]:
+    """Held rate per EPSILON_BINS over the validated grasps: for each bin its label, the validated grasps
+    in it, how many held and their share (None when the bin is empty). `quality` (N,) epsilon, `held` (N,)
+    bool, `validated` (N,) bool (the grasps that were run: the kinematic test ended ok)."""
+    q = np.asarray(quality, dtype=np.float64)
+    h = np.asarray(held, dtype=bool)
+    v = np.asarray(validated, dtype=bool)
+    if not q.shape == h.shape == v.shape or q.ndim != 1:
+        raise ValueError(f"quality, held and validated must be 1-D arrays of one length, got shapes {q.shape}, "
+                         f"{h.shape}, {v.shape}")
+    rows = []
+    for label, low, high in EPSILON_BINS:
+        in_bin = q == 0.0 if high == 0.0 else ((q > 0.0) & (q < high) if low == 0.0 else (q >= low) & (q < high))
+        n = int(np.count_nonzero(in_bin & v))
+        k = int(np.count_nonzero(in_bin & v & h))
+        rows.append({"bin": label, "grasps": n, "held": k, "rate": k / n if n else None})
+    return rows

@@ -162,3 +162,44 @@ def test_plan_defaults_to_five_candidates_with_or_without_simulation() -> None:
 
     assert inspect.signature(sqgrasp.plan_and_test).parameters["candidates"].default == 5
     assert math.isclose(parser.parse_args(["generate"]).connect_timeout, 10.0)
+
+
+def test_validate_counts_what_the_api_gives(capsys) -> None:
+    import json
+
+    from sqgrasp.cli.object_commands import random_grasps
+    from sqgrasp.objects import MeshObject
+
+    argv = ["validate", "--shape", "1", "1", "--grasps", "4", "--seed", "2", "--resolution", str(RES), "--threads", "1"]
+    assert main(argv + ["--json"]) == 0
+    info = json.loads(capsys.readouterr().out)
+    sq = sqgrasp.Superquadric(1.0, 1.0)
+    tester = sqgrasp.GraspTester.for_object(sqgrasp.barrett_hand(), sq, RES)
+    b = tester.test_many(*random_grasps(MeshObject(sq.mesh(RES)), 4, 2), threads=1, validate="six_axis")
+    ok = b.status == 0
+    assert info["grasps"] == 4 and info["validated"] == int(ok.sum())
+    assert info["force_closure"] == int(np.sum(b.quality > 0)) and info["held"] == int(b.held.sum())
+    assert info["held_rate"] == (int(b.held.sum()) / int(ok.sum()) if ok.any() else None)
+    assert [r["bin"] for r in info["by_epsilon"]] == ["0", "0-0.1", "0.1-0.2", "0.2-0.3", ">=0.3"]
+    assert sum(r["grasps"] for r in info["by_epsilon"]) == info["validated"]
+    assert sum(r["held"] for r in info["by_epsilon"]) == info["held"]
+    assert sum(info["outcomes"].values()) == 4 and info["outcomes"]["not_run"] == 4 - info["validated"]
+    assert main(argv) == 0  # the table
+    out = capsys.readouterr().out
+    assert f"held {info['held']} of {info['validated']} validated" in out and ">=0.3" in out
+
+
+def test_validate_refuses_bad_flags_by_name(tmp_path: Path, capsys) -> None:
+    cases = [(["--shape", "3", "1"], "--shape 3 1 is out of range"), (["--shape", "1", "1", "--grasps", "0"], "--grasps 0"),
+             (["--shape", "1", "1", "--units", "m"], "--units is only used with --mesh"),
+             (["--shape", "1", "1", "--protocol", "shake"], "--protocol 'shake' is not a protocol: allowed six_axis"),
+             (["--shape", "1", "1", "--threads", "0"], "--threads 0 is out of range"),
+             (["--mesh", str(tmp_path / "missing.stl")], "missing.stl")]
+    for argv, msg in cases:
+        assert main(["validate", *argv]) == 2, argv
+        err = capsys.readouterr().err
+        assert msg in err and "Traceback" not in err, (argv, err)
+    for argv in ([], ["--shape", "1", "1", "--mesh", "x.stl"]):  # exactly one of --shape and --mesh
+        with pytest.raises(SystemExit) as exc:
+            main(["validate", *argv])
+        assert exc.value.code == 2 and "--shape" in capsys.readouterr().err

@@ -1,4 +1,5 @@
-"""The `sqgrasp` command line: one subcommand per job (reproduce, shapes, generate, train, plan, show, test, fit).
+"""The `sqgrasp` command line: one subcommand per job (reproduce, shapes, generate, train, plan, show, test, fit,
+validate).
 
 Every error is one line on stderr (`sqgrasp COMMAND: error: ...`) and exit status 2 (1 when some
 dataset chunks failed, 130 when interrupted by Ctrl-C or SIGTERM). Output paths are checked, and their

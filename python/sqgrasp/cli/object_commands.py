@@ -33,9 +33,7 @@ def cmd_test(args: argparse.Namespace) -> int:
         tester = GraspTester(barrett_hand(), obj, object_material=args.material)
     for w in caught:
         print(f"sqgrasp test: warning: {w.message}", file=sys.stderr)
-    points, normals = obj.sample_surface(args.grasps, seed=args.seed)
-    rng = np.random.default_rng(args.seed + 1)
-    rolls, spreads = rng.uniform(0.0, 2.0 * math.pi, args.grasps), rng.uniform(0.0, math.pi / 2, args.grasps)
+    points, normals, rolls, spreads = random_grasps(obj, args.grasps, args.seed)
     batch = tester.test_many(points, normals, rolls, spreads)
     r = obj.input_report
     counts = {name: int(np.count_nonzero(batch.status == i)) for i, name in enumerate(STATUS_NAMES)}
@@ -69,6 +67,20 @@ def cmd_test(args: argparse.Namespace) -> int:
     if args.out:
         print(f"wrote {args.out}")
     return 0
+
+
+def random_grasps(obj: Any, count: int, seed: int) -> tuple[Any, Any, Any, Any]:
+    """The grasps `sqgrasp test` (and `sqgrasp validate`) tries on an object: `count` start points uniform
+    on its surface with their outward normals (obj.sample_surface(count, seed)), rolls uniform in
+    [0, 2 pi) and spreads in [0, pi / 2) from seed + 1. Returns (points, normals, rolls, spreads)."""
+    import math
+
+    import numpy as np
+
+    points, normals = obj.sample_surface(count, seed=seed)
+    rng = np.random.default_rng(seed + 1)
+    rolls, spreads = rng.uniform(0.0, 2.0 * math.pi, count), rng.uniform(0.0, math.pi / 2, count)
+    return points, normals, rolls, spreads
 
 
 def cmd_fit(args: argparse.Namespace) -> int:

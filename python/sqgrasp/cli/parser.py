@@ -1,12 +1,12 @@
 """The `sqgrasp` argument parser: one function per subcommand adds its arguments and names the function
-that runs it (in paper_commands, plan_commands and object_commands)."""
+that runs it (in paper_commands, plan_commands, object_commands and dynamics_commands)."""
 
 from __future__ import annotations
 
 import argparse
 from typing import Any, Callable
 
-from . import object_commands, paper_commands, plan_commands
+from . import dynamics_commands, object_commands, paper_commands, plan_commands
 
 Command = Callable[[argparse.Namespace], int]
 
@@ -18,7 +18,8 @@ def build_parser() -> tuple[argparse.ArgumentParser, dict[str, Command]]:
     parser = argparse.ArgumentParser(prog="sqgrasp", description=description)
     sub = parser.add_subparsers(dest="command", required=True)
     commands: dict[str, Command] = {}
-    for add in (_add_shapes, _add_generate, _add_reproduce, _add_show, _add_train, _add_plan, _add_test, _add_fit):
+    for add in (_add_shapes, _add_generate, _add_reproduce, _add_show, _add_train, _add_plan, _add_test, _add_fit,
+                _add_validate):
         add(sub, commands)
     return parser, commands
 
@@ -194,3 +195,25 @@ def _add_fit(sub: Any, commands: dict[str, Command]) -> None:
     p.add_argument("--out", default="fit.json", help="fit file to write (default fit.json; folders are made)")
     p.add_argument("--png", default=None, help="also draw the cloud and the fitted surfaces to this PNG")
     commands["fit"] = object_commands.cmd_fit
+
+
+def _add_validate(sub: Any, commands: dict[str, Command]) -> None:
+    """`sqgrasp validate`: random grasps tested and validated dynamically in Bullet."""
+    p = sub.add_parser("validate", help="test random grasps on a superquadric or a mesh and validate the ok ones "
+                                        "dynamically in Bullet: how many hold, overall and by epsilon")
+    what = p.add_mutually_exclusive_group(required=True)
+    what.add_argument("--shape", type=float, nargs=2, default=None, metavar=("E1", "E2"),
+                      help="a superquadric's exponents, 0 < E1, E2 <= 2 (e.g. --shape 1 1: the sphere)")
+    what.add_argument("--mesh", default=None, metavar="FILE", help="a mesh file (OBJ, STL, PLY, OFF, ...), URDF or SDF")
+    p.add_argument("--units", choices=("mm", "cm", "m"), default=None,
+                   help="the --mesh file's length unit (default: m for URDF/SDF, mm otherwise)")
+    p.add_argument("--grasps", type=int, default=100, help="random grasps on the surface, as `sqgrasp test` draws "
+                                                           "them (default 100)")
+    p.add_argument("--seed", type=int, default=0, help="seed of the grasps (default 0)")
+    p.add_argument("--protocol", default="six_axis", help="six_axis (the default: the weight along +-x, +-y, +-z) or "
+                                                          "lift (gravity -z, the hand lifted 100 mm)")
+    p.add_argument("--threads", type=int, default=None, help="threads (default: every core; results are the same)")
+    p.add_argument("--resolution", type=int, default=25, help="with --shape: the mesh resolution (default 25)")
+    p.add_argument("--material", default="metal", help="the object's material (default metal)")
+    p.add_argument("--json", action="store_true", help="print one JSON object instead of a table")
+    commands["validate"] = dynamics_commands.cmd_validate
