@@ -21,7 +21,9 @@ void expose_dynamics(py::module_& m) {
       names.emplace_back(outcome_name(static_cast<DynamicOutcome>(i)));
     return names;
   });
-  m.def("dynamics_protocol_names", []() { return std::vector<std::string>{protocol_name(DynamicsProtocol::SixAxis)}; });
+  m.def("dynamics_protocol_names", []() {
+    return std::vector<std::string>{protocol_name(DynamicsProtocol::SixAxis), protocol_name(DynamicsProtocol::Lift)};
+  });
 
   py::class_<DynamicsOptions>(m, "DynamicsOptions")
       .def(py::init<>())
@@ -46,6 +48,10 @@ void expose_dynamics(py::module_& m) {
       .def_readwrite("contact_distance", &DynamicsOptions::contact_distance)
       .def_readwrite("margin", &DynamicsOptions::margin)
       .def_readwrite("convex_tolerance", &DynamicsOptions::convex_tolerance)
+      .def_readwrite("lift_height", &DynamicsOptions::lift_height)
+      .def_readwrite("lift_speed", &DynamicsOptions::lift_speed)
+      .def_readwrite("lift_acceleration", &DynamicsOptions::lift_acceleration)
+      .def_readwrite("hold_time", &DynamicsOptions::hold_time)
       .def(
           "validate", [](const DynamicsOptions& o) { validate(o); },
           "Raise ValueError naming the first option out of its range (the core's rules).");

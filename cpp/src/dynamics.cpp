@@ -8,6 +8,7 @@
 #include <sstream>
 #include <stdexcept>
 #include <thread>
+#include <utility>
 
 namespace sqgrasp {
 
@@ -35,13 +36,34 @@ const char* protocol_name(DynamicsProtocol p) {
   switch (p) {
     case DynamicsProtocol::SixAxis:
       return "six_axis";
+    case DynamicsProtocol::Lift:
+      return "lift";
   }
   return "unknown";
 }
 
 DynamicsProtocol protocol_from_name(const std::string& name) {
   if (name == "six_axis") return DynamicsProtocol::SixAxis;
-  throw std::invalid_argument("protocol = '" + name + "' is not a protocol: allowed six_axis");
+  if (name == "lift") return DynamicsProtocol::Lift;
+  throw std::invalid_argument("protocol = '" + name + "' is not a protocol: allowed six_axis, lift");
+}
+
+double lift_duration(const DynamicsOptions& o) {
+  const double a = o.lift_acceleration, h = o.lift_height;
+  const double ramp = o.lift_speed / a;                     // s to reach the speed
+  if (a * ramp * ramp >= h) return 2.0 * std::sqrt(h / a);  // triangular: the speed is never reached
+  return 2.0 * ramp + (h - a * ramp * ramp) / o.lift_speed;
+}
+
+double lift_offset(const DynamicsOptions& o, double t) {
+  const double a = o.lift_acceleration, h = o.lift_height, total = lift_duration(o);
+  if (t <= 0.0) return 0.0;
+  if (t >= total) return h;
+  const double ramp = std::min(o.lift_speed / a, 0.5 * total);
+  const double v = a * ramp;  // the top speed
+  if (t < ramp) return 0.5 * a * t * t;
+  if (t > total - ramp) return h - 0.5 * a * (total - t) * (total - t);
+  return 0.5 * a * ramp * ramp + v * (t - ramp);
 }
 
 const char* outcome_name(DynamicOutcome o) {
@@ -68,9 +90,9 @@ const std::vector<Eigen::Vector3d>& six_axis_directions() {
 }
 
 void validate(const DynamicsOptions& o) {
-  if (o.protocol != DynamicsProtocol::SixAxis)
+  if (o.protocol != DynamicsProtocol::SixAxis && o.protocol != DynamicsProtocol::Lift)
     throw std::invalid_argument("protocol = " + std::to_string(static_cast<int>(o.protocol)) +
-                                " is not a protocol: allowed six_axis");
+                                " is not a protocol: allowed six_axis, lift");
   auto fin = [](double v) { return std::isfinite(v); };
   require(fin(o.density) && o.density > 0, "density", o.density, "> 0 kg/m^3");
   require(fin(o.hand_density) && o.hand_density > 0, "hand_density", o.hand_density, "> 0 kg/m^3");
@@ -95,6 +117,11 @@ void validate(const DynamicsOptions& o) {
   require(fin(o.contact_distance) && o.contact_distance > 0, "contact_distance", o.contact_distance, "> 0 mm");
   require(fin(o.margin) && o.margin >= 0 && o.margin <= 10, "margin", o.margin, "0 to 10 mm");
   require(fin(o.convex_tolerance) && o.convex_tolerance >= 0, "convex_tolerance", o.convex_tolerance, ">= 0 mm");
+  require(fin(o.lift_height) && o.lift_height > 0 && o.lift_height <= 10000, "lift_height", o.lift_height,
+          "0 < lift_height <= 10000 mm");
+  require(fin(o.lift_speed) && o.lift_speed > 0, "lift_speed", o.lift_speed, "> 0 mm/s");
+  require(fin(o.lift_acceleration) && o.lift_acceleration > 0, "lift_acceleration", o.lift_acceleration, "> 0 mm/s^2");
+  require(fin(o.hold_time) && o.hold_time >= 0 && o.hold_time <= 100, "hold_time", o.hold_time, "0 to 100 s");
 }
 
 DynamicValidator::DynamicValidator(const GraspTester& tester, DynamicsOptions options)
@@ -154,6 +181,70 @@ DynamicsResult DynamicValidator::validate(const GraspResult& result) const {
   return validate(result.palm_pose, result.joints);
 }
 
+namespace {
+
+// The object's pose relative to the palm, now (the palm moves in "lift"), and the thresholds' tests.
+struct Tracker {
+  const detail::BulletWorld& world;
+  int obj, palm;
+  Eigen::Isometry3d relative() const { return Eigen::Isometry3d(world.pose(palm).inverse() * world.pose(obj)); }
+  Eigen::Vector3d com() const { return world.pose(palm).inverse() * world.center_of_mass(obj); }
+  static double turn(const Eigen::Isometry3d& a, const Eigen::Isometry3d& b) {
+    return Eigen::AngleAxisd(Eigen::Matrix3d(a.linear().transpose() * b.linear())).angle();
+  }
+};
+
+// Settle: squeeze with no load. False when the run ended there (unstable start or lost contact).
+bool settle(detail::BulletWorld& world, const Tracker& t, const DynamicsOptions& o, DynamicsResult& res) {
+  const Eigen::Isometry3d start = t.relative();
+  const Eigen::Vector3d start_com = t.com();
+  const int steps = static_cast<int>(std::lround(o.settle_time / o.time_step));
+  res.phase = 0;
+  for (int s = 0; s < steps; ++s) {
+    world.step();
+    ++res.steps;
+    res.settle_displacement = (t.com() - start_com).norm();
+    res.settle_rotation = Tracker::turn(start, t.relative());
+    if (res.settle_displacement > o.settle_displacement || res.settle_rotation > o.settle_rotation) {
+      res.outcome = DynamicOutcome::UnstableStart;
+      res.displacement = res.settle_displacement;
+      res.rotation = res.settle_rotation;
+      return false;
+    }
+  }
+  if (!world.touching(t.obj, o.contact_distance)) {
+    res.outcome = DynamicOutcome::LostContact;
+    return false;
+  }
+  return true;
+}
+
+// One load phase of `steps` steps: `before_step(s)` applies its load or motion. False when it ended the run.
+template <class BeforeStep>
+bool load_phase(detail::BulletWorld& world, const Tracker& t, const DynamicsOptions& o, int phase, int steps,
+                const Eigen::Isometry3d& settled, const Eigen::Vector3d& settled_com, DynamicsResult& res,
+                BeforeStep before_step) {
+  res.phase = phase;
+  for (int s = 0; s < steps; ++s) {
+    before_step(s);
+    world.step();
+    ++res.steps;
+    res.displacement = (t.com() - settled_com).norm();
+    res.rotation = Tracker::turn(settled, t.relative());
+    if (res.displacement > o.max_displacement || res.rotation > o.max_rotation) {
+      res.outcome = DynamicOutcome::Slipped;
+      return false;
+    }
+  }
+  if (!world.touching(t.obj, o.contact_distance)) {
+    res.outcome = DynamicOutcome::LostContact;
+    return false;
+  }
+  return true;
+}
+
+}  // namespace
+
 DynamicsResult DynamicValidator::validate(const Eigen::Isometry3d& palm_pose, const Eigen::VectorXd& joints) const {
   const HandModel& hand = *hand_;
   const detail::DynamicsModel& m = *model_;
@@ -166,14 +257,17 @@ DynamicsResult DynamicValidator::validate(const Eigen::Isometry3d& palm_pose, co
 
   DynamicsResult res;
   res.mass = m.object.mass;
+  const bool lift = o.protocol == DynamicsProtocol::Lift;
   detail::BulletWorld world(o.time_step, o.solver_iterations);
   // The world is the object's frame: the object starts at the identity, as the tester left it.
   const int obj = world.add_body(m.object, Eigen::Isometry3d::Identity(), true, 1.0, kObjectGroup, kHandGroup);
   std::vector<Eigen::Isometry3d> poses;
   hand.link_poses(palm_pose, joints, poses);
   std::vector<int> body(hand.num_links());
+  // In "lift" the links fixed to the palm are kinematic: they move with it, and push with its speed.
   for (int i = 0; i < hand.num_links(); ++i)
-    body[i] = world.add_body(m.links[i], poses[i], m.moving[i] != 0, m.friction[i], kHandGroup, kObjectGroup);
+    body[i] = world.add_body(m.links[i], poses[i], m.moving[i] != 0, m.friction[i], kHandGroup, kObjectGroup,
+                             lift && !m.moving[i]);
 
   // The Barrett's drive: one motor per finger through a worm gear (not backdrivable) and a breakaway
   // clutch that, once the proximal link is stopped, turns only the distal joint. So with
@@ -201,61 +295,36 @@ DynamicsResult DynamicValidator::validate(const Eigen::Isometry3d& palm_pose, co
       before = poses[link];
     }
   }
-  // The object's pose relative to the palm (the palm is fixed here, but the measure stays right if a
-  // protocol moves it).
-  const Eigen::Isometry3d palm_inv = world.pose(body[0]).inverse();
-  auto relative = [&]() { return Eigen::Isometry3d(palm_inv * world.pose(obj)); };
-  const Eigen::Vector3d com0 = world.center_of_mass(obj);
-  auto com_rel = [&]() { return Eigen::Vector3d(palm_inv * world.center_of_mass(obj)); };
-  auto turn = [](const Eigen::Isometry3d& a, const Eigen::Isometry3d& b) {
-    return Eigen::AngleAxisd(Eigen::Matrix3d(a.linear().transpose() * b.linear())).angle();
-  };
-
-  const Eigen::Isometry3d start = relative();
-  const Eigen::Vector3d start_com = palm_inv * com0;
-  const int settle_steps = static_cast<int>(std::lround(o.settle_time / o.time_step));
+  const Tracker t{world, obj, body[0]};
+  if (!settle(world, t, o, res)) return res;
+  const Eigen::Isometry3d settled = t.relative();
+  const Eigen::Vector3d settled_com = t.com();
   const int phase_steps = static_cast<int>(std::lround(o.phase_time / o.time_step));
 
-  // Settle: squeeze with no load.
-  res.phase = 0;
-  for (int s = 0; s < settle_steps; ++s) {
-    world.step();
-    ++res.steps;
-    res.settle_displacement = (com_rel() - start_com).norm();
-    res.settle_rotation = turn(start, relative());
-    if (res.settle_displacement > o.settle_displacement || res.settle_rotation > o.settle_rotation) {
-      res.outcome = DynamicOutcome::UnstableStart;
-      res.displacement = res.settle_displacement;
-      res.rotation = res.settle_rotation;
-      return res;
-    }
-  }
-  if (!world.touching(obj, o.contact_distance)) {
-    res.outcome = DynamicOutcome::LostContact;
+  if (lift) {
+    // Gravity from here on (in the settle the object rests as on a table), and the palm goes up.
+    world.set_gravity(-o.gravity * Eigen::Vector3d::UnitZ());
+    std::vector<std::pair<int, Eigen::Isometry3d>> carried;  // the kinematic links and their start poses
+    for (int i = 0; i < hand.num_links(); ++i)
+      if (!m.moving[i]) carried.emplace_back(body[i], world.pose(body[i]));
+    auto raise_to = [&](double z) {
+      for (const auto& [b, start] : carried) world.set_pose(b, Eigen::Translation3d(0, 0, z) * start);
+    };
+    const int climb = static_cast<int>(std::ceil(lift_duration(o) / o.time_step - 1e-9));
+    auto climbing = [&](int s) { raise_to(lift_offset(o, (s + 1) * o.time_step)); };
+    if (!load_phase(world, t, o, 1, climb, settled, settled_com, res, climbing)) return res;
+    const int hold = static_cast<int>(std::lround(o.hold_time / o.time_step));
+    auto holding = [&](int) { raise_to(o.lift_height); };
+    if (!load_phase(world, t, o, 2, hold, settled, settled_com, res, holding)) return res;
+    res.outcome = DynamicOutcome::Held;
     return res;
   }
 
-  const Eigen::Isometry3d settled = relative();
-  const Eigen::Vector3d settled_com = com_rel();
   const double weight = m.object.mass * o.gravity;  // N
   const auto& dirs = six_axis_directions();
   for (int p = 0; p < static_cast<int>(dirs.size()); ++p) {
-    res.phase = p + 1;
-    for (int s = 0; s < phase_steps; ++s) {
-      world.apply_force(obj, weight * dirs[p]);
-      world.step();
-      ++res.steps;
-      res.displacement = (com_rel() - settled_com).norm();
-      res.rotation = turn(settled, relative());
-      if (res.displacement > o.max_displacement || res.rotation > o.max_rotation) {
-        res.outcome = DynamicOutcome::Slipped;
-        return res;
-      }
-    }
-    if (!world.touching(obj, o.contact_distance)) {
-      res.outcome = DynamicOutcome::LostContact;
-      return res;
-    }
+    auto load = [&](int) { world.apply_force(obj, weight * dirs[p]); };
+    if (!load_phase(world, t, o, p + 1, phase_steps, settled, settled_com, res, load)) return res;
   }
   res.outcome = DynamicOutcome::Held;
   return res;

@@ -8,8 +8,11 @@ otherwise), the palm and the knuckles fixed (the spread holds), each finger link
 proximal joints hold where the tester stopped them (the Barrett's worm drives) and each finger's motor
 pushes its distal joint closed (velocity `finger_speed`, torque limit `finger_torque`). Protocol
 "six_axis" (the default): no gravity; `settle_time` of squeezing with no load, then the object's weight
-along +x, -x, +y, -y, +z, -z of the world (the object's frame) for `phase_time` each. Use it through
-`GraspTester.validate`.
+along +x, -x, +y, -y, +z, -z of the world (the object's frame) for `phase_time` each. Protocol "lift":
+the same settle, then gravity along -z of the world and the palm (with the links fixed to it) moving +z
+`lift_height` (100 mm) at `lift_speed` (200 mm/s, reached and left at `lift_acceleration`, 4,000
+mm/s^2: 0.55 s), then held still for `hold_time` (0.5 s). Use it through `GraspTester.validate`,
+`GraspTester.test_many(validate=...)` or `sqgrasp.generate(validate=...)`.
 """
 
 from __future__ import annotations
@@ -28,15 +31,20 @@ OUTCOME_NAMES: tuple[str, ...] = tuple(_core.dynamic_outcome_names())
 end ok, so there was nothing to validate)."""
 
 PROTOCOLS: tuple[str, ...] = tuple(_core.dynamics_protocol_names())
-"""The protocols the core runs ("six_axis")."""
+"""The protocols the core runs ("six_axis", "lift")."""
 
 PHASE_NAMES: tuple[str, ...] = ("settle", "+x", "-x", "+y", "-y", "+z", "-z")
-"""Phase code -> name: 0 the settle (squeeze, no load), 1..6 the load directions in the order applied."""
+"""six_axis's phase code -> name: 0 the settle (squeeze, no load), 1..6 the load directions in the order
+applied."""
+
+PROTOCOL_PHASES: dict[str, tuple[str, ...]] = {"six_axis": PHASE_NAMES, "lift": ("settle", "lift", "hold")}
+"""Each protocol's phase code -> name (lift: 0 the settle, 1 the climb, 2 the hold at the top)."""
 
 _CORE_DEFAULTS = _core.DynamicsOptions()
 _FLOAT_OPTIONS = ("density", "hand_density", "finger_torque", "finger_speed", "time_step", "settle_time", "phase_time", "gravity",
                   "max_displacement", "max_rotation", "settle_displacement", "settle_rotation", "friction_scale",
-                  "contact_distance", "margin", "convex_tolerance")
+                  "contact_distance", "margin", "convex_tolerance", "lift_height", "lift_speed", "lift_acceleration",
+                  "hold_time")
 _INT_OPTIONS = ("solver_iterations",)
 
 
@@ -64,6 +72,10 @@ class DynamicsOptions:
     contact_distance: float = _CORE_DEFAULTS.contact_distance  # mm: closer than this touches
     margin: float = _CORE_DEFAULTS.margin  # mm, Bullet's collision margin
     convex_tolerance: float = _CORE_DEFAULTS.convex_tolerance  # mm: hull shape when the mesh is this convex
+    lift_height: float = _CORE_DEFAULTS.lift_height  # mm the palm rises in "lift"
+    lift_speed: float = _CORE_DEFAULTS.lift_speed  # mm/s while rising
+    lift_acceleration: float = _CORE_DEFAULTS.lift_acceleration  # mm/s^2 to reach lift_speed and to stop
+    hold_time: float = _CORE_DEFAULTS.hold_time  # s held still at the top
 
     def core(self) -> Any:
         """The validated _core.DynamicsOptions (types converted here, ranges checked by the core)."""
@@ -88,8 +100,8 @@ class DynamicsResult:
     """Validation outcomes over N grasps (row i is grasp i).
 
     - held (N,) bool; outcome (N,) int32 codes into OUTCOME_NAMES (`outcome_names` gives names).
-    - phase (N,) where each run ended: 0 the settle, 1..6 the load directions +x, -x, +y, -y, +z, -z
-      (PHASE_NAMES); 6 when held; -1 not run.
+    - phase (N,) where each run ended: 0 the settle; six_axis 1..6 the load directions +x, -x, +y, -y,
+      +z, -z (6 when held); lift 1 the climb, 2 the hold (2 when held); -1 not run (PROTOCOL_PHASES).
     - displacement (N,) mm and rotation_deg (N,) degrees: the object's centre of mass and orientation
       relative to the palm, from its settled pose, at the end (a run stops at the first failure).
     - settle_displacement (N,) mm, settle_rotation_deg (N,): how far the squeeze alone moved it.
@@ -118,7 +130,8 @@ class DynamicsResult:
     @property
     def phase_names(self) -> list[str]:
         """Each grasp's last phase as a name ("" where not run)."""
-        return [PHASE_NAMES[p] if p >= 0 else "" for p in self.phase]
+        names = PROTOCOL_PHASES[self.options.protocol]
+        return [names[p] if p >= 0 else "" for p in self.phase]
 
 
 def as_options(value: Any, name: str = "validate") -> DynamicsOptions | None:

@@ -369,7 +369,9 @@ class GraspTester:
         protocol : "six_axis" (the default): no gravity; squeeze for `settle_time` (0.3 s) with no load,
             then the object's weight along +x, -x, +y, -y, +z, -z of the object's frame for `phase_time`
             (0.5 s) each; slipped beyond `max_displacement` (20 mm) or `max_rotation` (30 deg, in rad) from
-            the settled pose relative to the palm.
+            the settled pose relative to the palm. "lift": the same settle, then gravity along -z of the
+            object's frame and the palm lifted 100 mm along +z (200 mm/s, 4,000 mm/s^2 ramps), held 0.5 s;
+            the same thresholds; phases "lift" and "hold".
         threads : None for all cores; the results are identical for any count (one Bullet world per grasp).
         params : any field of sqgrasp.dynamics.DynamicsOptions (density kg/m^3, finger_torque N mm,
             time_step s, solver_iterations, friction_scale, ...); a bad value raises ValueError naming it.

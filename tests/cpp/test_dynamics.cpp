@@ -263,3 +263,67 @@ TEST(BulletWorld, ConcaveObjectIsAGImpactMeshAndRests) {
   }
   EXPECT_LT((w.center_of_mass(obj) - c0).norm(), 0.1);
 }
+
+TEST(BulletWorld, KinematicPlateCarriesABoxUp) {
+  // A 60 mm cube resting on a kinematic slab under gravity: the slab moved up 100 mm in 0.5 s carries the
+  // cube up with it (it pushes with its speed), and set_pose refuses a body that is not kinematic.
+  BulletWorld w(1.0 / 500.0, 50);
+  w.set_gravity({0, 0, -9.81});
+  const int plate = w.add_body(solid(box(100, 100, 5)), at(0, 0, -5.5), false, 0.5, 1, 2, true);
+  const int obj = w.add_body(solid(box(30, 30, 30)), at(0, 0, 30.5), true, 1.0, 2, 1);
+  for (int s = 0; s < 50; ++s) w.step();  // settle onto the slab
+  const double z0 = w.center_of_mass(obj).z();
+  for (int s = 1; s <= 250; ++s) {
+    w.set_pose(plate, at(0, 0, -5.5 + 100.0 * s / 250.0));
+    w.step();
+  }
+  EXPECT_NEAR(w.pose(plate).translation().z(), 94.5, 1e-9);
+  EXPECT_NEAR(w.center_of_mass(obj).z() - z0, 100.0, 1.0);
+  EXPECT_THROW(w.set_pose(obj, at(0, 0, 0)), std::invalid_argument);
+}
+
+TEST(DynamicValidator, LiftProfileRisesToTheHeightWithinTheSpeed) {
+  DynamicsOptions o;  // 100 mm at 200 mm/s, 4,000 mm/s^2 ramps: 0.05 s up to speed, 0.45 s climbing, 0.05 s stopping
+  EXPECT_NEAR(lift_duration(o), 0.55, 1e-12);
+  double last = 0.0;
+  for (double t = 0.001; t <= 0.6; t += 0.001) {
+    const double z = lift_offset(o, t);
+    EXPECT_GE(z, last);
+    EXPECT_LE(z - last, 0.2 + 1e-9);  // <= 200 mm/s x 1 ms
+    last = z;
+  }
+  EXPECT_DOUBLE_EQ(lift_offset(o, 0.55), 100.0);
+  EXPECT_NEAR(lift_offset(o, 0.275), 50.0, 1e-9);  // symmetric
+  o.lift_height = 4.0;                             // too short to reach the speed: a triangle, 2 sqrt(h / a)
+  EXPECT_NEAR(lift_duration(o), 2.0 * std::sqrt(4.0 / 4000.0), 1e-12);
+  EXPECT_NEAR(lift_offset(o, 0.5 * lift_duration(o)), 2.0, 1e-9);
+}
+
+TEST(DynamicValidator, SpherePowerGraspHeldWhenLifted) {
+  const GraspResult g = sphere_power_grasp();
+  ASSERT_EQ(g.status, GraspStatus::Ok);
+  DynamicsOptions o;
+  o.protocol = DynamicsProtocol::Lift;
+  const DynamicValidator v(*sphere_tester(), o);
+  const DynamicsResult r = v.validate(g);
+  EXPECT_EQ(r.outcome, DynamicOutcome::Held) << outcome_name(r.outcome) << " in phase " << r.phase;
+  EXPECT_EQ(r.phase, 2);
+  EXPECT_LT(r.displacement, 20.0);
+  // settle 150 steps, the climb 275, the hold 250: the whole protocol ran
+  EXPECT_EQ(r.steps, 150 + 275 + 250);
+}
+
+TEST(DynamicValidator, LiftWithNoContactIsNotHeld) {
+  DynamicsOptions o;
+  o.protocol = DynamicsProtocol::Lift;
+  const DynamicValidator v(*sphere_tester(), o);
+  Eigen::Isometry3d palm = Eigen::Isometry3d::Identity();
+  palm.translation() << 400, 0, 0;
+  const DynamicsResult r = v.validate(palm, Eigen::VectorXd::Zero(barrett()->num_joints()));
+  EXPECT_FALSE(r.held());
+  EXPECT_EQ(r.outcome, DynamicOutcome::LostContact);
+  EXPECT_EQ(protocol_from_name("lift"), DynamicsProtocol::Lift);
+  EXPECT_STREQ(protocol_name(DynamicsProtocol::Lift), "lift");
+  o.lift_speed = 0;
+  EXPECT_THROW(validate(o), std::invalid_argument);
+}

@@ -192,7 +192,7 @@ def test_validate_counts_what_the_api_gives(capsys) -> None:
 def test_validate_refuses_bad_flags_by_name(tmp_path: Path, capsys) -> None:
     cases = [(["--shape", "3", "1"], "--shape 3 1 is out of range"), (["--shape", "1", "1", "--grasps", "0"], "--grasps 0"),
              (["--shape", "1", "1", "--units", "m"], "--units is only used with --mesh"),
-             (["--shape", "1", "1", "--protocol", "shake"], "--protocol 'shake' is not a protocol: allowed six_axis"),
+             (["--shape", "1", "1", "--protocol", "shake"], "--protocol 'shake' is not a protocol: allowed six_axis, lift"),
              (["--shape", "1", "1", "--threads", "0"], "--threads 0 is out of range"),
              (["--mesh", str(tmp_path / "missing.stl")], "missing.stl")]
     for argv, msg in cases:
@@ -203,3 +203,13 @@ def test_validate_refuses_bad_flags_by_name(tmp_path: Path, capsys) -> None:
         with pytest.raises(SystemExit) as exc:
             main(["validate", *argv])
         assert exc.value.code == 2 and "--shape" in capsys.readouterr().err
+
+
+def test_validate_runs_the_lift_protocol(capsys) -> None:
+    import json
+
+    assert main(["validate", "--shape", "1", "1", "--grasps", "3", "--resolution", str(RES), "--protocol", "lift",
+                 "--threads", "1", "--json"]) == 0
+    info = json.loads(capsys.readouterr().out)
+    assert info["protocol"] == "lift" and info["grasps"] == 3
+    assert info["held"] + sum(v for k, v in info["outcomes"].items() if k not in ("held", "not_run")) == info["validated"]

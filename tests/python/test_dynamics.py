@@ -123,3 +123,19 @@ def test_test_many_refuses_bad_validate_by_name(sphere_tester) -> None:
     for value, exc, msg in cases:
         with pytest.raises(exc, match=msg):
             sphere_tester.test_many(pts, nrm, rolls, spreads, validate=value)
+
+
+def test_lift_protocol_holds_the_sphere_power_grasp(sphere_tester) -> None:
+    g = sphere_tester.test([90.0, 0.0, 0.0], [1.0, 0.0, 0.0], 0.0, 1.0)
+    v = sphere_tester.validate(g, protocol="lift")
+    assert v.options.protocol == "lift" and v.options.lift_height == 100.0
+    assert v.outcome_names == ["held"] and v.phase_names == ["hold"] and v.displacement[0] < 20.0
+    assert v.steps[0] == 150 + 275 + 250  # settle, the 0.55 s climb, the 0.5 s hold (2 ms steps)
+    # the same through test_many; a miss is not run
+    pts, nrm, rolls, spreads = _three_grasps()
+    b = sphere_tester.test_many(pts[[0, 2]], nrm[[0, 2]], rolls[[0, 2]], spreads[[0, 2]], validate="lift")
+    assert b.dyn_outcome.tolist() == ["held", "not_run"] and b.dynamics.phase_names == ["hold", ""]
+    with pytest.raises(ValueError, match="lift_speed"):
+        sphere_tester.validate(g, protocol="lift", lift_speed=0.0)
+    with pytest.raises(ValueError, match="protocol.*six_axis, lift"):
+        sphere_tester.validate(g, protocol="shake")

@@ -18,6 +18,14 @@
 /// touches the object at the end of a phase; unstable_start when the squeeze alone moves it more than
 /// `settle_displacement` / `settle_rotation`; not_run when the kinematic grasp did not end ok.
 ///
+/// Protocol "lift" (after the BURG toolkit's and GraspIt!'s lift test): the same settle with no load
+/// (the object resting as on a table while the fingers squeeze), then gravity (`gravity` m/s^2) along -z
+/// of the world and the palm, with the links fixed to it, moving +z: `lift_height` (100 mm) at
+/// `lift_speed` (200 mm/s), reached and left with `lift_acceleration` (4,000 mm/s^2, so the object is not
+/// jerked by a jump in speed), then held still for `hold_time` (0.5 s); the fingers follow on their
+/// hinges. Phases 1 "lift" (the climb) and 2 "hold"; the same outcomes and thresholds as six_axis
+/// (slipped beyond `max_displacement` / `max_rotation` from the settled pose relative to the palm).
+///
 /// Deterministic: fixed time step and solver iterations, one Bullet world per grasp, bodies added in
 /// the same order, so the same inputs give the same bits on any thread count.
 #pragma once
@@ -37,8 +45,9 @@ namespace sqgrasp {
 
 enum class DynamicsProtocol : int {
   SixAxis = 0,  ///< the weight along +x, -x, +y, -y, +z, -z in turn, no gravity otherwise
+  Lift = 1,     ///< gravity -z, the palm lifted lift_height along +z, then held for hold_time
 };
-/// "six_axis".
+/// "six_axis", "lift".
 const char* protocol_name(DynamicsProtocol p);
 /// \throws std::invalid_argument naming the value and the allowed names.
 DynamicsProtocol protocol_from_name(const std::string& name);
@@ -87,18 +96,30 @@ struct DynamicsOptions {
   /// mm: the object is a convex hull shape when no vertex lies further than this outside any face's plane
   /// (convexity_defect), a GImpact triangle mesh otherwise.
   double convex_tolerance = 0.5;
+  double lift_height = 100.0;         ///< mm the palm rises in "lift"
+  double lift_speed = 200.0;          ///< mm/s, the palm's speed while rising in "lift"
+  double lift_acceleration = 4000.0;  ///< mm/s^2 to reach lift_speed and to stop again
+  double hold_time = 0.5;             ///< s held still at the top in "lift"
 };
+
+/// The palm's height (mm) t seconds into a lift of `o`: a trapezoidal speed profile (a triangular one when
+/// lift_height is too short to reach lift_speed), lift_height from lift_duration(o) on.
+double lift_offset(const DynamicsOptions& o, double t);
+/// Seconds the climb of a lift of `o` takes.
+double lift_duration(const DynamicsOptions& o);
 
 /// \brief Range rules of DynamicsOptions, the one place they are written: density, hand_density > 0;
 /// finger_torque >= 0; time_step in (0, 0.1]; solver_iterations in [1, 10000]; settle_time, phase_time
 /// in [0, 100]; gravity >= 0; max_displacement, settle_displacement, contact_distance > 0; max_rotation,
 /// settle_rotation in (0, pi]; friction_scale >= 0; margin in [0, 10]; convex_tolerance >= 0; every value
-/// finite; finger_speed in (0, 100]. \throws std::invalid_argument naming the option, its value and the allowed range.
+/// finite; finger_speed in (0, 100]; lift_height in (0, 10000]; lift_speed, lift_acceleration > 0;
+/// hold_time in [0, 100]. \throws std::invalid_argument naming the option, its value and the allowed range.
 void validate(const DynamicsOptions& options);
 
 struct DynamicsResult {
   DynamicOutcome outcome = DynamicOutcome::NotRun;
-  /// Where it ended: -1 not run, 0 the settle, 1..6 the load phases (+x, -x, +y, -y, +z, -z); 6 when held.
+  /// Where it ended: -1 not run, 0 the settle; six_axis 1..6 the load phases (+x, -x, +y, -y, +z, -z), 6 when
+  /// held; lift 1 the climb, 2 the hold, 2 when held.
   int phase = -1;
   double displacement =
       0.0;                ///< mm, the object's centre of mass from its settled pose, relative to the palm, at the end

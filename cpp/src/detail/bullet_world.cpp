@@ -171,7 +171,7 @@ BulletWorld::BulletWorld(double time_step, int iterations) : impl_(std::make_uni
 BulletWorld::~BulletWorld() = default;
 
 int BulletWorld::add_body(const PreparedBody& pb, const Eigen::Isometry3d& pose, bool dynamic, double friction,
-                          int group, int mask) {
+                          int group, int mask, bool kinematic) {
   btCollisionShape* shape = impl_->make_shape(pb);
   const double mass = dynamic ? pb.mass : 0.0;
   btRigidBody::btRigidBodyConstructionInfo info(mass, nullptr, shape, dynamic ? bt(pb.inertia) : btVector3(0, 0, 0));
@@ -181,6 +181,7 @@ int BulletWorld::add_body(const PreparedBody& pb, const Eigen::Isometry3d& pose,
   info.m_linearDamping = 0.0;
   info.m_angularDamping = 0.0;
   auto b = std::make_unique<btRigidBody>(info);
+  if (kinematic && !dynamic) b->setCollisionFlags(b->getCollisionFlags() | btCollisionObject::CF_KINEMATIC_OBJECT);
   // Nothing may fall asleep mid-protocol: a sleeping object would "hold" under any load.
   b->setActivationState(DISABLE_DEACTIVATION);
   impl_->world.addRigidBody(b.get(), group, mask);
@@ -188,6 +189,16 @@ int BulletWorld::add_body(const PreparedBody& pb, const Eigen::Isometry3d& pose,
   impl_->principal.push_back(pb.principal);
   return static_cast<int>(impl_->bodies.size()) - 1;
 }
+
+void BulletWorld::set_pose(int body, const Eigen::Isometry3d& pose) {
+  btRigidBody& b = impl_->body(body);
+  if (!b.isKinematicObject())
+    throw std::invalid_argument("set_pose: body " + std::to_string(body) + " is not kinematic");
+  // No motion state: Bullet's step takes the velocity from the last step's transform to this one.
+  b.setWorldTransform(bt_metres(pose * impl_->principal[static_cast<size_t>(body)]));
+}
+
+void BulletWorld::set_gravity(const Eigen::Vector3d& g) { impl_->world.setGravity(bt(g)); }
 
 void BulletWorld::set_factors(int body, const Eigen::Vector3d& linear, const Eigen::Vector3d& angular) {
   impl_->body(body).setLinearFactor(bt(linear));

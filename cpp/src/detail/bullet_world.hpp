@@ -48,8 +48,15 @@ class BulletWorld {
   /// Adds a body whose source frame is at `pose` (world, mm); static (mass 0) unless `dynamic`.
   /// Bullet multiplies two bodies' friction coefficients, so give the object 1 and each link its
   /// table value to get the table's pair value. Collides with bodies whose group is in `mask`.
+  /// `kinematic` (with dynamic false): a body moved by set_pose, which pushes what it touches and what
+  /// hangs from it on a hinge with the speed of its motion (Bullet's kinematic object).
   int add_body(const PreparedBody& body, const Eigen::Isometry3d& pose, bool dynamic, double friction, int group,
-               int mask);
+               int mask, bool kinematic = false);
+  /// Moves a kinematic body's source frame to `pose` (world, mm) for the next step; its velocity over
+  /// that step is the motion from where it was. \throws std::invalid_argument for any other body.
+  void set_pose(int body, const Eigen::Isometry3d& pose);
+  /// Gravity on every dynamic body, m/s^2, world frame (none until set).
+  void set_gravity(const Eigen::Vector3d& g);
   /// Restrict a body's motion: linear and angular factors per world axis (0 locks that axis).
   void set_factors(int body, const Eigen::Vector3d& linear, const Eigen::Vector3d& angular);
   /// A hinge about the z axis of `joint_frame` (world, mm, at the bodies' current poses), angle 0 now;

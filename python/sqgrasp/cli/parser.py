@@ -211,7 +211,7 @@ def _add_validate(sub: Any, commands: dict[str, Command]) -> None:
                                                            "them (default 100)")
     p.add_argument("--seed", type=int, default=0, help="seed of the grasps (default 0)")
     p.add_argument("--protocol", default="six_axis", help="six_axis (the default: the weight along +-x, +-y, +-z) or "
-                                                          "lift (gravity -z, the hand lifted 100 mm)")
+                                                          "lift (gravity -z, the hand lifted 100 mm, held 0.5 s)")
     p.add_argument("--threads", type=int, default=None, help="threads (default: every core; results are the same)")
     p.add_argument("--resolution", type=int, default=25, help="with --shape: the mesh resolution (default 25)")
     p.add_argument("--material", default="metal", help="the object's material (default metal)")
