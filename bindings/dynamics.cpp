@@ -112,5 +112,42 @@ void expose_dynamics(py::module_& m) {
             d["settle_rotation"] = srot;
             return d;
           },
-          py::arg("ok"), py::arg("palm_poses"), py::arg("joints"), py::arg("threads") = 0);
+          py::arg("ok"), py::arg("palm_poses"), py::arg("joints"), py::arg("threads") = 0)
+      .def(
+          "validate_trajectory",
+          [](const DynamicValidator& v, const Eigen::Matrix4d& palm_pose, const Eigen::VectorXd& joints,
+             int record_every) {
+            Eigen::Isometry3d pose;
+            pose.matrix() = palm_pose;
+            std::vector<TrajectoryPoint> traj;
+            DynamicsResult r;
+            {
+              py::gil_scoped_release release;
+              r = v.validate(pose, joints, record_every, traj);
+            }
+            const auto k = static_cast<py::ssize_t>(traj.size());
+            py::array_t<double> time(k), poses({k, py::ssize_t{4}, py::ssize_t{4}});
+            py::array_t<int> phase(k);
+            auto P = poses.mutable_unchecked<3>();
+            for (py::ssize_t i = 0; i < k; ++i) {
+              time.mutable_at(i) = traj[i].time;
+              phase.mutable_at(i) = traj[i].phase;
+              for (int a = 0; a < 4; ++a)
+                for (int b = 0; b < 4; ++b) P(i, a, b) = traj[i].object_in_palm.matrix()(a, b);
+            }
+            py::dict d;
+            d["outcome"] = static_cast<int>(r.outcome);
+            d["phase"] = r.phase;
+            d["steps"] = r.steps;
+            d["displacement"] = r.displacement;
+            d["rotation"] = r.rotation;
+            d["settle_displacement"] = r.settle_displacement;
+            d["settle_rotation"] = r.settle_rotation;
+            d["time"] = time;
+            d["trajectory_phase"] = phase;
+            d["object_in_palm"] = poses;
+            return d;
+          },
+          py::arg("palm_pose"), py::arg("joints"), py::arg("record_every"),
+          "One validation recording the object's pose relative to the palm every record_every steps.");
 }

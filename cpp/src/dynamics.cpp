@@ -187,6 +187,17 @@ namespace {
 struct Tracker {
   const detail::BulletWorld& world;
   int obj, palm;
+  double dt;
+  int every = 0;                                       // record every this many steps (0: no trajectory)
+  std::vector<TrajectoryPoint>* trajectory = nullptr;  // where to record
+  // After each step: a point when a trajectory is kept and the step count is a multiple of `every`;
+  // `last` records the final state unless it was just recorded.
+  void record(const DynamicsResult& res, bool last = false) const {
+    if (!trajectory || (!last && res.steps % every != 0)) return;
+    const double time = res.steps * dt;
+    if (last && !trajectory->empty() && trajectory->back().time == time) return;
+    trajectory->push_back({time, std::max(res.phase, 0), relative()});
+  }
   Eigen::Isometry3d relative() const { return Eigen::Isometry3d(world.pose(palm).inverse() * world.pose(obj)); }
   Eigen::Vector3d com() const { return world.pose(palm).inverse() * world.center_of_mass(obj); }
   static double turn(const Eigen::Isometry3d& a, const Eigen::Isometry3d& b) {
@@ -203,6 +214,7 @@ bool settle(detail::BulletWorld& world, const Tracker& t, const DynamicsOptions&
   for (int s = 0; s < steps; ++s) {
     world.step();
     ++res.steps;
+    t.record(res);
     res.settle_displacement = (t.com() - start_com).norm();
     res.settle_rotation = Tracker::turn(start, t.relative());
     if (res.settle_displacement > o.settle_displacement || res.settle_rotation > o.settle_rotation) {
@@ -229,6 +241,7 @@ bool load_phase(detail::BulletWorld& world, const Tracker& t, const DynamicsOpti
     before_step(s);
     world.step();
     ++res.steps;
+    t.record(res);
     res.displacement = (t.com() - settled_com).norm();
     res.rotation = Tracker::turn(settled, t.relative());
     if (res.displacement > o.max_displacement || res.rotation > o.max_rotation) {
@@ -246,6 +259,20 @@ bool load_phase(detail::BulletWorld& world, const Tracker& t, const DynamicsOpti
 }  // namespace
 
 DynamicsResult DynamicValidator::validate(const Eigen::Isometry3d& palm_pose, const Eigen::VectorXd& joints) const {
+  return run(palm_pose, joints, 0, nullptr);
+}
+
+DynamicsResult DynamicValidator::validate(const Eigen::Isometry3d& palm_pose, const Eigen::VectorXd& joints,
+                                          int record_every, std::vector<TrajectoryPoint>& trajectory) const {
+  if (record_every < 1)
+    throw std::invalid_argument("record_every = " + std::to_string(record_every) +
+                                " is out of range: allowed >= 1 (steps)");
+  trajectory.clear();
+  return run(palm_pose, joints, record_every, &trajectory);
+}
+
+DynamicsResult DynamicValidator::run(const Eigen::Isometry3d& palm_pose, const Eigen::VectorXd& joints,
+                                     int record_every, std::vector<TrajectoryPoint>* trajectory) const {
   const HandModel& hand = *hand_;
   const detail::DynamicsModel& m = *model_;
   const DynamicsOptions& o = options_;
@@ -295,38 +322,41 @@ DynamicsResult DynamicValidator::validate(const Eigen::Isometry3d& palm_pose, co
       before = poses[link];
     }
   }
-  const Tracker t{world, obj, body[0]};
-  if (!settle(world, t, o, res)) return res;
-  const Eigen::Isometry3d settled = t.relative();
-  const Eigen::Vector3d settled_com = t.com();
-  const int phase_steps = static_cast<int>(std::lround(o.phase_time / o.time_step));
-
-  if (lift) {
-    // Gravity from here on (in the settle the object rests as on a table), and the palm goes up.
-    world.set_gravity(-o.gravity * Eigen::Vector3d::UnitZ());
-    std::vector<std::pair<int, Eigen::Isometry3d>> carried;  // the kinematic links and their start poses
-    for (int i = 0; i < hand.num_links(); ++i)
-      if (!m.moving[i]) carried.emplace_back(body[i], world.pose(body[i]));
-    auto raise_to = [&](double z) {
-      for (const auto& [b, start] : carried) world.set_pose(b, Eigen::Translation3d(0, 0, z) * start);
-    };
-    const int climb = static_cast<int>(std::ceil(lift_duration(o) / o.time_step - 1e-9));
-    auto climbing = [&](int s) { raise_to(lift_offset(o, (s + 1) * o.time_step)); };
-    if (!load_phase(world, t, o, 1, climb, settled, settled_com, res, climbing)) return res;
-    const int hold = static_cast<int>(std::lround(o.hold_time / o.time_step));
-    auto holding = [&](int) { raise_to(o.lift_height); };
-    if (!load_phase(world, t, o, 2, hold, settled, settled_com, res, holding)) return res;
+  const Tracker t{world, obj, body[0], o.time_step, record_every, trajectory};
+  if (trajectory) trajectory->push_back({0.0, 0, t.relative()});
+  // The protocol; every way out of it ends here, where a trajectory gets its final state.
+  [&] {
+    if (!settle(world, t, o, res)) return;
+    const Eigen::Isometry3d settled = t.relative();
+    const Eigen::Vector3d settled_com = t.com();
+    if (lift) {
+      // Gravity from here on (in the settle the object rests as on a table), and the palm goes up.
+      world.set_gravity(-o.gravity * Eigen::Vector3d::UnitZ());
+      std::vector<std::pair<int, Eigen::Isometry3d>> carried;  // the kinematic links and their start poses
+      for (int i = 0; i < hand.num_links(); ++i)
+        if (!m.moving[i]) carried.emplace_back(body[i], world.pose(body[i]));
+      auto raise_to = [&](double z) {
+        for (const auto& [b, start] : carried) world.set_pose(b, Eigen::Translation3d(0, 0, z) * start);
+      };
+      const int climb = static_cast<int>(std::ceil(lift_duration(o) / o.time_step - 1e-9));
+      auto climbing = [&](int s) { raise_to(lift_offset(o, (s + 1) * o.time_step)); };
+      if (!load_phase(world, t, o, 1, climb, settled, settled_com, res, climbing)) return;
+      const int hold = static_cast<int>(std::lround(o.hold_time / o.time_step));
+      auto holding = [&](int) { raise_to(o.lift_height); };
+      if (!load_phase(world, t, o, 2, hold, settled, settled_com, res, holding)) return;
+      res.outcome = DynamicOutcome::Held;
+      return;
+    }
+    const int phase_steps = static_cast<int>(std::lround(o.phase_time / o.time_step));
+    const double weight = m.object.mass * o.gravity;  // N
+    const auto& dirs = six_axis_directions();
+    for (int p = 0; p < static_cast<int>(dirs.size()); ++p) {
+      auto load = [&](int) { world.apply_force(obj, weight * dirs[p]); };
+      if (!load_phase(world, t, o, p + 1, phase_steps, settled, settled_com, res, load)) return;
+    }
     res.outcome = DynamicOutcome::Held;
-    return res;
-  }
-
-  const double weight = m.object.mass * o.gravity;  // N
-  const auto& dirs = six_axis_directions();
-  for (int p = 0; p < static_cast<int>(dirs.size()); ++p) {
-    auto load = [&](int) { world.apply_force(obj, weight * dirs[p]); };
-    if (!load_phase(world, t, o, p + 1, phase_steps, settled, settled_com, res, load)) return res;
-  }
-  res.outcome = DynamicOutcome::Held;
+  }();
+  t.record(res, true);
   return res;
 }
 

@@ -189,17 +189,22 @@ def validate(tester: Any, result_or_batch: Any, *, protocol: str = "six_axis", t
     return validate_arrays(tester, ok, poses, joints, options, t)
 
 
-def validate_arrays(tester: Any, ok: Any, poses: Any, joints: Any, options: DynamicsOptions,
-                    threads: int = 0) -> DynamicsResult:
-    """The batch call behind `validate`: grasp i (palm pose `poses[i]` (4, 4) in the object frame, mm, and
-    joint values `joints[i]`, rad) is validated where `ok[i]` is true, "not_run" elsewhere; `threads` 0
-    for all cores. The validator is built once per tester and options and kept on the tester."""
+def _validator(tester: Any, options: DynamicsOptions) -> Any:
+    """The core's DynamicValidator of `tester` for `options`, built once and kept on the tester."""
     core_options = options.core()
     cache = tester.__dict__.setdefault("_dynamic_validators", {})
     key = tuple(getattr(options, n) for n in OPTION_NAMES)
     if key not in cache:
         cache[key] = _core.DynamicValidator(tester._core, core_options)
-    v = cache[key]
+    return cache[key]
+
+
+def validate_arrays(tester: Any, ok: Any, poses: Any, joints: Any, options: DynamicsOptions,
+                    threads: int = 0) -> DynamicsResult:
+    """The batch call behind `validate`: grasp i (palm pose `poses[i]` (4, 4) in the object frame, mm, and
+    joint values `joints[i]`, rad) is validated where `ok[i]` is true, "not_run" elsewhere; `threads` 0
+    for all cores. The validator is built once per tester and options and kept on the tester."""
+    v = _validator(tester, options)
     ok = np.ascontiguousarray(np.asarray(ok).astype(np.int32).reshape(-1))
     poses = np.ascontiguousarray(np.asarray(poses, dtype=np.float64).reshape(len(ok), 4, 4))
     joints = np.ascontiguousarray(np.asarray(joints, dtype=np.float64))
@@ -236,3 +241,85 @@ def held_by_epsilon(quality: Any, held: Any, validated: Any) -> list[dict[str, A
         k = int(np.count_nonzero(in_bin & v & h))
         rows.append({"bin": label, "grasps": n, "held": k, "rate": k / n if n else None})
     return rows
+
+
+@dataclass(frozen=True)
+class Trajectory:
+    """One grasp's validation with the object's motion recorded (`trajectory`).
+
+    - time (K,) s and phase (K,) codes (PROTOCOL_PHASES[options.protocol]) of each recorded state: the
+      start, every `every` steps, the end.
+    - object_in_palm (K, 4, 4): the object's pose relative to the palm (palm^-1 x object, mm).
+    - palm_pose (4, 4) and joints: the kinematic grasp's final state it started from (object frame).
+    - result: the run's DynamicsResult (one row; the same bits as `validate` gives).
+    """
+
+    time: NDArray[np.float64]
+    phase: NDArray[np.int32]
+    object_in_palm: NDArray[np.float64]
+    palm_pose: NDArray[np.float64]
+    joints: NDArray[np.float64]
+    result: DynamicsResult
+    tester: Any = None
+
+    def __len__(self) -> int:
+        return len(self.time)
+
+    @property
+    def phase_names(self) -> list[str]:
+        """Each recorded state's phase as a name."""
+        names = PROTOCOL_PHASES[self.result.options.protocol]
+        return [names[p] for p in self.phase]
+
+    def object_poses(self) -> NDArray[np.float64]:
+        """(K, 4, 4): the object's pose in the object frame with the palm held where the kinematic grasp
+        left it (palm_pose x object_in_palm): how the object moves in a picture of the hand at rest. The
+        first is the identity (up to rounding)."""
+        return np.asarray(self.palm_pose)[None] @ self.object_in_palm
+
+    def displacement(self) -> NDArray[np.float64]:
+        """(K,) mm: how far the object's frame origin has moved relative to the palm since the start."""
+        p = self.object_in_palm[:, :3, 3]
+        return np.linalg.norm(p - p[0], axis=1)
+
+
+def trajectory(tester: Any, result: Any, index: int | None = None, *, protocol: str = "six_axis",
+               every: int = 25, **params: Any) -> Trajectory:
+    """Validate one grasp of `tester` (a GraspResult, or row `index` of a BatchResult) as `validate` does,
+    recording the object's pose relative to the palm every `every` simulation steps (25: 50 ms at the
+    default 2 ms step); `protocol` and `params` as `GraspTester.validate`. The grasp must be ok."""
+    from .tester import BatchResult, GraspResult
+
+    unknown = sorted(set(params) - set(OPTION_NAMES) - {"protocol"})
+    if unknown:
+        raise TypeError(f"trajectory got unknown parameters {unknown}: allowed {', '.join(OPTION_NAMES[1:])}")
+    every = integer("every", every, low=1, high=10**6)
+    if isinstance(result, GraspResult):
+        if index is not None:
+            raise TypeError(f"index = {index!r} is only for a BatchResult; result is one GraspResult")
+        ok, pose, joints = result.ok, np.asarray(result.palm_pose), np.asarray(result.joints)
+    elif isinstance(result, BatchResult):
+        if index is None:
+            raise TypeError(f"index is required with a BatchResult: an integer, 0 <= index < {len(result)}")
+        i = integer("index", index, low=0, high=len(result) - 1)
+        ok, pose, joints = int(result.status[i]) == 0, np.asarray(result.palm_pose[i]), np.asarray(result.joints[i])
+    else:
+        raise TypeError(f"result must be a GraspResult or BatchResult of this tester, got {type(result).__name__}")
+    owner = getattr(result, "tester", None)
+    if owner is not None and owner is not tester:
+        raise ValueError("result comes from another GraspTester: record it with the tester that made it")
+    if not ok:
+        raise ValueError("the grasp's kinematic test did not end ok: there is nothing to validate")
+    options = DynamicsOptions(protocol=protocol, **params)
+    v = _validator(tester, options)
+    out = v.validate_trajectory(np.ascontiguousarray(pose, dtype=np.float64),
+                                np.ascontiguousarray(joints, dtype=np.float64), every)
+    one = lambda name, dtype=np.float64: np.array([out[name]], dtype=dtype)  # noqa: E731
+    outcome = one("outcome", np.int32)
+    res = DynamicsResult(held=outcome == OUTCOME_NAMES.index("held"), outcome=outcome, phase=one("phase", np.int32),
+                         displacement=one("displacement"), rotation_deg=np.degrees(one("rotation")),
+                         settle_displacement=one("settle_displacement"),
+                         settle_rotation_deg=np.degrees(one("settle_rotation")), steps=one("steps", np.int32),
+                         mass=float(v.object_mass), options=options)
+    return Trajectory(np.asarray(out["time"]), np.asarray(out["trajectory_phase"], dtype=np.int32),
+                      np.asarray(out["object_in_palm"]), pose.copy(), joints.copy(), res, tester)

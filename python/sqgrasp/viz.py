@@ -11,6 +11,8 @@
   hide each other as they do in space, so a contact on the far side of the object is not drawn.
   (matplotlib's 3-D axes sort whole collections, or faces by their centroids, which is wrong wherever a
   large box face and small object facets overlap in depth.)
+- `render_validation` draws a dynamic validation (a `sqgrasp.dynamics.trajectory`) as a strip of frames:
+  the hand at rest, the object where it was relative to the palm at evenly spaced times.
 - `render_grasp` and `render_hand` write such a picture to PNG (matplotlib only for the title text);
   `fit_image` / `render_fit` draw a superquadric fit the same way: the fitted surfaces and the cloud's
   points as small spheres coloured by part.
@@ -40,7 +42,7 @@ from .mesh import Mesh
 from .scene import repr_mimebundle, scene, write_page
 
 __all__ = ["GraspView", "Image", "export_scene", "fit_image", "grasp_image", "grasp_view", "render_fit", "render_grasp",
-           "render_hand", "scene", "write_page"]
+           "render_hand", "render_validation", "scene", "write_page"]
 
 _HAND_COLORS = {"plastic": (0.55, 0.58, 0.62), "rubber": (0.18, 0.18, 0.2), "wood": (0.6, 0.45, 0.3),
                 "metal": (0.7, 0.7, 0.75)}
@@ -296,10 +298,12 @@ def _outline(rgb: NDArray[np.float64], body: NDArray[np.int32], width: int) -> N
 def _render(bodies: list[tuple[Mesh, Sequence[float]]], names: Sequence[str], contacts: NDArray[np.float64], *,
             width: int, height: int, elev: float, azim: float, contact_radius: float | None,
             supersample: int, sphere_colors: NDArray[np.float64] | None = None, radius_name: str = "contact_radius",
-            radius_share: float = 0.018, outline_spheres: bool = True) -> Image:
+            radius_share: float = 0.018, outline_spheres: bool = True,
+            frame_points: NDArray[np.float64] | None = None) -> Image:
     """Render `bodies` (meshes and colours) and spheres at `contacts` (red, or `sphere_colors` (S, 3)) of
     radius `contact_radius` mm (default `radius_share` of the scene's diagonal). `outline_spheres=False`
-    draws no outline where one sphere meets another (a dense cloud would be all outline)."""
+    draws no outline where one sphere meets another (a dense cloud would be all outline). `frame_points`
+    (P, 3) are framed too (not drawn): pictures framed alike share them."""
     width = integer("width", width, low=16, high=8192)
     height = integer("height", height, low=16, high=8192)
     elev = real("elev", elev, low=-90, high=90)
@@ -318,7 +322,8 @@ def _render(bodies: list[tuple[Mesh, Sequence[float]]], names: Sequence[str], co
         tri_body.append(np.full(len(t), b, dtype=np.int32))
         tri_rgb.append(np.clip(np.asarray(color)[None, :] * (0.3 + 0.7 * lam[:, None]), 0, 1))
     t_all = np.concatenate(tris) if tris else np.zeros((0, 3, 3))
-    all_v = np.concatenate([m.vertices for m, _ in bodies] + [contacts.reshape(-1, 3)])
+    extra = [] if frame_points is None else [np.asarray(frame_points, dtype=np.float64).reshape(-1, 3)]
+    all_v = np.concatenate([m.vertices for m, _ in bodies] + [contacts.reshape(-1, 3)] + extra)
     lo, hi = all_v.min(axis=0), all_v.max(axis=0)
     if contact_radius is None:
         r_c = radius_share * float(np.linalg.norm(hi - lo))
@@ -419,6 +424,67 @@ def render_grasp(result: Any, path: str | os.PathLike[str], *, index: int | None
     image = grasp_image(result, index=index, tester=tester, width=width, height=height, elev=elev, azim=azim,
                         show_contacts=show_contacts, contact_radius=contact_radius)
     return _save_png(image, path, title)
+
+
+def render_validation(trajectory: Any, path: str | os.PathLike[str], *, frames: int = 6, width: int = 240,
+                      height: int = 240, elev: float = 25.0, azim: float = -60.0, title: str | None = None) -> Path:
+    """A PNG strip of `frames` pictures of a dynamic validation (a sqgrasp.dynamics.Trajectory, from
+    `sqgrasp.dynamics.trajectory`): the hand drawn at rest where the kinematic grasp left it and the object
+    where it was relative to the palm at evenly spaced recorded times, the first and last included, each
+    `width` x `height` pixels and labelled with its time and phase; all framed alike. The title (default:
+    the outcome, its phase and the final displacement) goes above."""
+    from .dynamics import OUTCOME_NAMES, Trajectory
+
+    if not isinstance(trajectory, Trajectory):
+        raise TypeError(f"trajectory must be a sqgrasp.dynamics.Trajectory (sqgrasp.dynamics.trajectory), got "
+                        f"{type(trajectory).__name__}")
+    frames = integer("frames", frames, low=2, high=24)
+    tester = trajectory.tester
+    k = np.unique(np.round(np.linspace(0, len(trajectory) - 1, min(frames, len(trajectory)))).astype(int))
+    hand = tester.hand
+    hand_bodies = [(m, _HAND_COLORS.get(mat, _DEFAULT_LINK_COLOR)) for m, mat in
+                   zip(_world_hand_meshes(hand, trajectory.joints, trajectory.palm_pose), hand.link_materials)]
+    poses = trajectory.object_poses()[k]
+    v = tester.mesh.vertices
+    objects = [Mesh(v @ T[:3, :3].T + T[:3, 3], tester.mesh.faces) for T in poses]
+    every = np.concatenate([m.vertices for m in objects])
+    lo, hi = every.min(axis=0), every.max(axis=0)
+    corners = np.array([[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])])
+    names = ["object"] + list(hand.link_names)
+    strips = [_render([(m, _OBJECT_COLOR)] + hand_bodies, names, np.zeros((0, 3)), width=width, height=height,
+                      elev=elev, azim=azim, contact_radius=None, supersample=2, frame_points=corners).rgb
+              for m in objects]
+    rgb = np.concatenate(strips, axis=1)
+    r = trajectory.result
+    if title is None:
+        title = (f"{OUTCOME_NAMES[int(r.outcome[0])]} ({r.phase_names[0]}), displacement "
+                 f"{float(r.displacement[0]):.1f} mm relative to the palm; protocol {r.options.protocol}")
+    labels = [f"{trajectory.time[i]:.2f} s, {trajectory.phase_names[i]}" for i in k]
+    return _save_strip(rgb, width, labels, path, title)
+
+
+def _save_strip(rgb: NDArray[np.uint8], frame_width: int, labels: Sequence[str], path: str | os.PathLike[str],
+                title: str) -> Path:
+    import matplotlib
+
+    matplotlib.use("Agg", force=False)
+    import matplotlib.pyplot as plt
+
+    if not isinstance(title, str):
+        raise TypeError(f"title must be a str or None, got {type(title).__name__} {title!r}")
+    h, w = rgb.shape[:2]
+    top, bottom, dpi = 24, 18, 100
+    fig = plt.figure(figsize=(w / dpi, (h + top + bottom) / dpi), dpi=dpi, facecolor="white")
+    fig.figimage(rgb, xo=0, yo=bottom, origin="upper")
+    total = h + top + bottom
+    fig.text(0.5, 1 - (top / 2) / total, title, ha="center", va="center", fontsize=9)
+    for j, label in enumerate(labels):
+        fig.text((j + 0.5) * frame_width / w, (bottom / 2) / total, label, ha="center", va="center", fontsize=8)
+    out = Path(path)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(out, dpi=dpi, facecolor="white")
+    plt.close(fig)
+    return out
 
 
 def render_hand(hand: Any, path: str | os.PathLike[str], dofs: Any = None, *, palm_pose: Any = None,

@@ -327,3 +327,27 @@ TEST(DynamicValidator, LiftWithNoContactIsNotHeld) {
   o.lift_speed = 0;
   EXPECT_THROW(validate(o), std::invalid_argument);
 }
+
+TEST(DynamicValidator, TrajectoryRecordsTheSameRun) {
+  // Recording changes nothing (the same bits), starts at the kinematic pose and ends at the final state.
+  const GraspResult g = sphere_power_grasp();
+  DynamicsOptions o;
+  o.phase_time = 0.1;
+  const DynamicValidator v(*sphere_tester(), o);
+  const DynamicsResult plain = v.validate(g);
+  std::vector<TrajectoryPoint> traj;
+  const DynamicsResult r = v.validate(g.palm_pose, g.joints, 40, traj);
+  EXPECT_EQ(r.outcome, plain.outcome);
+  EXPECT_EQ(r.steps, plain.steps);
+  EXPECT_EQ(std::memcmp(&r.displacement, &plain.displacement, sizeof(double)), 0);
+  ASSERT_EQ(traj.size(), static_cast<size_t>(1 + r.steps / 40 + (r.steps % 40 ? 1 : 0)));
+  EXPECT_EQ(traj.front().time, 0.0);
+  EXPECT_LT((traj.front().object_in_palm.matrix() - g.palm_pose.inverse().matrix()).norm(), 1e-9);
+  EXPECT_NEAR(traj.back().time, r.steps * o.time_step, 1e-12);
+  EXPECT_EQ(traj.back().phase, r.phase);
+  for (size_t i = 1; i < traj.size(); ++i) {
+    EXPECT_GT(traj[i].time, traj[i - 1].time);
+    EXPECT_GE(traj[i].phase, traj[i - 1].phase);
+  }
+  EXPECT_THROW(v.validate(g.palm_pose, g.joints, 0, traj), std::invalid_argument);
+}

@@ -139,3 +139,49 @@ def test_lift_protocol_holds_the_sphere_power_grasp(sphere_tester) -> None:
         sphere_tester.validate(g, protocol="lift", lift_speed=0.0)
     with pytest.raises(ValueError, match="protocol.*six_axis, lift"):
         sphere_tester.validate(g, protocol="shake")
+
+
+# ------------------------------------------------------------------------- the recorded trajectory, pictured
+
+def test_trajectory_is_the_same_run_recorded(sphere_tester) -> None:
+    from sqgrasp.dynamics import trajectory
+
+    g = sphere_tester.test([90.0, 0.0, 0.0], [1.0, 0.0, 0.0], 0.0, 1.0)
+    plain = sphere_tester.validate(g, phase_time=0.1)
+    t = trajectory(sphere_tester, g, phase_time=0.1, every=20)
+    assert t.result.outcome_names == plain.outcome_names == ["held"]
+    assert t.result.displacement[0] == plain.displacement[0] and t.result.steps[0] == plain.steps[0]
+    assert len(t) == 1 + int(np.ceil(plain.steps[0] / 20))
+    np.testing.assert_allclose(t.object_poses()[0], np.eye(4), atol=1e-9)  # starts where the tester left it
+    assert t.time[0] == 0.0 and np.all(np.diff(t.time) > 0)
+    assert t.time[-1] == pytest.approx(plain.steps[0] * 0.002)
+    assert t.phase_names[0] == "settle" and t.phase_names[-1] == "-z"
+    assert t.displacement()[-1] < 20.0
+    with pytest.raises(ValueError, match="every"):
+        trajectory(sphere_tester, g, every=0)
+    miss = sphere_tester.test_many(np.array([[300.0, 300.0, 0.0]]), np.array([[0.0, 1.0, 0.0]]), np.zeros(1),
+                                   np.zeros(1))
+    with pytest.raises(ValueError, match="did not end ok"):
+        trajectory(sphere_tester, miss, 0)
+    with pytest.raises(TypeError, match="index is required"):
+        trajectory(sphere_tester, miss)
+
+
+def test_render_validation_draws_a_strip_that_shows_the_slip(sphere_tester, tmp_path) -> None:
+    import matplotlib.image as mpimg
+
+    from sqgrasp.dynamics import trajectory
+    from sqgrasp.viz import render_validation
+
+    g = sphere_tester.test([90.0, 0.0, 0.0], [1.0, 0.0, 0.0], 0.0, 1.0)
+    slip = trajectory(sphere_tester, g, friction_scale=0.0, finger_torque=0.0, every=10)  # nothing holds it
+    assert slip.result.outcome_names != ["held"] and slip.displacement()[-1] > 5.0
+    out = render_validation(slip, tmp_path / "v" / "slip.png", frames=4, width=120, height=100)
+    img = mpimg.imread(out)
+    assert img.shape[:2] == (100 + 24 + 18, 4 * 120)
+    frame = lambda j: img[24:124, 120 * j:120 * (j + 1), :3]  # noqa: E731
+    assert np.abs(frame(0) - frame(3)).max() > 0.2  # the object moved between the first and the last frame
+    with pytest.raises(TypeError, match="Trajectory"):
+        render_validation(g, tmp_path / "x.png")
+    with pytest.raises(ValueError, match="frames"):
+        render_validation(slip, tmp_path / "x.png", frames=1)

@@ -131,6 +131,14 @@ struct DynamicsResult {
   bool held() const { return outcome == DynamicOutcome::Held; }
 };
 
+/// One recorded state of a validation: the object's pose relative to the palm (palm^-1 x object, mm),
+/// `time` s into the run, in `phase` (DynamicsResult::phase's codes).
+struct TrajectoryPoint {
+  double time = 0.0;
+  int phase = 0;
+  Eigen::Isometry3d object_in_palm = Eigen::Isometry3d::Identity();
+};
+
 namespace detail {
 struct DynamicsModel;
 }
@@ -155,6 +163,10 @@ class DynamicValidator {
   /// Validate from a palm pose (object frame, mm) and joint values (rad), a GraspResult's final state.
   /// \throws std::invalid_argument on a joint vector of the wrong size or non-finite values.
   DynamicsResult validate(const Eigen::Isometry3d& palm_pose, const Eigen::VectorXd& joints) const;
+  /// The same run (the same bits), recording the object's pose relative to the palm at the start, after
+  /// every `record_every` steps (>= 1) and at the end into `trajectory` (cleared first).
+  DynamicsResult validate(const Eigen::Isometry3d& palm_pose, const Eigen::VectorXd& joints, int record_every,
+                          std::vector<TrajectoryPoint>& trajectory) const;
   /// A GraspResult: NotRun unless its status is Ok.
   DynamicsResult validate(const GraspResult& result) const;
   /// Many, on `threads` threads (0: hardware concurrency); `ok[i]` false gives NotRun for grasp i. Identical
@@ -164,6 +176,8 @@ class DynamicValidator {
                                             int threads = 0) const;
 
  private:
+  DynamicsResult run(const Eigen::Isometry3d& palm_pose, const Eigen::VectorXd& joints, int record_every,
+                     std::vector<TrajectoryPoint>* trajectory) const;
   std::shared_ptr<const HandModel> hand_;
   std::shared_ptr<const GraspObject> object_;
   DynamicsOptions options_;
