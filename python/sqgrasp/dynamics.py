@@ -77,6 +77,13 @@ class DynamicsOptions:
     lift_acceleration: float = _CORE_DEFAULTS.lift_acceleration  # mm/s^2 to reach lift_speed and to stop
     hold_time: float = _CORE_DEFAULTS.hold_time  # s held still at the top
 
+    def normalized(self) -> DynamicsOptions:
+        """The same options with every value of its canonical type (float, int, bool): equal options then
+        record the same JSON (a dataset's configuration digest) whether given as 1000 or 1000.0."""
+        values = {n: float(getattr(self, n)) for n in _FLOAT_OPTIONS}
+        values.update({n: int(getattr(self, n)) for n in _INT_OPTIONS})
+        return DynamicsOptions(protocol=str(self.protocol), non_backdrivable=bool(self.non_backdrivable), **values)
+
     def core(self) -> Any:
         """The validated _core.DynamicsOptions (types converted here, ranges checked by the core)."""
         if not isinstance(self.protocol, str) or self.protocol not in PROTOCOLS:

@@ -523,6 +523,17 @@ DYN = grid_protocol([(1.0, 1.0)], etas=[0.0, 0.5], omegas=[0.3], n_per_position=
 DYN_OPTIONS = {"settle_time": 0.1, "phase_time": 0.1}
 
 
+def test_validation_options_are_recorded_with_canonical_types() -> None:
+    # 1000 and 1000.0 are one configuration: the same recorded JSON, the same digest (else a resume would
+    # see every chunk as written for another configuration)
+    a = gen.tester_config(resolution=RES, validate={"density": 1000, "phase_time": 1})
+    b = gen.tester_config(resolution=RES, validate={"density": 1000.0, "phase_time": 1.0})
+    assert a.dynamics == b.dynamics
+    assert ds.digest(dict(a.dynamics)) == ds.digest(dict(b.dynamics))
+    assert dict(a.dynamics)["density"] == 1000.0 and isinstance(dict(a.dynamics)["density"], float)
+    assert gen.tester_config(resolution=RES).dynamics is None
+
+
 def test_generate_with_validate_adds_columns_records_them_and_resumes(tmp_path: Path) -> None:
     out = tmp_path / "dyn"
     plain = tmp_path / "plain"

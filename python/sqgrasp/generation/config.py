@@ -126,6 +126,7 @@ def tester_config(*, resolution: int = 25, hand: str | os.PathLike[str] = "barre
     from ..dynamics import OPTION_NAMES, as_options
 
     dyn = as_options(validate, "validate")
+    dyn = None if dyn is None else dyn.normalized()  # checked first: as_options names the bad value
     dynamics = None if dyn is None else tuple(sorted((n, getattr(dyn, n)) for n in OPTION_NAMES))
     resolution = integer("resolution", resolution, low=4, high=4096)
     if isinstance(hand, os.PathLike):
