@@ -213,3 +213,20 @@ def test_validate_runs_the_lift_protocol(capsys) -> None:
     info = json.loads(capsys.readouterr().out)
     assert info["protocol"] == "lift" and info["grasps"] == 3
     assert info["held"] + sum(v for k, v in info["outcomes"].items() if k not in ("held", "not_run")) == info["validated"]
+
+
+def test_generate_validate_adds_the_columns(tmp_path: Path, capsys) -> None:
+    out = tmp_path / "d"
+    argv = ["generate", "--protocol", "paper", "--shapes", "1,1", "--n-per-position", "1", "--resolution", str(RES),
+            "--workers", "0", "--quiet", "--out", str(out)]
+    assert main(argv + ["--validate", "shake"]) == 2
+    assert "--validate 'shake' is not a protocol: allowed six_axis, lift" in capsys.readouterr().err
+    assert not out.exists()
+    assert main(argv + ["--validate", "lift"]) == 0
+    printed = capsys.readouterr().out
+    table = sqgrasp.load_dataset(out)
+    outcome = table.column("dyn_outcome").to_pylist()
+    ran = [o for o in outcome if o != "not_run"]
+    assert f"dynamic validation (lift): held {ran.count('held')} of {len(ran)} validated" in printed
+    assert sqgrasp.dataset.read_manifest(out)["config"]["dynamics"]["protocol"] == "lift"
+    assert table.column("held").to_pylist() == [o == "held" for o in outcome]

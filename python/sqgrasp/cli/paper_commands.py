@@ -37,6 +37,11 @@ def cmd_generate(args: argparse.Namespace) -> int:
     """`sqgrasp generate`: a protocol's grasps tested into a resumable dataset (exit 1 when chunks failed)."""
     from ..generation import GenerationError, generate, make_protocol
 
+    if args.validate is not None:
+        from ..dynamics import PROTOCOLS
+
+        if args.validate not in PROTOCOLS:
+            raise ValueError(f"--validate {args.validate!r} is not a protocol: allowed {', '.join(PROTOCOLS)}")
     protocol = make_protocol(args.protocol, seed=args.seed, shapes=args.shapes, n_per_position=args.n_per_position)
     out = args.out or f"data/{args.protocol}"
     output_folder(out, "--out")
@@ -45,7 +50,7 @@ def cmd_generate(args: argparse.Namespace) -> int:
              f"--connect-timeout)")
     try:
         summary = generate(protocol, out, workers=args.workers, scheduler=args.scheduler, progress=not args.quiet,
-                           resolution=args.resolution, connect_timeout=args.connect_timeout)
+                           resolution=args.resolution, connect_timeout=args.connect_timeout, validate=args.validate)
     except GenerationError as exc:
         print(f"sqgrasp generate: error: {exc}", file=sys.stderr)
         return 1
@@ -56,6 +61,12 @@ def cmd_generate(args: argparse.Namespace) -> int:
         print(f"sqgrasp generate: interrupted; finished chunks are kept in {out}, rerun to resume", file=sys.stderr)
         return 130
     print(summary)
+    if args.validate is not None:
+        from ..dataset import load_dataset
+
+        outcome = load_dataset(out, columns=["dyn_outcome"], verify=False).column("dyn_outcome").to_pylist()
+        ran = [o for o in outcome if o != "not_run"]
+        print(f"dynamic validation ({args.validate}): held {ran.count('held'):,} of {len(ran):,} validated (ok) grasps")
     return 0
 
 

@@ -52,6 +52,9 @@ def _add_generate(sub: Any, commands: dict[str, Command]) -> None:
     p.add_argument("--n-per-position", type=int, default=None, metavar="N",
                    help="random (roll, spread) pairs per position (default: the protocol's)")
     p.add_argument("--quiet", action="store_true", help="no progress bar (the summary is still printed)")
+    p.add_argument("--validate", default=None, metavar="PROTOCOL",
+                   help="also validate the ok grasps dynamically in Bullet (six_axis or lift): columns held, "
+                        "dyn_outcome, dyn_displacement (default: not)")
     commands["generate"] = paper_commands.cmd_generate
 
 
