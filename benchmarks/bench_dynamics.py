@@ -3,13 +3,14 @@ fraction against the paper's epsilon quality.
 
     .venv/bin/python benchmarks/bench_dynamics.py              # 500 grasps, a few minutes on 2 cores
     .venv/bin/python benchmarks/bench_dynamics.py --n 100      # quicker
+    .venv/bin/python benchmarks/bench_dynamics.py --protocol lift --n 120 --seed 1 --sensitivity
 
 Draws `--n` grasps at random (seed `--seed`) from the 14,400 of `sqgrasp.paper_protocol()`, tests them
-kinematically (one tester per shape), validates the ok ones with `GraspTester.validate` (protocol
-six_axis, its defaults) on `--threads` threads, and prints: the median single-thread time per validation
+kinematically (one tester per shape), validates the ok ones with `GraspTester.validate` (`--protocol`,
+six_axis or lift, at its defaults) on `--threads` threads, and prints: the median single-thread time per validation
 (`--timed` grasps spread over the shapes, each timed alone; and the held ones, which run the
 whole protocol), the outcome counts, and the held fraction in epsilon
-bins. Writes benchmarks/results/dynamics.json.
+bins. Writes benchmarks/results/dynamics.json (dynamics_lift.json for --protocol lift).
 """
 
 from __future__ import annotations
@@ -36,6 +37,7 @@ def main() -> None:
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--threads", type=int, default=2)
     ap.add_argument("--timed", type=int, default=40, help="grasps timed one at a time, single thread")
+    ap.add_argument("--protocol", choices=("six_axis", "lift"), default="six_axis")
     ap.add_argument("--sensitivity", action="store_true",
                     help="also the held rate with the time step halved, iterations doubled, friction -/+25 %%")
     args = ap.parse_args()
@@ -56,12 +58,12 @@ def main() -> None:
         t = sqgrasp.GraspTester(hand, Superquadric(e1, e2).mesh(), compute_volume=False)
         b = t.test_many(gs.points[idx], gs.normals[idx], gs.roll[idx], gs.spread[idx], threads=args.threads)
         t0 = time.perf_counter()
-        v = t.validate(b, threads=args.threads)
+        v = t.validate(b, protocol=args.protocol, threads=args.threads)
         wall += time.perf_counter() - t0
         ok = b.status == 0
         if args.sensitivity:
             for name, kw in variants.items():
-                variant_held[name].append(t.validate(b, threads=args.threads, **kw).held[ok])
+                variant_held[name].append(t.validate(b, protocol=args.protocol, threads=args.threads, **kw).held[ok])
         eps.append(b.quality[ok])
         held.append(v.held[ok])
         outcome.append(v.outcome[ok])
@@ -69,14 +71,15 @@ def main() -> None:
         for i in np.nonzero(ok)[0][:per_shape]:
             g = t.test(gs.points[idx[i]], gs.normals[idx[i]], float(gs.roll[idx[i]]), float(gs.spread[idx[i]]))
             t0 = time.perf_counter()
-            one = t.validate(g, threads=1)
+            one = t.validate(g, protocol=args.protocol, threads=1)
             times.append(time.perf_counter() - t0)
             timed_held.append(bool(one.held[0]))
             timed_steps.append(int(one.steps[0]))
     eps, held, outcome = np.concatenate(eps), np.concatenate(held), np.concatenate(outcome)
     n_ok = len(eps)
 
-    print(f"dynamic validation, {len(pick)} grasps of paper_protocol() (seed {args.seed}), {n_ok} kinematically ok")
+    print(f"dynamic validation ({args.protocol}), {len(pick)} grasps of paper_protocol() (seed {args.seed}), "
+          f"{n_ok} kinematically ok")
     print(f"time per validation, single thread: median {1e3 * np.median(times):.1f} ms "
           f"(p90 {1e3 * np.percentile(times, 90):.1f} ms, {len(times)} grasps)")
     times, timed_held, timed_steps = np.asarray(times), np.asarray(timed_held), np.asarray(timed_steps)
@@ -109,14 +112,15 @@ def main() -> None:
             print(f"{name:>15}: held {h.mean():.3f} (defaults {held.mean():.3f}), same outcome on "
                   f"{np.mean(h == held):.3f} of the grasps")
     out = {"date": time.strftime("%Y-%m-%d"), "machine": platform.platform(), "n": len(pick), "n_ok": n_ok,
-           "seed": args.seed, "threads": args.threads, "median_ms": 1e3 * float(np.median(times)),
+           "seed": args.seed, "threads": args.threads, "protocol": args.protocol, "median_ms": 1e3 * float(np.median(times)),
            "p90_ms": 1e3 * float(np.percentile(times, 90)),
            "held_median_ms": 1e3 * full, "us_per_step": 1e6 * per_step, "batch_wall_s": wall, "outcomes": counts,
            "held_fraction": float(held.mean()), "bins": rows, "correlation": corr,
            "fc_fail": int(np.sum(fc & ~held)), "fc": int(fc.sum()), "zero_hold": int(np.sum(~fc & held)),
            "zero": int((~fc).sum()), "sensitivity": sensitivity}
     (HERE / "results").mkdir(exist_ok=True)
-    (HERE / "results" / "dynamics.json").write_text(json.dumps(out, indent=2))
+    name = "dynamics.json" if args.protocol == "six_axis" else f"dynamics_{args.protocol}.json"
+    (HERE / "results" / name).write_text(json.dumps(out, indent=2))
 
 
 if __name__ == "__main__":

@@ -325,7 +325,7 @@ class GraspTester:
         any thread count. With `contacts=True` the contact points come back flat, with a `grasp` index.
 
         validate : None (the default: the kinematic test only, results exactly as without it), a protocol
-            name ("six_axis", see `validate`), a sqgrasp.dynamics.DynamicsOptions or a dict of its fields:
+            name ("six_axis" or "lift", see `validate`), a sqgrasp.dynamics.DynamicsOptions or a dict of its fields:
             the ok grasps are then validated in Bullet on the same threads and the batch's `held`,
             `dyn_outcome` and `dyn_displacement` are filled in (False, "not_run", NaN for the others).
             Checked before any grasp is tested.

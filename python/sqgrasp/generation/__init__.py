@@ -31,7 +31,8 @@ ends with a GenerationError listing the failed chunks, the finished ones kept.
 The manifest (manifest.json) records the configuration: the protocol (name, shapes, positions,
 n_per_position, roll and spread ranges, extent), the seed, the mesh resolution, the hand file's name and
 SHA-256 (with its DOF and link names), the object material, the contact threshold, every tester option,
-the package version and the feature layout, plus the chunk ids in canonical order. An existing folder with
+the package version and the feature layout, plus the chunk ids in canonical order; with `validate=` also
+every dynamic validation option (config "dynamics"; absent without it, so such datasets are as before). An existing folder with
 a different configuration is refused, naming the fields that differ.
 """
 
