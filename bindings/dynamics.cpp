@@ -21,7 +21,9 @@ void expose_dynamics(py::module_& m) {
       names.emplace_back(outcome_name(static_cast<DynamicOutcome>(i)));
     return names;
   });
-  m.def("dynamics_protocol_names", []() { return std::vector<std::string>{protocol_name(DynamicsProtocol::SixAxis)}; });
+  m.def("dynamics_protocol_names", []() {
+    return std::vector<std::string>{protocol_name(DynamicsProtocol::SixAxis), protocol_name(DynamicsProtocol::Lift)};
+  });
 
   py::class_<DynamicsOptions>(m, "DynamicsOptions")
       .def(py::init<>())
@@ -46,6 +48,10 @@ void expose_dynamics(py::module_& m) {
       .def_readwrite("contact_distance", &DynamicsOptions::contact_distance)
       .def_readwrite("margin", &DynamicsOptions::margin)
       .def_readwrite("convex_tolerance", &DynamicsOptions::convex_tolerance)
+      .def_readwrite("lift_height", &DynamicsOptions::lift_height)
+      .def_readwrite("lift_speed", &DynamicsOptions::lift_speed)
+      .def_readwrite("lift_acceleration", &DynamicsOptions::lift_acceleration)
+      .def_readwrite("hold_time", &DynamicsOptions::hold_time)
       .def(
           "validate", [](const DynamicsOptions& o) { validate(o); },
           "Raise ValueError naming the first option out of its range (the core's rules).");
@@ -106,5 +112,42 @@ void expose_dynamics(py::module_& m) {
             d["settle_rotation"] = srot;
             return d;
           },
-          py::arg("ok"), py::arg("palm_poses"), py::arg("joints"), py::arg("threads") = 0);
+          py::arg("ok"), py::arg("palm_poses"), py::arg("joints"), py::arg("threads") = 0)
+      .def(
+          "validate_trajectory",
+          [](const DynamicValidator& v, const Eigen::Matrix4d& palm_pose, const Eigen::VectorXd& joints,
+             int record_every) {
+            Eigen::Isometry3d pose;
+            pose.matrix() = palm_pose;
+            std::vector<TrajectoryPoint> traj;
+            DynamicsResult r;
+            {
+              py::gil_scoped_release release;
+              r = v.validate(pose, joints, record_every, traj);
+            }
+            const auto k = static_cast<py::ssize_t>(traj.size());
+            py::array_t<double> time(k), poses({k, py::ssize_t{4}, py::ssize_t{4}});
+            py::array_t<int> phase(k);
+            auto P = poses.mutable_unchecked<3>();
+            for (py::ssize_t i = 0; i < k; ++i) {
+              time.mutable_at(i) = traj[i].time;
+              phase.mutable_at(i) = traj[i].phase;
+              for (int a = 0; a < 4; ++a)
+                for (int b = 0; b < 4; ++b) P(i, a, b) = traj[i].object_in_palm.matrix()(a, b);
+            }
+            py::dict d;
+            d["outcome"] = static_cast<int>(r.outcome);
+            d["phase"] = r.phase;
+            d["steps"] = r.steps;
+            d["displacement"] = r.displacement;
+            d["rotation"] = r.rotation;
+            d["settle_displacement"] = r.settle_displacement;
+            d["settle_rotation"] = r.settle_rotation;
+            d["time"] = time;
+            d["trajectory_phase"] = phase;
+            d["object_in_palm"] = poses;
+            return d;
+          },
+          py::arg("palm_pose"), py::arg("joints"), py::arg("record_every"),
+          "One validation recording the object's pose relative to the palm every record_every steps.");
 }

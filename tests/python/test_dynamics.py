@@ -77,3 +77,111 @@ def test_options_mirror_the_core() -> None:
     o = DynamicsOptions()
     assert o.protocol == "six_axis" and o.density == 1000.0 and o.time_step > 0
     assert OUTCOME_NAMES == ("held", "slipped", "lost_contact", "unstable_start", "not_run")
+
+
+# ------------------------------------------------------------------------------ test_many(validate=...)
+
+def _three_grasps():
+    # the sphere power grasp, a second grasp on the sphere, and one that misses it (not ok: not run)
+    pts = np.array([[90.0, 0.0, 0.0], [0.0, 0.0, 90.0], [300.0, 300.0, 0.0]])
+    nrm = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, 1.0], [0.0, 1.0, 0.0]])
+    return pts, nrm, np.array([0.0, 0.5, 0.0]), np.array([1.0, 0.3, 0.0])
+
+
+def test_test_many_validate_adds_the_columns(sphere_tester) -> None:
+    pts, nrm, rolls, spreads = _three_grasps()
+    plain = sphere_tester.test_many(pts, nrm, rolls, spreads, threads=1)
+    assert plain.held is None and plain.dyn_outcome is None and plain.dyn_displacement is None
+    b = sphere_tester.test_many(pts, nrm, rolls, spreads, threads=1, validate={"phase_time": 0.2})
+    # the kinematic results are those of a run without validation, bit for bit
+    for name in ("status", "quality", "palm_pose", "joints", "dofs", "num_contacts", "link_mask"):
+        np.testing.assert_array_equal(getattr(b, name), getattr(plain, name))
+    assert b.status_names[0] == "ok" and b.status_names[2] != "ok"
+    v = sphere_tester.validate(plain, threads=1, phase_time=0.2)
+    assert b.dyn_outcome.tolist() == v.outcome_names
+    np.testing.assert_array_equal(b.held, v.held)
+    assert b.held.dtype == bool and bool(b.held[0]) and not b.held[2]
+    assert b.dyn_outcome[0] == "held" and b.dyn_outcome[2] == "not_run"
+    assert b.dyn_displacement[0] == v.displacement[0] and np.isnan(b.dyn_displacement[2])
+    assert b.dynamics.options.phase_time == 0.2
+    # a protocol name and DynamicsOptions give the same as the equivalent dict
+    by_name = sphere_tester.test_many(pts[:1], nrm[:1], rolls[:1], spreads[:1], threads=1, validate="six_axis")
+    by_opts = sphere_tester.test_many(pts[:1], nrm[:1], rolls[:1], spreads[:1], threads=1,
+                                      validate=DynamicsOptions())
+    assert by_name.dyn_outcome.tolist() == by_opts.dyn_outcome.tolist() == ["held"]
+    assert by_name.dyn_displacement[0] == by_opts.dyn_displacement[0]
+
+
+def test_test_many_refuses_bad_validate_by_name(sphere_tester) -> None:
+    pts, nrm, rolls, spreads = _three_grasps()
+    cases = [("shake", ValueError, r"validate = 'shake' is not a protocol: allowed None, 'six_axis'"),
+             (3, TypeError, r"validate must be None, a protocol name .* got int 3"),
+             (True, TypeError, r"validate must be None.* got bool True"),
+             ({"densty": 1.0}, ValueError, r"validate = .*unknown fields \['densty'\]: allowed protocol, density"),
+             ({"density": -1.0}, ValueError, r"validate = .*density = -1 is out of range"),
+             ({"protocol": "shake"}, ValueError, r"validate = .*protocol = 'shake' is not a protocol")]
+    for value, exc, msg in cases:
+        with pytest.raises(exc, match=msg):
+            sphere_tester.test_many(pts, nrm, rolls, spreads, validate=value)
+
+
+def test_lift_protocol_holds_the_sphere_power_grasp(sphere_tester) -> None:
+    g = sphere_tester.test([90.0, 0.0, 0.0], [1.0, 0.0, 0.0], 0.0, 1.0)
+    v = sphere_tester.validate(g, protocol="lift")
+    assert v.options.protocol == "lift" and v.options.lift_height == 100.0
+    assert v.outcome_names == ["held"] and v.phase_names == ["hold"] and v.displacement[0] < 20.0
+    assert v.steps[0] == 150 + 275 + 250  # settle, the 0.55 s climb, the 0.5 s hold (2 ms steps)
+    # the same through test_many; a miss is not run
+    pts, nrm, rolls, spreads = _three_grasps()
+    b = sphere_tester.test_many(pts[[0, 2]], nrm[[0, 2]], rolls[[0, 2]], spreads[[0, 2]], validate="lift")
+    assert b.dyn_outcome.tolist() == ["held", "not_run"] and b.dynamics.phase_names == ["hold", ""]
+    with pytest.raises(ValueError, match="lift_speed"):
+        sphere_tester.validate(g, protocol="lift", lift_speed=0.0)
+    with pytest.raises(ValueError, match="protocol.*six_axis, lift"):
+        sphere_tester.validate(g, protocol="shake")
+
+
+# ------------------------------------------------------------------------- the recorded trajectory, pictured
+
+def test_trajectory_is_the_same_run_recorded(sphere_tester) -> None:
+    from sqgrasp.dynamics import trajectory
+
+    g = sphere_tester.test([90.0, 0.0, 0.0], [1.0, 0.0, 0.0], 0.0, 1.0)
+    plain = sphere_tester.validate(g, phase_time=0.1)
+    t = trajectory(sphere_tester, g, phase_time=0.1, every=20)
+    assert t.result.outcome_names == plain.outcome_names == ["held"]
+    assert t.result.displacement[0] == plain.displacement[0] and t.result.steps[0] == plain.steps[0]
+    assert len(t) == 1 + int(np.ceil(plain.steps[0] / 20))
+    np.testing.assert_allclose(t.object_poses()[0], np.eye(4), atol=1e-9)  # starts where the tester left it
+    assert t.time[0] == 0.0 and np.all(np.diff(t.time) > 0)
+    assert t.time[-1] == pytest.approx(plain.steps[0] * 0.002)
+    assert t.phase_names[0] == "settle" and t.phase_names[-1] == "-z"
+    assert t.displacement()[-1] < 20.0
+    with pytest.raises(ValueError, match="every"):
+        trajectory(sphere_tester, g, every=0)
+    miss = sphere_tester.test_many(np.array([[300.0, 300.0, 0.0]]), np.array([[0.0, 1.0, 0.0]]), np.zeros(1),
+                                   np.zeros(1))
+    with pytest.raises(ValueError, match="did not end ok"):
+        trajectory(sphere_tester, miss, 0)
+    with pytest.raises(TypeError, match="index is required"):
+        trajectory(sphere_tester, miss)
+
+
+def test_render_validation_draws_a_strip_that_shows_the_slip(sphere_tester, tmp_path) -> None:
+    import matplotlib.image as mpimg
+
+    from sqgrasp.dynamics import trajectory
+    from sqgrasp.viz import render_validation
+
+    g = sphere_tester.test([90.0, 0.0, 0.0], [1.0, 0.0, 0.0], 0.0, 1.0)
+    slip = trajectory(sphere_tester, g, friction_scale=0.0, finger_torque=0.0, every=10)  # nothing holds it
+    assert slip.result.outcome_names != ["held"] and slip.displacement()[-1] > 5.0
+    out = render_validation(slip, tmp_path / "v" / "slip.png", frames=4, width=120, height=100)
+    img = mpimg.imread(out)
+    assert img.shape[:2] == (100 + 24 + 18, 4 * 120)
+    frame = lambda j: img[24:124, 120 * j:120 * (j + 1), :3]  # noqa: E731
+    assert np.abs(frame(0) - frame(3)).max() > 0.2  # the object moved between the first and the last frame
+    with pytest.raises(TypeError, match="Trajectory"):
+        render_validation(g, tmp_path / "x.png")
+    with pytest.raises(ValueError, match="frames"):
+        render_validation(slip, tmp_path / "x.png", frames=1)
