@@ -5,6 +5,8 @@
 #include <gtest/gtest.h>
 
 #include "sqgrasp/hand.hpp"
+
+#include "hand_file_text.hpp"
 #include "sqgrasp/primitives.hpp"
 
 #include <fcl/geometry/bvh/BVH_model.h>
@@ -20,6 +22,8 @@
 #include <string>
 
 using namespace sqgrasp;
+using sqgrasp_test::error_of;
+using sqgrasp_test::with;
 
 namespace {
 constexpr double kPi = 3.14159265358979323846;
@@ -56,23 +60,6 @@ Eigen::Vector3d origin(const HandModel& h, const std::vector<Eigen::Isometry3d>&
 #define EXPECT_VEC_NEAR(a, b, tol) \
   EXPECT_LT(((a) - (b)).norm(), tol) << "got " << (a).transpose() << ", want " << (b).transpose()
 
-std::string error_of(const std::string& text) {
-  try {
-    HandModel::from_json_text(text, "test.json");
-  } catch (const std::invalid_argument& e) {
-    return e.what();
-  }
-  return "(no error)";
-}
-
-// Replaces the one occurrence of `from` in `text` (fails the test when it is not exactly one).
-std::string with(std::string text, const std::string& from, const std::string& to) {
-  const size_t at = text.find(from);
-  EXPECT_NE(at, std::string::npos) << from;
-  EXPECT_EQ(text.find(from, at + 1), std::string::npos) << "ambiguous: " << from;
-  if (at != std::string::npos) text.replace(at, from.size(), to);
-  return text;
-}
 }  // namespace
 
 // ---------------------------------------------------------------------------------------------

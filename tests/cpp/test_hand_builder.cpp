@@ -6,6 +6,8 @@
 #include <gtest/gtest.h>
 
 #include "sqgrasp/hand.hpp"
+
+#include "hand_file_text.hpp"
 #include "sqgrasp/hand_builder.hpp"
 #include "sqgrasp/primitives.hpp"
 
@@ -21,19 +23,12 @@
 
 using namespace sqgrasp;
 using sqgrasp_test::expect_same_hand;
+using sqgrasp_test::read;
 
 namespace {
 constexpr double kPi = 3.14159265358979323846;
 constexpr double kDeg = kPi / 180.0;
 constexpr double kInf = std::numeric_limits<double>::infinity();
-
-std::string read(const std::string& path) {
-  std::ifstream in(path);
-  EXPECT_TRUE(in) << path;
-  std::stringstream s;
-  s << in.rdbuf();
-  return s.str();
-}
 
 // A regular `segments`-gon prism along `axis`, optionally clipped in its (u, v) plane: the hand
 // file's "cylinder" part.

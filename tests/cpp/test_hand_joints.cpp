@@ -9,6 +9,8 @@
 #include "sqgrasp/dynamics.hpp"
 #include "sqgrasp/grasp_tester.hpp"
 #include "sqgrasp/hand.hpp"
+
+#include "hand_file_text.hpp"
 #include "sqgrasp/hand_builder.hpp"
 #include "sqgrasp/primitives.hpp"
 #include "sqgrasp/superquadric.hpp"
@@ -23,42 +25,19 @@
 #include <string>
 
 using namespace sqgrasp;
+using sqgrasp_test::error_of;
+using sqgrasp_test::read;
+using sqgrasp_test::with;
 
 namespace {
 constexpr double kPi = 3.14159265358979323846;
 constexpr double kDeg = kPi / 180.0;
-
-std::string read(const std::string& path) {
-  std::ifstream in(path);
-  EXPECT_TRUE(in) << path;
-  std::stringstream s;
-  s << in.rdbuf();
-  return s.str();
-}
 
 std::string data(const std::string& name) { return std::string(SQGRASP_TEST_DATA_DIR) + "/" + name; }
 
 std::shared_ptr<const HandModel> parallel_jaw() {
   static auto hand = std::make_shared<const HandModel>(HandModel::load(data("parallel_jaw.json")));
   return hand;
-}
-
-std::string error_of(const std::string& text) {
-  try {
-    HandModel::from_json_text(text, "test.json");
-  } catch (const std::invalid_argument& e) {
-    return e.what();
-  }
-  return "(no error)";
-}
-
-// Replaces the one occurrence of `from` in `text` (fails the test when it is not exactly one).
-std::string with(std::string text, const std::string& from, const std::string& to) {
-  const size_t at = text.find(from);
-  EXPECT_NE(at, std::string::npos) << from;
-  EXPECT_EQ(text.find(from, at + 1), std::string::npos) << "ambiguous: " << from;
-  if (at != std::string::npos) text.replace(at, from.size(), to);
-  return text;
 }
 
 Eigen::Isometry3d pose(const Eigen::Vector3d& t, double angle, const Eigen::Vector3d& axis) {
