@@ -107,6 +107,17 @@ void expose_tester(py::module_& m) {
       py::arg("point"), py::arg("normal"), py::arg("roll"), py::arg("standoff") = 0.0,
       "Palm pose (4x4) for a surface grasp: +z = -normal, roll about the approach, palm face at point + standoff * "
       "normal.");
+  m.def(
+      "palm_pose_on_surface_for",
+      [](const HandModel& hand, const Eigen::Vector3d& p, const Eigen::Vector3d& n, double roll, double standoff) {
+        return Eigen::Matrix4d(palm_pose_on_surface(hand, p, n, roll, standoff).matrix());
+      },
+      py::arg("hand"), py::arg("point"), py::arg("normal"), py::arg("roll"), py::arg("standoff") = 0.0,
+      "Palm pose (4x4) of `hand` for a surface grasp: its approach direction along -normal, roll about it, its "
+      "approach point at point + standoff * normal.");
+  m.def(
+      "approach_frame", [](const HandModel& hand) { return Eigen::Matrix4d(approach_frame(hand).matrix()); },
+      py::arg("hand"), "The hand's approach frame (4x4) in its palm frame: origin at the approach point, +z along it.");
 
   py::class_<GraspTester, std::shared_ptr<GraspTester>>(m, "GraspTester")
       .def(py::init([](std::shared_ptr<const HandModel> hand, std::shared_ptr<const GraspObject> object,

@@ -61,6 +61,24 @@ Eigen::Isometry3d palm_pose_on_surface(const Eigen::Vector3d& point, const Eigen
   return pose;
 }
 
+Eigen::Isometry3d approach_frame(const HandModel& hand) {
+  Eigen::Isometry3d frame = Eigen::Isometry3d::Identity();
+  frame.linear() = Eigen::Quaterniond::FromTwoVectors(Eigen::Vector3d::UnitZ(), hand.approach_direction())
+                       .normalized()
+                       .toRotationMatrix();
+  frame.translation() = hand.approach_point();
+  return frame;
+}
+
+Eigen::Isometry3d palm_pose_on_surface(const HandModel& hand, const Eigen::Vector3d& point,
+                                       const Eigen::Vector3d& normal, double roll, double standoff) {
+  const Eigen::Isometry3d surface = palm_pose_on_surface(point, normal, roll, standoff);
+  // Exactly the Barrett's pose when the approach frame is the palm frame: no product, not even by identity.
+  if (hand.approach_direction() == Eigen::Vector3d::UnitZ() && hand.approach_point() == Eigen::Vector3d::Zero())
+    return surface;
+  return surface * approach_frame(hand).inverse();
+}
+
 namespace {
 // Python's repr of a float (shortest round trip, "1.0" for whole numbers), so C++ and Python report a
 // value alike.
@@ -156,7 +174,7 @@ GraspResult GraspTester::test(const GraspRequest& r) const {
     throw std::invalid_argument("normal must be a unit vector (|n| within 1e-6 of 1)");
   if (!std::isfinite(r.roll)) throw std::invalid_argument("roll must be finite");
   if (!std::isfinite(r.spread)) throw std::invalid_argument("spread must be finite");
-  return run(palm_pose_on_surface(r.point, r.normal, r.roll, options_.start_distance), r.spread);
+  return run(palm_pose_on_surface(*hand_, r.point, r.normal, r.roll, options_.start_distance), r.spread);
 }
 
 GraspResult GraspTester::test_pose(const Eigen::Isometry3d& palm_pose, double spread) const {

@@ -16,6 +16,7 @@
 #include "sqgrasp/superquadric.hpp"
 
 #include <cmath>
+#include <cstring>
 #include <fstream>
 #include <functional>
 #include <memory>
@@ -513,4 +514,25 @@ TEST(HandFileV2, BadFilesNameTheField) {
     EXPECT_NE(e.find(c.expect), std::string::npos) << "want \"" << c.expect << "\"\n got \"" << e << "\"";
     EXPECT_NE(e.find("(in test.json)"), std::string::npos) << e;
   }
+}
+
+// A surface grasp means the same for any hand: the hand's approach direction goes along -n and its
+// approach point to p + standoff * n, wherever its palm frame is; the Barrett's pose is untouched.
+TEST(ApproachFrame, SurfacePosePutsTheApproachPointAndDirection) {
+  const std::string text =
+      with(read(data("two_finger_general.json")), R"("approach": {"point": [0, 0, 5], "direction": [0, 0, 2]})",
+           R"("approach": {"point": [11, -3, 20], "direction": [1, 0, 0]})");
+  const HandModel hand = HandModel::from_json_text(text, "approach.json");
+  const Eigen::Vector3d p(10, 20, 30), n = Eigen::Vector3d(1, 2, 2).normalized();
+  for (double roll : {0.0, 1.0, -2.5}) {
+    const Eigen::Isometry3d palm = palm_pose_on_surface(hand, p, n, roll, 7.0);
+    EXPECT_LT((palm * hand.approach_point() - (p + 7.0 * n)).norm(), 1e-12);
+    EXPECT_LT((palm.linear() * hand.approach_direction() + n).norm(), 1e-12);
+    // roll turns the hand about the approach as it turns the Barrett's palm
+    const Eigen::Isometry3d barrett = palm_pose_on_surface(p, n, roll, 7.0);
+    EXPECT_TRUE((palm * approach_frame(hand)).matrix().isApprox(barrett.matrix(), 1e-12)) << roll;
+  }
+  const auto b = HandModel::barrett();
+  const Eigen::Isometry3d same = palm_pose_on_surface(b, p, n, 0.4, 50.0), base = palm_pose_on_surface(p, n, 0.4, 50.0);
+  EXPECT_EQ(0, std::memcmp(same.data(), base.data(), sizeof(double) * 16));
 }

@@ -303,3 +303,25 @@ def test_load_hand_refuses_mjcf_and_config_for_json(tmp_path: Path) -> None:
         sqgrasp.load_hand(tmp_path / "hand.xml")
     with pytest.raises(ValueError, match="base_link and config are for URDF hands"):
         sqgrasp.load_hand(barrett_file(), config={})
+
+
+def test_cli_takes_a_hand_by_name_or_file(tmp_path: Path, capsys) -> None:
+    import trimesh
+
+    from sqgrasp.cli import main
+
+    obj = tmp_path / "ball.stl"
+    trimesh.creation.icosphere(subdivisions=3, radius=0.025).export(obj)  # 50 mm, in metres
+    assert main(["test", str(obj), "--units", "m", "--grasps", "20", "--hand", "panda", "--json"]) == 0
+    info = json.loads(capsys.readouterr().out)
+    same = sqgrasp.GraspTester(sqgrasp.hand("panda"), sqgrasp.load_mesh(obj, units="m"))
+    from sqgrasp.cli.object_commands import random_grasps
+
+    batch = same.test_many(*random_grasps(sqgrasp.load_mesh(obj, units="m"), 20, 0))
+    assert info["force_closure"] == int(np.count_nonzero(batch.quality > 0))
+    assert all(b["spread_deg"] is None for b in info["best"])  # a jaw has no spread
+    saved = sqgrasp.hand("robotiq_2f85").save(tmp_path / "gripper.json")
+    assert main(["test", str(obj), "--units", "m", "--grasps", "5", "--hand", str(saved)]) == 0
+    assert main(["test", str(obj), "--units", "m", "--hand", "pandas"]) == 2
+    assert "--hand 'pandas' is neither a known hand (allegro, barrett, panda, robotiq_2f85) nor a file" in \
+        capsys.readouterr().err

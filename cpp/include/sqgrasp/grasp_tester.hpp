@@ -104,6 +104,18 @@ struct GraspResult {
 Eigen::Isometry3d palm_pose_on_surface(const Eigen::Vector3d& point, const Eigen::Vector3d& normal, double roll,
                                        double standoff);
 
+/// \brief The hand's approach frame in its palm frame: origin at approach_point(), +z along
+/// approach_direction() (the shortest-arc rotation from the palm's +z). Identity for the Barrett (approach
+/// +z from the palm face centre), and for any hand whose palm frame is already its approach frame.
+Eigen::Isometry3d approach_frame(const HandModel& hand);
+
+/// \brief The same for any hand: the hand's approach frame (approach_frame) is put where the Barrett's palm
+/// frame goes, so its approach direction is -n and its approach point sits at p + standoff * n. A URDF
+/// hand's palm frame is its base link's, wherever the file put it; this is what makes the surface grasp
+/// mean the same for it. Bit for bit the four-argument pose when approach_frame(hand) is the identity.
+Eigen::Isometry3d palm_pose_on_surface(const HandModel& hand, const Eigen::Vector3d& point,
+                                       const Eigen::Vector3d& normal, double roll, double standoff);
+
 class GraspTester {
  public:
   GraspTester(std::shared_ptr<const HandModel> hand, std::shared_ptr<const GraspObject> object,

@@ -56,7 +56,10 @@ def cmd_test(args: argparse.Namespace) -> int:
         "center_source": obj.center_source, "notes": list(obj.notes), "status": counts,
         "force_closure": int(np.count_nonzero(batch.quality > 0)), "best": [
             {"quality": float(batch.quality[i]), "point": points[i].round(3).tolist(), "normal": normals[i].round(6).tolist(),
-             "roll_deg": round(math.degrees(rolls[i]), 3), "spread_deg": round(math.degrees(spreads[i]), 3)} for i in best]}
+             "roll_deg": round(math.degrees(rolls[i]), 3),
+             # a hand without a spread DOF (a parallel jaw) ignores the spread: none to report
+             "spread_deg": round(math.degrees(spreads[i]), 3) if "spread" in tester.hand.dof_names else None}
+            for i in best]}
     if args.out:
         table = np.column_stack([points, normals, rolls, spreads, batch.status, batch.quality])
         np.savetxt(args.out, table, delimiter=",", header="x,y,z,nx,ny,nz,roll,spread,status,quality", comments="",
@@ -73,7 +76,8 @@ def cmd_test(args: argparse.Namespace) -> int:
     print(f"{args.grasps} grasps: " + ", ".join(f"{k} {v}" for k, v in counts.items() if v) +
           f"; force closure {info['force_closure']}")
     for k, b in enumerate(info["best"], 1):
-        print(f"  best {k}: epsilon {b['quality']:.3f} at {b['point']} roll {b['roll_deg']:.1f} spread {b['spread_deg']:.1f} deg")
+        spread = "" if b["spread_deg"] is None else f" spread {b['spread_deg']:.1f}"
+        print(f"  best {k}: epsilon {b['quality']:.3f} at {b['point']} roll {b['roll_deg']:.1f}{spread} deg")
     if args.out:
         print(f"wrote {args.out}")
     return 0

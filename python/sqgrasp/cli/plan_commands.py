@@ -103,7 +103,8 @@ def cmd_plan_object(args: argparse.Namespace) -> int:
     info = {"object": str(args.mesh or args.cloud), "hand": g.tester.hand.name, "strategy": g.strategy, "simulations": g.simulations,
             "simulated_quality": g.simulated_quality, "predicted_quality": g.predicted_quality, "status": g.status,
             "point_mm": g.point.round(3).tolist(), "normal": g.normal.round(6).tolist(),
-            "roll_deg": round(math.degrees(g.roll), 3), "spread_deg": round(math.degrees(g.spread), 3),
+            "roll_deg": round(math.degrees(g.roll), 3),
+            "spread_deg": round(math.degrees(g.spread), 3) if "spread" in g.tester.hand.dof_names else None,
             "links_in_contact": list(g.result.links_in_contact), "time_s": round(g.timings["total_s"], 3),
             "fit": None if g.fit is None else {"e1": g.fit.shape.e1, "e2": g.fit.shape.e2,
                                                "semi_axes_mm": np.round(g.fit.shape.semi_axes, 2).tolist(),
@@ -123,8 +124,8 @@ def cmd_plan_object(args: argparse.Namespace) -> int:
     pred = "" if g.predicted_quality is None else f", predicted {g.predicted_quality:.4f}"
     print(f"{info['object']}: {g.strategy}, {g.simulations} simulations, {info['time_s']} s: epsilon "
           f"{g.simulated_quality:.4f}{pred} ({g.status}; {', '.join(info['links_in_contact'])})")
-    print(f"  point {info['point_mm']} mm, normal {info['normal']}, roll {info['roll_deg']:.1f} deg, "
-          f"spread {info['spread_deg']:.1f} deg")
+    spread = "" if info["spread_deg"] is None else f", spread {info['spread_deg']:.1f} deg"
+    print(f"  point {info['point_mm']} mm, normal {info['normal']}, roll {info['roll_deg']:.1f} deg{spread}")
     if args.png:
         print(f"wrote {args.png}")
     return 0
