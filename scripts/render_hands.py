@@ -44,7 +44,7 @@ def main() -> None:
         ax.imshow(viz.grasp_image(r, width=440, height=360).rgb)
         ax.set_title(f"{name}: epsilon {r.quality:.3f}, {r.num_contacts} contacts", fontsize=9)
         ax.axis("off")
-    fig.tight_layout()
+    fig.tight_layout(rect=(0, 0, 1, 0.94))
     fig.savefig(args.out, facecolor="white")
     print(f"wrote {args.out}")
 
