@@ -27,8 +27,10 @@ The side file, JSON (`<urdf stem>.sqgrasp.json` beside the URDF, or given), all 
      "collision": {"default": "auto", "some_link": "hull"},
      "self_collision": {"rule": "graspit", "disable": [["a", "b"]], "enable": []}}
 
-`open` is in the joint's URDF unit (m or rad; default the limit the joint opens to). A DOF named "spread"
-is the grasp's spread parameter (as for the Barrett). Default when there is no side file: every actuated
+`open` is in the joint's URDF unit (m or rad; default the limit the joint opens to). A DOF may instead be
+a synergy: `{"name": "curl", "joints": {"joint_1.0": 1.0, "joint_2.0": 0.8}, "open": {...}}` drives each
+joint at its ratio (value = open + ratio x c, joints of one unit). A DOF named "spread" is the grasp's
+spread parameter (as for the Barrett). Default when there is no side file: every actuated
 joint a breakaway DOF closing toward its upper limit at velocity 1, materials plastic, approach +z from the
 base link's origin.
 """
@@ -277,34 +279,12 @@ class _Converter:
             entries = [{"name": j.name, "joint": j.name} for j in joints if j.mimic is None]
         dofs, joint_dof = [], {}
         for i, e in enumerate(entries):
-            where = f"config dofs[{i}]"
-            jname = e.get("joint")
-            if jname not in by_name:
-                _fail(where + ".joint", f"{jname!r} is not a moving joint of the hand: allowed {sorted(by_name)}")
-            j = by_name[jname]
-            if j.mimic is not None:
-                _fail(where + ".joint", f"{jname!r} is a mimic joint; name the joint it follows, {j.mimic.joint!r}")
-            lo, hi = self._limits(j)
-            close = e.get("close", "increase")
-            if close not in ("increase", "decrease"):
-                _fail(where + ".close", f"{close!r}: allowed 'increase' or 'decrease'")
-            sign = 1.0 if close == "increase" else -1.0
-            k = unit[jname]
-            open_u = float(e.get("open", lo / k if sign > 0 else hi / k)) * k
-            if not (lo - 1e-9 <= open_u <= hi + 1e-9):
-                _fail(where + ".open", f"{open_u / k:g} is outside the joint's limits [{lo / k:g}, {hi / k:g}]")
-            span = (hi - open_u) if sign > 0 else (open_u - lo)
-            velocity = float(e.get("velocity", 1.0))
-            if not (math.isfinite(velocity) and velocity >= 0.0):
-                _fail(where + ".velocity", f"{velocity!r}: allowed a finite number >= 0")
-            name = str(e.get("name", jname))
-            dof: dict[str, Any] = {"name": name, "type": e.get("type", "breakaway"), "close_velocity": velocity}
-            if k == _MM:
-                dof.update(unit="mm", min=0.0, max=span)
-            else:
-                dof.update(min_deg=0.0, max_deg=math.degrees(span))
+            dof, driven = self._dof(e, f"config dofs[{i}]", by_name, unit)
+            for jname, entry in driven.items():
+                if jname in joint_dof:
+                    _fail(f"config dofs[{i}]", f"joint {jname!r} is driven by DOF {joint_dof[jname][0]!r} already")
+                joint_dof[jname] = entry
             dofs.append(dof)
-            joint_dof[jname] = (name, sign, open_u)
         for j in joints:  # actuated joints not named: held open
             if j.mimic is None and j.name not in joint_dof:
                 lo, hi = self._limits(j)
@@ -319,6 +299,61 @@ class _Converter:
         if not any(d["close_velocity"] > 0 for d in dofs):
             _fail("config dofs", "no DOF closes (every close velocity is 0): a hand needs a closing DOF")
         return dofs, joint_dof
+
+    def _dof(self, e: dict[str, Any], where: str, by_name: dict[str, Any], unit: dict[str, float]
+             ) -> tuple[dict[str, Any], dict[str, tuple[str, float, float]]]:
+        """One side-file DOF: `"joint": name` (with `"close"` and `"open"`), or a synergy, `"joints": {name:
+        ratio}` (each joint's value is its open value + ratio x c, `"open": {name: value}` optional). Returns
+        the DOF and (DOF name, ratio, offset) of each joint it drives."""
+        if ("joint" in e) == ("joints" in e):
+            _fail(where, "expected exactly one of \"joint\" (one joint) and \"joints\" ({joint: ratio}, a synergy)")
+        if "joint" in e:
+            close = e.get("close", "increase")
+            if close not in ("increase", "decrease"):
+                _fail(where + ".close", f"{close!r}: allowed 'increase' or 'decrease'")
+            ratios = {e["joint"]: 1.0 if close == "increase" else -1.0}
+            opens = {} if "open" not in e else {e["joint"]: e["open"]}
+            name = str(e.get("name", e["joint"]))
+        else:
+            ratios, opens = dict(e["joints"]), dict(e.get("open", {}))
+            if not ratios:
+                _fail(where + ".joints", "expected at least one joint")
+            name = str(e.get("name", ""))
+            if not name:
+                _fail(where + ".name", "a synergy DOF needs a name")
+        units = set()
+        span = math.inf
+        driven = {}
+        for jname, ratio in ratios.items():
+            jw = f"{where}.joint" if "joint" in e else f"{where}.joints.{jname}"
+            if jname not in by_name:
+                _fail(jw, f"{jname!r} is not a moving joint of the hand: allowed {sorted(by_name)}")
+            j = by_name[jname]
+            if j.mimic is not None:
+                _fail(jw, f"{jname!r} is a mimic joint; name the joint it follows, {j.mimic.joint!r}")
+            r = float(ratio)
+            if not (math.isfinite(r) and r != 0.0):
+                _fail(jw, f"ratio {ratio!r}: allowed a finite non-zero number")
+            lo, hi = self._limits(j)
+            k = unit[jname]
+            units.add(k)
+            open_u = float(opens.get(jname, (lo if r > 0 else hi) / k)) * k
+            if not (lo - 1e-9 <= open_u <= hi + 1e-9):
+                _fail(f"{where}.open", f"{open_u / k:g} for {jname!r} is outside the joint's limits "
+                                       f"[{lo / k:g}, {hi / k:g}]")
+            span = min(span, ((hi - open_u) if r > 0 else (open_u - lo)) / abs(r))
+            driven[jname] = (name, r, open_u)
+        if len(units) > 1:
+            _fail(where + ".joints", "mixes prismatic and revolute joints: a DOF is in mm or in rad, not both")
+        velocity = float(e.get("velocity", 1.0))
+        if not (math.isfinite(velocity) and velocity >= 0.0):
+            _fail(where + ".velocity", f"{velocity!r}: allowed a finite number >= 0")
+        dof: dict[str, Any] = {"name": name, "type": e.get("type", "breakaway"), "close_velocity": velocity}
+        if units == {_MM}:
+            dof.update(unit="mm", min=0.0, max=span)
+        else:
+            dof.update(min_deg=0.0, max_deg=math.degrees(span))
+        return dof, driven
 
     def _mimic(self, j: Any, by_name: dict[str, Any], joint_dof: dict[str, tuple[str, float, float]],
                unit: dict[str, float], depth: int = 0) -> tuple[str, float, float]:

@@ -357,7 +357,7 @@ def test_bad_input_is_refused_before_any_work(tmp_path: Path) -> None:
         ({"contact_threshold": 0.0}, ValueError, "contact_threshold"),
         ({"tester_options": {"speed": 2}}, ValueError, r"tester_options\['speed'\] is not a GraspTester option"),
         ({"executor": cf.ThreadPoolExecutor(1), "scheduler": "tcp://127.0.0.1:1"}, ValueError, "not both"),
-        ({"hand": str(tmp_path / "nohand.json")}, ValueError, "neither 'barrett' nor an existing hand file"),
+        ({"hand": str(tmp_path / "nohand.json")}, ValueError, r"is neither a shipped hand \(allegro, barrett, panda, robotiq_2f85\) nor an existing hand file"),
         ({"retries": -1}, ValueError, "retries"),
     ]
     for change, exc, msg in bad:

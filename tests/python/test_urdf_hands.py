@@ -325,3 +325,53 @@ def test_cli_takes_a_hand_by_name_or_file(tmp_path: Path, capsys) -> None:
     assert main(["test", str(obj), "--units", "m", "--hand", "pandas"]) == 2
     assert "--hand 'pandas' is neither a known hand (allegro, barrett, panda, robotiq_2f85) nor a file" in \
         capsys.readouterr().err
+
+
+def test_a_dataset_with_another_hand_records_it_and_matches_its_tester(tmp_path: Path) -> None:
+    pytest.importorskip("pyarrow")
+    from sqgrasp.sampling import grid_protocol
+
+    protocol = grid_protocol([(1.0, 1.0)], etas=[0.0, 0.7], omegas=[0.4], n_per_position=4, seed=5, name="jaw",
+                             extent=60.0)
+    sqgrasp.generate(protocol, tmp_path / "jaw", workers=0, progress=False, resolution=13, hand="panda")
+    manifest = json.loads((tmp_path / "jaw" / "manifest.json").read_text())
+    assert manifest["config"]["hand"]["name"] == "panda"
+    assert manifest["config"]["hand"]["link_names"] == sqgrasp.hand("panda").link_names
+    rows = sqgrasp.load_dataset(tmp_path / "jaw").to_pydict()
+    grasps = protocol.sample()
+    order = np.lexsort((grasps.chunk_index, grasps.chunk_id))
+    got = np.lexsort((np.asarray(rows["chunk_index"]), np.asarray(rows["chunk_id"])))
+    sq = sqgrasp.Superquadric(1.0, 1.0, extent=60.0)
+    tester = sqgrasp.GraspTester.for_object(sqgrasp.hand("panda"), sq, resolution=13)
+    batch = tester.test_many(grasps.points, grasps.normals, grasps.roll, grasps.spread)
+    np.testing.assert_array_equal(np.asarray(rows["quality"])[got], batch.quality[order])
+    assert np.count_nonzero(batch.quality > 0) > 0  # the 60 mm ball is the jaw's to hold
+    with pytest.raises(ValueError, match="hand = 'pandas' is neither a shipped hand"):
+        sqgrasp.generate(protocol, tmp_path / "x", workers=0, progress=False, hand="pandas")
+
+
+_FINGER = """<robot name="finger">
+  <link name="palm"><collision><geometry><box size="0.04 0.04 0.01"/></geometry></collision></link>
+  <link name="p1"><collision><origin xyz="0 0 0.02"/><geometry><box size="0.01 0.01 0.04"/></geometry></collision></link>
+  <link name="p2"><collision><origin xyz="0 0 0.015"/><geometry><cylinder radius="0.005" length="0.03"/></geometry>
+    </collision></link>
+  <joint name="a" type="revolute"><parent link="palm"/><child link="p1"/><origin xyz="0 0 0.01"/><axis xyz="0 1 0"/>
+    <limit lower="-0.2" upper="1.5" effort="1" velocity="1"/></joint>
+  <joint name="b" type="revolute"><parent link="p1"/><child link="p2"/><origin xyz="0 0 0.04"/><axis xyz="0 1 0"/>
+    <limit lower="0" upper="0.6" effort="1" velocity="1"/></joint>
+</robot>"""
+
+
+def test_a_synergy_dof_drives_its_joints_at_their_ratios(tmp_path: Path) -> None:
+    path = _write(tmp_path, _FINGER)
+    hand = sqgrasp.load_hand(path, config={"dofs": [{"name": "curl", "joints": {"a": 1.0, "b": 0.5},
+                                                       "open": {"a": 0.0}}]})
+    assert hand.dof_names == ["curl"] and hand.joint_names == ["a", "b"]
+    # a opens at 0 (given), b at its lower limit 0; b's span 0.6 / 0.5 = 1.2 < a's 1.5 limits the DOF
+    np.testing.assert_allclose(hand.dof_limits, [[0.0, 1.2]], atol=1e-12)
+    np.testing.assert_allclose(hand.joint_values([0.8]), [0.8, 0.4], atol=1e-15)
+    with pytest.raises(ValueError, match=r"config dofs\[1\]: joint 'b' is driven by DOF 'curl' already"):
+        hand_file_from_urdf(path, config={"dofs": [{"name": "curl", "joints": {"a": 1.0, "b": 0.5}},
+                                                   {"name": "tip", "joint": "b"}]})
+    with pytest.raises(ValueError, match=r"config dofs\[0\]\.joints\.b: ratio 0"):
+        hand_file_from_urdf(path, config={"dofs": [{"name": "curl", "joints": {"a": 1.0, "b": 0}}]})

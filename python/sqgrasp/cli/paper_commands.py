@@ -50,7 +50,8 @@ def cmd_generate(args: argparse.Namespace) -> int:
              f"--connect-timeout)")
     try:
         summary = generate(protocol, out, workers=args.workers, scheduler=args.scheduler, progress=not args.quiet,
-                           resolution=args.resolution, connect_timeout=args.connect_timeout, validate=args.validate)
+                           resolution=args.resolution, connect_timeout=args.connect_timeout, validate=args.validate,
+                           hand=args.hand)
     except GenerationError as exc:
         print(f"sqgrasp generate: error: {exc}", file=sys.stderr)
         return 1

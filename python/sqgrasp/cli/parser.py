@@ -55,6 +55,9 @@ def _add_generate(sub: Any, commands: dict[str, Command]) -> None:
     p.add_argument("--validate", default=None, metavar="PROTOCOL",
                    help="also validate the ok grasps dynamically in Bullet (six_axis or lift): columns held, "
                         "dyn_outcome, dyn_displacement (default: not)")
+    p.add_argument("--hand", default="barrett",
+                   help="a shipped hand's name (barrett, panda, robotiq_2f85, allegro) or a hand file (.json; "
+                        "a URDF hand: save it as one first, Hand.save) (default barrett)")
     commands["generate"] = paper_commands.cmd_generate
 
 
