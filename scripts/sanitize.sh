@@ -6,7 +6,10 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 GRASPS=${1:-10000}
 export PATH="$PWD/.venv/bin:$PATH"  # cmake and ninja from scripts/setup.sh
-cmake -S . -B build/asan -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo -DSQGRASP_SANITIZE=ON \
+# -g1 (line tables only): sanitizer reports still name file and line, and the CGAL/FCL units compile in
+# about 70 % of the time full debug info takes (680 s against ~16 min for the whole tree, 2026-12-22).
+cmake -S . -B build/asan -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo -DCMAKE_CXX_FLAGS_RELWITHDEBINFO="-O2 -g1 -DNDEBUG" \
+  -DSQGRASP_SANITIZE=ON \
   -DSQGRASP_BUILD_PYTHON=OFF -DSQGRASP_BUILD_TESTS=ON -Wno-dev >/dev/null
 cmake --build build/asan -j2
 export ASAN_OPTIONS=detect_leaks=1:abort_on_error=1:strict_string_checks=1
