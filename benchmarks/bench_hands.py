@@ -11,12 +11,13 @@ from __future__ import annotations
 import argparse
 import math
 import os
-import time
 
 import numpy as np
 
 import sqgrasp
 from sqgrasp.shapes import Superquadric, paper_training_set
+
+from bench_real_objects import _per_grasp_ms as _ms  # the same timer: median ms a grasp, one thread
 
 
 def _grasps(sq: Superquadric, n: int, seed: int, scale: float):
@@ -24,15 +25,6 @@ def _grasps(sq: Superquadric, n: int, seed: int, scale: float):
     eta, omega = rng.uniform(-math.pi / 2, math.pi / 2, n), rng.uniform(-math.pi, math.pi, n)
     return (scale * sq.surface_point(eta, omega), sq.normal(eta, omega), rng.uniform(0, 2 * math.pi, n),
             rng.uniform(0, math.pi / 2, n))
-
-
-def _ms(tester, grasps, repeats: int) -> float:
-    times = []
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        tester.test_many(*grasps, threads=1)
-        times.append(time.perf_counter() - t0)
-    return 1000.0 * float(np.median(times)) / len(grasps[0])
 
 
 def main() -> int:

@@ -56,11 +56,6 @@ def convex_hull(points: Any, name: str = "points") -> Part:
     return vertices, faces.astype(np.int32)
 
 
-def _volume(vertices: NDArray[np.float64], faces: NDArray[np.int64]) -> float:
-    a, b, c = (vertices[faces[:, k]] for k in range(3))
-    return float(np.einsum("ij,ij->i", a, np.cross(b, c)).sum() / 6.0)
-
-
 def cache_dir() -> Path:
     """The folder decompositions are cached in (see CACHE_DIR_ENV); created on first use."""
     if os.environ.get(CACHE_DIR_ENV):
@@ -118,13 +113,13 @@ def convex_parts(vertices: Any, faces: Any, mode: str = "auto", *, name: str = "
     if mode == "hull":
         return [hull]
     if mode == "auto":
-        from . import _core
+        from .mesh import Mesh
 
-        report = _core.check_mesh(v, f)
-        if not report.ok:
-            raise ValueError(f"{name} is not a closed, outward mesh ({report.problem}): its convexity cannot be "
-                             "judged; ask for its convex hull (collision mode 'hull') or repair it")
-        hull_volume = _volume(*hull)
-        if hull_volume - report.signed_volume <= CONVEX_TOLERANCE * hull_volume:
+        mesh = Mesh(v, f)
+        if not mesh.check().ok:
+            raise ValueError(f"{name} is not a closed, outward mesh ({mesh.check().problem}): its convexity cannot "
+                             "be judged; ask for its convex hull (collision mode 'hull') or repair it")
+        hull_volume = Mesh(*hull).volume
+        if hull_volume - mesh.volume <= CONVEX_TOLERANCE * hull_volume:
             return [hull]
     return decompose(v, f, **decompose_params)
