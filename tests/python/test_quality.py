@@ -82,31 +82,40 @@ def test_fast_and_hull_equal_qhull_on_5000_random_and_adversarial_sets() -> None
     ref = np.array([qhull_quality(w) for w in sets])
     fast = _batch(sets, "fast", volume=False)
     fast_v = _batch(sets, "fast", volume=True, threads=2)
-    hull = _batch(sets, "hull", volume=True, threads=2)  # CGAL: ~20 ms a set
-    for name, got in (("fast", fast["epsilon"]), ("fast+volume", fast_v["epsilon"]), ("hull", hull["epsilon"])):
-        err = np.abs(got - ref[:, 0])
-        assert err.max() <= 1e-9, f"{name}: set {err.argmax()} ({kinds[err.argmax()]}) off by {err.max():.3g}"
-    np.testing.assert_array_equal(fast["force_closure"], hull["force_closure"])
+    # The exact CGAL hull costs ~0.1 s of CPU a set on these sets (it was 70 % of the Python suite's time
+    # on all 5,000); every 5th set (5 is prime to the 8 kinds, so 125 of each kind) keeps every kind and
+    # the fast method is still compared with qhull on all of them.
+    sub = np.arange(0, len(sets), 5)
+    assert set(kinds[sub]) == set(KINDS)
+    hull = _batch([sets[i] for i in sub], "hull", volume=True, threads=2)
+    for name, got, idx in (("fast", fast["epsilon"], np.arange(len(sets))),
+                           ("fast+volume", fast_v["epsilon"], np.arange(len(sets))), ("hull", hull["epsilon"], sub)):
+        err = np.abs(got - ref[idx, 0])
+        worst = idx[err.argmax()]
+        assert err.max() <= 1e-9, f"{name}: set {worst} ({kinds[worst]}) off by {err.max():.3g}"
+    np.testing.assert_array_equal(fast["force_closure"][sub], hull["force_closure"])
     np.testing.assert_array_equal(fast["epsilon"], fast_v["epsilon"])  # epsilon does not depend on the volume
     # Both outcomes are well represented in every kind (tiny mu: nearly frictionless, rarely closes).
     for k in KINDS:
-        rate = hull["force_closure"][kinds == k].mean()
+        rate = fast["force_closure"][kinds == k].mean()
         assert (0.005 if k == "tiny_mu" else 0.2) <= rate <= 0.95, (k, rate)
     # Volumes: relative 1e-9 where the hull is a real 6-D body. The adversarial sets include slivers
     # of volume ~1e-26, which only an absolute bound makes sense for; and the fast hull leaves out
     # wrenches within its tolerance (1e-10 of the scale) of a facet, which moves the volume by up to
     # tol x area: relative 2e-8 on a thin near-duplicate hull of volume 0.003.
     vq = ref[:, 1]
-    real = vq > 1e-6
-    rel = np.abs(hull["volume"][real] - vq[real]) / vq[real]
+    real = vq[sub] > 1e-6
+    assert real.sum() > 300
+    rel = np.abs(hull["volume"][real] - vq[sub][real]) / vq[sub][real]
     assert rel.max() <= 1e-9, f"hull volume off by {rel.max():.3g} (relative)"
-    random = real & (kinds == "random")
+    random = (vq > 1e-6) & (kinds == "random")
     assert random.sum() > 400
     rel = np.abs(fast_v["volume"][random] - vq[random]) / vq[random]
     assert rel.max() <= 1e-9, f"fast volume off by {rel.max():.3g} (relative) on a random set"
-    for name, got in (("fast", fast_v["volume"]), ("hull", hull["volume"])):
-        err = np.abs(got - vq) / np.maximum(1.0, vq)
-        assert err.max() <= 1e-9, f"{name} volume off by {err.max():.3g} on set {err.argmax()} ({kinds[err.argmax()]})"
+    for name, got, idx in (("fast", fast_v["volume"], np.arange(len(sets))), ("hull", hull["volume"], sub)):
+        err = np.abs(got - vq[idx]) / np.maximum(1.0, vq[idx])
+        worst = idx[err.argmax()]
+        assert err.max() <= 1e-9, f"{name} volume off by {err.max():.3g} on set {worst} ({kinds[worst]})"
 
 
 def test_every_oracle_grasp_equals_qhull_and_graspit_where_its_qhull_worked() -> None:
