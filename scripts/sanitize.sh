@@ -6,9 +6,10 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 GRASPS=${1:-10000}
 export PATH="$PWD/.venv/bin:$PATH"  # cmake and ninja from scripts/setup.sh
-# -g1 (line tables only): sanitizer reports still name file and line, and the CGAL/FCL units compile in
-# about 70 % of the time full debug info takes (680 s against ~16 min for the whole tree, 2026-12-22).
-cmake -S . -B build/asan -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo -DCMAKE_CXX_FLAGS_RELWITHDEBINFO="-O2 -g1 -DNDEBUG" \
+# -O1 -g1: the optimisation level ASan's authors recommend (reports stay readable, the build is faster
+# than -O2) and line tables only (reports still name file and line; 680 s at -O2 -g1 against ~16 min
+# with full debug info for the whole tree, 2026-12-22).
+cmake -S . -B build/asan -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo -DCMAKE_CXX_FLAGS_RELWITHDEBINFO="-O1 -g1 -DNDEBUG" \
   -DSQGRASP_SANITIZE=ON \
   -DSQGRASP_BUILD_PYTHON=OFF -DSQGRASP_BUILD_TESTS=ON -Wno-dev >/dev/null
 cmake --build build/asan -j2

@@ -11,4 +11,6 @@ ctest --test-dir build/python --output-on-failure -j2
 echo "== install check (C++ package: installed, moved, used from a separate project) =="
 bash scripts/install_check.sh build/python/examples/cpp/sqgrasp_example
 echo "== pytest =="
-.venv/bin/python -m pytest -q "$@"
+# One pytest worker per core, a test file per worker (module fixtures are built once); the tests that
+# use two threads themselves are a small part of the suite's time (--durations).
+.venv/bin/python -m pytest -q -n "${SQGRASP_TEST_WORKERS:-auto}" --dist loadfile "$@"

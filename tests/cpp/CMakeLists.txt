@@ -11,6 +11,12 @@ foreach(src ${SQGRASP_TEST_SOURCES})
   target_link_libraries(${name} PRIVATE sqgrasp_core fcl GTest::gtest_main)
   # Tests may reach the core's internals (detail/) to check them against references.
   target_include_directories(${name} PRIVATE ${PROJECT_SOURCE_DIR}/cpp/src)
+  # The test files are mostly Eigen and GoogleTest templates whose -O2/-O3 code generation was half of
+  # the tree's build time; the code under test is the core library, built with the project's flags.
+  # (No -ffast-math anywhere, so the optimisation level does not change an IEEE result.)
+  if(CMAKE_CXX_COMPILER_ID MATCHES "GNU|Clang")
+    target_compile_options(${name} PRIVATE -O1)
+  endif()
   target_compile_definitions(${name} PRIVATE
     SQGRASP_ORACLE_DIR="${PROJECT_SOURCE_DIR}/python/sqgrasp/data/graspit_oracle"
     SQGRASP_HANDS_DIR="${PROJECT_SOURCE_DIR}/python/sqgrasp/data/hands"
