@@ -7,7 +7,7 @@ fraction against the paper's epsilon quality.
 
 Draws `--n` grasps at random (seed `--seed`) from the 14,400 of `sqgrasp.paper_protocol()`, tests them
 kinematically (one tester per shape), validates the ok ones with `GraspTester.validate` (`--protocol`,
-six_axis or lift, at its defaults) on `--threads` threads, and prints: the median single-thread time per validation
+six_axis, lift or shake, at its defaults) on `--threads` threads, and prints: the median single-thread time per validation
 (`--timed` grasps spread over the shapes, each timed alone; and the held ones, which run the
 whole protocol), the outcome counts, and the held fraction in epsilon
 bins. Writes benchmarks/results/dynamics.json (dynamics_lift.json for --protocol lift).
@@ -37,7 +37,7 @@ def main() -> None:
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--threads", type=int, default=2)
     ap.add_argument("--timed", type=int, default=40, help="grasps timed one at a time, single thread")
-    ap.add_argument("--protocol", choices=("six_axis", "lift"), default="six_axis")
+    ap.add_argument("--protocol", choices=("six_axis", "lift", "shake"), default="six_axis")
     ap.add_argument("--sensitivity", action="store_true",
                     help="also the held rate with the time step halved, iterations doubled, friction -/+25 %%")
     args = ap.parse_args()

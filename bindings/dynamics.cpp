@@ -22,7 +22,8 @@ void expose_dynamics(py::module_& m) {
     return names;
   });
   m.def("dynamics_protocol_names", []() {
-    return std::vector<std::string>{protocol_name(DynamicsProtocol::SixAxis), protocol_name(DynamicsProtocol::Lift)};
+    return std::vector<std::string>{protocol_name(DynamicsProtocol::SixAxis), protocol_name(DynamicsProtocol::Lift),
+                                    protocol_name(DynamicsProtocol::Shake)};
   });
 
   py::class_<DynamicsOptions>(m, "DynamicsOptions")
@@ -52,6 +53,11 @@ void expose_dynamics(py::module_& m) {
       .def_readwrite("lift_speed", &DynamicsOptions::lift_speed)
       .def_readwrite("lift_acceleration", &DynamicsOptions::lift_acceleration)
       .def_readwrite("hold_time", &DynamicsOptions::hold_time)
+      .def_readwrite("link_mass_ratio", &DynamicsOptions::link_mass_ratio)
+      .def_readwrite("shake_amplitude", &DynamicsOptions::shake_amplitude)
+      .def_readwrite("shake_angle", &DynamicsOptions::shake_angle)
+      .def_readwrite("shake_frequency", &DynamicsOptions::shake_frequency)
+      .def_readwrite("shake_cycles", &DynamicsOptions::shake_cycles)
       .def(
           "validate", [](const DynamicsOptions& o) { validate(o); },
           "Raise ValueError naming the first option out of its range (the core's rules).");

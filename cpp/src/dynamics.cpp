@@ -38,6 +38,8 @@ const char* protocol_name(DynamicsProtocol p) {
       return "six_axis";
     case DynamicsProtocol::Lift:
       return "lift";
+    case DynamicsProtocol::Shake:
+      return "shake";
   }
   return "unknown";
 }
@@ -45,7 +47,8 @@ const char* protocol_name(DynamicsProtocol p) {
 DynamicsProtocol protocol_from_name(const std::string& name) {
   if (name == "six_axis") return DynamicsProtocol::SixAxis;
   if (name == "lift") return DynamicsProtocol::Lift;
-  throw std::invalid_argument("protocol = '" + name + "' is not a protocol: allowed six_axis, lift");
+  if (name == "shake") return DynamicsProtocol::Shake;
+  throw std::invalid_argument("protocol = '" + name + "' is not a protocol: allowed six_axis, lift, shake");
 }
 
 double lift_duration(const DynamicsOptions& o) {
@@ -64,6 +67,14 @@ double lift_offset(const DynamicsOptions& o, double t) {
   if (t < ramp) return 0.5 * a * t * t;
   if (t > total - ramp) return h - 0.5 * a * (total - t) * (total - t);
   return 0.5 * a * ramp * ramp + v * (t - ramp);
+}
+
+double shake_duration(const DynamicsOptions& o) { return o.shake_cycles / o.shake_frequency; }
+
+double shake_profile(const DynamicsOptions& o, double s) {
+  if (s <= 0.0 || s >= shake_duration(o)) return 0.0;
+  const double x = std::sin(kPi * o.shake_frequency * s);
+  return x * x;
 }
 
 const char* outcome_name(DynamicOutcome o) {
@@ -90,9 +101,10 @@ const std::vector<Eigen::Vector3d>& six_axis_directions() {
 }
 
 void validate(const DynamicsOptions& o) {
-  if (o.protocol != DynamicsProtocol::SixAxis && o.protocol != DynamicsProtocol::Lift)
+  if (o.protocol != DynamicsProtocol::SixAxis && o.protocol != DynamicsProtocol::Lift &&
+      o.protocol != DynamicsProtocol::Shake)
     throw std::invalid_argument("protocol = " + std::to_string(static_cast<int>(o.protocol)) +
-                                " is not a protocol: allowed six_axis, lift");
+                                " is not a protocol: allowed six_axis, lift, shake");
   auto fin = [](double v) { return std::isfinite(v); };
   require(fin(o.density) && o.density > 0, "density", o.density, "> 0 kg/m^3");
   require(fin(o.hand_density) && o.hand_density > 0, "hand_density", o.hand_density, "> 0 kg/m^3");
@@ -122,6 +134,15 @@ void validate(const DynamicsOptions& o) {
   require(fin(o.lift_speed) && o.lift_speed > 0, "lift_speed", o.lift_speed, "> 0 mm/s");
   require(fin(o.lift_acceleration) && o.lift_acceleration > 0, "lift_acceleration", o.lift_acceleration, "> 0 mm/s^2");
   require(fin(o.hold_time) && o.hold_time >= 0 && o.hold_time <= 100, "hold_time", o.hold_time, "0 to 100 s");
+  require(fin(o.link_mass_ratio) && o.link_mass_ratio >= 0 && o.link_mass_ratio <= 1000, "link_mass_ratio",
+          o.link_mass_ratio, "0 to 1000");
+  require(fin(o.shake_amplitude) && o.shake_amplitude >= 0 && o.shake_amplitude <= 1000, "shake_amplitude",
+          o.shake_amplitude, "0 to 1000 mm");
+  require(fin(o.shake_angle) && o.shake_angle >= 0 && o.shake_angle <= kPi / 2, "shake_angle", o.shake_angle,
+          "0 to pi/2 rad");
+  require(fin(o.shake_frequency) && o.shake_frequency > 0 && o.shake_frequency <= 100, "shake_frequency",
+          o.shake_frequency, "0 < shake_frequency <= 100 Hz");
+  require(o.shake_cycles >= 0 && o.shake_cycles <= 1000, "shake_cycles", o.shake_cycles, "0 to 1000");
 }
 
 DynamicValidator::DynamicValidator(const GraspTester& tester, DynamicsOptions options)
@@ -171,6 +192,16 @@ DynamicValidator::DynamicValidator(std::shared_ptr<const HandModel> hand, std::s
       const bool closes = hand_->dofs()[jm.dof].close_velocity > 0;
       m->moving[link] = closes || m->moving[m->parent[link]];
       m->close_sign[link] = jm.ratio * hand_->dofs()[jm.dof].close_velocity >= 0 ? 1.0 : -1.0;
+    }
+  }
+  // The drive's reflected inertia (and the mass ratio the solver needs): see the header's file comment.
+  const double floor_mass = options_.link_mass_ratio * m->object.mass;
+  for (int i = 0; i < nl; ++i) {
+    detail::PreparedBody& b = m->links[i];
+    if (m->moving[i] && b.mass > 0 && b.mass < floor_mass) {
+      const double scale = floor_mass / b.mass;
+      b.mass = floor_mass;
+      b.inertia *= scale;
     }
   }
   model_ = std::move(m);
@@ -293,7 +324,7 @@ DynamicsResult DynamicValidator::run(const Eigen::Isometry3d& palm_pose, const E
 
   DynamicsResult res;
   res.mass = m.object.mass;
-  const bool lift = o.protocol == DynamicsProtocol::Lift;
+  const bool lift = o.protocol == DynamicsProtocol::Lift || o.protocol == DynamicsProtocol::Shake;
   detail::BulletWorld world(o.time_step, o.solver_iterations);
   // The world is the object's frame: the object starts at the identity, as the tester left it.
   const int obj = world.add_body(m.object, Eigen::Isometry3d::Identity(), true, 1.0, kObjectGroup, kHandGroup);
@@ -339,20 +370,39 @@ DynamicsResult DynamicValidator::run(const Eigen::Isometry3d& palm_pose, const E
     const Eigen::Isometry3d settled = t.relative();
     const Eigen::Vector3d settled_com = t.com();
     if (lift) {
-      // Gravity from here on (in the settle the object rests as on a table), and the palm goes up.
+      // Gravity from here on (in the settle the object rests as on a table), and the palm goes up. The
+      // links' weight is the drives' to carry (they are heavy for the solver's sake, not the load's).
       world.set_gravity(-o.gravity * Eigen::Vector3d::UnitZ());
+      for (int i = 0; i < hand.num_links(); ++i)
+        if (m.moving[i]) world.set_body_gravity(body[i], Eigen::Vector3d::Zero());
       std::vector<std::pair<int, Eigen::Isometry3d>> carried;  // the kinematic links and their start poses
       for (int i = 0; i < hand.num_links(); ++i)
         if (!m.moving[i]) carried.emplace_back(body[i], world.pose(body[i]));
-      auto raise_to = [&](double z) {
-        for (const auto& [b, start] : carried) world.set_pose(b, Eigen::Translation3d(0, 0, z) * start);
+      auto move_by = [&](const Eigen::Isometry3d& motion) {
+        for (const auto& [b, start] : carried) world.set_pose(b, motion * start);
       };
+      auto raise_to = [&](double z) { move_by(Eigen::Isometry3d(Eigen::Translation3d(0, 0, z))); };
       const int climb = static_cast<int>(std::ceil(lift_duration(o) / o.time_step - 1e-9));
       auto climbing = [&](int s) { raise_to(lift_offset(o, (s + 1) * o.time_step)); };
       if (!load_phase(world, t, o, 1, climb, settled, settled_com, res, climbing)) return;
       const int hold = static_cast<int>(std::lround(o.hold_time / o.time_step));
       auto holding = [&](int) { raise_to(o.lift_height); };
       if (!load_phase(world, t, o, 2, hold, settled, settled_com, res, holding)) return;
+      if (o.protocol == DynamicsProtocol::Shake) {
+        const int shake = static_cast<int>(std::ceil(shake_duration(o) / o.time_step - 1e-9));
+        auto shaking = [&](int s) {
+          raise_to(o.lift_height + o.shake_amplitude * shake_profile(o, (s + 1) * o.time_step));
+        };
+        if (!load_phase(world, t, o, 3, shake, settled, settled_com, res, shaking)) return;
+        // The twist turns about the world x axis through where the object's centre was at the top.
+        const Eigen::Vector3d centre = world.center_of_mass(obj);
+        auto twisting = [&](int s) {
+          const double a = o.shake_angle * shake_profile(o, (s + 1) * o.time_step);
+          move_by(Eigen::Translation3d(centre) * Eigen::AngleAxisd(a, Eigen::Vector3d::UnitX()) *
+                  Eigen::Translation3d(-centre) * Eigen::Translation3d(0, 0, o.lift_height));
+        };
+        if (!load_phase(world, t, o, 4, shake, settled, settled_com, res, twisting)) return;
+      }
       res.outcome = DynamicOutcome::Held;
       return;
     }

@@ -11,7 +11,12 @@ pushes its distal joint closed (velocity `finger_speed`, torque limit `finger_to
 along +x, -x, +y, -y, +z, -z of the world (the object's frame) for `phase_time` each. Protocol "lift":
 the same settle, then gravity along -z of the world and the palm (with the links fixed to it) moving +z
 `lift_height` (100 mm) at `lift_speed` (200 mm/s, reached and left at `lift_acceleration`, 4,000
-mm/s^2: 0.55 s), then held still for `hold_time` (0.5 s). Use it through `GraspTester.validate`,
+mm/s^2: 0.55 s), then held still for `hold_time` (0.5 s). Protocol "shake": the lift and hold, then the
+palm shaken vertically (`shake_amplitude` 25 mm at `shake_frequency` 3 Hz, `shake_cycles` 2) and twisted
+about the world x axis through the object (`shake_angle` 15 deg, the same cycles). Every moving link
+weighs at least `link_mass_ratio` (1) x the object's mass and feels no gravity: a geared finger drive's
+reflected inertia, and the mass ratio Bullet's iterative solver converges on (with the links' own 0.1 kg
+against a 3 kg object the held rate depended on the time step by 20 points). Use it through `GraspTester.validate`,
 `GraspTester.test_many(validate=...)` or `sqgrasp.generate(validate=...)`.
 """
 
@@ -31,21 +36,23 @@ OUTCOME_NAMES: tuple[str, ...] = tuple(_core.dynamic_outcome_names())
 end ok, so there was nothing to validate)."""
 
 PROTOCOLS: tuple[str, ...] = tuple(_core.dynamics_protocol_names())
-"""The protocols the core runs ("six_axis", "lift")."""
+"""The protocols the core runs ("six_axis", "lift", "shake")."""
 
 PHASE_NAMES: tuple[str, ...] = ("settle", "+x", "-x", "+y", "-y", "+z", "-z")
 """six_axis's phase code -> name: 0 the settle (squeeze, no load), 1..6 the load directions in the order
 applied."""
 
-PROTOCOL_PHASES: dict[str, tuple[str, ...]] = {"six_axis": PHASE_NAMES, "lift": ("settle", "lift", "hold")}
-"""Each protocol's phase code -> name (lift: 0 the settle, 1 the climb, 2 the hold at the top)."""
+PROTOCOL_PHASES: dict[str, tuple[str, ...]] = {"six_axis": PHASE_NAMES, "lift": ("settle", "lift", "hold"),
+                                               "shake": ("settle", "lift", "hold", "shake", "twist")}
+"""Each protocol's phase code -> name (lift: 0 the settle, 1 the climb, 2 the hold at the top; shake: then 3
+the vertical shake, 4 the twist)."""
 
 _CORE_DEFAULTS = _core.DynamicsOptions()
 _FLOAT_OPTIONS = ("density", "hand_density", "finger_torque", "finger_speed", "time_step", "settle_time", "phase_time", "gravity",
                   "max_displacement", "max_rotation", "settle_displacement", "settle_rotation", "friction_scale",
                   "contact_distance", "margin", "convex_tolerance", "lift_height", "lift_speed", "lift_acceleration",
-                  "hold_time")
-_INT_OPTIONS = ("solver_iterations",)
+                  "hold_time", "link_mass_ratio", "shake_amplitude", "shake_angle", "shake_frequency")
+_INT_OPTIONS = ("solver_iterations", "shake_cycles")
 
 
 @dataclass(frozen=True)
@@ -76,6 +83,11 @@ class DynamicsOptions:
     lift_speed: float = _CORE_DEFAULTS.lift_speed  # mm/s while rising
     lift_acceleration: float = _CORE_DEFAULTS.lift_acceleration  # mm/s^2 to reach lift_speed and to stop
     hold_time: float = _CORE_DEFAULTS.hold_time  # s held still at the top
+    link_mass_ratio: float = _CORE_DEFAULTS.link_mass_ratio  # moving links weigh >= this x the object
+    shake_amplitude: float = _CORE_DEFAULTS.shake_amplitude  # mm, the vertical shake's travel ("shake")
+    shake_angle: float = _CORE_DEFAULTS.shake_angle  # rad, the twist's largest turn ("shake")
+    shake_frequency: float = _CORE_DEFAULTS.shake_frequency  # Hz of the shake and the twist
+    shake_cycles: int = _CORE_DEFAULTS.shake_cycles  # cycles of each
 
     def normalized(self) -> DynamicsOptions:
         """The same options with every value of its canonical type (float, int, bool): equal options then

@@ -326,7 +326,7 @@ class GraspTester:
         any thread count. With `contacts=True` the contact points come back flat, with a `grasp` index.
 
         validate : None (the default: the kinematic test only, results exactly as without it), a protocol
-            name ("six_axis" or "lift", see `validate`), a sqgrasp.dynamics.DynamicsOptions or a dict of its fields:
+            name ("six_axis", "lift" or "shake", see `validate`), a sqgrasp.dynamics.DynamicsOptions or a dict of its fields:
             the ok grasps are then validated in Bullet on the same threads and the batch's `held`,
             `dyn_outcome` and `dyn_displacement` are filled in (False, "not_run", NaN for the others).
             Checked before any grasp is tested.
@@ -372,7 +372,9 @@ class GraspTester:
             (0.5 s) each; slipped beyond `max_displacement` (20 mm) or `max_rotation` (30 deg, in rad) from
             the settled pose relative to the palm. "lift": the same settle, then gravity along -z of the
             object's frame and the palm lifted 100 mm along +z (200 mm/s, 4,000 mm/s^2 ramps), held 0.5 s;
-            the same thresholds; phases "lift" and "hold".
+            the same thresholds; phases "lift" and "hold". "shake": the lift and hold, then the palm shaken
+            vertically (25 mm at 3 Hz, 2 cycles) and twisted about the world x axis through the object (15 deg,
+            the same cycles); phases "shake" and "twist" after them.
         threads : None for all cores; the results are identical for any count (one Bullet world per grasp).
         params : any field of sqgrasp.dynamics.DynamicsOptions (density kg/m^3, finger_torque N mm,
             time_step s, solver_iterations, friction_scale, ...); a bad value raises ValueError naming it.

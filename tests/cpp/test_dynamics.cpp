@@ -351,3 +351,101 @@ TEST(DynamicValidator, TrajectoryRecordsTheSameRun) {
   }
   EXPECT_THROW(v.validate(g.palm_pose, g.joints, 0, traj), std::invalid_argument);
 }
+
+TEST(DynamicValidator, ShakeProfileStartsAndEndsAtRest) {
+  DynamicsOptions o;  // 2 cycles at 3 Hz
+  EXPECT_NEAR(shake_duration(o), 2.0 / 3.0, 1e-12);
+  EXPECT_EQ(shake_profile(o, 0.0), 0.0);
+  EXPECT_EQ(shake_profile(o, shake_duration(o)), 0.0);
+  EXPECT_EQ(shake_profile(o, 5.0), 0.0);
+  EXPECT_NEAR(shake_profile(o, 1.0 / 6.0), 1.0, 1e-12);  // the top of the first cycle, 1 / (2 f)
+  EXPECT_NEAR(shake_profile(o, 1.0 / 3.0), 0.0, 1e-12);  // back down after one cycle
+  // At rest at both ends: the speed there is O(h), not the sine's 2 pi f.
+  const double h = 1e-5;
+  EXPECT_LT(shake_profile(o, h) / h, 1e-2);
+  EXPECT_LT(shake_profile(o, shake_duration(o) - h) / h, 1e-2);
+  // The mean of sin^2 over whole cycles is 1/2.
+  double sum = 0.0;
+  const int n = 20000;
+  for (int i = 0; i < n; ++i) sum += shake_profile(o, (i + 0.5) * shake_duration(o) / n);
+  EXPECT_NEAR(sum / n, 0.5, 1e-6);
+}
+
+TEST(DynamicValidator, SpherePowerGraspHeldWhenShaken) {
+  const GraspResult g = sphere_power_grasp();
+  ASSERT_EQ(g.status, GraspStatus::Ok);
+  DynamicsOptions o;
+  o.protocol = DynamicsProtocol::Shake;
+  const DynamicValidator v(*sphere_tester(), o);
+  const DynamicsResult r = v.validate(g);
+  EXPECT_EQ(r.outcome, DynamicOutcome::Held) << outcome_name(r.outcome) << " in phase " << r.phase;
+  EXPECT_EQ(r.phase, 4);
+  EXPECT_LT(r.displacement, 20.0);
+  // settle 150, climb 275, hold 250, then the shake and the twist, ceil((2/3 s) / 2 ms) = 334 steps each
+  EXPECT_EQ(r.steps, 150 + 275 + 250 + 2 * 334);
+  EXPECT_EQ(protocol_from_name("shake"), DynamicsProtocol::Shake);
+  EXPECT_STREQ(protocol_name(DynamicsProtocol::Shake), "shake");
+}
+
+TEST(DynamicValidator, ShakeWithNoContactIsNotHeld) {
+  DynamicsOptions o;
+  o.protocol = DynamicsProtocol::Shake;
+  const DynamicValidator v(*sphere_tester(), o);
+  Eigen::Isometry3d palm = Eigen::Isometry3d::Identity();
+  palm.translation() << 400, 0, 0;
+  EXPECT_EQ(v.validate(palm, Eigen::VectorXd::Zero(barrett()->num_joints())).outcome, DynamicOutcome::LostContact);
+}
+
+TEST(BulletWorld, ABodyWithItsOwnGravityKeepsIt) {
+  // The validator's links carry no weight (their drives do) while the object falls: a body given its own
+  // gravity keeps it when the world's is set again; the other body falls g t^2 / 2.
+  BulletWorld w(0.002, 50);
+  const PreparedBody b = solid(box(10, 10, 10));
+  const int falls = w.add_body(b, at(0, 0, 0), true, 0.5, 1, 0);
+  const int floats = w.add_body(b, at(100, 0, 0), true, 0.5, 1, 0);
+  w.set_gravity({0, 0, -9.81});
+  w.set_body_gravity(floats, Eigen::Vector3d::Zero());
+  w.set_gravity({0, 0, -9.81});
+  for (int i = 0; i < 100; ++i) w.step();
+  EXPECT_NEAR(w.center_of_mass(falls).z(), -0.5 * 9810.0 * 0.2 * 0.2, 2.0);  // mm; semi-implicit Euler is ~1 % off
+  EXPECT_NEAR(w.center_of_mass(floats).z(), 0.0, 1e-9);
+}
+
+TEST(DynamicValidator, HeavyLinksStillHoldALift) {
+  // Links 4 x the sphere's 3 kg (12 kg each, their weight carried by the drives) still hold the lift.
+  const GraspResult g = sphere_power_grasp();
+  ASSERT_EQ(g.status, GraspStatus::Ok);
+  DynamicsOptions o;
+  o.protocol = DynamicsProtocol::Lift;
+  o.link_mass_ratio = 4.0;
+  const DynamicsResult r = DynamicValidator(*sphere_tester(), o).validate(g);
+  EXPECT_EQ(r.outcome, DynamicOutcome::Held) << outcome_name(r.outcome) << " in phase " << r.phase;
+  EXPECT_LT(r.displacement, 20.0);
+}
+
+TEST(DynamicValidator, RefusesBadShakeAndLinkMassOptionsByName) {
+  auto refuses = [](DynamicsOptions o, const std::string& name) {
+    try {
+      validate(o);
+    } catch (const std::invalid_argument& e) {
+      EXPECT_NE(std::string(e.what()).find(name), std::string::npos) << e.what();
+      return;
+    }
+    ADD_FAILURE() << name << " accepted";
+  };
+  DynamicsOptions o;
+  o.link_mass_ratio = -1;
+  refuses(o, "link_mass_ratio");
+  o = {};
+  o.shake_frequency = 0;
+  refuses(o, "shake_frequency");
+  o = {};
+  o.shake_cycles = -1;
+  refuses(o, "shake_cycles");
+  o = {};
+  o.shake_angle = 2.0;
+  refuses(o, "shake_angle");
+  o = {};
+  o.shake_amplitude = -1;
+  refuses(o, "shake_amplitude");
+}

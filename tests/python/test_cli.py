@@ -192,7 +192,7 @@ def test_validate_counts_what_the_api_gives(capsys) -> None:
 def test_validate_refuses_bad_flags_by_name(tmp_path: Path, capsys) -> None:
     cases = [(["--shape", "3", "1"], "--shape 3 1 is out of range"), (["--shape", "1", "1", "--grasps", "0"], "--grasps 0"),
              (["--shape", "1", "1", "--units", "m"], "--units is only used with --mesh"),
-             (["--shape", "1", "1", "--protocol", "shake"], "--protocol 'shake' is not a protocol: allowed six_axis, lift"),
+             (["--shape", "1", "1", "--protocol", "wobble"], "--protocol 'wobble' is not a protocol: allowed six_axis, lift, shake"),
              (["--shape", "1", "1", "--threads", "0"], "--threads 0 is out of range"),
              (["--mesh", str(tmp_path / "missing.stl")], "missing.stl")]
     for argv, msg in cases:
@@ -219,8 +219,8 @@ def test_generate_validate_adds_the_columns(tmp_path: Path, capsys) -> None:
     out = tmp_path / "d"
     argv = ["generate", "--protocol", "paper", "--shapes", "1,1", "--n-per-position", "1", "--resolution", str(RES),
             "--workers", "0", "--quiet", "--out", str(out)]
-    assert main(argv + ["--validate", "shake"]) == 2
-    assert "--validate 'shake' is not a protocol: allowed six_axis, lift" in capsys.readouterr().err
+    assert main(argv + ["--validate", "wobble"]) == 2
+    assert "--validate 'wobble' is not a protocol: allowed six_axis, lift, shake" in capsys.readouterr().err
     assert not out.exists()
     assert main(argv + ["--validate", "lift"]) == 0
     printed = capsys.readouterr().out

@@ -578,8 +578,8 @@ def test_generate_with_validate_adds_columns_records_them_and_resumes(tmp_path: 
     with pytest.raises(ValueError, match=r"(?s)different configuration.*dynamics: existing \(absent\)"):
         sqgrasp.generate(DYN, plain, workers=0, progress=False, resolution=RES, validate=DYN_OPTIONS)
     # bad values are refused by name before any work
-    with pytest.raises(ValueError, match="validate = 'shake' is not a protocol"):
-        sqgrasp.generate(DYN, tmp_path / "bad", workers=0, progress=False, resolution=RES, validate="shake")
+    with pytest.raises(ValueError, match="validate = 'wobble' is not a protocol"):
+        sqgrasp.generate(DYN, tmp_path / "bad", workers=0, progress=False, resolution=RES, validate="wobble")
     with pytest.raises(ValueError, match="validate = .*time_step"):
         sqgrasp.generate(DYN, tmp_path / "bad", workers=0, progress=False, resolution=RES, validate={"time_step": 0})
     assert not (tmp_path / "bad").exists()

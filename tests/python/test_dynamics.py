@@ -63,8 +63,14 @@ def test_bad_parameters_are_refused_by_name(sphere_tester) -> None:
         sphere_tester.validate(g, density=-1.0)
     with pytest.raises(ValueError, match="time_step"):
         sphere_tester.validate(g, time_step=0.0)
-    with pytest.raises(ValueError, match="protocol.*six_axis"):
-        sphere_tester.validate(g, protocol="shake")
+    with pytest.raises(ValueError, match="protocol.*six_axis, lift, shake"):
+        sphere_tester.validate(g, protocol="wobble")
+    with pytest.raises(ValueError, match="link_mass_ratio"):
+        sphere_tester.validate(g, link_mass_ratio=-1.0)
+    with pytest.raises(ValueError, match="shake_frequency"):
+        sphere_tester.validate(g, protocol="shake", shake_frequency=0.0)
+    with pytest.raises(TypeError, match="shake_cycles"):
+        sphere_tester.validate(g, protocol="shake", shake_cycles=1.5)
     with pytest.raises(TypeError, match="unknown parameters"):
         sphere_tester.validate(g, densty=1.0)
     with pytest.raises(ValueError, match="threads"):
@@ -114,12 +120,12 @@ def test_test_many_validate_adds_the_columns(sphere_tester) -> None:
 
 def test_test_many_refuses_bad_validate_by_name(sphere_tester) -> None:
     pts, nrm, rolls, spreads = _three_grasps()
-    cases = [("shake", ValueError, r"validate = 'shake' is not a protocol: allowed None, 'six_axis'"),
+    cases = [("wobble", ValueError, r"validate = 'wobble' is not a protocol: allowed None, 'six_axis'"),
              (3, TypeError, r"validate must be None, a protocol name .* got int 3"),
              (True, TypeError, r"validate must be None.* got bool True"),
              ({"densty": 1.0}, ValueError, r"validate = .*unknown fields \['densty'\]: allowed protocol, density"),
              ({"density": -1.0}, ValueError, r"validate = .*density = -1 is out of range"),
-             ({"protocol": "shake"}, ValueError, r"validate = .*protocol = 'shake' is not a protocol")]
+             ({"protocol": "wobble"}, ValueError, r"validate = .*protocol = 'wobble' is not a protocol")]
     for value, exc, msg in cases:
         with pytest.raises(exc, match=msg):
             sphere_tester.test_many(pts, nrm, rolls, spreads, validate=value)
@@ -137,8 +143,21 @@ def test_lift_protocol_holds_the_sphere_power_grasp(sphere_tester) -> None:
     assert b.dyn_outcome.tolist() == ["held", "not_run"] and b.dynamics.phase_names == ["hold", ""]
     with pytest.raises(ValueError, match="lift_speed"):
         sphere_tester.validate(g, protocol="lift", lift_speed=0.0)
-    with pytest.raises(ValueError, match="protocol.*six_axis, lift"):
-        sphere_tester.validate(g, protocol="shake")
+    with pytest.raises(ValueError, match="protocol.*six_axis, lift, shake"):
+        sphere_tester.validate(g, protocol="lift_and_drop")
+
+
+def test_shake_protocol_holds_the_sphere_power_grasp(sphere_tester) -> None:
+    g = sphere_tester.test([90.0, 0.0, 0.0], [1.0, 0.0, 0.0], 0.0, 1.0)
+    v = sphere_tester.validate(g, protocol="shake")
+    assert v.options.shake_cycles == 2 and v.options.shake_frequency == 3.0 and v.options.link_mass_ratio == 1.0
+    assert v.outcome_names == ["held"] and v.phase_names == ["twist"] and v.displacement[0] < 20.0
+    assert v.steps[0] == 150 + 275 + 250 + 2 * 334  # then the shake and the twist, 2/3 s each
+    # with no vertical travel the shake passes; a stronger twist than the grasp's friction can follow turns
+    # the sphere out of the hand in the twist
+    hard = sphere_tester.validate(g, protocol="shake", shake_amplitude=0.0, shake_angle=1.5, shake_frequency=6.0,
+                                  shake_cycles=4)
+    assert hard.outcome_names == ["slipped"] and hard.phase_names == ["twist"], (hard.outcome_names, hard.phase_names)
 
 
 # ------------------------------------------------------------------------- the recorded trajectory, pictured

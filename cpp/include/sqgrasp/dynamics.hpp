@@ -26,6 +26,22 @@
 /// hinges. Phases 1 "lift" (the climb) and 2 "hold"; the same outcomes and thresholds as six_axis
 /// (slipped beyond `max_displacement` / `max_rotation` from the settled pose relative to the palm).
 ///
+/// Protocol "shake" (after ACRONYM's and GraspDataGen's shake tests): the lift and hold, then the palm
+/// shaken with the object at the top: phase 3 "shake", `shake_cycles` cycles of a vertical motion of
+/// `shake_amplitude` (the palm's height over the top is amplitude x sin^2(pi f t), f = `shake_frequency`:
+/// it starts and ends at rest; peak acceleration amplitude/2 x (2 pi f)^2, 4.4 m/s^2 at the defaults,
+/// on top of gravity), then phase 4 "twist", the same cycles of a turn of up to `shake_angle` about the
+/// world x axis through the object's centre of mass at the top (peak angular acceleration
+/// angle/2 x (2 pi f)^2, 46 rad/s^2). Thresholds as in lift, from the settled pose relative to the palm.
+///
+/// The links' inertia: a finger's motor drives it through a high-ratio gear (the Barrett's worm drive),
+/// so the inertia the joint feels is the motor's reflected one, far above the aluminium link's, and a
+/// light link against a heavy object is also the mass ratio that Bullet's iterative solver resolves
+/// worst (measured: with the links' own mass, 0.1 kg against the paper's 3 kg sphere, the held rate
+/// moved from 13 % to 33 % on halving the time step; with link_mass_ratio 1 it moves by ~3 points).
+/// So each moving link weighs at least `link_mass_ratio` x the object's mass (inertia scaled with it),
+/// and no link feels gravity (the hand's drives carry its own weight).
+///
 /// Deterministic: fixed time step and solver iterations, one Bullet world per grasp, bodies added in
 /// the same order, so the same inputs give the same bits on any thread count.
 #pragma once
@@ -46,8 +62,9 @@ namespace sqgrasp {
 enum class DynamicsProtocol : int {
   SixAxis = 0,  ///< the weight along +x, -x, +y, -y, +z, -z in turn, no gravity otherwise
   Lift = 1,     ///< gravity -z, the palm lifted lift_height along +z, then held for hold_time
+  Shake = 2,    ///< lift, hold, then a vertical shake and a twist about the world x axis
 };
-/// "six_axis", "lift".
+/// "six_axis", "lift", "shake".
 const char* protocol_name(DynamicsProtocol p);
 /// \throws std::invalid_argument naming the value and the allowed names.
 DynamicsProtocol protocol_from_name(const std::string& name);
@@ -72,6 +89,10 @@ struct DynamicsOptions {
   /// is far beyond any hand.)
   double density = 1000.0;
   double hand_density = 2700.0;  ///< the hand's links, kg/m^3 (aluminium; a Barrett finger link ~0.1 kg)
+  /// Each moving link's mass is at least this times the object's (its inertia scaled with it): the
+  /// drive's reflected inertia, and a mass ratio Bullet's solver converges on (see the file comment).
+  /// 0: the links' own mass from hand_density.
+  double link_mass_ratio = 1.0;
   /// Torque limit of each finger's motor, N mm: 2,000 (2 N m; the Barrett BH8's fingertip force of up to
   /// ~20 N at a ~0.1 m lever). With 1 N m the paper's 3 kg sphere slipped in grasps that 2 N m holds.
   double finger_torque = 2000.0;
@@ -96,11 +117,21 @@ struct DynamicsOptions {
   /// mm: the object is a convex hull shape when no vertex lies further than this outside any face's plane
   /// (convexity_defect), a GImpact triangle mesh otherwise.
   double convex_tolerance = 0.5;
-  double lift_height = 100.0;         ///< mm the palm rises in "lift"
-  double lift_speed = 200.0;          ///< mm/s, the palm's speed while rising in "lift"
-  double lift_acceleration = 4000.0;  ///< mm/s^2 to reach lift_speed and to stop again
-  double hold_time = 0.5;             ///< s held still at the top in "lift"
+  double lift_height = 100.0;               ///< mm the palm rises in "lift"
+  double lift_speed = 200.0;                ///< mm/s, the palm's speed while rising in "lift"
+  double lift_acceleration = 4000.0;        ///< mm/s^2 to reach lift_speed and to stop again
+  double hold_time = 0.5;                   ///< s held still at the top in "lift"
+  double shake_amplitude = 25.0;            ///< mm, the vertical shake's travel in "shake"
+  double shake_angle = 0.2617993877991494;  ///< rad (15 deg), the twist's largest turn in "shake"
+  double shake_frequency = 3.0;             ///< Hz of the shake and of the twist
+  int shake_cycles = 2;                     ///< cycles of each
 };
+
+/// The shake's palm motion s seconds into phase 3 or 4 of "shake": its fraction of the full travel,
+/// sin^2(pi f s) over `shake_cycles` cycles, 0 at both ends (at rest), 0 after them.
+double shake_profile(const DynamicsOptions& o, double s);
+/// Seconds each of the shake and the twist takes (shake_cycles / shake_frequency).
+double shake_duration(const DynamicsOptions& o);
 
 /// The palm's height (mm) t seconds into a lift of `o`: a trapezoidal speed profile (a triangular one when
 /// lift_height is too short to reach lift_speed), lift_height from lift_duration(o) on.
@@ -113,13 +144,15 @@ double lift_duration(const DynamicsOptions& o);
 /// in [0, 100]; gravity >= 0; max_displacement, settle_displacement, contact_distance > 0; max_rotation,
 /// settle_rotation in (0, pi]; friction_scale >= 0; margin in [0, 10]; convex_tolerance >= 0; every value
 /// finite; finger_speed in (0, 100]; lift_height in (0, 10000]; lift_speed, lift_acceleration > 0;
-/// hold_time in [0, 100]. \throws std::invalid_argument naming the option, its value and the allowed range.
+/// hold_time in [0, 100]; link_mass_ratio in [0, 1000]; shake_amplitude in [0, 1000] mm; shake_angle in
+/// [0, pi/2]; shake_frequency in (0, 100] Hz; shake_cycles in [0, 1000]. \throws std::invalid_argument naming the
+/// option, its value and the allowed range.
 void validate(const DynamicsOptions& options);
 
 struct DynamicsResult {
   DynamicOutcome outcome = DynamicOutcome::NotRun;
   /// Where it ended: -1 not run, 0 the settle; six_axis 1..6 the load phases (+x, -x, +y, -y, +z, -z), 6 when
-  /// held; lift 1 the climb, 2 the hold, 2 when held.
+  /// held; lift 1 the climb, 2 the hold, 2 when held; shake as lift, then 3 the shake, 4 the twist, 4 when held.
   int phase = -1;
   double displacement =
       0.0;                ///< mm, the object's centre of mass from its settled pose, relative to the palm, at the end

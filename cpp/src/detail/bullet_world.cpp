@@ -200,6 +200,12 @@ void BulletWorld::set_pose(int body, const Eigen::Isometry3d& pose) {
 
 void BulletWorld::set_gravity(const Eigen::Vector3d& g) { impl_->world.setGravity(bt(g)); }
 
+void BulletWorld::set_body_gravity(int body, const Eigen::Vector3d& g) {
+  btRigidBody& b = impl_->body(body);
+  b.setFlags(b.getFlags() | BT_DISABLE_WORLD_GRAVITY);
+  b.setGravity(bt(g));
+}
+
 void BulletWorld::set_factors(int body, const Eigen::Vector3d& linear, const Eigen::Vector3d& angular) {
   impl_->body(body).setLinearFactor(bt(linear));
   impl_->body(body).setAngularFactor(bt(angular));

@@ -55,8 +55,10 @@ class BulletWorld {
   /// Moves a kinematic body's source frame to `pose` (world, mm) for the next step; its velocity over
   /// that step is the motion from where it was. \throws std::invalid_argument for any other body.
   void set_pose(int body, const Eigen::Isometry3d& pose);
-  /// Gravity on every dynamic body, m/s^2, world frame (none until set).
+  /// Gravity on every dynamic body, m/s^2, world frame (none until set), except those given their own.
   void set_gravity(const Eigen::Vector3d& g);
+  /// This body's own gravity, m/s^2, from now on (set_gravity no longer changes it).
+  void set_body_gravity(int body, const Eigen::Vector3d& g);
   /// Restrict a body's motion: linear and angular factors per world axis (0 locks that axis).
   void set_factors(int body, const Eigen::Vector3d& linear, const Eigen::Vector3d& angular);
   /// A hinge about the z axis of `joint_frame` (world, mm, at the bodies' current poses), angle 0 now;

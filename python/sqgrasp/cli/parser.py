@@ -53,7 +53,7 @@ def _add_generate(sub: Any, commands: dict[str, Command]) -> None:
                    help="random (roll, spread) pairs per position (default: the protocol's)")
     p.add_argument("--quiet", action="store_true", help="no progress bar (the summary is still printed)")
     p.add_argument("--validate", default=None, metavar="PROTOCOL",
-                   help="also validate the ok grasps dynamically in Bullet (six_axis or lift): columns held, "
+                   help="also validate the ok grasps dynamically in Bullet (six_axis, lift or shake): columns held, "
                         "dyn_outcome, dyn_displacement (default: not)")
     p.add_argument("--hand", default="barrett",
                    help="a shipped hand's name (barrett, panda, robotiq_2f85, allegro) or a hand file (.json; "
@@ -222,8 +222,9 @@ def _add_validate(sub: Any, commands: dict[str, Command]) -> None:
     p.add_argument("--grasps", type=int, default=100, help="random grasps on the surface, as `sqgrasp test` draws "
                                                            "them (default 100)")
     p.add_argument("--seed", type=int, default=0, help="seed of the grasps (default 0)")
-    p.add_argument("--protocol", default="six_axis", help="six_axis (the default: the weight along +-x, +-y, +-z) or "
-                                                          "lift (gravity -z, the hand lifted 100 mm, held 0.5 s)")
+    p.add_argument("--protocol", default="six_axis", help="six_axis (the default: the weight along +-x, +-y, +-z), "
+                                                          "lift (gravity -z, the hand lifted 100 mm, held 0.5 s) or "
+                                                          "shake (lift, then a vertical shake and a twist)")
     p.add_argument("--threads", type=int, default=None, help="threads (default: every core; results are the same)")
     p.add_argument("--resolution", type=int, default=25, help="with --shape: the mesh resolution (default 25)")
     p.add_argument("--material", default="metal", help="the object's material (default metal)")
