@@ -17,6 +17,11 @@ space (then snapped to the nearest pool point, which gives its normal), in roll 
 in spread (reflected into [0, pi/2]); step sizes shrink geometrically with the budget spent, from 12 % to
 1.5 % of the object's largest extent in space, 0.8 to 0.1 rad in roll, 0.35 to 0.05 rad in spread.
 
+Seeds (a learned prior's grasps) are simulated first and give way to the search: they count against the
+budget, the search proper is the unseeded search cut short by their number, and a seed is a parent only
+while its simulated quality is at least half the best found, so a wrong prior costs the search's last
+len(seeds) simulations and nothing else.
+
 Guarantees: deterministic for a seed and the same for any thread count (the tester's batches are; the
 search is serial numpy on a stable random stream); exactly `budget` simulations (seeds included); the
 returned grasp is the best simulated, so never worse than the best seed; `history[i]` is the best quality
@@ -43,6 +48,8 @@ MAX_BUDGET = 10_000_000
 _STEPS = {"position": (0.12, 0.015), "roll": (0.8, 0.1), "spread": (0.35, 0.05)}
 """Step sizes (standard deviations) at the start and the end of a search: position as a share of the
 object's largest extent, roll and spread in rad (measured on the paper's three test shapes)."""
+SEED_SHARE = 0.5
+"""A seed is a parent only while its simulated quality is at least this share of the best found so far."""
 
 
 @dataclass(frozen=True, eq=False)
@@ -85,6 +92,13 @@ class GraspCandidates:
                 i = int(np.argmax(np.abs(s)))
                 raise ValueError(f"{name} spreads[{i}] = {s[i]!r} is out of range: allowed -pi <= spread <= pi")
         return GraspCandidates(p, n, r, s)
+
+    def __getitem__(self, rows: slice) -> GraspCandidates:
+        """The grasps of `rows` (a slice; qualities kept when simulated)."""
+        if not isinstance(rows, slice):
+            raise TypeError(f"rows must be a slice, got {type(rows).__name__}")
+        q = None if self.quality is None else self.quality[rows]
+        return GraspCandidates(self.points[rows], self.normals[rows], self.rolls[rows], self.spreads[rows], q)
 
     def concat(self, other: GraspCandidates) -> GraspCandidates:
         """These grasps, then `other`'s (qualities dropped)."""
@@ -230,15 +244,18 @@ def search_grasps(tester: Any, budget: int = 200, seed: int = 0, seeds: Any = No
 
     `seeds` (a GraspCandidates, a GraspSet or (points, normals, rolls, spreads)) are simulated first, as
     given, and count against the budget (more seeds than the budget is an error); the first generation is
-    the seeds and a full population uniform on the surface (as far as the budget goes). `population` grasps per generation (None: default_population),
-    the best `elite_fraction` of all grasps simulated so far with quality > 0 are the parents, and a share
-    `explore` of every later generation is drawn uniformly afresh (all of it while no grasp has quality
-    > 0). `pool` is the surface parametrisation (None: surface_pool(tester, seed=seed)).
+    the seeds and a full population uniform on the surface (as far as the budget goes). The search proper
+    is the unseeded search of `budget`, cut short by the seeds' simulations. `population` grasps per
+    generation (None: default_population(budget)), the best
+    `elite_fraction` of all grasps simulated so far with quality > 0 are the parents -- a seed only while its
+    quality is at least SEED_SHARE of the best so far, so seeds that simulate badly get no weight and the
+    search's grasps are then exactly the first budget - len(seeds) of search_grasps(budget)'s -- and a share `explore` of
+    every later generation is drawn uniformly afresh (all of it while no grasp has quality > 0). `pool` is
+    the surface parametrisation (None: surface_pool(tester, seed=seed)).
     """
     budget = _budget(budget)
     seed = integer("seed", seed, low=0)
-    pop = default_population(budget) if population is None else integer("population", population, low=2,
-                                                                            high=MAX_BUDGET)
+    pop = 0 if population is None else integer("population", population, low=2, high=MAX_BUDGET)
     elite_fraction = real("elite_fraction", elite_fraction, low=0.0, high=1.0, low_open=True)
     explore = real("explore", explore, low=0.0, high=1.0)
     if threads is not None:
@@ -250,9 +267,15 @@ def search_grasps(tester: Any, budget: int = 200, seed: int = 0, seeds: Any = No
     pool = surface_pool(tester, seed=seed) if pool is None else pool
     rng = stable_rng(seed, "sqgrasp.search.cem")
     # seeds come on top of a full uniform first generation: a prior that is wrong somewhere must not take
-    # the search's first look at the whole surface away
+    # the search's first look at the whole surface away. The search proper (its population, step schedule
+    # and random stream) is the search of the whole budget, as if the seeds were not there, cut short by
+    # the seeds' simulations; a seed becomes a parent only by its simulated quality (SEED_SHARE of the best
+    # so far). A wrong prior then leaves the search's grasps exactly the first budget - len(seeds) of
+    # search_grasps(budget)'s: it costs the last len(seeds) simulations of the search, nothing more.
     n_seeds = 0 if seed_g is None else len(seed_g)
-    gen = _uniform(pool, rng, min(budget, n_seeds + pop) - n_seeds)
+    if population is None:
+        pop = default_population(budget)
+    gen = _uniform(pool, rng, min(budget, pop))[:budget - n_seeds]
     if seed_g is not None:
         gen = seed_g.concat(gen)
     all_g = gen
@@ -261,15 +284,21 @@ def search_grasps(tester: Any, budget: int = 200, seed: int = 0, seeds: Any = No
     best_seed = None if seed_g is None or len(seed_g) == 0 else float(quality[:len(seed_g)].max())
     ext = pool.extent
     while len(quality) < budget:
-        n = min(pop, budget - len(quality))
-        t = len(quality) / budget  # the share spent sets the step sizes
+        done = len(quality) - n_seeds  # the search's own simulations so far
+        n = min(pop, budget - done)  # drawn as the unseeded search would, then cut to what the budget leaves
+        t = done / budget  # the share spent sets the step sizes
         sig_p, sig_r, sig_s = (a * (b / a) ** t for a, b in (_STEPS["position"], _STEPS["roll"], _STEPS["spread"]))
         sig_p *= ext
         good = np.flatnonzero(quality > 0.0)
+        if n_seeds:
+            # a seed competes on its simulated quality only: far below the best found it gets no weight
+            # (a rank among few positive grasps would otherwise give a poor seed a full elite's share)
+            best = float(quality.max())
+            good = good[(good >= n_seeds) | (quality[good] >= SEED_SHARE * best)]
         n_fresh = n if len(good) == 0 else int(round(explore * n))
         # ranks, ties to the earlier grasp, so the order (and the result) is a function of the seed alone
         order = good[np.lexsort((good, -quality[good]))]
-        elites = order[:max(1, int(math.ceil(elite_fraction * min(len(quality), pop))))]
+        elites = order[:max(1, int(math.ceil(elite_fraction * min(done, pop))))]
         n_child = n - n_fresh
         w = np.log(len(elites) + 1.0) - np.log(np.arange(1, len(elites) + 1))  # CMA-style rank weights
         parent = elites[rng.choice(len(elites), size=n_child, p=w / w.sum())] if n_child else elites[:0]
@@ -278,7 +307,7 @@ def search_grasps(tester: Any, budget: int = 200, seed: int = 0, seeds: Any = No
         child = GraspCandidates(pool.points[snap], pool.normals[snap],
                                 np.remainder(all_g.rolls[parent] + rng.normal(0.0, sig_r, n_child), TWO_PI),
                                 _reflect_spread(all_g.spreads[parent] + rng.normal(0.0, sig_s, n_child)))
-        gen = child.concat(_uniform(pool, rng, n_fresh))
+        gen = child.concat(_uniform(pool, rng, n_fresh))[:budget - len(quality)]
         q, s = _simulate(tester, gen, threads)
         all_g = all_g.concat(gen)
         quality, status = np.concatenate([quality, q]), np.concatenate([status, s])

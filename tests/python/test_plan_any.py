@@ -72,6 +72,19 @@ def test_every_strategy_on_a_paper_shape(hand, strategy) -> None:
         assert g.simulated_quality == max(c["simulated_quality"] for c in g.candidates)
 
 
+def test_the_shipped_prior_gives_way_where_it_is_wrong(hand) -> None:
+    # on (0.6, 0.5) the paper-size prior's candidates simulate at 0.002 and below: learned+search must then
+    # be the search itself, short of the 5 seeds' simulations only (it fell below search on 7/23 objects
+    # when poor seeds took elite places)
+    sq = sqgrasp.Superquadric(0.6, 0.5)
+    for seed in (0, 1):
+        both = sqgrasp.plan(sq, hand, strategy="learned+search", budget=100, seed=seed)
+        alone = sqgrasp.plan(sq, hand, strategy="search", budget=100, seed=seed)
+        assert max(c["simulated_quality"] for c in both.candidates) < 0.01
+        assert np.array_equal(both.search.evaluated.points[5:], alone.search.evaluated.points[:95])
+        assert both.simulated_quality >= alone.search.quality_at(95) > 0.2
+
+
 def test_deterministic_and_thread_independent(hand) -> None:
     sq = sqgrasp.Superquadric(1.3, 0.2)
     a = sqgrasp.plan(sq, hand, budget=40, seed=2, threads=1)

@@ -83,6 +83,41 @@ def test_never_worse_than_its_best_seed(tester) -> None:
     assert search_grasps(tester, 20, seed=0, seeds=gs).quality >= search_grasps(tester, 16, seed=0, seeds=gs).best_seed_quality
 
 
+def test_a_wrong_prior_costs_its_simulations_and_nothing_more(tester) -> None:
+    # seeds that simulate badly (quality 0 or under 0.01, the best of the surface is ~0.48) must get no
+    # weight: the seeded search's own grasps are then exactly the unseeded search's, cut short by the
+    # seeds' number, so it never falls below the unseeded search at budget - len(seeds)
+    rand = random_grasps(tester, 400, seed=99)
+    q = rand.evaluated.quality
+    pick = np.concatenate([np.flatnonzero((q > 0.0) & (q < 0.01))[:3], np.flatnonzero(q == 0.0)[:2]])
+    assert len(pick) == 5 and 0.0 < q[pick].max() < 0.01
+    ev = rand.evaluated
+    bad = GraspCandidates(ev.points[pick], ev.normals[pick], ev.rolls[pick], ev.spreads[pick])
+    for seed, budget in ((0, 120), (1, 61), (2, 23)):
+        plain = search_grasps(tester, budget, seed=seed)
+        seeded = search_grasps(tester, budget, seed=seed, seeds=bad)
+        assert seeded.simulations == budget and np.array_equal(seeded.evaluated.points[:5], bad.points)
+        assert np.array_equal(seeded.evaluated.points[5:], plain.evaluated.points[:budget - 5])
+        assert np.array_equal(seeded.evaluated.rolls[5:], plain.evaluated.rolls[:budget - 5])
+        assert np.array_equal(seeded.evaluated.spreads[5:], plain.evaluated.spreads[:budget - 5])
+        assert seeded.quality >= plain.quality_at(budget - 5) > 0.1
+
+
+def test_a_good_seed_steers_the_search(tester) -> None:
+    # the other side: a strong seed is a parent (the seeded search's grasps differ from the plain one's
+    # after the first generation, and it ends at least as good as the seed)
+    rand = random_grasps(tester, 300, seed=9)
+    best = int(np.argmax(rand.evaluated.quality))
+    ev = rand.evaluated
+    seeds = GraspCandidates(ev.points[best:best + 1], ev.normals[best:best + 1], ev.rolls[best:best + 1],
+                            ev.spreads[best:best + 1])
+    plain, seeded = search_grasps(tester, 60, seed=0), search_grasps(tester, 60, seed=0, seeds=seeds)
+    first = seeded.generation_sizes[0] - 1
+    assert np.array_equal(seeded.evaluated.points[1:first + 1], plain.evaluated.points[:first])
+    assert not np.array_equal(seeded.evaluated.points[first + 1:], plain.evaluated.points[first:59])
+    assert seeded.quality >= ev.quality[best]
+
+
 def test_search_beats_random_at_equal_budget_on_a_paper_shape(tester) -> None:
     # the point of the search: at 150 simulations its median over seeds is above random's
     s = [search_grasps(tester, 150, seed=k).quality for k in range(3)]
