@@ -30,7 +30,7 @@ from numpy.typing import NDArray
 
 from ._validate import integer, real
 from .features import FEATURE_NAMES, GRASP_SLICE, SHAPE_SLICE, grasp_from_features
-from .learn import GraspQualityModel, RBFExpansion
+from ._rbf import RBFExpansion
 
 __all__ = ["CandidateResult", "PlanTestResult", "PlannedGrasp", "default_tester_factory", "octant_seeds",
            "plan_and_test", "plan_grasp", "plan_grasps", "project_grasp_part"]
@@ -130,10 +130,11 @@ def octant_seeds(n: int, seed: int = 0) -> NDArray[np.float64]:
 def _rbf_of(model: Any) -> RBFExpansion | None:
     """The model's RBF expansion (the paper's SVR, a GP's posterior mean, an expansion itself), None for a
     learner without one; TypeError for what is no learner, ValueError for an unfitted one."""
-    from .learners import GPLearner, is_learner
-
     if isinstance(model, RBFExpansion):
         return model
+    from .learn import GraspQualityModel  # scikit-learn, imported only for a learner
+    from .learners import GPLearner, is_learner
+
     if isinstance(model, GraspQualityModel):
         if not hasattr(model, "svr_"):
             raise ValueError("model is not fitted: call fit or train_model first")

@@ -30,6 +30,7 @@ from __future__ import annotations
 import math
 import os
 import time
+import weakref
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -49,7 +50,10 @@ TRANSFERS: tuple[str, ...] = ("keep", "project")
 DEFAULT_MODEL_PATH = Path(__file__).resolve().parent / "data" / "planner_prior_gp_table1_v1.npz"
 _FIT_POINTS = 2000
 HALF_PI = 0.5 * math.pi
-_MAX_ASCENT = 300
+_MAX_ASCENT = 40
+"""Steps of the prior's ascent: measured on the paper's three shapes and nine random (e1, e2), the
+predicted quality after 40 steps is within 0.001 of that after 300 and the simulated one within 0.013;
+each step costs ~1.4 ms (the ascent ran its full 300 on a third of them)."""
 
 
 # ----------------------------------------------------------------------------------------------------
@@ -130,7 +134,7 @@ def load_prior(path: str | os.PathLike[str]) -> tuple[Any, dict[str, Any]]:
     read without unpickling. A file of another format or layout raises ValueError."""
     import json
 
-    from .learn import RBFExpansion
+    from ._rbf import RBFExpansion
 
     with np.load(path, allow_pickle=False) as z:
         try:
@@ -162,7 +166,7 @@ def default_model() -> Any:
 
 def _expansion(model: Any) -> Any:
     """The model's quality as an RBF expansion (the SVR's and the GP's mean are one; see sqgrasp.learn)."""
-    from .learn import RBFExpansion
+    from ._rbf import RBFExpansion
 
     if isinstance(model, RBFExpansion):
         return model
@@ -172,15 +176,82 @@ def _expansion(model: Any) -> Any:
     return model.expansion()
 
 
+_SEED_TABLES: weakref.WeakKeyDictionary[Any, tuple[NDArray[np.float64], NDArray[np.float64] | None]] = \
+    weakref.WeakKeyDictionary()
+_SEED_TABLE_MAX = 2048
+"""Expansions with at most this many centres keep their seeds' grasp-part kernel (n x n doubles, 32 MB at
+most) between calls; larger ones compute it each call."""
+
+
+def _seed_table(rbf: Any, n_shape: int) -> tuple[NDArray[np.float64], NDArray[np.float64] | None]:
+    """The seeds of an expansion whose first n_shape columns are the shape part: its centres' grasp parts,
+    projected onto the valid set (M, 7), and exp(-gamma |z^b_j - c^b_t|^2) between them and the centres
+    (M, n), which no shape changes. Kept per expansion (weakly): computing it was most of a plan's prior time."""
+    from .planner import project_grasp_part
+
+    cached = _SEED_TABLES.get(rbf)
+    if cached is not None:
+        return cached
+    xb = project_grasp_part(rbf.raw_centers[:, n_shape:])
+    table = (xb, _grasp_kernel(rbf, xb, n_shape))
+    if len(xb) <= _SEED_TABLE_MAX:
+        _SEED_TABLES[rbf] = table
+    return table
+
+
+def _grasp_kernel(rbf: Any, xb: NDArray[np.float64], n_shape: int) -> NDArray[np.float64]:
+    zb = (xb - rbf.offset[n_shape:]) / rbf.scale[n_shape:]
+    cb = rbf.centers[:, n_shape:]
+    d2 = np.maximum((zb * zb).sum(1)[:, None] + (cb * cb).sum(1)[None, :] - 2.0 * zb @ cb.T, 0.0)
+    return np.exp(-rbf.gamma * d2)
+
+
+def _seed_values(rbf: Any, shape_features: NDArray[np.float64], n_shape: int
+                 ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """(the seeds' grasp parts (M, 7), f at [shape_features, each seed's grasp part] (M,)): the kernel is a
+    product of a shape factor and a grasp factor, so f at every seed is one matrix-vector product."""
+    xb, kb = _seed_table(rbf, n_shape)
+    za = (shape_features - rbf.offset[:n_shape]) / rbf.scale[:n_shape]
+    diff = rbf.centers[:, :n_shape] - za
+    w = rbf.coef * np.exp(-rbf.gamma * np.einsum("sd,sd->s", diff, diff))
+    return xb, (kb if kb is not None else _grasp_kernel(rbf, xb, n_shape)) @ w + rbf.intercept
+
+
+def _candidate_features(rbf: Any, shape_features: NDArray[np.float64], k: int
+                        ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """The prior's k grasps for one shape as feature rows (k, n_shape + 7) and their predicted qualities:
+    the paper's plan (the projected ascent of eqs. (11)-(12) from the best seed, as sqgrasp.planner.plan_grasp,
+    at most _MAX_ASCENT steps), then the best-predicted distinct seeds (grasp parts >= 0.05 apart)."""
+    from .planner import _ascend
+
+    n_shape = len(shape_features)
+    xb, f = _seed_values(rbf, shape_features, n_shape)
+    order = np.argsort(-f, kind="stable")
+    cond = rbf.condition(shape_features, slice(0, n_shape))
+    # the planner's adaptive step grows without bound where f is flat (small e1, e2), so the ascent's
+    # norms overflow on the way to a finite, projected answer: the warning says nothing to the caller
+    with np.errstate(over="ignore", invalid="ignore"):
+        x, fx, _, _ = _ascend(cond, xb[order[:1]], 0.01, 1e-9, _MAX_ASCENT, True)
+    parts, predicted = [x[0]], [float(fx[0])]
+    for j in order:
+        if len(parts) == k:
+            break
+        if all(np.linalg.norm(xb[j] - other) >= 0.05 for other in parts):
+            parts.append(xb[j])
+            predicted.append(float(f[j]))
+    feats = np.column_stack([np.tile(shape_features, (len(parts), 1)), np.array(parts)])
+    return feats, np.array(predicted, dtype=np.float64)
+
+
 def learned_candidates(model: Any, shape: Any, candidates: int = 5) -> tuple[GraspCandidates, NDArray[np.float64]]:
     """The learned prior's `candidates` grasps on the Superquadric `shape` (world frame) and their predicted
-    qualities: the paper's plan (sqgrasp.planner.plan_grasp, its ascent from the best support vector),
-    then the best-predicted distinct support-vector grasps for this shape (grasp parts at least 0.05 apart,
-    as plan_grasps dedupes), without their own ascents: plan_grasps's further ascents took 0.5 to 60 s a
-    shape (measured), a budget the search spends better. Equal semi-axes: planned at the shape's extent,
-    then posed; otherwise planned on Superquadric(e1, e2) at 180 mm and carried over by (eta, omega)."""
-    from .features import GRASP_SLICE, grasp_from_features
-    from .planner import plan_grasp, project_grasp_part
+    qualities: the paper's plan (the ascent of sqgrasp.planner.plan_grasp from the best support vector, at
+    most _MAX_ASCENT steps), then the best-predicted distinct support-vector grasps for this shape (grasp
+    parts at least 0.05 apart, as plan_grasps dedupes), without their own ascents: plan_grasps's further
+    ascents took 0.5 to 60 s a shape (measured), a budget the search spends better. Equal semi-axes:
+    planned at the shape's extent, then posed; otherwise planned on Superquadric(e1, e2) at 180 mm and
+    carried over by (eta, omega)."""
+    from .features import grasp_from_features
     from .shapes import Superquadric
 
     if not isinstance(shape, Superquadric):
@@ -188,25 +259,11 @@ def learned_candidates(model: Any, shape: Any, candidates: int = 5) -> tuple[Gra
     k = integer("candidates", candidates, low=1, high=1000)
     equal = shape.feature_layout is not None
     extent = float(shape.extent) if equal else 180.0
-    e1, e2 = float(shape.e1), float(shape.e2)
-    # the planner's adaptive step grows without bound where f is flat (small e1, e2), so the ascent's
-    # norms overflow on the way to a finite, projected answer: the warning says nothing to the caller
     rbf = _expansion(model)
-    # max_iter 300: on the paper's shapes the ascent converges within about 100 steps (the same plan as
-    # the default 2,000); on some fitted shapes it never does and 2,000 steps cost seconds
-    with np.errstate(over="ignore", invalid="ignore"):
-        paper = plan_grasp(rbf, e1, e2, extent=extent, max_iter=_MAX_ASCENT)
-    feats, predicted = [paper.features], [paper.predicted_quality]
-    if k > 1:
-        xb = project_grasp_part(rbf.raw_centers[:, GRASP_SLICE])
-        f = rbf.value(np.column_stack([np.full(len(xb), e1), np.full(len(xb), e2), xb]))
-        for j in np.argsort(-f, kind="stable"):
-            if len(feats) == k:
-                break
-            if all(np.linalg.norm(xb[j] - other[2:]) >= 0.05 for other in feats):
-                feats.append(np.concatenate([[e1, e2], xb[j]]))
-                predicted.append(float(f[j]))
-    g = grasp_from_features(np.array(feats), extent=extent)
+    if rbf.n_features != 9:
+        raise ValueError(f"model takes {rbf.n_features} features: the paper's layout has 9")
+    feats, predicted = _candidate_features(rbf, np.array([float(shape.e1), float(shape.e2)]), k)
+    g = grasp_from_features(feats, extent=extent)
     if equal:
         pose = shape.pose
         points, normals = g.points @ pose[:3, :3].T + pose[:3, 3], g.normals @ pose[:3, :3].T
@@ -215,7 +272,7 @@ def learned_candidates(model: Any, shape: Any, candidates: int = 5) -> tuple[Gra
     # an unposed paper shape keeps the planner's rolls bit for bit (its grasps are the paper's)
     rolls = transfer_roll(g.normals, g.roll, shape.pose[:3, :3], normals) if shape.posed or not equal else g.roll
     spreads = np.clip(g.spread, 0.0, HALF_PI)
-    return GraspCandidates(points, normals, rolls, spreads), np.array(predicted, dtype=np.float64)
+    return GraspCandidates(points, normals, rolls, spreads), predicted
 
 
 def _first_hits(vertices: NDArray[np.float64], faces: NDArray[np.int64], origins: NDArray[np.float64],

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 import sqgrasp
-from sqgrasp.planning import (DEFAULT_MODEL_PATH, STRATEGIES, default_model, learned_candidates, load_prior, palm_y,
+from sqgrasp.planning import (_MAX_ASCENT, DEFAULT_MODEL_PATH, STRATEGIES, default_model, learned_candidates, load_prior, palm_y,
                               transfer_roll, transfer_to_mesh)
 
 
@@ -62,11 +62,11 @@ def test_every_strategy_on_a_paper_shape(hand, strategy) -> None:
     else:
         assert g.predicted_quality is None and g.candidates == []
     if strategy == "learned":
-        # the first candidate is the paper's ascent on the prior, simulated as plan_and_test simulates it;
-        # the others are the best-predicted training grasps, in order
-        res = sqgrasp.plan_and_test(default_model(), 0.6, 0.5, candidates=1)
-        assert g.candidates[0]["simulated_quality"] == res.simulated_quality
-        assert g.candidates[0]["predicted_quality"] == res.predicted_quality
+        # the first candidate is the paper's ascent on the prior (the planner's, at most _MAX_ASCENT steps),
+        # simulated as plan_and_test simulates it; the others are the best-predicted training grasps, in order
+        res = sqgrasp.plan_and_test(default_model(), 0.6, 0.5, candidates=1, max_iter=_MAX_ASCENT)
+        assert g.candidates[0]["simulated_quality"] == pytest.approx(res.simulated_quality, abs=1e-9)
+        assert g.candidates[0]["predicted_quality"] == pytest.approx(res.predicted_quality, abs=1e-9)
         later = [c["predicted_quality"] for c in g.candidates[1:]]
         assert later == sorted(later, reverse=True)
         assert g.simulated_quality == max(c["simulated_quality"] for c in g.candidates)
