@@ -14,10 +14,14 @@ The shipped prior (sqgrasp/data/planner_prior_gp_table1_v1.npz, 53 KB compressed
 `python -m sqgrasp.planning --build-default-model`) is the GP learner (sqgrasp.learners) trained on the
 paper's dataset and selection (seed 0), kept as the RBF expansion of its posterior mean, in the paper's
 features (sqgrasp.table1.v1: e1, e2 at one 180 mm size). The GP rather than the paper's SVR because its
-candidates simulate far better (README, "Planning any object"). A superquadric with unequal semi-axes is
-planned as Superquadric(e1, e2) at 180 mm and each grasp carried over by its surface parameters
-(eta, omega), with the palm's roll reference turned by the shape's pose (`transfer_roll`). Not done: a
-feature layout with the shape's normalised axes and a model trained over axis lengths.
+candidates simulate far better (README, "Planning any object"). plan uses it for superquadrics with equal
+semi-axes (the paper's shapes, at any extent and pose). Superquadrics with unequal semi-axes -- every
+fitted one -- get the second shipped prior, sqgrasp/data/planner_prior_gp_axes_v1.npz (rebuilt by
+`python -m sqgrasp.planning --build-default-model --layout axes`): the GP on sqgrasp.shape_prior's
+sampling protocol over e1, e2 and semi-axes, in the layout sqgrasp.axes.v1 (the shape's normalised axes
+and size), planned in the shape's own frame and posed. A paper-layout model passed as `model=` plans an
+unequal-axes shape as Superquadric(e1, e2) at 180 mm, each grasp carried over by its surface parameters
+(eta, omega), with the palm's roll reference turned by the shape's pose (`transfer_roll`).
 
 Transfer to a mesh, both simulated as seeds: "keep" keeps the palm pose (the superquadric's point and
 normal; the tester approaches along it until the mesh is touched); "project" moves the contact point to
@@ -41,13 +45,17 @@ from numpy.typing import NDArray
 from ._validate import finite_array, integer
 from .search import GraspCandidates, SearchResult, random_grasps, search_grasps, surface_pool
 
-__all__ = ["DEFAULT_MODEL_PATH", "PlannedObjectGrasp", "STRATEGIES", "TRANSFERS", "build_default_model",
+__all__ = ["AXES_MODEL_PATH", "DEFAULT_MODEL_PATH", "LAYOUTS", "build_axes_model", "PlannedObjectGrasp", "STRATEGIES", "TRANSFERS", "build_default_model",
            "default_model", "learned_candidates", "learned_seeds", "load_prior", "palm_y", "plan", "prepare_object",
            "transfer_roll", "transfer_to_mesh"]
 
 STRATEGIES: tuple[str, ...] = ("random", "search", "learned", "learned+search")
 TRANSFERS: tuple[str, ...] = ("keep", "project")
 DEFAULT_MODEL_PATH = Path(__file__).resolve().parent / "data" / "planner_prior_gp_table1_v1.npz"
+AXES_MODEL_PATH = Path(__file__).resolve().parent / "data" / "planner_prior_gp_axes_v1.npz"
+"""The prior for superquadrics of any semi-axes (sqgrasp.shape_prior's layout sqgrasp.axes.v1)."""
+LAYOUTS: dict[str, int] = {"sqgrasp.table1.v1": 9, "sqgrasp.axes.v1": 13}
+"""The feature layouts a prior file may hold -> their number of columns."""
 _FIT_POINTS = 2000
 HALF_PI = 0.5 * math.pi
 _MAX_ASCENT = 40
@@ -105,7 +113,6 @@ def build_default_model(path: str | os.PathLike[str] = DEFAULT_MODEL_PATH, worke
     learner (sqgrasp.learners, learn.train_model(learner="gp")), kept as its posterior mean's RBF expansion
     in an .npz (no pickle; the GP object itself is 12 MB, its expansion 100 KB) at `path`. Run as
     `python -m sqgrasp.planning --build-default-model`."""
-    import json
     import tempfile
 
     from .generation import generate
@@ -121,6 +128,37 @@ def build_default_model(path: str | os.PathLike[str] = DEFAULT_MODEL_PATH, worke
               "learner": "gp", "selection": "paper (seed 0)", "source": "python -m sqgrasp.planning --build-default-model",
               "dataset": result.metadata.get("dataset"), "n_train": result.metadata.get("n_train"),
               "test_metrics": result.test_metrics}
+    return _write_prior(path, header, rbf)
+
+
+def build_axes_model(path: str | os.PathLike[str] = AXES_MODEL_PATH, n_shapes: int = 120, grasps_per_shape: int = 150,
+                     n_best: int = 12, n_random: int = 3, seed: int = 0, threads: int | None = None) -> Path:
+    """Rebuild the shipped prior for any semi-axes: the dataset of sqgrasp.shape_prior.AxesProtocol(n_shapes,
+    grasps_per_shape, seed) simulated with the Barrett hand (18,000 grasps by default), the GP learner on each
+    shape's best `n_best` and `n_random` other grasps (1,800 rows at most), kept as its posterior mean's RBF
+    expansion in an .npz (no pickle) at `path`, layout sqgrasp.axes.v1; the same arrays for any thread
+    count. 3 min on the 2-vCPU VM (the GP's fit most of it). Run as
+    `python -m sqgrasp.planning --build-default-model --layout axes`. The defaults were chosen on the
+    best-of-5 simulated quality of the candidates on the 30 bench_plan meshes and 16 held-out protocol
+    shapes: 120 shapes x 150 grasps (12 best + 3 others a shape) gave mean 0.169 / 0.154, 60 x 300
+    (25 + 5) 0.150 / 0.134, 60 x 300 with the best 30 only 0.109 / 0.120."""
+
+    from .shape_prior import AXES_LAYOUT, AxesProtocol, train_axes_model
+
+    protocol = AxesProtocol(n_shapes=n_shapes, grasps_per_shape=grasps_per_shape, seed=seed)
+    X, y, groups = protocol.generate(threads=threads)
+    rbf, info = train_axes_model(X, y, groups, n_best=n_best, n_random=n_random, seed=seed)
+    header = {"format": PRIOR_FORMAT, "format_version": PRIOR_FORMAT_VERSION, "feature_layout": AXES_LAYOUT,
+              "learner": "gp", "source": "python -m sqgrasp.planning --build-default-model --layout axes",
+              "protocol": {"n_shapes": n_shapes, "grasps_per_shape": grasps_per_shape, "seed": seed,
+                           "e_range": protocol.e_range, "max_axis_mm": protocol.max_axis_mm,
+                           "axis_share": protocol.axis_share}, **info}
+    return _write_prior(path, header, rbf)
+
+
+def _write_prior(path: str | os.PathLike[str], header: dict[str, Any], rbf: Any) -> Path:
+    import json
+
     path = Path(path)
     with open(path, "wb") as fh:  # a file object: numpy would add ".npz" to a path without it
         np.savez_compressed(fh, header=np.array(json.dumps(header, sort_keys=True, default=float)),
@@ -144,8 +182,12 @@ def load_prior(path: str | os.PathLike[str]) -> tuple[Any, dict[str, Any]]:
             raise ValueError(f"{path} is not a sqgrasp prior file: {exc}") from None
     if header.get("format") != PRIOR_FORMAT or header.get("format_version") != PRIOR_FORMAT_VERSION:
         raise ValueError(f"{path} is not a {PRIOR_FORMAT} v{PRIOR_FORMAT_VERSION} file: header {header!r}")
-    if header.get("feature_layout") != "sqgrasp.table1.v1":
-        raise ValueError(f"{path} has feature_layout {header.get('feature_layout')!r}: allowed 'sqgrasp.table1.v1'")
+    layout = header.get("feature_layout")
+    if layout not in LAYOUTS:
+        raise ValueError(f"{path} has feature_layout {layout!r}: allowed {', '.join(map(repr, LAYOUTS))}")
+    if arrays["centers"].ndim != 2 or arrays["centers"].shape[1] != LAYOUTS[layout]:
+        raise ValueError(f"{path} holds centers of shape {arrays['centers'].shape} for layout {layout!r}: allowed "
+                         f"(n, {LAYOUTS[layout]})")
     rbf = RBFExpansion(arrays["centers"], arrays["coef"], float(arrays["intercept"]), float(arrays["gamma"]),
                        arrays["offset"], arrays["scale"])
     return rbf, header
@@ -154,14 +196,19 @@ def load_prior(path: str | os.PathLike[str]) -> tuple[Any, dict[str, Any]]:
 _DEFAULT: dict[str, Any] = {}
 
 
-def default_model() -> Any:
-    """The shipped prior (an RBFExpansion, loaded once): the GP's posterior mean on the paper's data."""
-    if "model" not in _DEFAULT:
-        if not DEFAULT_MODEL_PATH.exists():
-            raise FileNotFoundError(f"the default planner prior {DEFAULT_MODEL_PATH} is missing: rebuild it with "
-                                    "`python -m sqgrasp.planning --build-default-model`, or pass model=")
-        _DEFAULT["model"] = load_prior(DEFAULT_MODEL_PATH)[0]
-    return _DEFAULT["model"]
+def default_model(layout: str = "sqgrasp.table1.v1") -> Any:
+    """A shipped prior (an RBFExpansion, loaded once): for layout sqgrasp.table1.v1 (the default) the GP's
+    posterior mean on the paper's data; for sqgrasp.axes.v1 the GP's on the AxesProtocol data (any
+    semi-axes; sqgrasp.shape_prior)."""
+    if layout not in LAYOUTS:
+        raise ValueError(f"layout = {layout!r} is not a prior layout: allowed {', '.join(map(repr, LAYOUTS))}")
+    if layout not in _DEFAULT:
+        path, flag = (DEFAULT_MODEL_PATH, "") if layout == "sqgrasp.table1.v1" else (AXES_MODEL_PATH, " --layout axes")
+        if not path.exists():
+            raise FileNotFoundError(f"the default planner prior {path} is missing: rebuild it with "
+                                    f"`python -m sqgrasp.planning --build-default-model{flag}`, or pass model=")
+        _DEFAULT[layout] = load_prior(path)[0]
+    return _DEFAULT[layout]
 
 
 def _expansion(model: Any) -> Any:
@@ -257,11 +304,14 @@ def learned_candidates(model: Any, shape: Any, candidates: int = 5) -> tuple[Gra
     if not isinstance(shape, Superquadric):
         raise TypeError(f"shape must be a sqgrasp.Superquadric, got {type(shape).__name__}")
     k = integer("candidates", candidates, low=1, high=1000)
+    rbf = _expansion(model)
+    if rbf.n_features == LAYOUTS["sqgrasp.axes.v1"]:
+        return _axes_candidates(rbf, shape, k)
+    if rbf.n_features != LAYOUTS["sqgrasp.table1.v1"]:
+        raise ValueError(f"model takes {rbf.n_features} features: allowed 9 (sqgrasp.table1.v1) or 13 "
+                         "(sqgrasp.axes.v1)")
     equal = shape.feature_layout is not None
     extent = float(shape.extent) if equal else 180.0
-    rbf = _expansion(model)
-    if rbf.n_features != 9:
-        raise ValueError(f"model takes {rbf.n_features} features: the paper's layout has 9")
     feats, predicted = _candidate_features(rbf, np.array([float(shape.e1), float(shape.e2)]), k)
     g = grasp_from_features(feats, extent=extent)
     if equal:
@@ -273,6 +323,27 @@ def learned_candidates(model: Any, shape: Any, candidates: int = 5) -> tuple[Gra
     rolls = transfer_roll(g.normals, g.roll, shape.pose[:3, :3], normals) if shape.posed or not equal else g.roll
     spreads = np.clip(g.spread, 0.0, HALF_PI)
     return GraspCandidates(points, normals, rolls, spreads), predicted
+
+
+def _axes_candidates(rbf: Any, shape: Any, k: int) -> tuple[GraspCandidates, NDArray[np.float64]]:
+    """learned_candidates for a sqgrasp.axes.v1 prior: planned in the shape's own frame at its own semi-axes,
+    then posed (points, normals and the palm's roll reference turned by the pose)."""
+    from .shape_prior import AXES_SHAPE_COLUMNS, axes_shape_features, grasps_from_axes_features
+
+    sf = axes_shape_features(shape)  # its AXES_SHAPE_COLUMNS columns are the ascent's conditioned part
+    feats, predicted = _candidate_features(rbf, sf[:AXES_SHAPE_COLUMNS], k)
+    p, n, r, s = grasps_from_axes_features(shape, feats)
+    if shape.posed:
+        rot, t = shape.pose[:3, :3], shape.pose[:3, 3]
+        world_n = n @ rot.T
+        r, p, n = transfer_roll(n, r, rot, world_n), p @ rot.T + t, world_n
+    return GraspCandidates(p, n, r, s), predicted
+
+
+def _prior_for(shape: Any) -> Any:
+    """The shipped prior for the superquadric the learned prior plans on: the paper-layout GP for equal
+    semi-axes (the paper's shapes, at any extent and pose; as before), the any-axes GP otherwise."""
+    return default_model("sqgrasp.table1.v1" if shape.feature_layout is not None else "sqgrasp.axes.v1")
 
 
 def _first_hits(vertices: NDArray[np.float64], faces: NDArray[np.int64], origins: NDArray[np.float64],
@@ -446,7 +517,7 @@ def plan(object: Any, hand: Any = None, *, strategy: str = "learned+search", bud
     rows: list[dict[str, Any]] = []
     seeds = None
     if learned:
-        seeds, rows = learned_seeds(default_model() if model is None else model, target, shape, k, budget)
+        seeds, rows = learned_seeds(_prior_for(shape) if model is None else model, target, shape, k, budget)
     t2 = time.perf_counter()
     pool = surface_pool(tester, seed=seed) if strategy != "learned" else None
     if strategy == "random":
@@ -481,15 +552,26 @@ def _main(argv: list[str] | None = None) -> int:
     import argparse
 
     p = argparse.ArgumentParser(prog="python -m sqgrasp.planning", description=__doc__.splitlines()[0])
-    p.add_argument("--build-default-model", action="store_true", help=f"rebuild {DEFAULT_MODEL_PATH.name}")
-    p.add_argument("--out", default=str(DEFAULT_MODEL_PATH), help="where to write it")
-    p.add_argument("--workers", type=int, default=None, help="dataset worker processes (default: every core)")
-    p.add_argument("--data", default=None, help="keep the paper dataset in this folder (a rerun resumes it)")
+    p.add_argument("--build-default-model", action="store_true",
+                   help=f"rebuild {DEFAULT_MODEL_PATH.name} (--layout table1) or {AXES_MODEL_PATH.name} (--layout axes)")
+    p.add_argument("--layout", choices=("table1", "axes"), default="table1",
+                   help="table1: the paper's features and data (default); axes: any semi-axes (sqgrasp.shape_prior)")
+    p.add_argument("--out", default=None, help="where to write it (default: the shipped file of the layout)")
+    p.add_argument("--workers", type=int, default=None, help="table1: dataset worker processes (default: every core)")
+    p.add_argument("--data", default=None, help="table1: keep the paper dataset in this folder (a rerun resumes it)")
+    p.add_argument("--shapes", type=int, default=120, help="axes: shapes of the sampling protocol")
+    p.add_argument("--grasps", type=int, default=150, help="axes: grasps a shape")
+    p.add_argument("--threads", type=int, default=None, help="axes: simulation threads (default: every core)")
     args = p.parse_args(argv)
     if not args.build_default_model:
         p.print_help()
         return 2
-    path = build_default_model(args.out, workers=args.workers, data=args.data)
+    if args.layout == "axes":
+        path = build_axes_model(AXES_MODEL_PATH if args.out is None else args.out, n_shapes=args.shapes,
+                                grasps_per_shape=args.grasps, threads=args.threads)
+    else:
+        path = build_default_model(DEFAULT_MODEL_PATH if args.out is None else args.out, workers=args.workers,
+                                   data=args.data)
     print(f"wrote {path} ({path.stat().st_size} bytes)")
     return 0
 
