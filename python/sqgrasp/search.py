@@ -19,8 +19,8 @@ in spread (reflected into [0, pi/2]); step sizes shrink geometrically with the b
 
 Seeds (a learned prior's grasps) are simulated first and give way to the search: they count against the
 budget, the search proper is the unseeded search cut short by their number, and a seed is a parent only
-while its simulated quality is at least half the best found, so a wrong prior costs the search's last
-len(seeds) simulations and nothing else.
+while it is the best grasp found (SEED_SHARE), so a wrong prior costs the search's last len(seeds)
+simulations and nothing else.
 
 Guarantees: deterministic for a seed and the same for any thread count (the tester's batches are; the
 search is serial numpy on a stable random stream); exactly `budget` simulations (seeds included); the
@@ -48,8 +48,10 @@ MAX_BUDGET = 10_000_000
 _STEPS = {"position": (0.12, 0.015), "roll": (0.8, 0.1), "spread": (0.35, 0.05)}
 """Step sizes (standard deviations) at the start and the end of a search: position as a share of the
 object's largest extent, roll and spread in rad (measured on the paper's three test shapes)."""
-SEED_SHARE = 0.5
-"""A seed is a parent only while its simulated quality is at least this share of the best found so far."""
+SEED_SHARE = 1.0
+"""A seed is a parent only while its simulated quality is at least this share of the best found so far: 1,
+only while it is the best grasp found (measured at 200 simulations, 6 seeds, on bunny, cube, duck_vhacd and
+(1.3, 0.2): equal or better than 0.5 on each, e.g. bunny 0.332 against 0.322, search alone 0.342)."""
 
 
 @dataclass(frozen=True, eq=False)
@@ -246,12 +248,12 @@ def search_grasps(tester: Any, budget: int = 200, seed: int = 0, seeds: Any = No
     given, and count against the budget (more seeds than the budget is an error); the first generation is
     the seeds and a full population uniform on the surface (as far as the budget goes). The search proper
     is the unseeded search of `budget`, cut short by the seeds' simulations. `population` grasps per
-    generation (None: default_population(budget)), the best
-    `elite_fraction` of all grasps simulated so far with quality > 0 are the parents -- a seed only while its
-    quality is at least SEED_SHARE of the best so far, so seeds that simulate badly get no weight and the
-    search's grasps are then exactly the first budget - len(seeds) of search_grasps(budget)'s -- and a share `explore` of
-    every later generation is drawn uniformly afresh (all of it while no grasp has quality > 0). `pool` is
-    the surface parametrisation (None: surface_pool(tester, seed=seed)).
+    generation (None: default_population(budget)), the best `elite_fraction` of all grasps simulated so far
+    with quality > 0 are the parents -- a seed only while its quality is at least SEED_SHARE of the best so
+    far (1: while it is the best found), so weaker seeds get no weight and the search's grasps are then
+    exactly the first budget - len(seeds) of search_grasps(budget)'s -- and a share `explore` of every later
+    generation is drawn uniformly afresh (all of it while no grasp has quality > 0). `pool` is the surface
+    parametrisation (None: surface_pool(tester, seed=seed)).
     """
     budget = _budget(budget)
     seed = integer("seed", seed, low=0)
@@ -269,8 +271,8 @@ def search_grasps(tester: Any, budget: int = 200, seed: int = 0, seeds: Any = No
     # seeds come on top of a full uniform first generation: a prior that is wrong somewhere must not take
     # the search's first look at the whole surface away. The search proper (its population, step schedule
     # and random stream) is the search of the whole budget, as if the seeds were not there, cut short by
-    # the seeds' simulations; a seed becomes a parent only by its simulated quality (SEED_SHARE of the best
-    # so far). A wrong prior then leaves the search's grasps exactly the first budget - len(seeds) of
+    # the seeds' simulations; a seed becomes a parent only by its simulated quality (while it is the best
+    # found: SEED_SHARE). A wrong prior then leaves the search's grasps exactly the first budget - len(seeds) of
     # search_grasps(budget)'s: it costs the last len(seeds) simulations of the search, nothing more.
     n_seeds = 0 if seed_g is None else len(seed_g)
     if population is None:
@@ -291,7 +293,7 @@ def search_grasps(tester: Any, budget: int = 200, seed: int = 0, seeds: Any = No
         sig_p *= ext
         good = np.flatnonzero(quality > 0.0)
         if n_seeds:
-            # a seed competes on its simulated quality only: far below the best found it gets no weight
+            # a seed competes on its simulated quality only: below the best found it gets no weight
             # (a rank among few positive grasps would otherwise give a poor seed a full elite's share)
             best = float(quality.max())
             good = good[(good >= n_seeds) | (quality[good] >= SEED_SHARE * best)]
