@@ -8,14 +8,16 @@ the simulated quality of the returned grasp, median over `--seeds` seeds, for:
 - random: uniform grasps on the surface (a budget's grasps are a prefix of the largest budget's, so one
   run per seed gives every budget);
 - search: sqgrasp.search_grasps alone;
-- learned: the paper's SVR planner's 5 candidates (on a mesh: on its fitted superquadric, transferred
-  both ways, 10 grasps), simulated; it spends 5 or 10 simulations whatever the budget;
+- learned: the shipped prior's 5 candidates (the paper-layout GP on the paper's shapes; on a mesh the
+  any-axes GP, sqgrasp.shape_prior, on its fitted superquadric, transferred both ways, 10 grasps),
+  simulated; it spends 5 or 10 simulations whatever the budget;
 - learned+search: the learned grasps seed the search (sqgrasp.plan's default).
 
 The reference "optimum" is the best of `--optimum` random grasps (10,000 by default). Also measured: the
 quality the transfer loses (the candidates' best on the fitted superquadric against their best on the
 mesh, per transfer mode) and the time of one sqgrasp.plan call at 200 simulations (fit and model load
-included; the model loaded once before), median of `--timing-repeats`.
+included; the priors loaded once before), median of `--timing-repeats` in this (warm) process, and the
+cold start: a fresh Python process importing sqgrasp and planning the first mesh once (`--cold`).
 
     .venv/bin/python benchmarks/bench_plan.py [--seeds 10] [--optimum 10000] [--meshes 20] [--threads 2]
         [--json benchmarks/results/bench_plan.json]
@@ -32,7 +34,7 @@ import time
 import numpy as np
 
 import sqgrasp
-from sqgrasp.planning import default_model, learned_seeds, prepare_object
+from sqgrasp.planning import _prior_for, learned_seeds, prepare_object
 from sqgrasp.search import random_grasps, search_grasps, surface_pool
 
 BUDGETS = (25, 50, 100, 200, 400)
@@ -54,9 +56,10 @@ def _objects(n_meshes: int) -> list[tuple[str, object]]:
     return out
 
 
-def _one_object(label: str, obj: object, model: object, args: argparse.Namespace, hand: object) -> dict:
+def _one_object(label: str, obj: object, args: argparse.Namespace, hand: object) -> dict:
     t0 = time.perf_counter()
     target, shape, fit = prepare_object(obj, 0, True)
+    model = _prior_for(shape)  # the prior plan itself uses for this shape
     tester = sqgrasp.GraspTester(hand, target)
     optimum = random_grasps(tester, args.optimum, seed=10**6, threads=args.threads).quality
     seeds, rows = learned_seeds(model, target, shape, 5)
@@ -80,7 +83,7 @@ def _one_object(label: str, obj: object, model: object, args: argparse.Namespace
     times, cpu = [], []
     for _ in range(args.timing_repeats):
         t, c = time.perf_counter(), time.process_time()
-        sqgrasp.plan(obj, hand, budget=200, seed=0, threads=args.threads, model=model)
+        sqgrasp.plan(obj, hand, budget=200, seed=0, threads=args.threads)
         times.append(time.perf_counter() - t)
         cpu.append(time.process_time() - c)
     row["plan_200_s"] = float(np.median(times))
@@ -130,12 +133,13 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--threads", type=int, default=2)
     p.add_argument("--timing-repeats", type=int, default=3)
     p.add_argument("--json", default=None, help="also write the rows here")
+    p.add_argument("--cold", type=int, default=3, help="fresh processes timing import + a first plan (0: none)")
     args = p.parse_args(argv)
     hand = sqgrasp.barrett_hand()
-    model = default_model()
+    cold = [_cold_start(args.threads) for _ in range(args.cold)]
     rows = []
     for label, obj in _objects(args.meshes):
-        rows.append(_one_object(label, obj, model, args, hand))
+        rows.append(_one_object(label, obj, args, hand))
         r = rows[-1]
         print(f"{label}: optimum {r['optimum']:.3f}, at 200: random {r['median']['random'][200]:.3f}, search "
               f"{r['median']['search'][200]:.3f}, learned {r['learned']:.3f}, learned+search "
@@ -147,7 +151,31 @@ def main(argv: list[str] | None = None) -> int:
     print(f"bench_plan: {len(rows)} objects, {args.seeds} seeds, optimum = best of {args.optimum:,} random, "
           f"{args.threads} threads")
     print(_table(rows, args.optimum))
+    if cold:
+        print(f"Cold start (a fresh process: import sqgrasp, load duck.obj, one sqgrasp.plan at 200 simulations), "
+              f"median of {len(cold)}: import {np.median([c['import_s'] for c in cold]):.2f} s, first plan "
+              f"{np.median([c['plan_s'] for c in cold]):.2f} s.")
     return 0
+
+
+_COLD = """
+import time
+t0 = time.perf_counter()
+import os, sqgrasp, pybullet_data
+t1 = time.perf_counter()
+duck = sqgrasp.load_mesh(os.path.join(pybullet_data.getDataPath(), "duck.obj"), units="m", scale=0.1)
+t2 = time.perf_counter()
+sqgrasp.plan(duck, budget=200, seed=0, threads={threads})
+print(t1 - t0, time.perf_counter() - t2)
+"""
+
+
+def _cold_start(threads: int) -> dict:
+    import subprocess
+
+    out = subprocess.run([sys.executable, "-c", _COLD.format(threads=threads)], check=True, capture_output=True,
+                         text=True).stdout.split()
+    return {"import_s": float(out[0]), "plan_s": float(out[1])}
 
 
 if __name__ == "__main__":
