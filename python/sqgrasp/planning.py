@@ -14,10 +14,14 @@ The shipped prior (sqgrasp/data/planner_prior_gp_table1_v1.npz, 53 KB compressed
 `python -m sqgrasp.planning --build-default-model`) is the GP learner (sqgrasp.learners) trained on the
 paper's dataset and selection (seed 0), kept as the RBF expansion of its posterior mean, in the paper's
 features (sqgrasp.table1.v1: e1, e2 at one 180 mm size). The GP rather than the paper's SVR because its
-candidates simulate far better (README, "Planning any object"). A superquadric with unequal semi-axes is
-planned as Superquadric(e1, e2) at 180 mm and each grasp carried over by its surface parameters
-(eta, omega), with the palm's roll reference turned by the shape's pose (`transfer_roll`). Not done: a
-feature layout with the shape's normalised axes and a model trained over axis lengths.
+candidates simulate far better (README, "Planning any object"). plan uses it for superquadrics with equal
+semi-axes (the paper's shapes, at any extent and pose). Superquadrics with unequal semi-axes -- every
+fitted one -- get the second shipped prior, sqgrasp/data/planner_prior_gp_axes_v1.npz (rebuilt by
+`python -m sqgrasp.planning --build-default-model --layout axes`): the GP on sqgrasp.shape_prior's
+sampling protocol over e1, e2 and semi-axes, in the layout sqgrasp.axes.v1 (the shape's normalised axes
+and size), planned in the shape's own frame and posed. A paper-layout model passed as `model=` plans an
+unequal-axes shape as Superquadric(e1, e2) at 180 mm, each grasp carried over by its surface parameters
+(eta, omega), with the palm's roll reference turned by the shape's pose (`transfer_roll`).
 
 Transfer to a mesh, both simulated as seeds: "keep" keeps the palm pose (the superquadric's point and
 normal; the tester approaches along it until the mesh is touched); "project" moves the contact point to
@@ -30,6 +34,7 @@ from __future__ import annotations
 import math
 import os
 import time
+import weakref
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -40,16 +45,23 @@ from numpy.typing import NDArray
 from ._validate import finite_array, integer
 from .search import GraspCandidates, SearchResult, random_grasps, search_grasps, surface_pool
 
-__all__ = ["DEFAULT_MODEL_PATH", "PlannedObjectGrasp", "STRATEGIES", "TRANSFERS", "build_default_model",
+__all__ = ["AXES_MODEL_PATH", "DEFAULT_MODEL_PATH", "LAYOUTS", "build_axes_model", "PlannedObjectGrasp", "STRATEGIES", "TRANSFERS", "build_default_model",
            "default_model", "learned_candidates", "learned_seeds", "load_prior", "palm_y", "plan", "prepare_object",
            "transfer_roll", "transfer_to_mesh"]
 
 STRATEGIES: tuple[str, ...] = ("random", "search", "learned", "learned+search")
 TRANSFERS: tuple[str, ...] = ("keep", "project")
 DEFAULT_MODEL_PATH = Path(__file__).resolve().parent / "data" / "planner_prior_gp_table1_v1.npz"
+AXES_MODEL_PATH = Path(__file__).resolve().parent / "data" / "planner_prior_gp_axes_v1.npz"
+"""The prior for superquadrics of any semi-axes (sqgrasp.shape_prior's layout sqgrasp.axes.v1)."""
+LAYOUTS: dict[str, int] = {"sqgrasp.table1.v1": 9, "sqgrasp.axes.v1": 13}
+"""The feature layouts a prior file may hold -> their number of columns."""
 _FIT_POINTS = 2000
 HALF_PI = 0.5 * math.pi
-_MAX_ASCENT = 300
+_MAX_ASCENT = 40
+"""Steps of the prior's ascent: measured on the paper's three shapes and nine random (e1, e2), the
+predicted quality after 40 steps is within 0.001 of that after 300 and the simulated one within 0.013;
+each step costs ~1.4 ms (the ascent ran its full 300 on a third of them)."""
 
 
 # ----------------------------------------------------------------------------------------------------
@@ -101,7 +113,6 @@ def build_default_model(path: str | os.PathLike[str] = DEFAULT_MODEL_PATH, worke
     learner (sqgrasp.learners, learn.train_model(learner="gp")), kept as its posterior mean's RBF expansion
     in an .npz (no pickle; the GP object itself is 12 MB, its expansion 100 KB) at `path`. Run as
     `python -m sqgrasp.planning --build-default-model`."""
-    import json
     import tempfile
 
     from .generation import generate
@@ -117,6 +128,37 @@ def build_default_model(path: str | os.PathLike[str] = DEFAULT_MODEL_PATH, worke
               "learner": "gp", "selection": "paper (seed 0)", "source": "python -m sqgrasp.planning --build-default-model",
               "dataset": result.metadata.get("dataset"), "n_train": result.metadata.get("n_train"),
               "test_metrics": result.test_metrics}
+    return _write_prior(path, header, rbf)
+
+
+def build_axes_model(path: str | os.PathLike[str] = AXES_MODEL_PATH, n_shapes: int = 120, grasps_per_shape: int = 150,
+                     n_best: int = 12, n_random: int = 3, seed: int = 0, threads: int | None = None) -> Path:
+    """Rebuild the shipped prior for any semi-axes: the dataset of sqgrasp.shape_prior.AxesProtocol(n_shapes,
+    grasps_per_shape, seed) simulated with the Barrett hand (18,000 grasps by default), the GP learner on each
+    shape's best `n_best` and `n_random` other grasps (1,800 rows at most), kept as its posterior mean's RBF
+    expansion in an .npz (no pickle) at `path`, layout sqgrasp.axes.v1; the same arrays for any thread
+    count. 3 min on the 2-vCPU VM (the GP's fit most of it). Run as
+    `python -m sqgrasp.planning --build-default-model --layout axes`. The defaults were chosen on the
+    best-of-5 simulated quality of the candidates on the 30 bench_plan meshes and 16 held-out protocol
+    shapes: 120 shapes x 150 grasps (12 best + 3 others a shape) gave mean 0.169 / 0.154, 60 x 300
+    (25 + 5) 0.150 / 0.134, 60 x 300 with the best 30 only 0.109 / 0.120."""
+
+    from .shape_prior import AXES_LAYOUT, AxesProtocol, train_axes_model
+
+    protocol = AxesProtocol(n_shapes=n_shapes, grasps_per_shape=grasps_per_shape, seed=seed)
+    X, y, groups = protocol.generate(threads=threads)
+    rbf, info = train_axes_model(X, y, groups, n_best=n_best, n_random=n_random, seed=seed)
+    header = {"format": PRIOR_FORMAT, "format_version": PRIOR_FORMAT_VERSION, "feature_layout": AXES_LAYOUT,
+              "learner": "gp", "source": "python -m sqgrasp.planning --build-default-model --layout axes",
+              "protocol": {"n_shapes": n_shapes, "grasps_per_shape": grasps_per_shape, "seed": seed,
+                           "e_range": protocol.e_range, "max_axis_mm": protocol.max_axis_mm,
+                           "axis_share": protocol.axis_share}, **info}
+    return _write_prior(path, header, rbf)
+
+
+def _write_prior(path: str | os.PathLike[str], header: dict[str, Any], rbf: Any) -> Path:
+    import json
+
     path = Path(path)
     with open(path, "wb") as fh:  # a file object: numpy would add ".npz" to a path without it
         np.savez_compressed(fh, header=np.array(json.dumps(header, sort_keys=True, default=float)),
@@ -130,7 +172,7 @@ def load_prior(path: str | os.PathLike[str]) -> tuple[Any, dict[str, Any]]:
     read without unpickling. A file of another format or layout raises ValueError."""
     import json
 
-    from .learn import RBFExpansion
+    from ._rbf import RBFExpansion
 
     with np.load(path, allow_pickle=False) as z:
         try:
@@ -140,8 +182,12 @@ def load_prior(path: str | os.PathLike[str]) -> tuple[Any, dict[str, Any]]:
             raise ValueError(f"{path} is not a sqgrasp prior file: {exc}") from None
     if header.get("format") != PRIOR_FORMAT or header.get("format_version") != PRIOR_FORMAT_VERSION:
         raise ValueError(f"{path} is not a {PRIOR_FORMAT} v{PRIOR_FORMAT_VERSION} file: header {header!r}")
-    if header.get("feature_layout") != "sqgrasp.table1.v1":
-        raise ValueError(f"{path} has feature_layout {header.get('feature_layout')!r}: allowed 'sqgrasp.table1.v1'")
+    layout = header.get("feature_layout")
+    if layout not in LAYOUTS:
+        raise ValueError(f"{path} has feature_layout {layout!r}: allowed {', '.join(map(repr, LAYOUTS))}")
+    if arrays["centers"].ndim != 2 or arrays["centers"].shape[1] != LAYOUTS[layout]:
+        raise ValueError(f"{path} holds centers of shape {arrays['centers'].shape} for layout {layout!r}: allowed "
+                         f"(n, {LAYOUTS[layout]})")
     rbf = RBFExpansion(arrays["centers"], arrays["coef"], float(arrays["intercept"]), float(arrays["gamma"]),
                        arrays["offset"], arrays["scale"])
     return rbf, header
@@ -150,19 +196,24 @@ def load_prior(path: str | os.PathLike[str]) -> tuple[Any, dict[str, Any]]:
 _DEFAULT: dict[str, Any] = {}
 
 
-def default_model() -> Any:
-    """The shipped prior (an RBFExpansion, loaded once): the GP's posterior mean on the paper's data."""
-    if "model" not in _DEFAULT:
-        if not DEFAULT_MODEL_PATH.exists():
-            raise FileNotFoundError(f"the default planner prior {DEFAULT_MODEL_PATH} is missing: rebuild it with "
-                                    "`python -m sqgrasp.planning --build-default-model`, or pass model=")
-        _DEFAULT["model"] = load_prior(DEFAULT_MODEL_PATH)[0]
-    return _DEFAULT["model"]
+def default_model(layout: str = "sqgrasp.table1.v1") -> Any:
+    """A shipped prior (an RBFExpansion, loaded once): for layout sqgrasp.table1.v1 (the default) the GP's
+    posterior mean on the paper's data; for sqgrasp.axes.v1 the GP's on the AxesProtocol data (any
+    semi-axes; sqgrasp.shape_prior)."""
+    if layout not in LAYOUTS:
+        raise ValueError(f"layout = {layout!r} is not a prior layout: allowed {', '.join(map(repr, LAYOUTS))}")
+    if layout not in _DEFAULT:
+        path, flag = (DEFAULT_MODEL_PATH, "") if layout == "sqgrasp.table1.v1" else (AXES_MODEL_PATH, " --layout axes")
+        if not path.exists():
+            raise FileNotFoundError(f"the default planner prior {path} is missing: rebuild it with "
+                                    f"`python -m sqgrasp.planning --build-default-model{flag}`, or pass model=")
+        _DEFAULT[layout] = load_prior(path)[0]
+    return _DEFAULT[layout]
 
 
 def _expansion(model: Any) -> Any:
     """The model's quality as an RBF expansion (the SVR's and the GP's mean are one; see sqgrasp.learn)."""
-    from .learn import RBFExpansion
+    from ._rbf import RBFExpansion
 
     if isinstance(model, RBFExpansion):
         return model
@@ -172,41 +223,97 @@ def _expansion(model: Any) -> Any:
     return model.expansion()
 
 
+_SEED_TABLES: weakref.WeakKeyDictionary[Any, tuple[NDArray[np.float64], NDArray[np.float64] | None]] = \
+    weakref.WeakKeyDictionary()
+_SEED_TABLE_MAX = 2048
+"""Expansions with at most this many centres keep their seeds' grasp-part kernel (n x n doubles, 32 MB at
+most) between calls; larger ones compute it each call."""
+
+
+def _seed_table(rbf: Any, n_shape: int) -> tuple[NDArray[np.float64], NDArray[np.float64] | None]:
+    """The seeds of an expansion whose first n_shape columns are the shape part: its centres' grasp parts,
+    projected onto the valid set (M, 7), and exp(-gamma |z^b_j - c^b_t|^2) between them and the centres
+    (M, n), which no shape changes. Kept per expansion (weakly): computing it was most of a plan's prior time."""
+    from .planner import project_grasp_part
+
+    cached = _SEED_TABLES.get(rbf)
+    if cached is not None:
+        return cached
+    xb = project_grasp_part(rbf.raw_centers[:, n_shape:])
+    table = (xb, _grasp_kernel(rbf, xb, n_shape))
+    if len(xb) <= _SEED_TABLE_MAX:
+        _SEED_TABLES[rbf] = table
+    return table
+
+
+def _grasp_kernel(rbf: Any, xb: NDArray[np.float64], n_shape: int) -> NDArray[np.float64]:
+    zb = (xb - rbf.offset[n_shape:]) / rbf.scale[n_shape:]
+    cb = rbf.centers[:, n_shape:]
+    d2 = np.maximum((zb * zb).sum(1)[:, None] + (cb * cb).sum(1)[None, :] - 2.0 * zb @ cb.T, 0.0)
+    return np.exp(-rbf.gamma * d2)
+
+
+def _seed_values(rbf: Any, shape_features: NDArray[np.float64], n_shape: int
+                 ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """(the seeds' grasp parts (M, 7), f at [shape_features, each seed's grasp part] (M,)): the kernel is a
+    product of a shape factor and a grasp factor, so f at every seed is one matrix-vector product."""
+    xb, kb = _seed_table(rbf, n_shape)
+    za = (shape_features - rbf.offset[:n_shape]) / rbf.scale[:n_shape]
+    diff = rbf.centers[:, :n_shape] - za
+    w = rbf.coef * np.exp(-rbf.gamma * np.einsum("sd,sd->s", diff, diff))
+    return xb, (kb if kb is not None else _grasp_kernel(rbf, xb, n_shape)) @ w + rbf.intercept
+
+
+def _candidate_features(rbf: Any, shape_features: NDArray[np.float64], k: int
+                        ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """The prior's k grasps for one shape as feature rows (k, n_shape + 7) and their predicted qualities:
+    the paper's plan (the projected ascent of eqs. (11)-(12) from the best seed, as sqgrasp.planner.plan_grasp,
+    at most _MAX_ASCENT steps), then the best-predicted distinct seeds (grasp parts >= 0.05 apart)."""
+    from .planner import _ascend
+
+    n_shape = len(shape_features)
+    xb, f = _seed_values(rbf, shape_features, n_shape)
+    order = np.argsort(-f, kind="stable")
+    cond = rbf.condition(shape_features, slice(0, n_shape))
+    # the planner's adaptive step grows without bound where f is flat (small e1, e2), so the ascent's
+    # norms overflow on the way to a finite, projected answer: the warning says nothing to the caller
+    with np.errstate(over="ignore", invalid="ignore"):
+        x, fx, _, _ = _ascend(cond, xb[order[:1]], 0.01, 1e-9, _MAX_ASCENT, True)
+    parts, predicted = [x[0]], [float(fx[0])]
+    for j in order:
+        if len(parts) == k:
+            break
+        if all(np.linalg.norm(xb[j] - other) >= 0.05 for other in parts):
+            parts.append(xb[j])
+            predicted.append(float(f[j]))
+    feats = np.column_stack([np.tile(shape_features, (len(parts), 1)), np.array(parts)])
+    return feats, np.array(predicted, dtype=np.float64)
+
+
 def learned_candidates(model: Any, shape: Any, candidates: int = 5) -> tuple[GraspCandidates, NDArray[np.float64]]:
     """The learned prior's `candidates` grasps on the Superquadric `shape` (world frame) and their predicted
-    qualities: the paper's plan (sqgrasp.planner.plan_grasp, its ascent from the best support vector),
-    then the best-predicted distinct support-vector grasps for this shape (grasp parts at least 0.05 apart,
-    as plan_grasps dedupes), without their own ascents: plan_grasps's further ascents took 0.5 to 60 s a
-    shape (measured), a budget the search spends better. Equal semi-axes: planned at the shape's extent,
-    then posed; otherwise planned on Superquadric(e1, e2) at 180 mm and carried over by (eta, omega)."""
-    from .features import GRASP_SLICE, grasp_from_features
-    from .planner import plan_grasp, project_grasp_part
+    qualities: the paper's plan (the ascent of sqgrasp.planner.plan_grasp from the best support vector, at
+    most _MAX_ASCENT steps), then the best-predicted distinct support-vector grasps for this shape (grasp
+    parts at least 0.05 apart, as plan_grasps dedupes), without their own ascents: plan_grasps's further
+    ascents took 0.5 to 60 s a shape (measured), a budget the search spends better. Equal semi-axes:
+    planned at the shape's extent, then posed; otherwise planned on Superquadric(e1, e2) at 180 mm and
+    carried over by (eta, omega)."""
+    from .features import grasp_from_features
     from .shapes import Superquadric
 
     if not isinstance(shape, Superquadric):
         raise TypeError(f"shape must be a sqgrasp.Superquadric, got {type(shape).__name__}")
     k = integer("candidates", candidates, low=1, high=1000)
+    rbf = _expansion(model)
+    if rbf.n_features == LAYOUTS["sqgrasp.axes.v1"]:
+        return _axes_candidates(rbf, shape, k)
+    if rbf.n_features != LAYOUTS["sqgrasp.table1.v1"]:
+        raise ValueError(f"model takes {rbf.n_features} features: allowed 9 (sqgrasp.table1.v1) or 13 "
+                         "(sqgrasp.axes.v1)")
     equal = shape.feature_layout is not None
     extent = float(shape.extent) if equal else 180.0
-    e1, e2 = float(shape.e1), float(shape.e2)
-    # the planner's adaptive step grows without bound where f is flat (small e1, e2), so the ascent's
-    # norms overflow on the way to a finite, projected answer: the warning says nothing to the caller
-    rbf = _expansion(model)
-    # max_iter 300: on the paper's shapes the ascent converges within about 100 steps (the same plan as
-    # the default 2,000); on some fitted shapes it never does and 2,000 steps cost seconds
-    with np.errstate(over="ignore", invalid="ignore"):
-        paper = plan_grasp(rbf, e1, e2, extent=extent, max_iter=_MAX_ASCENT)
-    feats, predicted = [paper.features], [paper.predicted_quality]
-    if k > 1:
-        xb = project_grasp_part(rbf.raw_centers[:, GRASP_SLICE])
-        f = rbf.value(np.column_stack([np.full(len(xb), e1), np.full(len(xb), e2), xb]))
-        for j in np.argsort(-f, kind="stable"):
-            if len(feats) == k:
-                break
-            if all(np.linalg.norm(xb[j] - other[2:]) >= 0.05 for other in feats):
-                feats.append(np.concatenate([[e1, e2], xb[j]]))
-                predicted.append(float(f[j]))
-    g = grasp_from_features(np.array(feats), extent=extent)
+    feats, predicted = _candidate_features(rbf, np.array([float(shape.e1), float(shape.e2)]), k)
+    g = grasp_from_features(feats, extent=extent)
     if equal:
         pose = shape.pose
         points, normals = g.points @ pose[:3, :3].T + pose[:3, 3], g.normals @ pose[:3, :3].T
@@ -215,7 +322,28 @@ def learned_candidates(model: Any, shape: Any, candidates: int = 5) -> tuple[Gra
     # an unposed paper shape keeps the planner's rolls bit for bit (its grasps are the paper's)
     rolls = transfer_roll(g.normals, g.roll, shape.pose[:3, :3], normals) if shape.posed or not equal else g.roll
     spreads = np.clip(g.spread, 0.0, HALF_PI)
-    return GraspCandidates(points, normals, rolls, spreads), np.array(predicted, dtype=np.float64)
+    return GraspCandidates(points, normals, rolls, spreads), predicted
+
+
+def _axes_candidates(rbf: Any, shape: Any, k: int) -> tuple[GraspCandidates, NDArray[np.float64]]:
+    """learned_candidates for a sqgrasp.axes.v1 prior: planned in the shape's own frame at its own semi-axes,
+    then posed (points, normals and the palm's roll reference turned by the pose)."""
+    from .shape_prior import AXES_SHAPE_COLUMNS, axes_shape_features, grasps_from_axes_features
+
+    sf = axes_shape_features(shape)  # its AXES_SHAPE_COLUMNS columns are the ascent's conditioned part
+    feats, predicted = _candidate_features(rbf, sf[:AXES_SHAPE_COLUMNS], k)
+    p, n, r, s = grasps_from_axes_features(shape, feats)
+    if shape.posed:
+        rot, t = shape.pose[:3, :3], shape.pose[:3, 3]
+        world_n = n @ rot.T
+        r, p, n = transfer_roll(n, r, rot, world_n), p @ rot.T + t, world_n
+    return GraspCandidates(p, n, r, s), predicted
+
+
+def _prior_for(shape: Any) -> Any:
+    """The shipped prior for the superquadric the learned prior plans on: the paper-layout GP for equal
+    semi-axes (the paper's shapes, at any extent and pose; as before), the any-axes GP otherwise."""
+    return default_model("sqgrasp.table1.v1" if shape.feature_layout is not None else "sqgrasp.axes.v1")
 
 
 def _first_hits(vertices: NDArray[np.float64], faces: NDArray[np.int64], origins: NDArray[np.float64],
@@ -389,7 +517,7 @@ def plan(object: Any, hand: Any = None, *, strategy: str = "learned+search", bud
     rows: list[dict[str, Any]] = []
     seeds = None
     if learned:
-        seeds, rows = learned_seeds(default_model() if model is None else model, target, shape, k, budget)
+        seeds, rows = learned_seeds(_prior_for(shape) if model is None else model, target, shape, k, budget)
     t2 = time.perf_counter()
     pool = surface_pool(tester, seed=seed) if strategy != "learned" else None
     if strategy == "random":
@@ -424,15 +552,26 @@ def _main(argv: list[str] | None = None) -> int:
     import argparse
 
     p = argparse.ArgumentParser(prog="python -m sqgrasp.planning", description=__doc__.splitlines()[0])
-    p.add_argument("--build-default-model", action="store_true", help=f"rebuild {DEFAULT_MODEL_PATH.name}")
-    p.add_argument("--out", default=str(DEFAULT_MODEL_PATH), help="where to write it")
-    p.add_argument("--workers", type=int, default=None, help="dataset worker processes (default: every core)")
-    p.add_argument("--data", default=None, help="keep the paper dataset in this folder (a rerun resumes it)")
+    p.add_argument("--build-default-model", action="store_true",
+                   help=f"rebuild {DEFAULT_MODEL_PATH.name} (--layout table1) or {AXES_MODEL_PATH.name} (--layout axes)")
+    p.add_argument("--layout", choices=("table1", "axes"), default="table1",
+                   help="table1: the paper's features and data (default); axes: any semi-axes (sqgrasp.shape_prior)")
+    p.add_argument("--out", default=None, help="where to write it (default: the shipped file of the layout)")
+    p.add_argument("--workers", type=int, default=None, help="table1: dataset worker processes (default: every core)")
+    p.add_argument("--data", default=None, help="table1: keep the paper dataset in this folder (a rerun resumes it)")
+    p.add_argument("--shapes", type=int, default=120, help="axes: shapes of the sampling protocol")
+    p.add_argument("--grasps", type=int, default=150, help="axes: grasps a shape")
+    p.add_argument("--threads", type=int, default=None, help="axes: simulation threads (default: every core)")
     args = p.parse_args(argv)
     if not args.build_default_model:
         p.print_help()
         return 2
-    path = build_default_model(args.out, workers=args.workers, data=args.data)
+    if args.layout == "axes":
+        path = build_axes_model(AXES_MODEL_PATH if args.out is None else args.out, n_shapes=args.shapes,
+                                grasps_per_shape=args.grasps, threads=args.threads)
+    else:
+        path = build_default_model(DEFAULT_MODEL_PATH if args.out is None else args.out, workers=args.workers,
+                                   data=args.data)
     print(f"wrote {path} ({path.stat().st_size} bytes)")
     return 0
 

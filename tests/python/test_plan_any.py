@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 import sqgrasp
-from sqgrasp.planning import (DEFAULT_MODEL_PATH, STRATEGIES, default_model, learned_candidates, load_prior, palm_y,
+from sqgrasp.planning import (_MAX_ASCENT, DEFAULT_MODEL_PATH, STRATEGIES, default_model, learned_candidates, load_prior, palm_y,
                               transfer_roll, transfer_to_mesh)
 
 
@@ -62,14 +62,27 @@ def test_every_strategy_on_a_paper_shape(hand, strategy) -> None:
     else:
         assert g.predicted_quality is None and g.candidates == []
     if strategy == "learned":
-        # the first candidate is the paper's ascent on the prior, simulated as plan_and_test simulates it;
-        # the others are the best-predicted training grasps, in order
-        res = sqgrasp.plan_and_test(default_model(), 0.6, 0.5, candidates=1)
-        assert g.candidates[0]["simulated_quality"] == res.simulated_quality
-        assert g.candidates[0]["predicted_quality"] == res.predicted_quality
+        # the first candidate is the paper's ascent on the prior (the planner's, at most _MAX_ASCENT steps),
+        # simulated as plan_and_test simulates it; the others are the best-predicted training grasps, in order
+        res = sqgrasp.plan_and_test(default_model(), 0.6, 0.5, candidates=1, max_iter=_MAX_ASCENT)
+        assert g.candidates[0]["simulated_quality"] == pytest.approx(res.simulated_quality, abs=1e-9)
+        assert g.candidates[0]["predicted_quality"] == pytest.approx(res.predicted_quality, abs=1e-9)
         later = [c["predicted_quality"] for c in g.candidates[1:]]
         assert later == sorted(later, reverse=True)
         assert g.simulated_quality == max(c["simulated_quality"] for c in g.candidates)
+
+
+def test_the_shipped_prior_gives_way_where_it_is_wrong(hand) -> None:
+    # on (0.6, 0.5) the paper-size prior's candidates simulate at 0.002 and below: learned+search must then
+    # be the search itself, short of the 5 seeds' simulations only (it fell below search on 7/23 objects
+    # when poor seeds took elite places)
+    sq = sqgrasp.Superquadric(0.6, 0.5)
+    for seed in (0, 1):
+        both = sqgrasp.plan(sq, hand, strategy="learned+search", budget=100, seed=seed)
+        alone = sqgrasp.plan(sq, hand, strategy="search", budget=100, seed=seed)
+        assert max(c["simulated_quality"] for c in both.candidates) < 0.01
+        assert np.array_equal(both.search.evaluated.points[5:], alone.search.evaluated.points[:95])
+        assert both.simulated_quality >= alone.search.quality_at(95) > 0.2
 
 
 def test_deterministic_and_thread_independent(hand) -> None:
