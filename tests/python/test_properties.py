@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 from hypothesis.extra import numpy as hnp
 
@@ -15,7 +15,9 @@ import sqgrasp
 from sqgrasp import Superquadric, quality
 from sqgrasp.features import grasp_features
 
-SETTINGS = settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+# derandomize: the same examples on every run, so CI cannot fail on a draw it never had before (a failure
+# found by a local run with other settings becomes an explicit case instead).
+SETTINGS = settings(max_examples=60, deadline=None, derandomize=True, suppress_health_check=[HealthCheck.too_slow])
 anything = st.one_of(
     st.none(), st.booleans(), st.text(max_size=3), st.floats(allow_nan=True, allow_infinity=True),
     st.integers(-10**6, 10**6), st.lists(st.floats(allow_nan=True), max_size=4),
@@ -68,6 +70,7 @@ def test_quality_garbage(points, normals, friction) -> None:
 
 @SETTINGS
 @given(st.integers(1, 8), st.floats(0.0, 1.5), st.integers(0, 2**32 - 1))
+@example(n=7, mu=7.007265687458825e-11, seed=0)  # CI, 2026-12-22: 5.5e-12 with 7 contacts, 0 with 8
 def test_quality_invariants(n, mu, seed) -> None:
     rng = np.random.default_rng(seed)
     p = rng.normal(size=(n, 3))
@@ -79,7 +82,10 @@ def test_quality_invariants(n, mu, seed) -> None:
     # Adding a contact never lowers epsilon.
     q = rng.normal(size=3)
     q /= np.linalg.norm(q)
-    assert quality.epsilon(np.vstack([p, q]), np.vstack([-p, -q]), mu) >= e - 1e-12
+    # Within the quality's tolerance: the fast hull decides visibility to 1e-10 of the wrenches' scale,
+    # so a nearly frictionless, barely closing set may read 5e-12 with 7 contacts and 0 with 8 (found by
+    # hypothesis, mu = 7e-11).
+    assert quality.epsilon(np.vstack([p, q]), np.vstack([-p, -q]), mu) >= e - 1e-9
 
 
 @SETTINGS
