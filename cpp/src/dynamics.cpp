@@ -373,11 +373,13 @@ DynamicsResult DynamicValidator::run(const Eigen::Isometry3d& palm_pose, const E
       // Gravity from here on (in the settle the object rests as on a table), and the palm goes up. The
       // links' weight is the drives' to carry (they are heavy for the solver's sake, not the load's).
       world.set_gravity(-o.gravity * Eigen::Vector3d::UnitZ());
-      for (int i = 0; i < hand.num_links(); ++i)
-        if (m.moving[i]) world.set_body_gravity(body[i], Eigen::Vector3d::Zero());
       std::vector<std::pair<int, Eigen::Isometry3d>> carried;  // the kinematic links and their start poses
-      for (int i = 0; i < hand.num_links(); ++i)
-        if (!m.moving[i]) carried.emplace_back(body[i], world.pose(body[i]));
+      for (int i = 0; i < hand.num_links(); ++i) {
+        if (m.moving[i])
+          world.set_body_gravity(body[i], Eigen::Vector3d::Zero());
+        else
+          carried.emplace_back(body[i], world.pose(body[i]));
+      }
       auto move_by = [&](const Eigen::Isometry3d& motion) {
         for (const auto& [b, start] : carried) world.set_pose(b, motion * start);
       };

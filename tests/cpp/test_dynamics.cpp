@@ -236,6 +236,21 @@ TEST(DynamicValidator, RefusesBadOptionsByName) {
   o = {};
   o.solver_iterations = 0;
   refuses(o, "solver_iterations");
+  o = {};
+  o.link_mass_ratio = -1;
+  refuses(o, "link_mass_ratio");
+  o = {};
+  o.shake_frequency = 0;
+  refuses(o, "shake_frequency");
+  o = {};
+  o.shake_cycles = -1;
+  refuses(o, "shake_cycles");
+  o = {};
+  o.shake_angle = 2.0;
+  refuses(o, "shake_angle");
+  o = {};
+  o.shake_amplitude = -1;
+  refuses(o, "shake_amplitude");
   EXPECT_THROW(protocol_from_name("shake_it"), std::invalid_argument);
   EXPECT_EQ(protocol_from_name("six_axis"), DynamicsProtocol::SixAxis);
 }
@@ -421,31 +436,4 @@ TEST(DynamicValidator, HeavyLinksStillHoldALift) {
   const DynamicsResult r = DynamicValidator(*sphere_tester(), o).validate(g);
   EXPECT_EQ(r.outcome, DynamicOutcome::Held) << outcome_name(r.outcome) << " in phase " << r.phase;
   EXPECT_LT(r.displacement, 20.0);
-}
-
-TEST(DynamicValidator, RefusesBadShakeAndLinkMassOptionsByName) {
-  auto refuses = [](DynamicsOptions o, const std::string& name) {
-    try {
-      validate(o);
-    } catch (const std::invalid_argument& e) {
-      EXPECT_NE(std::string(e.what()).find(name), std::string::npos) << e.what();
-      return;
-    }
-    ADD_FAILURE() << name << " accepted";
-  };
-  DynamicsOptions o;
-  o.link_mass_ratio = -1;
-  refuses(o, "link_mass_ratio");
-  o = {};
-  o.shake_frequency = 0;
-  refuses(o, "shake_frequency");
-  o = {};
-  o.shake_cycles = -1;
-  refuses(o, "shake_cycles");
-  o = {};
-  o.shake_angle = 2.0;
-  refuses(o, "shake_angle");
-  o = {};
-  o.shake_amplitude = -1;
-  refuses(o, "shake_amplitude");
 }
