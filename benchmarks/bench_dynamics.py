@@ -8,9 +8,10 @@ fraction against the paper's epsilon quality.
 Draws `--n` grasps at random (seed `--seed`) from the 14,400 of `sqgrasp.paper_protocol()`, tests them
 kinematically (one tester per shape), validates the ok ones with `GraspTester.validate` (`--protocol`,
 six_axis, lift or shake, at its defaults) on `--threads` threads, and prints: the median single-thread time per validation
-(`--timed` grasps spread over the shapes, each timed alone; and the held ones, which run the
-whole protocol), the outcome counts, and the held fraction in epsilon
-bins. Writes benchmarks/results/dynamics.json (dynamics_lift.json for --protocol lift).
+(`--timed` grasps spread over the shapes, each timed alone; and the held ones, which run every
+phase), the outcome counts, and the held fraction in epsilon bins; with --sensitivity also the held
+rate with the time step halved, iterations doubled, friction -/+25 % and every phase run in full
+(rest_time 0: no phase ends early at rest). Writes benchmarks/results/dynamics.json (dynamics_lift.json for --protocol lift).
 """
 
 from __future__ import annotations
@@ -39,7 +40,7 @@ def main() -> None:
     ap.add_argument("--timed", type=int, default=40, help="grasps timed one at a time, single thread")
     ap.add_argument("--protocol", choices=("six_axis", "lift", "shake"), default="six_axis")
     ap.add_argument("--sensitivity", action="store_true",
-                    help="also the held rate with the time step halved, iterations doubled, friction -/+25 %%")
+                    help="also the held rate with the time step halved, iterations doubled, friction -/+25 %%, phases in full")
     args = ap.parse_args()
 
     hand = sqgrasp.barrett_hand()
@@ -47,7 +48,8 @@ def main() -> None:
     pick = np.sort(np.random.default_rng(args.seed).choice(len(gs), size=min(args.n, len(gs)), replace=False))
     eps, held, outcome, ok_all, times, timed_held, timed_steps = [], [], [], [], [], [], []
     variants = {"time step / 2": {"time_step": 0.001}, "iterations x 2": {"solver_iterations": 100},
-                "friction -25 %": {"friction_scale": 0.75}, "friction +25 %": {"friction_scale": 1.25}}
+                "friction -25 %": {"friction_scale": 0.75}, "friction +25 %": {"friction_scale": 1.25},
+                "phases in full": {"rest_time": 0.0}}
     variant_held: dict[str, list] = {k: [] for k in variants}
     per_shape = -(-args.timed // len(sqgrasp.paper_training_set()))  # the timed grasps spread over the shapes
     wall = 0.0
@@ -85,7 +87,7 @@ def main() -> None:
     times, timed_held, timed_steps = np.asarray(times), np.asarray(timed_held), np.asarray(timed_steps)
     full = float(np.median(times[timed_held])) if timed_held.any() else float("nan")
     per_step = float(np.sum(times) / np.sum(timed_steps))
-    print(f"  held grasps (the full protocol, {int(timed_held.sum())} timed): median {1e3 * full:.1f} ms; "
+    print(f"  held grasps (every phase run, to rest or in full; {int(timed_held.sum())} timed): median {1e3 * full:.1f} ms; "
           f"{1e6 * per_step:.0f} us a simulation step (a run stops at its first failure)")
     print(f"batch wall time on {args.threads} threads: {wall:.1f} s ({1e3 * wall / max(n_ok, 1):.1f} ms a grasp)")
     counts = {name: int(np.sum(outcome == k)) for k, name in enumerate(OUTCOME_NAMES)}

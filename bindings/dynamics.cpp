@@ -58,6 +58,9 @@ void expose_dynamics(py::module_& m) {
       .def_readwrite("shake_angle", &DynamicsOptions::shake_angle)
       .def_readwrite("shake_frequency", &DynamicsOptions::shake_frequency)
       .def_readwrite("shake_cycles", &DynamicsOptions::shake_cycles)
+      .def_readwrite("rest_time", &DynamicsOptions::rest_time)
+      .def_readwrite("rest_speed", &DynamicsOptions::rest_speed)
+      .def_readwrite("rest_spin", &DynamicsOptions::rest_spin)
       .def(
           "validate", [](const DynamicsOptions& o) { validate(o); },
           "Raise ValueError naming the first option out of its range (the core's rules).");

@@ -117,6 +117,9 @@ void validate(const DynamicsOptions& o) {
           "1 to 10000");
   require(fin(o.settle_time) && o.settle_time >= 0 && o.settle_time <= 100, "settle_time", o.settle_time, "0 to 100 s");
   require(fin(o.phase_time) && o.phase_time >= 0 && o.phase_time <= 100, "phase_time", o.phase_time, "0 to 100 s");
+  require(fin(o.rest_time) && o.rest_time >= 0 && o.rest_time <= 100, "rest_time", o.rest_time, "0 to 100 s");
+  require(fin(o.rest_speed) && o.rest_speed > 0, "rest_speed", o.rest_speed, "> 0 mm/s");
+  require(fin(o.rest_spin) && o.rest_spin > 0, "rest_spin", o.rest_spin, "> 0 rad/s");
   require(fin(o.gravity) && o.gravity >= 0, "gravity", o.gravity, ">= 0 m/s^2");
   require(fin(o.max_displacement) && o.max_displacement > 0, "max_displacement", o.max_displacement, "> 0 mm");
   require(fin(o.max_rotation) && o.max_rotation > 0 && o.max_rotation <= kPi, "max_rotation", o.max_rotation,
@@ -245,13 +248,35 @@ struct Tracker {
   }
 };
 
+// Counts the steps in a row at which every dynamic body is at rest (DynamicsOptions::rest_time); asked
+// before each step, so a phase ends when the last `need` steps all ended at rest.
+class RestWatch {
+ public:
+  explicit RestWatch(const DynamicsOptions& o)
+      : need_(o.rest_time > 0 ? static_cast<int>(std::ceil(o.rest_time / o.time_step - 1e-9)) : 0),
+        speed_(o.rest_speed),
+        spin_(o.rest_spin) {}
+  bool done(const detail::BulletWorld& world) {
+    if (need_ == 0 || !started_) return started_ = true, false;  // the phase's first step always runs
+    run_ = world.at_rest(speed_, spin_) ? run_ + 1 : 0;
+    return run_ >= need_;
+  }
+
+ private:
+  int need_;
+  double speed_, spin_;
+  int run_ = 0;
+  bool started_ = false;
+};
+
 // Settle: squeeze with no load. False when the run ended there (unstable start or lost contact).
 bool settle(detail::BulletWorld& world, const Tracker& t, const DynamicsOptions& o, DynamicsResult& res) {
   const Eigen::Isometry3d start = t.relative();
   const Eigen::Vector3d start_com = t.com();
   const int steps = static_cast<int>(std::lround(o.settle_time / o.time_step));
   res.phase = 0;
-  for (int s = 0; s < steps; ++s) {
+  RestWatch rest(o);
+  for (int s = 0; s < steps && !rest.done(world); ++s) {
     world.step();
     ++res.steps;
     t.record(res);
@@ -272,12 +297,16 @@ bool settle(detail::BulletWorld& world, const Tracker& t, const DynamicsOptions&
 }
 
 // One load phase of `steps` steps: `before_step(s)` applies its load or motion. False when it ended the run.
+// `constant`: the load does not change within the phase, so it may end at rest (RestWatch).
 template <class BeforeStep>
 bool load_phase(detail::BulletWorld& world, const Tracker& t, const DynamicsOptions& o, int phase, int steps,
-                const Eigen::Isometry3d& settled, const Eigen::Vector3d& settled_com, DynamicsResult& res,
-                BeforeStep before_step) {
+                bool constant, const Eigen::Isometry3d& settled, const Eigen::Vector3d& settled_com,
+                DynamicsResult& res, BeforeStep before_step) {
   res.phase = phase;
-  for (int s = 0; s < steps; ++s) {
+  DynamicsOptions full = o;
+  if (!constant) full.rest_time = 0.0;
+  RestWatch rest(full);
+  for (int s = 0; s < steps && !rest.done(world); ++s) {
     before_step(s);
     world.step();
     ++res.steps;
@@ -386,16 +415,16 @@ DynamicsResult DynamicValidator::run(const Eigen::Isometry3d& palm_pose, const E
       auto raise_to = [&](double z) { move_by(Eigen::Isometry3d(Eigen::Translation3d(0, 0, z))); };
       const int climb = static_cast<int>(std::ceil(lift_duration(o) / o.time_step - 1e-9));
       auto climbing = [&](int s) { raise_to(lift_offset(o, (s + 1) * o.time_step)); };
-      if (!load_phase(world, t, o, 1, climb, settled, settled_com, res, climbing)) return;
+      if (!load_phase(world, t, o, 1, climb, false, settled, settled_com, res, climbing)) return;
       const int hold = static_cast<int>(std::lround(o.hold_time / o.time_step));
       auto holding = [&](int) { raise_to(o.lift_height); };
-      if (!load_phase(world, t, o, 2, hold, settled, settled_com, res, holding)) return;
+      if (!load_phase(world, t, o, 2, hold, true, settled, settled_com, res, holding)) return;
       if (o.protocol == DynamicsProtocol::Shake) {
         const int shake = static_cast<int>(std::ceil(shake_duration(o) / o.time_step - 1e-9));
         auto shaking = [&](int s) {
           raise_to(o.lift_height + o.shake_amplitude * shake_profile(o, (s + 1) * o.time_step));
         };
-        if (!load_phase(world, t, o, 3, shake, settled, settled_com, res, shaking)) return;
+        if (!load_phase(world, t, o, 3, shake, false, settled, settled_com, res, shaking)) return;
         // The twist turns about the world x axis through where the object's centre was at the top.
         const Eigen::Vector3d centre = world.center_of_mass(obj);
         auto twisting = [&](int s) {
@@ -403,7 +432,7 @@ DynamicsResult DynamicValidator::run(const Eigen::Isometry3d& palm_pose, const E
           move_by(Eigen::Translation3d(centre) * Eigen::AngleAxisd(a, Eigen::Vector3d::UnitX()) *
                   Eigen::Translation3d(-centre) * Eigen::Translation3d(0, 0, o.lift_height));
         };
-        if (!load_phase(world, t, o, 4, shake, settled, settled_com, res, twisting)) return;
+        if (!load_phase(world, t, o, 4, shake, false, settled, settled_com, res, twisting)) return;
       }
       res.outcome = DynamicOutcome::Held;
       return;
@@ -413,7 +442,7 @@ DynamicsResult DynamicValidator::run(const Eigen::Isometry3d& palm_pose, const E
     const auto& dirs = six_axis_directions();
     for (int p = 0; p < static_cast<int>(dirs.size()); ++p) {
       auto load = [&](int) { world.apply_force(obj, weight * dirs[p]); };
-      if (!load_phase(world, t, o, p + 1, phase_steps, settled, settled_com, res, load)) return;
+      if (!load_phase(world, t, o, p + 1, phase_steps, true, settled, settled_com, res, load)) return;
     }
     res.outcome = DynamicOutcome::Held;
   }();

@@ -51,7 +51,8 @@ _CORE_DEFAULTS = _core.DynamicsOptions()
 _FLOAT_OPTIONS = ("density", "hand_density", "finger_torque", "finger_speed", "time_step", "settle_time", "phase_time", "gravity",
                   "max_displacement", "max_rotation", "settle_displacement", "settle_rotation", "friction_scale",
                   "contact_distance", "margin", "convex_tolerance", "lift_height", "lift_speed", "lift_acceleration",
-                  "hold_time", "link_mass_ratio", "shake_amplitude", "shake_angle", "shake_frequency")
+                  "hold_time", "link_mass_ratio", "shake_amplitude", "shake_angle", "shake_frequency", "rest_time",
+                  "rest_speed", "rest_spin")
 _INT_OPTIONS = ("solver_iterations", "shake_cycles")
 
 
@@ -88,6 +89,9 @@ class DynamicsOptions:
     shake_angle: float = _CORE_DEFAULTS.shake_angle  # rad, the twist's largest turn ("shake")
     shake_frequency: float = _CORE_DEFAULTS.shake_frequency  # Hz of the shake and the twist
     shake_cycles: int = _CORE_DEFAULTS.shake_cycles  # cycles of each
+    rest_time: float = _CORE_DEFAULTS.rest_time  # s at rest that ends a constant-load phase early (0: never)
+    rest_speed: float = _CORE_DEFAULTS.rest_speed  # mm/s: every dynamic body slower than this is at rest
+    rest_spin: float = _CORE_DEFAULTS.rest_spin  # rad/s: ... and turning slower than this
 
     def normalized(self) -> DynamicsOptions:
         """The same options with every value of its canonical type (float, int, bool): equal options then

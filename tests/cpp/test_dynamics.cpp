@@ -179,6 +179,24 @@ TEST(DynamicValidator, SpherePowerGraspHoldsInAllSixDirections) {
   EXPECT_LT(r.displacement, 20.0);
 }
 
+TEST(DynamicValidator, PhasesEndAtRestWithTheFullRunsOutcome) {
+  // A constant-load phase ends once every body has been at rest for rest_time (25 steps): the sphere's
+  // power grasp is held as in the full protocol, in fewer steps but at least 26 per phase, and the
+  // object ends within 1 mm and 0.5 deg of where the full run leaves it (the drift bound at rest).
+  const GraspResult g = sphere_power_grasp();
+  DynamicsOptions full;
+  full.rest_time = 0.0;
+  const DynamicsResult a = DynamicValidator(*sphere_tester(), full).validate(g);
+  const DynamicsResult b = DynamicValidator(*sphere_tester()).validate(g);
+  ASSERT_EQ(a.outcome, DynamicOutcome::Held);
+  EXPECT_EQ(b.outcome, DynamicOutcome::Held) << outcome_name(b.outcome) << " in phase " << b.phase;
+  EXPECT_EQ(a.steps, 150 + 6 * 250);
+  EXPECT_LT(b.steps, a.steps);
+  EXPECT_GE(b.steps, 7 * 26);
+  EXPECT_NEAR(b.displacement, a.displacement, 1.0);
+  EXPECT_NEAR(b.rotation, a.rotation, 0.5 * kPi / 180);
+}
+
 TEST(DynamicValidator, NoContactNeverHolds) {
   // The open hand 300 mm away from the sphere, facing away: the fingers close on nothing.
   const DynamicValidator v(*sphere_tester());
@@ -251,6 +269,15 @@ TEST(DynamicValidator, RefusesBadOptionsByName) {
   o = {};
   o.shake_amplitude = -1;
   refuses(o, "shake_amplitude");
+  o = {};
+  o.rest_time = -0.01;
+  refuses(o, "rest_time");
+  o = {};
+  o.rest_speed = 0;
+  refuses(o, "rest_speed");
+  o = {};
+  o.rest_spin = std::nan("");
+  refuses(o, "rest_spin");
   EXPECT_THROW(protocol_from_name("shake_it"), std::invalid_argument);
   EXPECT_EQ(protocol_from_name("six_axis"), DynamicsProtocol::SixAxis);
 }
@@ -319,13 +346,20 @@ TEST(DynamicValidator, SpherePowerGraspHeldWhenLifted) {
   ASSERT_EQ(g.status, GraspStatus::Ok);
   DynamicsOptions o;
   o.protocol = DynamicsProtocol::Lift;
-  const DynamicValidator v(*sphere_tester(), o);
-  const DynamicsResult r = v.validate(g);
+  o.rest_time = 0.0;  // every phase its full time
+  const DynamicsResult r = DynamicValidator(*sphere_tester(), o).validate(g);
   EXPECT_EQ(r.outcome, DynamicOutcome::Held) << outcome_name(r.outcome) << " in phase " << r.phase;
   EXPECT_EQ(r.phase, 2);
   EXPECT_LT(r.displacement, 20.0);
   // settle 150 steps, the climb 275, the hold 250: the whole protocol ran
   EXPECT_EQ(r.steps, 150 + 275 + 250);
+  // Ending the settle and the hold at rest (the default): held too, the climb still in full, and each
+  // of the two constant-load phases at least its 25 steps at rest after its first.
+  o.rest_time = DynamicsOptions{}.rest_time;
+  const DynamicsResult early = DynamicValidator(*sphere_tester(), o).validate(g);
+  EXPECT_EQ(early.outcome, DynamicOutcome::Held) << outcome_name(early.outcome) << " in phase " << early.phase;
+  EXPECT_LT(early.steps, r.steps);
+  EXPECT_GE(early.steps, 275 + 2 * 26);
 }
 
 TEST(DynamicValidator, LiftWithNoContactIsNotHeld) {
@@ -391,6 +425,7 @@ TEST(DynamicValidator, SpherePowerGraspHeldWhenShaken) {
   ASSERT_EQ(g.status, GraspStatus::Ok);
   DynamicsOptions o;
   o.protocol = DynamicsProtocol::Shake;
+  o.rest_time = 0.0;  // every phase its full time
   const DynamicValidator v(*sphere_tester(), o);
   const DynamicsResult r = v.validate(g);
   EXPECT_EQ(r.outcome, DynamicOutcome::Held) << outcome_name(r.outcome) << " in phase " << r.phase;
@@ -436,4 +471,45 @@ TEST(DynamicValidator, HeavyLinksStillHoldALift) {
   const DynamicsResult r = DynamicValidator(*sphere_tester(), o).validate(g);
   EXPECT_EQ(r.outcome, DynamicOutcome::Held) << outcome_name(r.outcome) << " in phase " << r.phase;
   EXPECT_LT(r.displacement, 20.0);
+}
+
+TEST(BulletWorld, HullClimbFindsTheFarthestVertexLikeAFullScan) {
+  // The support that Bullet's GJK and EPA call: climbing the hull's edge graph from any start vertex
+  // must reach the farthest point along the direction, the same value a scan of every input point gives
+  // (boxy, round and pinched superquadrics, a box whose face centres are not hull vertices, and a cloud).
+  std::vector<Vertices> clouds;
+  for (const auto& [e1, e2] : std::vector<std::pair<double, double>>{{0.1, 0.1}, {1.0, 1.0}, {1.9, 0.3}, {0.5, 1.6}})
+    clouds.push_back(Superquadric(e1, e2, Eigen::Vector3d(1.0, 0.6, 0.3)).mesh(20).vertices);
+  Vertices box_and_faces(14, 3);
+  for (int i = 0; i < 8; ++i) box_and_faces.row(i) << (i & 1 ? 10 : -10), (i & 2 ? 20 : -20), (i & 4 ? 5 : -5);
+  box_and_faces.bottomRows(6) << 10, 0, 0, -10, 0, 0, 0, 20, 0, 0, -20, 0, 0, 0, 5, 0, 0, -5;
+  clouds.push_back(box_and_faces);
+  std::srand(7);
+  clouds.push_back(Vertices::Random(300, 3) * 50.0);
+  for (size_t c = 0; c < clouds.size(); ++c) {
+    const Vertices& points = clouds[c];
+    const PreparedBody::Hull hull = detail::convex_hull_graph(points);
+    ASSERT_GE(hull.vertices.rows(), 4) << "cloud " << c;
+    ASSERT_EQ(hull.offsets.size(), static_cast<size_t>(hull.vertices.rows()) + 1) << "cloud " << c;
+    if (c == 4) {  // the box: its 8 corners, 3 edges each; the face centres are not vertices
+      EXPECT_EQ(hull.vertices.rows(), 8);
+      for (int i = 0; i < 8; ++i) EXPECT_EQ(hull.offsets[i + 1] - hull.offsets[i], 3);
+    }
+    const double scale = points.cwiseAbs().maxCoeff();
+    int start = 0;
+    for (int k = 0; k < 2000; ++k) {
+      const Eigen::Vector3d d = Eigen::Vector3d::Random().normalized();
+      const double scan = (points * d).maxCoeff();
+      // From the last answer and from a fresh start half the time.
+      start = detail::climb_support(hull, d, k % 2 ? start : k % static_cast<int>(hull.vertices.rows()));
+      ASSERT_NEAR(hull.vertices.row(start).dot(d.transpose()), scan, 1e-12 * scale)
+          << "cloud " << c << " direction " << k;
+      // From the cube map's start (how the shape calls it), also for directions along the axes and cell edges.
+      const Eigen::Vector3d edge = k % 3 ? d : Eigen::Vector3d(d.array().round());
+      const double edge_scan = (points * edge).maxCoeff();
+      if (edge.squaredNorm() > 0)
+        ASSERT_NEAR(hull.vertices.row(detail::hull_support(hull, edge)).dot(edge.transpose()), edge_scan, 1e-12 * scale)
+            << "cloud " << c << " direction " << k;
+    }
+  }
 }

@@ -133,10 +133,16 @@ def test_test_many_refuses_bad_validate_by_name(sphere_tester) -> None:
 
 def test_lift_protocol_holds_the_sphere_power_grasp(sphere_tester) -> None:
     g = sphere_tester.test([90.0, 0.0, 0.0], [1.0, 0.0, 0.0], 0.0, 1.0)
-    v = sphere_tester.validate(g, protocol="lift")
+    v = sphere_tester.validate(g, protocol="lift", rest_time=0.0)  # every phase its full time
     assert v.options.protocol == "lift" and v.options.lift_height == 100.0
     assert v.outcome_names == ["held"] and v.phase_names == ["hold"] and v.displacement[0] < 20.0
     assert v.steps[0] == 150 + 275 + 250  # settle, the 0.55 s climb, the 0.5 s hold (2 ms steps)
+    # by default the settle and the hold end once at rest for 0.05 s: the climb still runs in full
+    early = sphere_tester.validate(g, protocol="lift")
+    assert early.options.rest_time == 0.05 and early.outcome_names == ["held"]
+    assert 275 + 2 * 26 <= early.steps[0] < v.steps[0]
+    with pytest.raises(ValueError, match=r"rest_speed = 0 is out of range"):
+        sphere_tester.validate(g, protocol="lift", rest_speed=0.0)
     # the same through test_many; a miss is not run
     pts, nrm, rolls, spreads = _three_grasps()
     b = sphere_tester.test_many(pts[[0, 2]], nrm[[0, 2]], rolls[[0, 2]], spreads[[0, 2]], validate="lift")
@@ -149,7 +155,7 @@ def test_lift_protocol_holds_the_sphere_power_grasp(sphere_tester) -> None:
 
 def test_shake_protocol_holds_the_sphere_power_grasp(sphere_tester) -> None:
     g = sphere_tester.test([90.0, 0.0, 0.0], [1.0, 0.0, 0.0], 0.0, 1.0)
-    v = sphere_tester.validate(g, protocol="shake")
+    v = sphere_tester.validate(g, protocol="shake", rest_time=0.0)  # every phase its full time
     assert v.options.shake_cycles == 2 and v.options.shake_frequency == 3.0 and v.options.link_mass_ratio == 1.0
     assert v.outcome_names == ["held"] and v.phase_names == ["twist"] and v.displacement[0] < 20.0
     assert v.steps[0] == 150 + 275 + 250 + 2 * 334  # then the shake and the twist, 2/3 s each

@@ -42,6 +42,11 @@
 /// So each moving link weighs at least `link_mass_ratio` x the object's mass (inertia scaled with it),
 /// and no link feels gravity (the hand's drives carry its own weight).
 ///
+/// Ending a phase at rest: a phase under a constant load (the settle, each six_axis direction, the
+/// lift's hold) ends once every dynamic body has been still for `rest_time` (see DynamicsOptions);
+/// measured on 500 of the paper's grasps, 4 outcomes of 500 change against running every phase in full
+/// (held 48.6 % against 48.2 %), and the run takes half the time. rest_time = 0 runs every phase in full.
+///
 /// Deterministic: fixed time step and solver iterations, one Bullet world per grasp, bodies added in
 /// the same order, so the same inputs give the same bits on any thread count.
 #pragma once
@@ -125,6 +130,16 @@ struct DynamicsOptions {
   double shake_angle = 0.2617993877991494;  ///< rad (15 deg), the twist's largest turn in "shake"
   double shake_frequency = 3.0;             ///< Hz of the shake and of the twist
   int shake_cycles = 2;                     ///< cycles of each
+  /// A phase under a constant load (the settle, each six_axis direction, the lift's hold) ends early once
+  /// every dynamic body (the object and the moving links) has moved slower than `rest_speed` and turned
+  /// slower than `rest_spin` for `rest_time` on end: at rest under a constant load it stays at rest (a
+  /// slip that could reach max_displacement within a phase accelerates at >= 2 x 20 mm / (0.5 s)^2 =
+  /// 0.16 m/s^2, past 1 mm/s in 4 steps), and even a drift at the rest speeds moves it <= 0.5 mm and
+  /// 0.3 deg in the rest of a 0.5 s phase. 0: every phase runs its full time. The climb, the shake and
+  /// the twist always run in full (their load changes with time).
+  double rest_time = 0.05;  ///< s
+  double rest_speed = 1.0;  ///< mm/s
+  double rest_spin = 0.01;  ///< rad/s
 };
 
 /// The shake's palm motion s seconds into phase 3 or 4 of "shake": its fraction of the full travel,
@@ -145,7 +160,8 @@ double lift_duration(const DynamicsOptions& o);
 /// settle_rotation in (0, pi]; friction_scale >= 0; margin in [0, 10]; convex_tolerance >= 0; every value
 /// finite; finger_speed in (0, 100]; lift_height in (0, 10000]; lift_speed, lift_acceleration > 0;
 /// hold_time in [0, 100]; link_mass_ratio in [0, 1000]; shake_amplitude in [0, 1000] mm; shake_angle in
-/// [0, pi/2]; shake_frequency in (0, 100] Hz; shake_cycles in [0, 1000]. \throws std::invalid_argument naming the
+/// [0, pi/2]; shake_frequency in (0, 100] Hz; shake_cycles in [0, 1000]; rest_time in [0, 100] s; rest_speed,
+/// rest_spin > 0. \throws std::invalid_argument naming the
 /// option, its value and the allowed range.
 void validate(const DynamicsOptions& options);
 

@@ -6,9 +6,11 @@
 #include <BulletCollision/Gimpact/btGImpactShape.h>
 #include <btBulletCollisionCommon.h>
 #include <btBulletDynamicsCommon.h>
+#include <LinearMath/btConvexHullComputer.h>
 
 #include <Eigen/Eigenvalues>
 
+#include <algorithm>
 #include <cmath>
 #include <stdexcept>
 #include <string>
@@ -61,7 +63,118 @@ void require_density(double density) {
     throw std::invalid_argument("density = " + std::to_string(density) + " kg/m^3 is out of range: allowed > 0");
 }
 
+// A convex hull whose support function climbs the hull's edge graph (hull_support) instead of scanning
+// every vertex, as Bullet's btConvexHullShape does: on the paper's 554-vertex object hulls that scan
+// was ~55 % of a validation's time. The shape type is Bullet's custom polyhedral type (still
+// polyhedral to Bullet) so that its non-virtual support dispatch, a switch on the type that inlines
+// the scan for convex hulls, falls through to this class's virtual.
+class ClimbingHullShape : public btConvexHullShape {
+ public:
+  explicit ClimbingHullShape(const PreparedBody::Hull& hull)
+      : btConvexHullShape(hull.vertices.data(), static_cast<int>(hull.vertices.rows()),
+                          3 * static_cast<int>(sizeof(double))),
+        hull_(hull) {
+    m_shapeType = CUSTOM_POLYHEDRAL_SHAPE_TYPE;
+  }
+  btVector3 localGetSupportingVertexWithoutMargin(const btVector3& d) const override {
+    return bt(Eigen::Vector3d(hull_.vertices.row(hull_support(hull_, eig(d))).transpose()));
+  }
+  void batchedUnitVectorGetSupportingVertexWithoutMargin(const btVector3* dirs, btVector3* out, int n) const override {
+    for (int i = 0; i < n; ++i) out[i] = localGetSupportingVertexWithoutMargin(dirs[i]);
+  }
+  const char* getName() const override { return "sqgrasp::ClimbingHull"; }
+
+ private:
+  PreparedBody::Hull hull_;  // a copy (tens of kB): a world may outlive the PreparedBody it was built from
+};
+
+constexpr int kStartCells = 8;  // per cube face edge: 384 cells, a few hull vertices' worth each
+
+// The cube-map cell of direction d: the face of its largest component, then the other two (divided by
+// it, so in [-1, 1]) on a kStartCells grid.
+int start_cell(const Eigen::Vector3d& d) {
+  int axis;
+  d.cwiseAbs().maxCoeff(&axis);
+  const double m = std::abs(d[axis]);
+  auto bin = [&](double x) {
+    return std::clamp(static_cast<int>((x / m + 1.0) * 0.5 * kStartCells), 0, kStartCells - 1);
+  };
+  const int face = 2 * axis + (d[axis] < 0 ? 1 : 0);
+  return (face * kStartCells + bin(d[(axis + 1) % 3])) * kStartCells + bin(d[(axis + 2) % 3]);
+}
+
 }  // namespace
+
+PreparedBody::Hull convex_hull_graph(const Vertices& points) {
+  PreparedBody::Hull hull;
+  btConvexHullComputer computer;
+  if (points.rows() >= 1)
+    computer.compute(points.data(), 3 * static_cast<int>(sizeof(double)), static_cast<int>(points.rows()), 0.0, 0.0);
+  const int n = computer.vertices.size();
+  if (n == 0) {  // nothing Bullet could hull: every point, no edges (climb_support then scans)
+    hull.vertices = points;
+    return hull;
+  }
+  // The input's own coordinates: the computer's are rebuilt from its integer grid.
+  hull.vertices.resize(n, 3);
+  for (int i = 0; i < n; ++i) hull.vertices.row(i) = points.row(computer.original_vertex_index[i]);
+  std::vector<std::vector<int>> neighbours(static_cast<size_t>(n));
+  for (int e = 0; e < computer.edges.size(); ++e) {  // each edge once per direction
+    const btConvexHullComputer::Edge& edge = computer.edges[e];
+    neighbours[static_cast<size_t>(edge.getSourceVertex())].push_back(edge.getTargetVertex());
+  }
+  hull.offsets.assign(1, 0);
+  for (const std::vector<int>& nb : neighbours) {
+    hull.adjacent.insert(hull.adjacent.end(), nb.begin(), nb.end());
+    hull.offsets.push_back(static_cast<int>(hull.adjacent.size()));
+  }
+  hull.starts.assign(6 * kStartCells * kStartCells, 0);
+  int last = 0;
+  for (int face = 0; face < 6; ++face)
+    for (int i = 0; i < kStartCells; ++i)
+      for (int j = 0; j < kStartCells; ++j) {
+        Eigen::Vector3d d;
+        const int axis = face / 2;
+        d[axis] = face % 2 ? -1.0 : 1.0;
+        d[(axis + 1) % 3] = (i + 0.5) * 2.0 / kStartCells - 1.0;
+        d[(axis + 2) % 3] = (j + 0.5) * 2.0 / kStartCells - 1.0;
+        last = climb_support(hull, d, last);
+        hull.starts[static_cast<size_t>(start_cell(d))] = last;
+      }
+  return hull;
+}
+
+int hull_support(const PreparedBody::Hull& hull, const Eigen::Vector3d& d) {
+  return climb_support(hull, d, hull.starts.empty() ? 0 : hull.starts[static_cast<size_t>(start_cell(d))]);
+}
+
+int climb_support(const PreparedBody::Hull& hull, const Eigen::Vector3d& d, int start) {
+  const auto along = [&](int i) { return hull.vertices.row(i).dot(d.transpose()); };
+  const int n = static_cast<int>(hull.vertices.rows());
+  if (hull.offsets.empty()) {  // no edge graph: the full scan
+    int best = 0;
+    for (int i = 1; i < n; ++i)
+      if (along(i) > along(best)) best = i;
+    return best;
+  }
+  int best = start >= 0 && start < n ? start : 0;
+  double best_along = along(best);
+  // Steepest ascent: strictly better each move, so it ends, at a vertex no neighbour beats.
+  for (bool moved = true; moved;) {
+    moved = false;
+    const int here = best;
+    for (int k = hull.offsets[here]; k < hull.offsets[here + 1]; ++k) {
+      const int v = hull.adjacent[k];
+      const double a = along(v);
+      if (a > best_along) {
+        best = v;
+        best_along = a;
+        moved = true;
+      }
+    }
+  }
+  return best;
+}
 
 PreparedBody prepare_convex_parts(const std::vector<TriangleMesh>& parts, const TriangleMesh& whole,
                                   double density_kg_m3, double margin_mm) {
@@ -69,7 +182,8 @@ PreparedBody prepare_convex_parts(const std::vector<TriangleMesh>& parts, const 
   PreparedBody body;
   principal_frame(mass_properties(whole), density_kg_m3, body);
   body.convex = true;
-  for (const TriangleMesh& p : parts) body.parts.push_back(to_body_metres(p.vertices, body.principal));
+  for (const TriangleMesh& p : parts)
+    body.parts.push_back(convex_hull_graph(to_body_metres(p.vertices, body.principal)));
   body.margin = margin_mm * kMetresPerMm;
   return body;
 }
@@ -82,7 +196,7 @@ PreparedBody prepare_solid(const TriangleMesh& mesh, double density_kg_m3, doubl
   body.margin = margin_mm * kMetresPerMm;
   body.convex = convexity_defect(mesh) <= convex_tolerance_mm;
   if (body.convex) {
-    body.parts.push_back(to_body_metres(mesh.vertices, body.principal));
+    body.parts.push_back(convex_hull_graph(to_body_metres(mesh.vertices, body.principal)));
   } else {
     body.mesh.vertices = to_body_metres(mesh.vertices, body.principal);
     body.mesh.faces = mesh.faces;
@@ -146,9 +260,8 @@ struct BulletWorld::Impl {
       return shapes.back().get();
     }
     std::vector<btCollisionShape*> hulls;
-    for (const Vertices& v : pb.parts) {
-      auto h = std::make_unique<btConvexHullShape>(v.data(), static_cast<int>(v.rows()),
-                                                   3 * static_cast<int>(sizeof(double)));
+    for (const PreparedBody::Hull& part : pb.parts) {
+      auto h = std::make_unique<ClimbingHullShape>(part);
       h->setMargin(pb.margin);
       hulls.push_back(h.get());
       shapes.push_back(std::move(h));
@@ -289,6 +402,15 @@ double BulletWorld::kinetic_energy(int body) const {
   const btVector3 v = b.getLinearVelocity(), w = b.getAngularVelocity();
   const btMatrix3x3 inv_i = b.getInvInertiaTensorWorld();
   return 0.5 * v.length2() / b.getInvMass() + 0.5 * w.dot(inv_i.inverse() * w);
+}
+
+bool BulletWorld::at_rest(double speed_mm_s, double spin_rad_s) const {
+  const double speed = speed_mm_s * kMetresPerMm;
+  for (const auto& b : impl_->bodies) {
+    if (b->isStaticOrKinematicObject()) continue;
+    if (b->getLinearVelocity().length() >= speed || b->getAngularVelocity().length() >= spin_rad_s) return false;
+  }
+  return true;
 }
 
 bool BulletWorld::touching(int body, double distance_mm) const {

@@ -24,11 +24,31 @@ struct PreparedBody {
   double mass = 0.0;                                  ///< kg
   Eigen::Vector3d inertia = Eigen::Vector3d::Zero();  ///< principal moments, kg m^2
   Eigen::Isometry3d principal = Eigen::Isometry3d::Identity();
-  bool convex = true;           ///< true: `parts` are convex hulls; false: `mesh` is a GImpact triangle mesh
-  std::vector<Vertices> parts;  ///< convex parts' vertices in the body frame, metres
-  TriangleMesh mesh;            ///< the concave mesh in the body frame, metres (convex == false)
-  double margin = 0.0;          ///< m
+  bool convex = true;  ///< true: `parts` are convex hulls; false: `mesh` is a GImpact triangle mesh
+  /// A convex part: its hull's vertices (body frame, metres) and the hull's edges as adjacency lists
+  /// (vertex i's neighbours are adjacent[offsets[i]] .. adjacent[offsets[i + 1] - 1]).
+  /// `starts`: for each cell of a cube map of directions (kStartCells x kStartCells per face), the
+  /// support vertex of the cell's centre direction, where a climb for any direction in the cell starts.
+  struct Hull {
+    Vertices vertices;
+    std::vector<int> offsets, adjacent;
+    std::vector<int> starts;
+  };
+  std::vector<Hull> parts;
+  TriangleMesh mesh;    ///< the concave mesh in the body frame, metres (convex == false)
+  double margin = 0.0;  ///< m
 };
+
+/// The convex hull of `points` with its edge graph (Bullet's btConvexHullComputer, exact arithmetic).
+PreparedBody::Hull convex_hull_graph(const Vertices& points);
+/// The index of the hull vertex farthest along `d`, climbing the edge graph from vertex `start`: on a
+/// convex polytope a vertex no neighbour beats along d is the farthest of all (the simplex method's
+/// argument), so this is the full scan's answer (the same value; on ties perhaps another vertex) in
+/// about sqrt(n) steps, or a few when `start` is the last answer for a nearby direction.
+int climb_support(const PreparedBody::Hull& hull, const Eigen::Vector3d& d, int start);
+/// The hull vertex farthest along `d` (d != 0): climb_support from the start the cube map holds for d's
+/// cell, a move or two on a hull of hundreds of vertices. Stateless, so any thread may ask.
+int hull_support(const PreparedBody::Hull& hull, const Eigen::Vector3d& d);
 
 /// Convex parts (closed, outward; e.g. a hand link's), mass properties of their union's mesh `whole`.
 PreparedBody prepare_convex_parts(const std::vector<TriangleMesh>& parts, const TriangleMesh& whole,
@@ -86,6 +106,9 @@ class BulletWorld {
   Eigen::Isometry3d pose(int body) const;
   Eigen::Vector3d center_of_mass(int body) const;  ///< world, mm
   double kinetic_energy(int body) const;           ///< J
+  /// True when every dynamic body moves slower than `speed_mm_s` (its centre of mass) and turns slower
+  /// than `spin_rad_s`, now.
+  bool at_rest(double speed_mm_s, double spin_rad_s) const;
   /// True when some contact point between `body` and any other body is closer than `distance_mm`.
   bool touching(int body, double distance_mm) const;
   int num_bodies() const;
