@@ -35,6 +35,8 @@ void expose_dynamics(py::module_& m) {
       .def_readwrite("hand_density", &DynamicsOptions::hand_density)
       .def_readwrite("finger_torque", &DynamicsOptions::finger_torque)
       .def_readwrite("finger_speed", &DynamicsOptions::finger_speed)
+      .def_readwrite("finger_force", &DynamicsOptions::finger_force)
+      .def_readwrite("finger_linear_speed", &DynamicsOptions::finger_linear_speed)
       .def_readwrite("non_backdrivable", &DynamicsOptions::non_backdrivable)
       .def_readwrite("time_step", &DynamicsOptions::time_step)
       .def_readwrite("solver_iterations", &DynamicsOptions::solver_iterations)

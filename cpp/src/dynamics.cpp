@@ -111,6 +111,9 @@ void validate(const DynamicsOptions& o) {
   require(fin(o.finger_torque) && o.finger_torque >= 0, "finger_torque", o.finger_torque, ">= 0 N mm");
   require(fin(o.finger_speed) && o.finger_speed > 0 && o.finger_speed <= 100, "finger_speed", o.finger_speed,
           "0 < finger_speed <= 100 rad/s");
+  require(fin(o.finger_force) && o.finger_force >= 0, "finger_force", o.finger_force, ">= 0 N");
+  require(fin(o.finger_linear_speed) && o.finger_linear_speed > 0 && o.finger_linear_speed <= 10000,
+          "finger_linear_speed", o.finger_linear_speed, "0 < finger_linear_speed <= 10000 mm/s");
   require(fin(o.time_step) && o.time_step > 0 && o.time_step <= 0.1, "time_step", o.time_step,
           "0 < time_step <= 0.1 s");
   require(o.solver_iterations >= 1 && o.solver_iterations <= 10000, "solver_iterations", o.solver_iterations,
@@ -157,15 +160,19 @@ DynamicValidator::DynamicValidator(std::shared_ptr<const HandModel> hand, std::s
     : hand_(std::move(hand)), object_(std::move(object)), options_(options) {
   if (!hand_) throw std::invalid_argument("hand must be a HandModel, got null");
   if (!object_) throw std::invalid_argument("object must be a GraspObject, got null");
-  // The Bullet world hinges each link about the z axis of the frame before its joint (the DH
-  // convention); a general or prismatic joint would be built as a wrong hinge without a word.
-  if (!hand_->all_joints_dh()) {
-    for (const JointModel& jm : hand_->joints())
-      if (jm.type != JointType::DH)
-        throw std::invalid_argument("dynamic validation supports DH revolute hands only for now: hand \"" +
-                                    hand_->name() + "\" has joint \"" + jm.name + "\" of type " +
-                                    (jm.type == JointType::Prismatic ? "prismatic" : "revolute (general)"));
-  }
+  // A closing DOF that turns some joints forward and others back (a URDF mimic joint of ratio -1 that
+  // keeps a pad parallel: the Robotiq 2F-85's four-bar) is a closed linkage cut open into a tree. Bullet
+  // would simulate the open tree, whose pads do not squeeze as the real linkage's do: refused rather
+  // than a verdict about another mechanism.
+  for (const JointModel& a : hand_->joints())
+    for (const JointModel& b : hand_->joints())
+      if (a.dof == b.dof && a.ratio > 0 && b.ratio < 0 && hand_->dofs()[a.dof].close_velocity > 0)
+        throw std::invalid_argument(
+            "dynamic validation cannot simulate hand \"" + hand_->name() + "\": its DOF \"" +
+            hand_->dofs()[a.dof].name + "\" drives joint \"" + a.name + "\" forward and joint \"" + b.name +
+            "\" back (ratio " + num(b.ratio) +
+            "), a closed linkage (e.g. a parallel-pad four-bar) cut open into a tree; allowed: hands whose closing "
+            "DOFs drive every joint the same way");
   sqgrasp::validate(options_);  // the free function, not the member
   const int nl = hand_->num_links();
   if (static_cast<int>(link_friction.size()) != nl)
@@ -177,6 +184,7 @@ DynamicValidator::DynamicValidator(std::shared_ptr<const HandModel> hand, std::s
   m->moving.assign(nl, 0);
   m->parent.assign(nl, -1);
   m->close_sign.assign(nl, 1.0);
+
   m->friction.resize(nl);
   for (int i = 0; i < nl; ++i) {
     const LinkModel& l = hand_->links()[i];
@@ -194,8 +202,30 @@ DynamicValidator::DynamicValidator(std::shared_ptr<const HandModel> hand, std::s
       // the real hand's non-backdrivable spread does. A link after a moving one moves too.
       const bool closes = hand_->dofs()[jm.dof].close_velocity > 0;
       m->moving[link] = closes || m->moving[m->parent[link]];
+      // non_backdrivable: the joints before a chain's last hold where the tester stopped them, so their
+      // links are rigid with the palm: fixed bodies (exact, and free), not dynamic bodies on locked
+      // hinges, which Bullet's iterative solver holds only approximately and at a cost every step.
+      if (options_.non_backdrivable && k + 1 < c.joints.size()) m->moving[link] = 0;
       m->close_sign[link] = jm.ratio * hand_->dofs()[jm.dof].close_velocity >= 0 ? 1.0 : -1.0;
     }
+  }
+  // A closing DOF that drives moving joints in several chains is one motor behind a linkage (a parallel
+  // gripper's jaws, a URDF mimic joint on another finger), which keeps those joints' motions in their
+  // ratios: each joint still has its force-limited motor, and a coupling constraint holds them
+  // together. Independent motors alone let a load toward one jaw push the pair sideways until that jaw
+  // hit its open limit: every parallel-jaw grasp loaded along its closing axis then slipped. (Coupled
+  // only where the joints' parents are fixed, as they are with non_backdrivable.)
+  std::vector<std::vector<int>> by_dof(static_cast<size_t>(hand_->num_dofs()));
+  for (int i = 1; i < nl; ++i) {
+    const JointModel& jm = hand_->joints()[hand_->links()[i].joint];
+    if (m->moving[i] && !m->moving[m->parent[i]] && hand_->dofs()[jm.dof].close_velocity > 0)
+      by_dof[static_cast<size_t>(jm.dof)].push_back(i);
+  }
+  for (std::vector<int>& links : by_dof) {
+    std::vector<int> chains;
+    for (int i : links) chains.push_back(hand_->links()[i].chain);
+    std::sort(chains.begin(), chains.end());
+    if (std::unique(chains.begin(), chains.end()) - chains.begin() > 1) m->linkages.push_back(links);
   }
   // The drive's reflected inertia (and the mass ratio the solver needs): see the header's file comment.
   const double floor_mass = options_.link_mass_ratio * m->object.mass;
@@ -268,6 +298,16 @@ class RestWatch {
   int run_ = 0;
   bool started_ = false;
 };
+
+// The frame whose +z is a joint's axis (a hinge turns about it, a slider travels along it) at the joint,
+// from the frame before it (the previous link's, or palm x chain base): a DH joint turns about that
+// frame's z; a general one's axis is `axis` in the frame before x origin.
+Eigen::Isometry3d joint_axis_frame(const JointModel& jm, const Eigen::Isometry3d& before) {
+  if (jm.type == JointType::DH) return before;
+  Eigen::Isometry3d f = before * jm.origin;
+  f.linear() = f.linear() * Eigen::Quaterniond::FromTwoVectors(Eigen::Vector3d::UnitZ(), jm.axis).toRotationMatrix();
+  return f;
+}
 
 // Settle: squeeze with no load. False when the run ended there (unstable start or lost contact).
 bool settle(detail::BulletWorld& world, const Tracker& t, const DynamicsOptions& o, DynamicsResult& res) {
@@ -367,13 +407,15 @@ DynamicsResult DynamicValidator::run(const Eigen::Isometry3d& palm_pose, const E
 
   // The Barrett's drive: one motor per finger through a worm gear (not backdrivable) and a breakaway
   // clutch that, once the proximal link is stopped, turns only the distal joint. So with
-  // non_backdrivable (the default) the joints of a chain before its last moving one hold where the
-  // tester stopped them (locked hinges), and the last is driven by a velocity motor: it closes at
-  // finger_speed until it presses with finger_torque, and squeezes with that torque from then on.
+  // non_backdrivable (the default) the joints of a chain before its last hold where the tester stopped
+  // them (their links fixed, above), and the last is driven by a velocity motor: it closes at
+  // finger_speed until it presses with finger_torque, and squeezes with that torque from then on
+  // (without non_backdrivable every moving joint has such a motor).
   // A velocity motor rather than a bare torque: a 0.08 kg distal link under 2 N m reaches ~25 rad/s in
   // one 2 ms step and kicks the object (measured: every sphere grasp ejected in the settle); a real
   // finger's speed is limited by its motor and gear in the same way.
   const double torque = o.finger_torque * 1e-3;  // N mm -> N m
+  std::vector<detail::BulletWorld::JointRef> joint_of(hand.num_links());
   for (const ChainModel& c : hand.chains()) {
     Eigen::Isometry3d before = palm_pose * c.base;  // the frame the joint turns about (its +z)
     for (size_t k = 0; k < c.joints.size(); ++k) {
@@ -381,16 +423,25 @@ DynamicsResult DynamicValidator::run(const Eigen::Isometry3d& palm_pose, const E
       if (m.moving[link]) {
         const JointModel& jm = hand.joints()[c.joints[k]];
         const double q = joints[c.joints[k]];
-        // Turning about +z by dq changes theta = q + offset by dq: the model's limits on q.
-        double lo = std::min(0.0, jm.min - q), hi = std::max(0.0, jm.max - q);
-        const bool driven = !o.non_backdrivable || k + 1 == c.joints.size();
-        if (!driven) lo = hi = 0.0;
-        const int h = world.add_hinge(body[m.parent[link]], body[link], before, lo, hi);
-        if (driven) world.set_hinge_motor(h, m.close_sign[link] * o.finger_speed, torque);
+        // Turning about (or travelling along) the axis by dq changes q by dq: the model's limits on q.
+        const double lo = std::min(0.0, jm.min - q), hi = std::max(0.0, jm.max - q);
+        const double sign = m.close_sign[link];
+        const Eigen::Isometry3d axis = joint_axis_frame(jm, before);
+        if (jm.type == JointType::Prismatic) {
+          const int s = world.add_slider(body[m.parent[link]], body[link], axis, lo, hi);
+          world.set_slider_motor(s, sign * o.finger_linear_speed, o.finger_force);
+          joint_of[link] = {true, s, jm.ratio};
+        } else {
+          const int h = world.add_hinge(body[m.parent[link]], body[link], axis, lo, hi);
+          world.set_hinge_motor(h, sign * o.finger_speed, torque);
+          joint_of[link] = {false, h, jm.ratio};
+        }
       }
       before = poses[link];
     }
   }
+  for (const std::vector<int>& links : m.linkages)
+    for (size_t i = 1; i < links.size(); ++i) world.couple(joint_of[links[0]], joint_of[links[i]]);
   const Tracker t{world, obj, body[0], o.time_step, record_every, trajectory};
   if (trajectory) trajectory->push_back({0.0, 0, t.relative()});
   // The protocol; every way out of it ends here, where a trajectory gets its final state.

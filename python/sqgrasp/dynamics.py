@@ -4,16 +4,21 @@ limited torque and the object's weight pulls along each world axis in turn?
 The C++ core (`sqgrasp::DynamicValidator`) builds one Bullet world per grasp from the tester's final palm
 pose and joint values: the object a free rigid body (mass from its closed mesh's volume and a density,
 inertia by exact polyhedral integrals; a convex hull shape when the mesh is convex, a GImpact mesh
-otherwise), the palm and the knuckles fixed (the spread holds), each finger link on a hinge; the
-proximal joints hold where the tester stopped them (the Barrett's worm drives) and each finger's motor
-pushes its distal joint closed (velocity `finger_speed`, torque limit `finger_torque`). Protocol
+otherwise), the palm, the knuckles (the spread holds) and the proximal links (where the tester stopped
+them: the Barrett's worm drives) fixed, and each finger's motor pushes its distal joint closed on a
+hinge (velocity `finger_speed`, torque limit `finger_torque`). Any hand: a revolute joint is a hinge, a
+prismatic one a slider (`finger_linear_speed`, force limit `finger_force`), and the joints one closing
+DOF drives in several fingers (a parallel gripper's jaws) are coupled in their ratios, as a linkage
+couples them; a DOF driving joints both ways (a four-bar cut open into a tree) is refused. Protocol
 "six_axis" (the default): no gravity; `settle_time` of squeezing with no load, then the object's weight
 along +x, -x, +y, -y, +z, -z of the world (the object's frame) for `phase_time` each. Protocol "lift":
 the same settle, then gravity along -z of the world and the palm (with the links fixed to it) moving +z
 `lift_height` (100 mm) at `lift_speed` (200 mm/s, reached and left at `lift_acceleration`, 4,000
 mm/s^2: 0.55 s), then held still for `hold_time` (0.5 s). Protocol "shake": the lift and hold, then the
 palm shaken vertically (`shake_amplitude` 25 mm at `shake_frequency` 3 Hz, `shake_cycles` 2) and twisted
-about the world x axis through the object (`shake_angle` 15 deg, the same cycles). Every moving link
+about the world x axis through the object (`shake_angle` 15 deg, the same cycles). A phase under a
+constant load (the settle, each direction, the hold) ends once every body has been still for `rest_time`
+(0.05 s at `rest_speed` 1 mm/s and `rest_spin` 0.01 rad/s; 0: every phase in full). Every moving link
 weighs at least `link_mass_ratio` (1) x the object's mass and feels no gravity: a geared finger drive's
 reflected inertia, and the mass ratio Bullet's iterative solver converges on (with the links' own 0.1 kg
 against a 3 kg object the held rate depended on the time step by 20 points). Use it through `GraspTester.validate`,
@@ -48,7 +53,7 @@ PROTOCOL_PHASES: dict[str, tuple[str, ...]] = {"six_axis": PHASE_NAMES, "lift": 
 the vertical shake, 4 the twist)."""
 
 _CORE_DEFAULTS = _core.DynamicsOptions()
-_FLOAT_OPTIONS = ("density", "hand_density", "finger_torque", "finger_speed", "time_step", "settle_time", "phase_time", "gravity",
+_FLOAT_OPTIONS = ("density", "hand_density", "finger_torque", "finger_speed", "finger_force", "finger_linear_speed", "time_step", "settle_time", "phase_time", "gravity",
                   "max_displacement", "max_rotation", "settle_displacement", "settle_rotation", "friction_scale",
                   "contact_distance", "margin", "convex_tolerance", "lift_height", "lift_speed", "lift_acceleration",
                   "hold_time", "link_mass_ratio", "shake_amplitude", "shake_angle", "shake_frequency", "rest_time",
@@ -66,7 +71,9 @@ class DynamicsOptions:
     hand_density: float = _CORE_DEFAULTS.hand_density  # links, kg/m^3 (2,700: aluminium)
     finger_torque: float = _CORE_DEFAULTS.finger_torque  # N mm, each finger motor's limit (2,000 = 2 N m)
     finger_speed: float = _CORE_DEFAULTS.finger_speed  # rad/s, each finger motor's closing speed
-    non_backdrivable: bool = _CORE_DEFAULTS.non_backdrivable  # proximal joints locked, motor on the distal
+    finger_force: float = _CORE_DEFAULTS.finger_force  # N, a prismatic joint's (jaw's) motor limit
+    finger_linear_speed: float = _CORE_DEFAULTS.finger_linear_speed  # mm/s, a prismatic joint's closing speed
+    non_backdrivable: bool = _CORE_DEFAULTS.non_backdrivable  # proximal joints fixed, the distal motor never reopens
     time_step: float = _CORE_DEFAULTS.time_step  # s
     solver_iterations: int = _CORE_DEFAULTS.solver_iterations
     settle_time: float = _CORE_DEFAULTS.settle_time  # s, squeeze with no load

@@ -377,7 +377,10 @@ class GraspTester:
             the same cycles); phases "shake" and "twist" after them.
         threads : None for all cores; the results are identical for any count (one Bullet world per grasp).
         params : any field of sqgrasp.dynamics.DynamicsOptions (density kg/m^3, finger_torque N mm,
-            time_step s, solver_iterations, friction_scale, ...); a bad value raises ValueError naming it.
+            finger_force N (prismatic jaws), time_step s, solver_iterations, friction_scale, rest_time s
+            (0: no phase ends early at rest), ...); a bad value raises ValueError naming it. Any hand:
+            revolute joints are hinges, prismatic ones sliders; a hand whose closing DOF drives joints
+            both ways (the Robotiq 2F-85's four-bar) raises ValueError.
 
         Returns a sqgrasp.dynamics.DynamicsResult: held, outcome names, phase, displacement (mm) and
         rotation (deg) at the end, the object's mass.

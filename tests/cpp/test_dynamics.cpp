@@ -155,6 +155,74 @@ TEST(BulletWorld, HingeTurnsAboutPlusZWithinItsLimits) {
   EXPECT_NEAR(w.hinge_angle(h), 0.1, 0.03);
 }
 
+TEST(BulletWorld, SliderTravelsAlongPlusZWithinItsLimitsAndItsMotorPushesWithItsForce) {
+  // A slider along a tilted +z: a force along the axis moves the child to the upper limit, the other
+  // way to the lower; a motor limited to F accelerates the free child at F / m (x = F t^2 / 2 m while
+  // below its speed), then travels at its speed.
+  BulletWorld w(1.0 / 500.0, 50);
+  const int base = w.add_body(solid(box(10, 10, 10)), Eigen::Isometry3d::Identity(), false, 1.0, 1, 0);
+  const PreparedBody block = solid(box(5, 5, 5));  // 1 cm^3 of water: 1 g
+  const int child = w.add_body(block, at(0, 0, 30), true, 1.0, 1, 0);
+  Eigen::Isometry3d frame = Eigen::Isometry3d::Identity();
+  frame.linear() = Eigen::AngleAxisd(0.4, Eigen::Vector3d::UnitY()).toRotationMatrix();
+  frame.translation() << 0, 0, 30;
+  const int s = w.add_slider(base, child, frame, -5.0, 8.0);
+  EXPECT_NEAR((w.slider_axis(s) - frame.linear().col(2)).norm(), 0.0, 1e-12);
+  for (int i = 0; i < 500; ++i) {
+    w.apply_force(child, 0.01 * w.slider_axis(s));
+    w.step();
+  }
+  EXPECT_NEAR(w.slider_position(s), 8.0, 0.05);
+  for (int i = 0; i < 500; ++i) {
+    w.apply_force(child, -0.01 * w.slider_axis(s));
+    w.step();
+  }
+  EXPECT_NEAR(w.slider_position(s), -5.0, 0.05);
+  // A fresh slider, at rest mid-travel (Bullet lifts a motor's force limit while its joint is at a
+  // limit): a 1 mN motor on the 1 g block (1 m/s^2) for 0.1 s, its speed 200 mm/s never reached: 5 mm.
+  BulletWorld w2(1.0 / 500.0, 50);
+  const int base2 = w2.add_body(solid(box(10, 10, 10)), Eigen::Isometry3d::Identity(), false, 1.0, 1, 0);
+  const int child2 = w2.add_body(block, at(0, 0, 30), true, 1.0, 1, 0);
+  const int s2 = w2.add_slider(base2, child2, frame, -50.0, 50.0);
+  w2.set_slider_motor(s2, 200.0, 1e-3);
+  for (int i = 0; i < 50; ++i) w2.step();
+  EXPECT_NEAR(w2.slider_position(s2), 0.5 * 1000.0 * 0.1 * 0.1, 0.25);
+  // A strong motor: its speed, 20 mm/s for 0.2 s more (within one 2 ms step at the 100 mm/s it had).
+  w2.set_slider_motor(s2, 20.0, 10.0);
+  const double from = w2.slider_position(s2);
+  for (int i = 0; i < 100; ++i) w2.step();
+  EXPECT_NEAR(w2.slider_position(s2) - from, 4.0, 0.25);
+}
+
+TEST(BulletWorld, CoupledJointsMoveInTheirRatios) {
+  // Two sliders on a fixed base and a hinge, coupled by ratios 1 : 2 (sliders, mm) and 1 : 0.05
+  // (slider mm : hinge rad): a force on one slider's child moves all three in those ratios.
+  BulletWorld w(1.0 / 500.0, 50);
+  const int base = w.add_body(solid(box(10, 10, 10)), Eigen::Isometry3d::Identity(), false, 1.0, 1, 0);
+  const int a = w.add_body(solid(box(5, 5, 5)), at(30, 0, 0), true, 1.0, 1, 0);
+  const int b = w.add_body(solid(box(5, 5, 5)), at(-30, 0, 0), true, 1.0, 1, 0);
+  const int c = w.add_body(solid(box(20, 3, 3)), at(0, 50, 0), true, 1.0, 1, 0);
+  Eigen::Isometry3d fa = at(30, 0, 0), fb = at(-30, 0, 0), fc = at(-20, 50, 0);
+  fa.linear() = Eigen::AngleAxisd(kPi / 2, Eigen::Vector3d::UnitY()).toRotationMatrix();   // +z -> +x
+  fb.linear() = Eigen::AngleAxisd(-kPi / 2, Eigen::Vector3d::UnitY()).toRotationMatrix();  // +z -> -x
+  const int sa = w.add_slider(base, a, fa, -50, 50), sb = w.add_slider(base, b, fb, -50, 50);
+  const int hc = w.add_hinge(base, c, fc, -1, 1);
+  w.couple({true, sa, 1.0}, {true, sb, 2.0});
+  w.couple({true, sa, 1.0}, {false, hc, 0.05});
+  for (int i = 0; i < 250; ++i) {
+    w.apply_force(a, 0.002 * w.slider_axis(sa));
+    w.step();
+  }
+  const double qa = w.slider_position(sa);
+  EXPECT_GT(qa, 2.0);
+  EXPECT_NEAR(w.slider_position(sb), 2.0 * qa, 0.02 * qa);
+  EXPECT_NEAR(w.hinge_angle(hc), 0.05 * qa, 0.02 * 0.05 * qa);
+  // Its parent must not move on its own: a dynamic parent is refused.
+  const int d = w.add_body(solid(box(5, 5, 5)), at(0, 0, 80), true, 1.0, 1, 0);
+  const int sd = w.add_slider(a, d, at(0, 0, 80), -5, 5);
+  EXPECT_THROW(w.couple({true, sa, 1.0}, {true, sd, 1.0}), std::invalid_argument);
+}
+
 namespace {
 std::shared_ptr<GraspTester> sphere_tester() {
   static auto t = std::make_shared<GraspTester>(

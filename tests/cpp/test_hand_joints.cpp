@@ -400,15 +400,42 @@ TEST(GeneralJoints, TesterMotionBoundsCoverSampledMotions) {
   EXPECT_EQ(m.links[3].lever[1], std::make_pair(1, 1.0));
 }
 
-TEST(GeneralJoints, DynamicValidationRefusesNonDhHands) {
-  auto object = std::make_shared<GraspObject>(box_mesh({-20, -15, -20}, {20, 15, 20}), Material::Metal);
-  try {
-    DynamicValidator v(parallel_jaw(), object, std::vector<double>(3, 0.5));
-    FAIL() << "no error";
-  } catch (const std::invalid_argument& e) {
-    EXPECT_NE(std::string(e.what()).find("dynamic validation supports DH revolute hands only for now"),
-              std::string::npos)
-        << e.what();
+TEST(ParallelJaw, DynamicValidationHoldsBelowTwoMuFAndSlipsAbove) {
+  // The jaws are sliders with force-limited motors (finger_force F each) on one DOF, so coupled as by
+  // the gripper's linkage: a box squeezed between them holds its weight W along the jaw faces (y, z)
+  // while W < 2 mu F (Coulomb) and along the closing axis (x) while W < 2 F (the two motors together
+  // resist the load through the linkage; beyond, the load opens the jaws). Rubber on metal, mu = 1:
+  // both limits are W = 2 F, so 1.25 x holds and 0.8 x slips.
+  const GraspTester t(parallel_jaw(),
+                      std::make_shared<GraspObject>(box_mesh({-20, -15, -20}, {20, 15, 20}), Material::Metal));
+  const GraspResult g = t.test_pose(pose({0, 0, -60}, 0.0, {0, 0, 1}), 0.0);
+  ASSERT_EQ(g.status, GraspStatus::Ok);
+  const double mu = t.link_friction()[static_cast<size_t>(parallel_jaw()->link_index("left_jaw"))];
+  ASSERT_EQ(mu, 1.0);
+  DynamicsOptions o;
+  const double weight = DynamicValidator(t, o).object_mass() * o.gravity;  // N
+  o.finger_force = 1.25 * weight / (2 * mu);
+  const DynamicsResult held = DynamicValidator(t, o).validate(g);
+  EXPECT_EQ(held.outcome, DynamicOutcome::Held) << outcome_name(held.outcome) << " in phase " << held.phase;
+  EXPECT_LT(held.displacement, 2.0);
+  o.finger_force = 0.8 * weight / (2 * mu);
+  const DynamicsResult slips = DynamicValidator(t, o).validate(g);
+  EXPECT_EQ(slips.outcome, DynamicOutcome::Slipped) << outcome_name(slips.outcome);
+  // Half the friction (mu 0.5): the face limit W = F falls below the axial one, W = 2 F. At 0.8 x the
+  // face limit the jaws hold the axial loads (+x, -x: phases 1, 2) and the box slips along a face.
+  o.friction_scale = 0.5;
+  o.finger_force = 1.25 * weight / (2 * 0.5 * mu);
+  EXPECT_EQ(DynamicValidator(t, o).validate(g).outcome, DynamicOutcome::Held);
+  o.finger_force = 0.8 * weight / (2 * 0.5 * mu);
+  const DynamicsResult face = DynamicValidator(t, o).validate(g);
+  EXPECT_EQ(face.outcome, DynamicOutcome::Slipped) << outcome_name(face.outcome);
+  EXPECT_GE(face.phase, 3);
+  // The default 20 N holds it in a lift and a shake too.
+  for (const DynamicsProtocol p : {DynamicsProtocol::Lift, DynamicsProtocol::Shake}) {
+    DynamicsOptions lift;
+    lift.protocol = p;
+    const DynamicsResult r = DynamicValidator(t, lift).validate(g);
+    EXPECT_EQ(r.outcome, DynamicOutcome::Held) << protocol_name(p) << ": " << outcome_name(r.outcome);
   }
 }
 

@@ -205,6 +205,28 @@ def test_validate_refuses_bad_flags_by_name(tmp_path: Path, capsys) -> None:
         assert exc.value.code == 2 and "--shape" in capsys.readouterr().err
 
 
+def test_validate_any_hand_on_a_mesh_in_metres(tmp_path: Path, capsys) -> None:
+    """`--hand panda` on a 40 x 50 x 60 mm box written in metres: the jaws hold some grasps (their DOF
+    couples them), the counts add up, and a four-bar hand is refused with the reason, not a traceback."""
+    import json
+
+    import trimesh
+
+    path = tmp_path / "box_m.obj"
+    trimesh.creation.box((0.04, 0.05, 0.06)).export(path)
+    argv = ["validate", "--mesh", str(path), "--units", "m", "--grasps", "20", "--threads", "1"]
+    assert main(argv + ["--hand", "panda", "--json"]) == 0
+    info = json.loads(capsys.readouterr().out)
+    assert info["hand"] == "panda" and 0.11 < info["mass_kg"] < 0.13  # 120 cm^3 of water
+    assert info["validated"] > 0 and 0 < info["held"] <= info["validated"]
+    assert sum(info["outcomes"].values()) == 20
+    assert main(argv + ["--hand", "robotiq_2f85"]) == 2
+    err = capsys.readouterr().err
+    assert "closed linkage" in err and "left_inner_finger_joint" in err and "Traceback" not in err
+    assert main(argv + ["--hand", "no_such_hand"]) == 2
+    assert "--hand 'no_such_hand' is neither a known hand" in capsys.readouterr().err
+
+
 def test_validate_runs_the_lift_protocol(capsys) -> None:
     import json
 

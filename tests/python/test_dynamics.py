@@ -210,3 +210,31 @@ def test_render_validation_draws_a_strip_that_shows_the_slip(sphere_tester, tmp_
         render_validation(g, tmp_path / "x.png")
     with pytest.raises(ValueError, match="frames"):
         render_validation(slip, tmp_path / "x.png", frames=1)
+
+
+def test_parallel_jaw_hand_holds_a_box_until_its_grip_force_is_too_small() -> None:
+    """The Panda's prismatic jaws (one DOF: coupled) hold a 40 x 50 x 60 mm box squeezed across its 40 mm
+    sides in every direction with the default 20 N per jaw, and let it slip at a force below
+    W / (2 mu) (Coulomb, rubber pads on metal); results are the same on 1 and 2 threads."""
+    import trimesh
+
+    box = trimesh.creation.box((40.0, 50.0, 60.0))
+    t = sqgrasp.GraspTester(sqgrasp.hand("panda"), box, object_material="metal")
+    # the palm below the box, approaching +z, the jaws closing along x on the 40 mm sides
+    pts = np.array([[0.0, 0.0, -30.0], [0.0, 10.0, -30.0], [5.0, 0.0, -30.0]])
+    nrm = np.tile([0.0, 0.0, -1.0], (3, 1))
+    b = t.test_many(pts, nrm, np.zeros(3), np.zeros(3), threads=1)
+    assert (b.status == 0).all() and (b.quality > 0).all()
+    one = t.validate(b, threads=1)
+    two = t.validate(b, threads=2)
+    assert one.held.all(), one.outcome_names
+    assert np.array_equal(one.displacement, two.displacement) and np.array_equal(one.steps, two.steps)
+    mu = float(sqgrasp.hand("panda").friction("metal").max())  # the rubber pads on metal
+    weight = one.mass * 9.81
+    weak = t.validate(b, threads=1, finger_force=0.5 * weight / (2 * mu))
+    assert not weak.held.any() and set(weak.outcome_names) == {"slipped"}, weak.outcome_names
+    with pytest.raises(ValueError, match=r"finger_force = -1 is out of range"):
+        t.validate(b, finger_force=-1.0)
+    with pytest.raises(ValueError, match=r"closed linkage"):
+        robotiq = sqgrasp.GraspTester(sqgrasp.hand("robotiq_2f85"), box)
+        robotiq.validate(robotiq.test(pts[0], nrm[0], 0.0, 0.0))

@@ -4,10 +4,11 @@
 ///
 /// The world is the object's frame (mm at this API, metres inside Bullet). It starts from a
 /// GraspResult's final palm pose and joint values: the object a free rigid body (mass from its enclosed
-/// volume and a density, inertia from the closed mesh by exact polyhedral integrals), the palm and every
-/// link whose joint does not close (the Barrett's knuckles: the spread is held) fixed, every closing link
-/// a dynamic body on a hinge with the model's joint limits; the Barrett holds its final joint state
-/// (worm drives) and each finger's motor pushes its distal joint further closed with a limited torque.
+/// volume and a density, inertia from the closed mesh by exact polyhedral integrals); fixed: the palm,
+/// every link whose joint does not close (the Barrett's knuckles: the spread is held) and, with
+/// non_backdrivable, every link before its chain's last joint (the proximal links, held by the worm
+/// drives); each chain's last link a dynamic body on a hinge with the model's joint limits, its motor
+/// pushing it further closed with a limited torque.
 /// Friction per link from the materials table the tester uses (GraspTester::link_friction()).
 ///
 /// Protocol "six_axis" (the default; after MultiGripperGrasp's axis test): no gravity; a settle phase
@@ -103,9 +104,18 @@ struct DynamicsOptions {
   double finger_torque = 2000.0;
   /// Closing speed of each finger's motor, rad/s (a velocity motor limited to finger_torque).
   double finger_speed = 0.5;
-  /// The Barrett's drive (worm gear, breakaway clutch): the joints of a chain before its last moving joint
-  /// are locked where the tester stopped them, and the motor drives only the last (the distal) joint.
-  /// False: every closing joint has its own motor.
+  /// A prismatic joint's (a parallel jaw's) motor: force limit, N (20: the low end of parallel grippers'
+  /// grip forces, 20-235 N for a Robotiq 2F-85, 70 N continuous for a Franka hand; as the Barrett's
+  /// ~20 N fingertip), and closing speed, mm/s.
+  double finger_force = 20.0;
+  double finger_linear_speed = 50.0;
+  /// The Barrett's drive (worm gear, breakaway clutch): the joints of a chain before its last joint hold
+  /// where the tester stopped them (their links fixed), and the motor drives only the last (the distal)
+  /// joint. False: every closing joint has its own motor. Either way the moving joints that one closing
+  /// DOF drives in several chains (a parallel gripper's jaws on one DOF, a URDF mimic joint on another
+  /// finger: one motor behind a linkage) keep their motions in their ratios (a coupling constraint; each
+  /// still pushes with its own motor's limit): independent motors would let a load toward one jaw push
+  /// the pair sideways until that jaw hit its open limit.
   bool non_backdrivable = true;
   double time_step = 1.0 / 500.0;                ///< s (fixed)
   int solver_iterations = 50;                    ///< sequential-impulse iterations per step (fixed)
@@ -155,14 +165,13 @@ double lift_offset(const DynamicsOptions& o, double t);
 double lift_duration(const DynamicsOptions& o);
 
 /// \brief Range rules of DynamicsOptions, the one place they are written: density, hand_density > 0;
-/// finger_torque >= 0; time_step in (0, 0.1]; solver_iterations in [1, 10000]; settle_time, phase_time
-/// in [0, 100]; gravity >= 0; max_displacement, settle_displacement, contact_distance > 0; max_rotation,
-/// settle_rotation in (0, pi]; friction_scale >= 0; margin in [0, 10]; convex_tolerance >= 0; every value
-/// finite; finger_speed in (0, 100]; lift_height in (0, 10000]; lift_speed, lift_acceleration > 0;
-/// hold_time in [0, 100]; link_mass_ratio in [0, 1000]; shake_amplitude in [0, 1000] mm; shake_angle in
-/// [0, pi/2]; shake_frequency in (0, 100] Hz; shake_cycles in [0, 1000]; rest_time in [0, 100] s; rest_speed,
-/// rest_spin > 0. \throws std::invalid_argument naming the
-/// option, its value and the allowed range.
+/// finger_torque, finger_force >= 0; finger_linear_speed in (0, 10000] mm/s; time_step in (0, 0.1]; solver_iterations
+/// in [1, 10000]; settle_time, phase_time in [0, 100]; gravity >= 0; max_displacement, settle_displacement,
+/// contact_distance > 0; max_rotation, settle_rotation in (0, pi]; friction_scale >= 0; margin in [0, 10];
+/// convex_tolerance >= 0; every value finite; finger_speed in (0, 100]; lift_height in (0, 10000]; lift_speed,
+/// lift_acceleration > 0; hold_time in [0, 100]; link_mass_ratio in [0, 1000]; shake_amplitude in [0, 1000] mm;
+/// shake_angle in [0, pi/2]; shake_frequency in (0, 100] Hz; shake_cycles in [0, 1000]; rest_time in [0, 100] s;
+/// rest_speed, rest_spin > 0. \throws std::invalid_argument naming the option, its value and the allowed range.
 void validate(const DynamicsOptions& options);
 
 struct DynamicsResult {
@@ -197,9 +206,10 @@ struct DynamicsModel;
 class DynamicValidator {
  public:
   /// `link_friction`: each hand link's friction against the object (GraspTester::link_friction()).
-  /// \throws std::invalid_argument on bad options, a link_friction of the wrong size or negative, an
-  /// object mesh that encloses no volume, or a hand with a general (URDF-style revolute or prismatic)
-  /// joint: its links are hinged the DH way, so dynamic validation supports DH revolute hands only for now.
+  /// Any hand: DH and general revolute joints are hinges about their axes, prismatic joints sliders
+  /// along theirs (a force-limited velocity motor, finger_force and finger_linear_speed).
+  /// \throws std::invalid_argument on bad options, a link_friction of the wrong size or negative, or an
+  /// object mesh that encloses no volume.
   DynamicValidator(std::shared_ptr<const HandModel> hand, std::shared_ptr<const GraspObject> object,
                    std::vector<double> link_friction, DynamicsOptions options = {});
   /// The tester's hand, object and friction.

@@ -12,6 +12,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <functional>
 #include <stdexcept>
 #include <string>
 
@@ -224,6 +225,8 @@ struct BulletWorld::Impl {
     double sign = 1.0;                // Bullet's hinge angle = sign x the child's turn about +z
   };
   std::vector<Hinge> hinges;
+  std::vector<std::unique_ptr<btSliderConstraint>> sliders;  // Bullet's slider: along its frames' x
+  std::vector<std::unique_ptr<btTypedConstraint>> couplings;
 
   Impl(double time_step, int iterations) : dt(time_step) {
     btGImpactCollisionAlgorithm::registerAlgorithm(&dispatcher);
@@ -243,6 +246,8 @@ struct BulletWorld::Impl {
   }
   ~Impl() {
     for (auto& h : hinges) world.removeConstraint(h.c.get());
+    for (auto& s : sliders) world.removeConstraint(s.get());
+    for (auto& c : couplings) world.removeConstraint(c.get());
     for (auto& b : bodies) world.removeRigidBody(b.get());
   }
   btCollisionShape* make_shape(const PreparedBody& pb) {
@@ -378,10 +383,123 @@ double BulletWorld::hinge_angle(int hinge) const {
 int BulletWorld::hinge_parent(int hinge) const { return impl_->hinges.at(static_cast<size_t>(hinge)).parent; }
 int BulletWorld::hinge_child(int hinge) const { return impl_->hinges.at(static_cast<size_t>(hinge)).child; }
 
+int BulletWorld::add_slider(int parent, int child, const Eigen::Isometry3d& joint_frame, double lo, double hi) {
+  btRigidBody& a = impl_->body(parent);
+  btRigidBody& b = impl_->body(child);
+  // Bullet slides along its frames' x: turn the joint frame so that its x is the joint's z.
+  btTransform jf = bt_metres(joint_frame);
+  jf.setBasis(jf.getBasis() * btMatrix3x3(btQuaternion(btVector3(0, 1, 0), -SIMD_HALF_PI)));
+  auto s = std::make_unique<btSliderConstraint>(a, b, a.getWorldTransform().inverse() * jf,
+                                                b.getWorldTransform().inverse() * jf, true);
+  s->setLowerLinLimit(lo * kMetresPerMm);
+  s->setUpperLinLimit(hi * kMetresPerMm);
+  s->setLowerAngLimit(0.0);
+  s->setUpperAngLimit(0.0);
+  impl_->world.addConstraint(s.get(), true);
+  impl_->sliders.push_back(std::move(s));
+  return static_cast<int>(impl_->sliders.size()) - 1;
+}
+
+void BulletWorld::set_slider_motor(int slider, double velocity, double max_force) {
+  btSliderConstraint& s = *impl_->sliders.at(static_cast<size_t>(slider));
+  s.setPoweredLinMotor(true);
+  s.setTargetLinMotorVelocity(velocity * kMetresPerMm);
+  s.setMaxLinMotorForce(max_force);
+}
+
+double BulletWorld::slider_position(int slider) const {
+  btSliderConstraint& s = *impl_->sliders.at(static_cast<size_t>(slider));
+  s.calculateTransforms(s.getRigidBodyA().getWorldTransform(), s.getRigidBodyB().getWorldTransform());
+  return s.getLinearPos() / kMetresPerMm;
+}
+
 void BulletWorld::apply_force(int body, const Eigen::Vector3d& force) {
   impl_->body(body).applyCentralForce(bt(force));
 }
 void BulletWorld::apply_torque(int body, const Eigen::Vector3d& torque) { impl_->body(body).applyTorque(bt(torque)); }
+
+namespace {
+
+// The linkage of BulletWorld::couple: one constraint row, d/dt (q_a / r_a - q_b / r_b) = -erp fps
+// (q_a / r_a - q_b / r_b), in the common DOF's units (a slider's metres per second become mm/s). A
+// joint's rate is its child's velocity (along the axis for a slider, about it for a hinge) less its
+// parent's at the child, and the parent is fixed or kinematic, so its part is known: the right-hand side.
+class CouplingConstraint : public btTypedConstraint {
+ public:
+  struct End {
+    btRigidBody* child;
+    btRigidBody* parent;
+    bool slider;
+    double ratio;
+    std::function<Eigen::Vector3d()> axis;  // world, unit, now
+    std::function<double()> position;       // rad or mm since the joint was added
+  };
+  CouplingConstraint(End a, End b)
+      : btTypedConstraint(D6_SPRING_2_CONSTRAINT_TYPE, *a.child, *b.child), a_(std::move(a)), b_(std::move(b)) {}
+  void getInfo1(btConstraintInfo1* info) override {
+    info->m_numConstraintRows = 1;
+    info->nub = 5;
+  }
+  void getInfo2(btConstraintInfo2* info) override {
+    const Eigen::Vector3d xa = a_.axis(), xb = b_.axis();
+    const double ka = (a_.slider ? 1.0 / kMetresPerMm : 1.0) / a_.ratio;  // DOF units per joint unit (SI)
+    const double kb = (b_.slider ? 1.0 / kMetresPerMm : 1.0) / b_.ratio;
+    btScalar* ja = a_.slider ? info->m_J1linearAxis : info->m_J1angularAxis;
+    btScalar* jb = b_.slider ? info->m_J2linearAxis : info->m_J2angularAxis;
+    for (int i = 0; i < 3; ++i) {
+      ja[i] = ka * xa[i];
+      jb[i] = -kb * xb[i];
+    }
+    const double error = a_.position() / a_.ratio - b_.position() / b_.ratio;
+    info->m_constraintError[0] = ka * parent_rate(a_, xa) - kb * parent_rate(b_, xb) - info->erp * info->fps * error;
+  }
+  void setParam(int, btScalar, int) override {}
+  btScalar getParam(int, int) const override { return 0.0; }
+
+ private:
+  static double parent_rate(const End& e, const Eigen::Vector3d& axis) {
+    if (!e.slider) return eig(e.parent->getAngularVelocity()).dot(axis);
+    const btVector3 at = e.child->getCenterOfMassPosition() - e.parent->getCenterOfMassPosition();
+    return eig(e.parent->getVelocityInLocalPoint(at)).dot(axis);
+  }
+  End a_, b_;
+};
+
+}  // namespace
+
+Eigen::Vector3d BulletWorld::slider_axis(int slider) const {
+  const btSliderConstraint& s = *impl_->sliders.at(static_cast<size_t>(slider));
+  const btTransform f = s.getRigidBodyA().getWorldTransform() * s.getFrameOffsetA();
+  return eig(f.getBasis().getColumn(0)).normalized();  // Bullet's slider axis, the joint frame's z
+}
+
+void BulletWorld::couple(const JointRef& a, const JointRef& b) {
+  auto end = [&](const JointRef& j) {
+    CouplingConstraint::End e;
+    e.slider = j.slider;
+    e.ratio = j.ratio;
+    if (j.slider) {
+      btTypedConstraint& s = *impl_->sliders.at(static_cast<size_t>(j.index));  // the base's non-const bodies
+      e.parent = &s.getRigidBodyA();
+      e.child = &s.getRigidBodyB();
+      e.axis = [this, i = j.index] { return slider_axis(i); };
+      e.position = [this, i = j.index] { return slider_position(i); };
+    } else {
+      const Impl::Hinge& h = impl_->hinges.at(static_cast<size_t>(j.index));
+      e.parent = &impl_->body(h.parent);
+      e.child = &impl_->body(h.child);
+      e.axis = [this, i = j.index] { return hinge_axis(i); };
+      e.position = [this, i = j.index] { return hinge_angle(i); };
+    }
+    if (!e.parent->isStaticOrKinematicObject())
+      throw std::invalid_argument("couple: a coupled joint's parent must be fixed or kinematic");
+    if (!(std::abs(j.ratio) > 0)) throw std::invalid_argument("couple: ratio must be non-zero");
+    return e;
+  };
+  auto c = std::make_unique<CouplingConstraint>(end(a), end(b));
+  impl_->world.addConstraint(c.get(), true);
+  impl_->couplings.push_back(std::move(c));
+}
 
 // One fixed step: maxSubSteps 0 makes Bullet take exactly dt, with no interpolation or accumulator.
 void BulletWorld::step() { impl_->world.stepSimulation(impl_->dt, 0, impl_->dt); }

@@ -96,6 +96,29 @@ class BulletWorld {
   int hinge_parent(int hinge) const;
   int hinge_child(int hinge) const;
 
+  /// A slider along the z axis of `joint_frame` (world, mm, at the bodies' current poses), no turn about
+  /// it, position 0 now; the child's travel relative to the parent along +z is limited to [lo, hi] mm.
+  int add_slider(int parent, int child, const Eigen::Isometry3d& joint_frame, double lo, double hi);
+  /// A velocity motor on the slider: drives the child along +z toward `velocity` (mm/s) with at most
+  /// `max_force` (N); the reaction acts on the parent.
+  void set_slider_motor(int slider, double velocity, double max_force);
+  /// The child's travel relative to the parent along the slider's +z since it was added, mm.
+  double slider_position(int slider) const;
+  /// The slider's axis (its joint frame's z) in the world, now (unit).
+  Eigen::Vector3d slider_axis(int slider) const;
+
+  /// A hinge (slider false) or a slider, and the ratio of its motion to a common DOF's.
+  struct JointRef {
+    bool slider = false;
+    int index = -1;
+    double ratio = 1.0;
+  };
+  /// Couples two joints as a linkage does (one motor driving two fingers, a URDF mimic joint): their
+  /// motions divided by their ratios stay equal, a one-row constraint on the two children (rad or mm
+  /// each; a slider's travel in mm). The joints' parents must be fixed or kinematic bodies: their
+  /// motion enters as a known velocity. \throws std::invalid_argument when a parent is dynamic.
+  void couple(const JointRef& a, const JointRef& b);
+
   /// Force (N) at the centre of mass / torque (N m), world frame, for the next step only.
   void apply_force(int body, const Eigen::Vector3d& force);
   void apply_torque(int body, const Eigen::Vector3d& torque);

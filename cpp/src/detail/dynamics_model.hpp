@@ -11,11 +11,12 @@ namespace sqgrasp::detail {
 
 struct DynamicsModel {
   PreparedBody object;
-  std::vector<PreparedBody> links;  // per hand link, palm first
-  std::vector<char> moving;         // per link: on a hinge, driven closed (else fixed to the palm)
-  std::vector<int> parent;          // per link: the link its joint hangs from (-1 for the palm)
-  std::vector<double> close_sign;   // per link: +1/-1, the joint's closing direction about its +z
-  std::vector<double> friction;     // per link, against the object (already times friction_scale)
+  std::vector<PreparedBody> links;         // per hand link, palm first
+  std::vector<char> moving;                // per link: on a hinge or slider, driven closed (else fixed to the palm)
+  std::vector<std::vector<int>> linkages;  // links whose joints one closing DOF drives in several chains
+  std::vector<int> parent;                 // per link: the link its joint hangs from (-1 for the palm)
+  std::vector<double> close_sign;          // per link: +1/-1, the joint's closing direction about its +z
+  std::vector<double> friction;            // per link, against the object (already times friction_scale)
 };
 
 }  // namespace sqgrasp::detail

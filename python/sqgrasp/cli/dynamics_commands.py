@@ -35,10 +35,10 @@ def _object(args: argparse.Namespace) -> tuple[Any, Any, str]:
     """(tester, the object grasps are sampled on, its description) for --shape or --mesh."""
     import warnings
 
-    from ..hand import barrett_hand
     from ..tester import GraspTester
+    from .object_commands import hand_from_arg
 
-    hand = barrett_hand()
+    hand = hand_from_arg(args.hand)
     if args.shape is not None:
         from ..objects import MeshObject
         from ..shapes import Superquadric
@@ -79,7 +79,7 @@ def cmd_validate(args: argparse.Namespace) -> int:
     held = np.asarray(batch.held, dtype=bool)
     n_ok, n_held = int(ok.sum()), int(held.sum())
     info = {
-        "object": name, "protocol": args.protocol, "grasps": args.grasps, "seed": args.seed,
+        "object": name, "hand": args.hand, "protocol": args.protocol, "grasps": args.grasps, "seed": args.seed,
         "status": {s: int(np.count_nonzero(batch.status == i)) for i, s in enumerate(STATUS_NAMES)},
         "force_closure": int(fc.sum()), "validated": n_ok, "held": n_held,
         "held_rate": n_held / n_ok if n_ok else None,
@@ -92,7 +92,7 @@ def cmd_validate(args: argparse.Namespace) -> int:
         print(json.dumps(info, indent=1))
         return 0
     rate = "n/a" if info["held_rate"] is None else f"{100 * info['held_rate']:.1f} %"
-    print(f"{name}: {args.grasps} grasps (seed {args.seed}), {n_ok} ok, force closure {info['force_closure']}; "
+    print(f"{name}, {args.hand}: {args.grasps} grasps (seed {args.seed}), {n_ok} ok, force closure {info['force_closure']}; "
           f"protocol {args.protocol}, object {info['mass_kg']:.3f} kg")
     print(f"held {n_held} of {n_ok} validated ({rate}); " +
           ", ".join(f"{k} {v}" for k, v in info["outcomes"].items() if v and k != "not_run"))

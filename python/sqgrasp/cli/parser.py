@@ -228,5 +228,9 @@ def _add_validate(sub: Any, commands: dict[str, Command]) -> None:
     p.add_argument("--threads", type=int, default=None, help="threads (default: every core; results are the same)")
     p.add_argument("--resolution", type=int, default=25, help="with --shape: the mesh resolution (default 25)")
     p.add_argument("--material", default="metal", help="the object's material (default metal)")
+    p.add_argument("--hand", default="barrett",
+                   help="the hand: a name from sqgrasp.hands() (barrett, panda, allegro; robotiq_2f85's four-bar "
+                        "is refused), a hand file (.json) or a URDF (.urdf, with its .sqgrasp.json side file) "
+                        "(default barrett)")
     p.add_argument("--json", action="store_true", help="print one JSON object instead of a table")
     commands["validate"] = dynamics_commands.cmd_validate
