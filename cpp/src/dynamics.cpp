@@ -184,7 +184,6 @@ DynamicValidator::DynamicValidator(std::shared_ptr<const HandModel> hand, std::s
   m->moving.assign(nl, 0);
   m->parent.assign(nl, -1);
   m->close_sign.assign(nl, 1.0);
-
   m->friction.resize(nl);
   for (int i = 0; i < nl; ++i) {
     const LinkModel& l = hand_->links()[i];

@@ -18,7 +18,7 @@ mm/s^2: 0.55 s), then held still for `hold_time` (0.5 s). Protocol "shake": the 
 palm shaken vertically (`shake_amplitude` 25 mm at `shake_frequency` 3 Hz, `shake_cycles` 2) and twisted
 about the world x axis through the object (`shake_angle` 15 deg, the same cycles). A phase under a
 constant load (the settle, each direction, the hold) ends once every body has been still for `rest_time`
-(0.05 s at `rest_speed` 1 mm/s and `rest_spin` 0.01 rad/s; 0: every phase in full). Every moving link
+(0.02 s at `rest_speed` 1 mm/s and `rest_spin` 0.01 rad/s; 0: every phase in full). Every moving link
 weighs at least `link_mass_ratio` (1) x the object's mass and feels no gravity: a geared finger drive's
 reflected inertia, and the mass ratio Bullet's iterative solver converges on (with the links' own 0.1 kg
 against a 3 kg object the held rate depended on the time step by 20 points). Use it through `GraspTester.validate`,

@@ -13,6 +13,7 @@ import numpy as np
 
 from .graspit_oracle import graspit_rows
 from .report_beyond import beyond_html
+from .report_dynamics import dynamics_html
 from .report_learners import learners_html
 
 __all__ = ["PAPER", "PAPER_SOURCES", "setup_rows", "shape_label", "table_rows", "write_html", "write_figures"]
@@ -319,6 +320,7 @@ its own row in the table above. The planned grasp parameters (degrees):</p>{plan
 {img('fig8', 'Fig. 8: planned grasp of (1.0, 0.3), seen in training')}{img('fig9', 'Fig. 9: planned grasp of the novel (0.6, 0.5)')}{img('fig10', 'Fig. 10: planned grasp of the novel (1.3, 0.2)')}
 {learners_html(results.get('learners'))}
 {beyond_html(results.get('beyond'))}
+{dynamics_html(results.get('dynamics'))}
 {viewers}
 {graspit}
 <p>Every number is in <a href="results.json">results.json</a> (angles in radians, lengths in mm, times in s).</p>{iv.get('script', '')}</body></html>"""

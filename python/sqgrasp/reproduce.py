@@ -27,6 +27,7 @@ import numpy as np
 from ._validate import available_cores, integer
 from .graspit_oracle import compare_graspit, graspit_rows, oracle_dir  # noqa: F401 - re-exported
 from .report_beyond import BeyondConfig, beyond_section
+from .report_dynamics import DynamicsSectionConfig, dynamics_section
 from .report_learners import learners_section
 from .report import PAPER, PAPER_SOURCES, _fig3_grid, _plot_by_shape, table_rows, write_figures, write_html  # noqa: F401
 
@@ -146,6 +147,10 @@ def reproduce(out: str | Path = "report", *, quick: bool = False, workers: int |
     done = _stage("beyond the paper: planning by simulation, learned+search (issue 18)", log)
     results["beyond"] = beyond_section(root, config=BeyondConfig.quick() if quick else BeyondConfig.full())
     results["beyond"]["time_s"] = done()
+    done = _stage("does the grasp hold? the paper's grasps validated in Bullet (issue 20)", log)
+    results["dynamics"] = dynamics_section(
+        root, config=DynamicsSectionConfig.quick() if quick else DynamicsSectionConfig.full())
+    results["dynamics"]["time_s"] = done()
     if graspit:
         done = _stage("sqgrasp on GraspIt!'s 360 reference grasps", log)
         results["graspit"] = {"shapes": compare_graspit(), "source": "sqgrasp/data/graspit_oracle (PROVENANCE.md)"}

@@ -248,8 +248,8 @@ TEST(DynamicValidator, SpherePowerGraspHoldsInAllSixDirections) {
 }
 
 TEST(DynamicValidator, PhasesEndAtRestWithTheFullRunsOutcome) {
-  // A constant-load phase ends once every body has been at rest for rest_time (25 steps): the sphere's
-  // power grasp is held as in the full protocol, in fewer steps but at least 26 per phase, and the
+  // A constant-load phase ends once every body has been at rest for rest_time (10 steps): the sphere's
+  // power grasp is held as in the full protocol, in fewer steps but at least 11 per phase, and the
   // object ends within 1 mm and 0.5 deg of where the full run leaves it (the drift bound at rest).
   const GraspResult g = sphere_power_grasp();
   DynamicsOptions full;
@@ -260,7 +260,7 @@ TEST(DynamicValidator, PhasesEndAtRestWithTheFullRunsOutcome) {
   EXPECT_EQ(b.outcome, DynamicOutcome::Held) << outcome_name(b.outcome) << " in phase " << b.phase;
   EXPECT_EQ(a.steps, 150 + 6 * 250);
   EXPECT_LT(b.steps, a.steps);
-  EXPECT_GE(b.steps, 7 * 26);
+  EXPECT_GE(b.steps, 7 * 11);
   EXPECT_NEAR(b.displacement, a.displacement, 1.0);
   EXPECT_NEAR(b.rotation, a.rotation, 0.5 * kPi / 180);
 }
@@ -422,12 +422,12 @@ TEST(DynamicValidator, SpherePowerGraspHeldWhenLifted) {
   // settle 150 steps, the climb 275, the hold 250: the whole protocol ran
   EXPECT_EQ(r.steps, 150 + 275 + 250);
   // Ending the settle and the hold at rest (the default): held too, the climb still in full, and each
-  // of the two constant-load phases at least its 25 steps at rest after its first.
+  // of the two constant-load phases at least its 10 steps at rest after its first.
   o.rest_time = DynamicsOptions{}.rest_time;
   const DynamicsResult early = DynamicValidator(*sphere_tester(), o).validate(g);
   EXPECT_EQ(early.outcome, DynamicOutcome::Held) << outcome_name(early.outcome) << " in phase " << early.phase;
   EXPECT_LT(early.steps, r.steps);
-  EXPECT_GE(early.steps, 275 + 2 * 26);
+  EXPECT_GE(early.steps, 275 + 2 * 11);
 }
 
 TEST(DynamicValidator, LiftWithNoContactIsNotHeld) {

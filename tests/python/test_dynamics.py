@@ -137,10 +137,10 @@ def test_lift_protocol_holds_the_sphere_power_grasp(sphere_tester) -> None:
     assert v.options.protocol == "lift" and v.options.lift_height == 100.0
     assert v.outcome_names == ["held"] and v.phase_names == ["hold"] and v.displacement[0] < 20.0
     assert v.steps[0] == 150 + 275 + 250  # settle, the 0.55 s climb, the 0.5 s hold (2 ms steps)
-    # by default the settle and the hold end once at rest for 0.05 s: the climb still runs in full
+    # by default the settle and the hold end once at rest for 0.02 s: the climb still runs in full
     early = sphere_tester.validate(g, protocol="lift")
-    assert early.options.rest_time == 0.05 and early.outcome_names == ["held"]
-    assert 275 + 2 * 26 <= early.steps[0] < v.steps[0]
+    assert early.options.rest_time == 0.02 and early.outcome_names == ["held"]
+    assert 275 + 2 * 11 <= early.steps[0] < v.steps[0]
     with pytest.raises(ValueError, match=r"rest_speed = 0 is out of range"):
         sphere_tester.validate(g, protocol="lift", rest_speed=0.0)
     # the same through test_many; a miss is not run

@@ -108,7 +108,7 @@ def test_report_sections_offline_and_static_pictures_kept(quick) -> None:
     assert get_plotlyjs()[:200] not in text  # plotly.js once, in the assets folder only
     for cid in ("c-fig3-0", "c-fig3-1", "c-fig4", "c-fig5", "c-fig6", "c-fig7", "v-fig3", "v-planned", "v-gallery"):
         assert f'id="{cid}-data"' in text, cid
-    assert text.count("<img") == 8 + len(results["beyond"]["figures"])
+    assert text.count("<img") == 8 + len(results["beyond"]["figures"]) + len(results["dynamics"]["figures"])
     assert all((out / f).stat().st_size > 1000 for f in results["figures"].values())
     assert results["interactive"]["mismatches"] == []  # every grasp simulated again matched its dataset row
 
@@ -414,4 +414,5 @@ def test_report_without_plotly_keeps_its_static_page(quick, tmp_path, monkeypatc
     write_html(tmp_path, r, None)
     text = (tmp_path / "index.html").read_text()
     assert "<script" not in text, text[text.find("<script") - 200:text.find("<script") + 100]
-    assert text.count("<img") == 8 + len(r["beyond"]["figures"]) and 'class="sq-viewer"' not in text
+    assert text.count("<img") == 8 + len(r["beyond"]["figures"]) + len(r["dynamics"]["figures"])
+    assert 'class="sq-viewer"' not in text

@@ -29,7 +29,8 @@ def test_quick_report_files_and_numbers(quick_report) -> None:
     import matplotlib.image as mpimg
 
     out, results = quick_report
-    assert (out / "index.html").read_text().count("<img") == 8 + len(results["beyond"]["figures"])
+    assert (out / "index.html").read_text().count("<img") == 8 + len(results["beyond"]["figures"]) + len(
+        results["dynamics"]["figures"])
     figs = results["figures"]
     assert set(figs) == {"fig3", "fig4", "fig5", "fig6", "fig7", "fig8", "fig9", "fig10"}
     for name in figs.values():
@@ -243,3 +244,22 @@ def test_beyond_the_paper_section_in_the_report(quick_report) -> None:
         assert mpimg.imread(out / name)[..., :3].std() > 0.02, name
     page = (out / "index.html").read_text()
     assert "Beyond the paper" in page and "real meshes left out (quick run)" in page
+
+
+def test_does_the_grasp_hold_section_in_the_report(quick_report) -> None:
+    """Dynamic validation of the paper's grasps (sqgrasp.report_dynamics) in the report: the bins and the
+    outcomes add up, the typical cases are pictured (test_report_dynamics checks the counts themselves)."""
+    import matplotlib.image as mpimg
+
+    from sqgrasp.report_dynamics import DynamicsSectionConfig
+
+    out, results = quick_report
+    sec = json.loads((out / "results.json").read_text())["dynamics"]
+    assert sec["config"] == {"grasps": DynamicsSectionConfig.quick().grasps, "seed": 0, "protocol": "six_axis"}
+    assert sum(r["grasps"] for r in sec["by_epsilon"]) == sec["validated"]
+    assert sum(r["held"] for r in sec["by_epsilon"]) == sec["held"] == sec["outcomes"]["held"]
+    assert sec["force_closure"] + sec["zero_epsilon"] == sec["validated"]
+    for key, name in sec["figures"].items():
+        assert sec["cases"][key] is not None and mpimg.imread(out / name)[..., :3].std() > 0.02, name
+    page = (out / "index.html").read_text()
+    assert "Does the grasp hold?" in page and f"{sec['held']:,} of {sec['validated']:,}" in page

@@ -45,8 +45,8 @@
 ///
 /// Ending a phase at rest: a phase under a constant load (the settle, each six_axis direction, the
 /// lift's hold) ends once every dynamic body has been still for `rest_time` (see DynamicsOptions);
-/// measured on 500 of the paper's grasps, 4 outcomes of 500 change against running every phase in full
-/// (held 48.6 % against 48.2 %), and the run takes half the time. rest_time = 0 runs every phase in full.
+/// measured on 500 of the paper's grasps a protocol, 2 outcomes of the 1,500 change against running every
+/// phase in full, and a batch takes 3.5x less time. rest_time = 0 runs every phase in full.
 ///
 /// Deterministic: fixed time step and solver iterations, one Bullet world per grasp, bodies added in
 /// the same order, so the same inputs give the same bits on any thread count.
@@ -147,7 +147,7 @@ struct DynamicsOptions {
   /// 0.16 m/s^2, past 1 mm/s in 4 steps), and even a drift at the rest speeds moves it <= 0.5 mm and
   /// 0.3 deg in the rest of a 0.5 s phase. 0: every phase runs its full time. The climb, the shake and
   /// the twist always run in full (their load changes with time).
-  double rest_time = 0.05;  ///< s
+  double rest_time = 0.02;  ///< s (10 steps of 2 ms)
   double rest_speed = 1.0;  ///< mm/s
   double rest_spin = 0.01;  ///< rad/s
 };

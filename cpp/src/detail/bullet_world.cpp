@@ -89,7 +89,7 @@ class ClimbingHullShape : public btConvexHullShape {
   PreparedBody::Hull hull_;  // a copy (tens of kB): a world may outlive the PreparedBody it was built from
 };
 
-constexpr int kStartCells = 8;  // per cube face edge: 384 cells, a few hull vertices' worth each
+constexpr int kStartCells = 8;  // per cube face edge: 1,536 cells, under a hull vertex's worth each
 
 // The cube-map cell of direction d: the face of its largest component, then the other two (divided by
 // it, so in [-1, 1]) on a kStartCells grid.
@@ -150,7 +150,8 @@ int hull_support(const PreparedBody::Hull& hull, const Eigen::Vector3d& d) {
 }
 
 int climb_support(const PreparedBody::Hull& hull, const Eigen::Vector3d& d, int start) {
-  const auto along = [&](int i) { return hull.vertices.row(i).dot(d.transpose()); };
+  const double* xyz = hull.vertices.data();  // row-major: vertex i at xyz[3 i .. 3 i + 2]
+  const auto along = [&](int i) { return xyz[3 * i] * d.x() + xyz[3 * i + 1] * d.y() + xyz[3 * i + 2] * d.z(); };
   const int n = static_cast<int>(hull.vertices.rows());
   if (hull.offsets.empty()) {  // no edge graph: the full scan
     int best = 0;
