@@ -73,7 +73,7 @@ class DynamicsOptions:
     finger_speed: float = _CORE_DEFAULTS.finger_speed  # rad/s, each finger motor's closing speed
     finger_force: float = _CORE_DEFAULTS.finger_force  # N, a prismatic joint's (jaw's) motor limit
     finger_linear_speed: float = _CORE_DEFAULTS.finger_linear_speed  # mm/s, a prismatic joint's closing speed
-    non_backdrivable: bool = _CORE_DEFAULTS.non_backdrivable  # proximal joints fixed, the distal motor never reopens
+    non_backdrivable: bool = _CORE_DEFAULTS.non_backdrivable  # proximal links fixed, a motor on the distal joint only
     time_step: float = _CORE_DEFAULTS.time_step  # s
     solver_iterations: int = _CORE_DEFAULTS.solver_iterations
     settle_time: float = _CORE_DEFAULTS.settle_time  # s, squeeze with no load
