@@ -281,8 +281,9 @@ struct Tracker {
 // before each step, so a phase ends when the last `need` steps all ended at rest.
 class RestWatch {
  public:
-  explicit RestWatch(const DynamicsOptions& o)
-      : need_(o.rest_time > 0 ? static_cast<int>(std::ceil(o.rest_time / o.time_step - 1e-9)) : 0),
+  /// `enabled` false: never done (a phase whose load changes runs in full).
+  RestWatch(const DynamicsOptions& o, bool enabled)
+      : need_(enabled && o.rest_time > 0 ? static_cast<int>(std::ceil(o.rest_time / o.time_step - 1e-9)) : 0),
         speed_(o.rest_speed),
         spin_(o.rest_spin) {}
   bool done(const detail::BulletWorld& world) {
@@ -314,7 +315,7 @@ bool settle(detail::BulletWorld& world, const Tracker& t, const DynamicsOptions&
   const Eigen::Vector3d start_com = t.com();
   const int steps = static_cast<int>(std::lround(o.settle_time / o.time_step));
   res.phase = 0;
-  RestWatch rest(o);
+  RestWatch rest(o, true);
   for (int s = 0; s < steps && !rest.done(world); ++s) {
     world.step();
     ++res.steps;
@@ -342,9 +343,7 @@ bool load_phase(detail::BulletWorld& world, const Tracker& t, const DynamicsOpti
                 bool constant, const Eigen::Isometry3d& settled, const Eigen::Vector3d& settled_com,
                 DynamicsResult& res, BeforeStep before_step) {
   res.phase = phase;
-  DynamicsOptions full = o;
-  if (!constant) full.rest_time = 0.0;
-  RestWatch rest(full);
+  RestWatch rest(o, constant);
   for (int s = 0; s < steps && !rest.done(world); ++s) {
     before_step(s);
     world.step();

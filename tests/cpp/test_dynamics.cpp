@@ -304,48 +304,31 @@ TEST(DynamicValidator, IdenticalOnAnyThreadCount) {
 }
 
 TEST(DynamicValidator, RefusesBadOptionsByName) {
-  auto refuses = [](DynamicsOptions o, const std::string& name) {
+  // Each case sets one option out of its range on the defaults; the error must name that option.
+  using Set = void (*)(DynamicsOptions&);
+  const std::vector<std::pair<std::string, Set>> cases = {
+      {"density", [](DynamicsOptions& o) { o.density = -1; }},
+      {"time_step", [](DynamicsOptions& o) { o.time_step = 0; }},
+      {"solver_iterations", [](DynamicsOptions& o) { o.solver_iterations = 0; }},
+      {"link_mass_ratio", [](DynamicsOptions& o) { o.link_mass_ratio = -1; }},
+      {"shake_frequency", [](DynamicsOptions& o) { o.shake_frequency = 0; }},
+      {"shake_cycles", [](DynamicsOptions& o) { o.shake_cycles = -1; }},
+      {"shake_angle", [](DynamicsOptions& o) { o.shake_angle = 2.0; }},
+      {"shake_amplitude", [](DynamicsOptions& o) { o.shake_amplitude = -1; }},
+      {"rest_time", [](DynamicsOptions& o) { o.rest_time = -0.01; }},
+      {"rest_speed", [](DynamicsOptions& o) { o.rest_speed = 0; }},
+      {"rest_spin", [](DynamicsOptions& o) { o.rest_spin = std::nan(""); }},
+  };
+  for (const auto& [name, set] : cases) {
+    DynamicsOptions o;
+    set(o);
     try {
       validate(o);
+      ADD_FAILURE() << name << " accepted";
     } catch (const std::invalid_argument& e) {
       EXPECT_NE(std::string(e.what()).find(name), std::string::npos) << e.what();
-      return;
     }
-    ADD_FAILURE() << name << " accepted";
-  };
-  DynamicsOptions o;
-  o.density = -1;
-  refuses(o, "density");
-  o = {};
-  o.time_step = 0;
-  refuses(o, "time_step");
-  o = {};
-  o.solver_iterations = 0;
-  refuses(o, "solver_iterations");
-  o = {};
-  o.link_mass_ratio = -1;
-  refuses(o, "link_mass_ratio");
-  o = {};
-  o.shake_frequency = 0;
-  refuses(o, "shake_frequency");
-  o = {};
-  o.shake_cycles = -1;
-  refuses(o, "shake_cycles");
-  o = {};
-  o.shake_angle = 2.0;
-  refuses(o, "shake_angle");
-  o = {};
-  o.shake_amplitude = -1;
-  refuses(o, "shake_amplitude");
-  o = {};
-  o.rest_time = -0.01;
-  refuses(o, "rest_time");
-  o = {};
-  o.rest_speed = 0;
-  refuses(o, "rest_speed");
-  o = {};
-  o.rest_spin = std::nan("");
-  refuses(o, "rest_spin");
+  }
   EXPECT_THROW(protocol_from_name("shake_it"), std::invalid_argument);
   EXPECT_EQ(protocol_from_name("six_axis"), DynamicsProtocol::SixAxis);
 }

@@ -71,14 +71,14 @@ void require_density(double density) {
 // the scan for convex hulls, falls through to this class's virtual.
 class ClimbingHullShape : public btConvexHullShape {
  public:
-  explicit ClimbingHullShape(const PreparedBody::Hull& hull)
-      : btConvexHullShape(hull.vertices.data(), static_cast<int>(hull.vertices.rows()),
+  explicit ClimbingHullShape(std::shared_ptr<const PreparedBody::Hull> hull)
+      : btConvexHullShape(hull->vertices.data(), static_cast<int>(hull->vertices.rows()),
                           3 * static_cast<int>(sizeof(double))),
-        hull_(hull) {
+        hull_(std::move(hull)) {
     m_shapeType = CUSTOM_POLYHEDRAL_SHAPE_TYPE;
   }
   btVector3 localGetSupportingVertexWithoutMargin(const btVector3& d) const override {
-    return bt(Eigen::Vector3d(hull_.vertices.row(hull_support(hull_, eig(d))).transpose()));
+    return bt(Eigen::Vector3d(hull_->vertices.row(hull_support(*hull_, eig(d))).transpose()));
   }
   void batchedUnitVectorGetSupportingVertexWithoutMargin(const btVector3* dirs, btVector3* out, int n) const override {
     for (int i = 0; i < n; ++i) out[i] = localGetSupportingVertexWithoutMargin(dirs[i]);
@@ -86,10 +86,10 @@ class ClimbingHullShape : public btConvexHullShape {
   const char* getName() const override { return "sqgrasp::ClimbingHull"; }
 
  private:
-  PreparedBody::Hull hull_;  // a copy (tens of kB): a world may outlive the PreparedBody it was built from
+  std::shared_ptr<const PreparedBody::Hull> hull_;  // shared: a world may outlive the PreparedBody
 };
 
-constexpr int kStartCells = 8;  // per cube face edge: 1,536 cells, under a hull vertex's worth each
+constexpr int kStartCells = 8;  // per cube face edge: 384 cells, a few hull vertices' worth each
 
 // The cube-map cell of direction d: the face of its largest component, then the other two (divided by
 // it, so in [-1, 1]) on a kStartCells grid.
@@ -185,7 +185,8 @@ PreparedBody prepare_convex_parts(const std::vector<TriangleMesh>& parts, const 
   principal_frame(mass_properties(whole), density_kg_m3, body);
   body.convex = true;
   for (const TriangleMesh& p : parts)
-    body.parts.push_back(convex_hull_graph(to_body_metres(p.vertices, body.principal)));
+    body.parts.push_back(
+        std::make_shared<const PreparedBody::Hull>(convex_hull_graph(to_body_metres(p.vertices, body.principal))));
   body.margin = margin_mm * kMetresPerMm;
   return body;
 }
@@ -198,7 +199,8 @@ PreparedBody prepare_solid(const TriangleMesh& mesh, double density_kg_m3, doubl
   body.margin = margin_mm * kMetresPerMm;
   body.convex = convexity_defect(mesh) <= convex_tolerance_mm;
   if (body.convex) {
-    body.parts.push_back(convex_hull_graph(to_body_metres(mesh.vertices, body.principal)));
+    body.parts.push_back(
+        std::make_shared<const PreparedBody::Hull>(convex_hull_graph(to_body_metres(mesh.vertices, body.principal))));
   } else {
     body.mesh.vertices = to_body_metres(mesh.vertices, body.principal);
     body.mesh.faces = mesh.faces;
@@ -266,7 +268,7 @@ struct BulletWorld::Impl {
       return shapes.back().get();
     }
     std::vector<btCollisionShape*> hulls;
-    for (const PreparedBody::Hull& part : pb.parts) {
+    for (const std::shared_ptr<const PreparedBody::Hull>& part : pb.parts) {
       auto h = std::make_unique<ClimbingHullShape>(part);
       h->setMargin(pb.margin);
       hulls.push_back(h.get());

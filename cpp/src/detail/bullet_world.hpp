@@ -34,9 +34,9 @@ struct PreparedBody {
     std::vector<int> offsets, adjacent;
     std::vector<int> starts;
   };
-  std::vector<Hull> parts;
-  TriangleMesh mesh;    ///< the concave mesh in the body frame, metres (convex == false)
-  double margin = 0.0;  ///< m
+  std::vector<std::shared_ptr<const Hull>> parts;  ///< shared with every world's shape built from them
+  TriangleMesh mesh;                               ///< the concave mesh in the body frame, metres (convex == false)
+  double margin = 0.0;                             ///< m
 };
 
 /// The convex hull of `points` with its edge graph (Bullet's btConvexHullComputer, exact arithmetic).
@@ -44,7 +44,7 @@ PreparedBody::Hull convex_hull_graph(const Vertices& points);
 /// The index of the hull vertex farthest along `d`, climbing the edge graph from vertex `start`: on a
 /// convex polytope a vertex no neighbour beats along d is the farthest of all (the simplex method's
 /// argument), so this is the full scan's answer (the same value; on ties perhaps another vertex) in
-/// about sqrt(n) steps, or a few when `start` is the last answer for a nearby direction.
+/// about sqrt(n) steps from anywhere, or a few from a nearby direction's answer (hull_support's start).
 int climb_support(const PreparedBody::Hull& hull, const Eigen::Vector3d& d, int start);
 /// The hull vertex farthest along `d` (d != 0): climb_support from the start the cube map holds for d's
 /// cell, a move or two on a hull of hundreds of vertices. Stateless, so any thread may ask.
