@@ -107,6 +107,51 @@ TEST(BulletWorld, BoxBetweenPadsHoldsBelowTwoMuN) {
   EXPECT_GT(run(1.05 * limit), 20.0);  // (W - 2 mu N) / m = 7.8 m/s^2: ~1 m in 0.5 s; any clear slide will do
 }
 
+TEST(BulletWorld, SkippingSeparatedPairsChangesNoBit) {
+  // The narrow phase skips pairs a plane proves apart; Bullet's own query on every pair must give the
+  // same world, bit for bit: a box squeezed between pads and pushed sideways, a plate and a two-part
+  // (compound) body near it but out of reach, and a block that falls onto it (apart, then touching).
+  auto run = [](bool skip, long* skipped) {
+    BulletWorld w(1.0 / 500.0, 50, skip);
+    std::vector<int> bodies;
+    bodies.push_back(w.add_body(solid(box(20, 20, 20)), Eigen::Isometry3d::Identity(), true, 1.0, 2, 1));
+    bodies.push_back(w.add_body(solid(box(5, 30, 30)), at(-25.5, 0, 0), false, 0.5, 1, 2));
+    const int pad = w.add_body(solid(box(5, 30, 30)), at(25.5, 0, 0), true, 0.5, 1, 2);
+    bodies.push_back(pad);
+    bodies.push_back(w.add_body(solid(box(40, 40, 2)), at(0, 0, -30), false, 0.5, 1, 2));  // 8 mm below
+    const TriangleMesh a = box_mesh({-10, 28, -10}, {0, 34, 10}), b = box_mesh({0, 28, -10}, {10, 34, 10});
+    TriangleMesh both = a;
+    both.vertices.conservativeResize(a.vertices.rows() + b.vertices.rows(), 3);
+    both.vertices.bottomRows(b.vertices.rows()) = b.vertices;
+    both.faces.conservativeResize(a.faces.rows() + b.faces.rows(), 3);
+    both.faces.bottomRows(b.faces.rows()) = b.faces.array() + static_cast<int>(a.vertices.rows());
+    bodies.push_back(w.add_body(detail::prepare_convex_parts({a, b}, both, 1000.0, 0.5), Eigen::Isometry3d::Identity(),
+                                false, 0.5, 1, 2));                                    // 8 mm beyond the +y face
+    const int block = w.add_body(solid(box(5, 5, 5)), at(0, 0, 40), true, 0.5, 1, 2);  // falls 15 mm
+    bodies.push_back(block);
+    w.set_factors(pad, {1, 0, 0}, {0, 0, 0});
+    for (int s = 0; s < 300; ++s) {
+      w.apply_force(pad, {-10.0, 0, 0});
+      if (s >= 100) w.apply_force(bodies[0], {0, 2.0, 1.0});
+      w.apply_force(block, {0, 0, -0.005});  // 5 m/s^2: lands after ~40 steps
+      w.step();
+    }
+    EXPECT_TRUE(w.touching(block, 1.0));  // it came into reach
+    *skipped = w.skipped_queries();
+    std::vector<Eigen::Isometry3d> poses;
+    for (int i : bodies) poses.push_back(w.pose(i));
+    return poses;
+  };
+  long skipped = 0, none = 0;
+  const auto with = run(true, &skipped), without = run(false, &none);
+  EXPECT_GT(skipped, 300);  // the plate, both parts and the falling block, most steps
+  EXPECT_EQ(none, 0);
+  for (size_t i = 0; i < with.size(); ++i)
+    EXPECT_TRUE(with[i].matrix() == without[i].matrix()) << "body " << i << "\n"
+                                                         << with[i].matrix() << "\n"
+                                                         << without[i].matrix();
+}
+
 TEST(BulletWorld, RestingBoxDoesNotDrift) {
   // A 60 mm cube resting on a fixed slab under its weight for 2 s: within 0.1 mm, and its kinetic
   // energy does not grow (no energy from the contact solver).

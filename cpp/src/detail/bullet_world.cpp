@@ -89,6 +89,87 @@ class ClimbingHullShape : public btConvexHullShape {
   std::shared_ptr<const PreparedBody::Hull> hull_;  // shared: a world may outlive the PreparedBody
 };
 
+// Bullet's convex-convex narrow phase for a pair of climbing hulls, skipped on the steps at which the
+// pair is provably too far apart for a contact. Bullet runs its full query (an overlap test, then GJK
+// from a fixed start axis) on every pair whose bounding boxes overlap, and in a grasp close to half
+// of them (the palm's parts, the knuckles, fingers off the object) stay apart. Before each query this
+// tries one separating axis, the last one that worked or the direction between the shapes' origins:
+// when the shapes' supports along it are farther apart than the query's reach (both margins + the
+// manifold's breaking threshold), Bullet's GJK would add no point, so only the manifold's refresh
+// runs, as Bullet's algorithm does then. Bullet's algorithm runs the pair's first query (which makes
+// its manifold, in Bullet's order), so the results are Bullet's own, bit for bit.
+class SeparationSkippingAlgorithm : public btCollisionAlgorithm {
+ public:
+  SeparationSkippingAlgorithm(const btCollisionAlgorithmConstructionInfo& ci, btCollisionAlgorithm* bullet,
+                              long* skipped)
+      : btCollisionAlgorithm(ci), bullet_(bullet), skipped_(skipped), shared_(ci.m_manifold != nullptr) {}
+  ~SeparationSkippingAlgorithm() override {
+    bullet_->~btCollisionAlgorithm();
+    m_dispatcher->freeCollisionAlgorithm(bullet_);
+  }
+  void processCollision(const btCollisionObjectWrapper* a, const btCollisionObjectWrapper* b,
+                        const btDispatcherInfo& info, btManifoldResult* out) override {
+    if (manifold_ && separated(a, b, out->m_closestPointDistanceThreshold)) {
+      ++*skipped_;
+      out->setPersistentManifold(manifold_);
+      if (!shared_) out->refreshContactPoints();
+      return;
+    }
+    bullet_->processCollision(a, b, info, out);
+    manifold_ = out->getPersistentManifold();
+  }
+  btScalar calculateTimeOfImpact(btCollisionObject* a, btCollisionObject* b, const btDispatcherInfo& info,
+                                 btManifoldResult* out) override {
+    return bullet_->calculateTimeOfImpact(a, b, info, out);
+  }
+  void getAllContactManifolds(btManifoldArray& manifolds) override { bullet_->getAllContactManifolds(manifolds); }
+
+  struct CreateFunc : public btCollisionAlgorithmCreateFunc {
+    btCollisionAlgorithmCreateFunc* bullet = nullptr;  // the configuration's convex-convex algorithm
+    long skipped = 0;                                  // queries skipped by this world's pairs
+    btCollisionAlgorithm* CreateCollisionAlgorithm(btCollisionAlgorithmConstructionInfo& ci,
+                                                   const btCollisionObjectWrapper* a,
+                                                   const btCollisionObjectWrapper* b) override {
+      btCollisionAlgorithm* inner = bullet->CreateCollisionAlgorithm(ci, a, b);
+      void* mem = ci.m_dispatcher1->allocateCollisionAlgorithm(sizeof(SeparationSkippingAlgorithm));
+      return new (mem) SeparationSkippingAlgorithm(ci, inner, &skipped);
+    }
+  };
+
+ private:
+  // True when a plane separates the two shapes' cores by more than a contact query's reach.
+  bool separated(const btCollisionObjectWrapper* a, const btCollisionObjectWrapper* b, double extra) {
+    const auto* sa = static_cast<const btConvexShape*>(a->getCollisionShape());
+    const auto* sb = static_cast<const btConvexShape*>(b->getCollisionShape());
+    const btTransform& ta = a->getWorldTransform();
+    const btTransform& tb = b->getWorldTransform();
+    const double reach = sa->getMargin() + sb->getMargin() + manifold_->getContactBreakingThreshold() + extra;
+    // Along unit n (from b toward a): a's lowest point minus b's highest.
+    auto gap = [&](const btVector3& n) {
+      const btVector3 pa = ta(sa->localGetSupportingVertexWithoutMargin((-n) * ta.getBasis()));
+      const btVector3 pb = tb(sb->localGetSupportingVertexWithoutMargin(n * tb.getBasis()));
+      return n.dot(pa) - n.dot(pb);
+    };
+    constexpr double kSafety = 1e-9;  // m: far above the supports' rounding, far below any contact's reach
+    if (axis_.length2() > 0.5 && gap(axis_) > reach + kSafety) return true;
+    btVector3 n = ta.getOrigin() - tb.getOrigin();
+    if (!(n.length2() > 1e-24)) return false;
+    n.normalize();
+    if (gap(n) > reach + kSafety) {
+      axis_ = n;
+      return true;
+    }
+    axis_.setZero();
+    return false;
+  }
+
+  btCollisionAlgorithm* bullet_;
+  long* skipped_;
+  bool shared_;                               // the manifold is a compound's (it refreshes it)
+  btPersistentManifold* manifold_ = nullptr;  // set by Bullet's first query
+  btVector3 axis_{0, 0, 0};                   // unit, or zero: none proved the last separation
+};
+
 constexpr int kStartCells = 8;  // per cube face edge: 384 cells, a few hull vertices' worth each
 
 // The cube-map cell of direction d: the face of its largest component, then the other two (divided by
@@ -208,9 +289,25 @@ PreparedBody prepare_solid(const TriangleMesh& mesh, double density_kg_m3, doubl
   return body;
 }
 
+namespace {
+
+// Bullet's default pools hold 4,096 manifolds and 4,096 pair algorithms, built (every element touched)
+// with each world: ~5 % of a validation's time. A grasp's world has ~20 convex pairs (the hand's parts
+// against the object), each with two algorithms (Bullet's and the skipping one); past the pools Bullet
+// allocates from the heap.
+btDefaultCollisionConstructionInfo small_pools() {
+  btDefaultCollisionConstructionInfo info;
+  info.m_defaultMaxPersistentManifoldPoolSize = 64;
+  info.m_defaultMaxCollisionAlgorithmPoolSize = 128;
+  return info;
+}
+
+}  // namespace
+
 struct BulletWorld::Impl {
   double dt;
-  btDefaultCollisionConfiguration config;
+  btDefaultCollisionConfiguration config{small_pools()};
+  SeparationSkippingAlgorithm::CreateFunc skipping;
   btCollisionDispatcher dispatcher{&config};
   btDbvtBroadphase broadphase;
   btSequentialImpulseConstraintSolver solver;
@@ -231,8 +328,12 @@ struct BulletWorld::Impl {
   std::vector<std::unique_ptr<btSliderConstraint>> sliders;  // Bullet's slider: along its frames' x
   std::vector<std::unique_ptr<btTypedConstraint>> couplings;
 
-  Impl(double time_step, int iterations) : dt(time_step) {
+  Impl(double time_step, int iterations, bool skip_separated) : dt(time_step) {
     btGImpactCollisionAlgorithm::registerAlgorithm(&dispatcher);
+    skipping.bullet =
+        config.getCollisionAlgorithmCreateFunc(CUSTOM_POLYHEDRAL_SHAPE_TYPE, CUSTOM_POLYHEDRAL_SHAPE_TYPE);
+    if (skip_separated)
+      dispatcher.registerCollisionCreateFunc(CUSTOM_POLYHEDRAL_SHAPE_TYPE, CUSTOM_POLYHEDRAL_SHAPE_TYPE, &skipping);
     world.setGravity(btVector3(0, 0, 0));
     btContactSolverInfo& info = world.getSolverInfo();
     info.m_numIterations = iterations;
@@ -288,7 +389,8 @@ struct BulletWorld::Impl {
   }
 };
 
-BulletWorld::BulletWorld(double time_step, int iterations) : impl_(std::make_unique<Impl>(time_step, iterations)) {}
+BulletWorld::BulletWorld(double time_step, int iterations, bool skip_separated)
+    : impl_(std::make_unique<Impl>(time_step, iterations, skip_separated)) {}
 BulletWorld::~BulletWorld() = default;
 
 int BulletWorld::add_body(const PreparedBody& pb, const Eigen::Isometry3d& pose, bool dynamic, double friction,
@@ -533,6 +635,8 @@ bool BulletWorld::at_rest(double speed_mm_s, double spin_rad_s) const {
   }
   return true;
 }
+
+long BulletWorld::skipped_queries() const { return impl_->skipping.skipped; }
 
 bool BulletWorld::touching(int body, double distance_mm) const {
   const btCollisionObject* me = &impl_->body(body);

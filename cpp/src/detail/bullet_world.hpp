@@ -59,8 +59,9 @@ PreparedBody prepare_solid(const TriangleMesh& mesh, double density_kg_m3, doubl
 
 class BulletWorld {
  public:
-  /// No gravity; `time_step` s, `iterations` solver iterations per step.
-  BulletWorld(double time_step, int iterations);
+  /// No gravity; `time_step` s, `iterations` solver iterations per step. `skip_separated` false: every
+  /// convex pair runs Bullet's narrow phase every step (the same results; for tests).
+  BulletWorld(double time_step, int iterations, bool skip_separated = true);
   ~BulletWorld();
   BulletWorld(const BulletWorld&) = delete;
   BulletWorld& operator=(const BulletWorld&) = delete;
@@ -135,6 +136,8 @@ class BulletWorld {
   /// True when some contact point between `body` and any other body is closer than `distance_mm`.
   bool touching(int body, double distance_mm) const;
   int num_bodies() const;
+  /// Convex-pair narrow-phase queries skipped so far as provably beyond contact reach.
+  long skipped_queries() const;
   struct ContactPoint {
     int a = -1, b = -1;                                     // bodies
     double distance = 0.0;                                  // mm, negative when overlapping
