@@ -102,8 +102,11 @@ struct DynamicsOptions {
   /// Torque limit of each finger's motor, N mm: 2,000 (2 N m; the Barrett BH8's fingertip force of up to
   /// ~20 N at a ~0.1 m lever). With 1 N m the paper's 3 kg sphere slipped in grasps that 2 N m holds.
   double finger_torque = 2000.0;
-  /// Closing speed of each finger's motor, rad/s (a velocity motor limited to finger_torque).
-  double finger_speed = 0.5;
+  /// Closing speed of each finger's motor, rad/s (a velocity motor limited to finger_torque). 0.8: about
+  /// the Barrett's distal joint, which closes at 1/3 of the proximal's rate (GraspIt!'s coupling) and
+  /// keeps that rate after breakaway, the hand closing in about 1 s (140 deg at the proximal joint,
+  /// ~2.4 rad/s). It matters only while a finger moves freely (one that lost the object chases it).
+  double finger_speed = 0.8;
   /// A prismatic joint's (a parallel jaw's) motor: force limit, N (20: the low end of parallel grippers'
   /// grip forces, 20-235 N for a Robotiq 2F-85, 70 N continuous for a Franka hand; as the Barrett's
   /// ~20 N fingertip), and closing speed, mm/s.
