@@ -29,7 +29,9 @@ from sqgrasp import Superquadric
 from sqgrasp.dynamics import OUTCOME_NAMES
 
 HERE = pathlib.Path(__file__).resolve().parent
-BINS = (0.0, 1e-9, 0.05, 0.1, 0.2, 0.3, 1.0)  # epsilon bin edges; the first bin is "no force closure"
+BINS = (0.0, 0.05, 0.1, 0.2, 0.3, 1.0)
+"""Epsilon bin edges after the bin of epsilon exactly 0 (no force closure, as everywhere in sqgrasp): (0, 0.05),
+then [low, high)."""
 
 
 def main() -> None:
@@ -95,13 +97,14 @@ def main() -> None:
     print(f"held overall: {held.mean():.3f}")
     print(f"{'epsilon':>14} {'grasps':>7} {'held':>6} {'fraction':>8}")
     rows = []
-    for lo, hi in zip(BINS[:-1], BINS[1:]):
-        sel = (eps >= lo) & (eps < hi) if lo > 0 else eps < hi
-        label = "0 (no FC)" if lo == 0 else f"[{lo:g}, {hi:g})"
+    bins = [("0 (no FC)", eps == 0.0)] + [
+        (f"({lo:g}, {hi:g})" if lo == 0 else f"[{lo:g}, {hi:g})", (eps > lo if lo == 0 else eps >= lo) & (eps < hi))
+        for lo, hi in zip(BINS[:-1], BINS[1:])]
+    for label, sel in bins:
         frac = float(held[sel].mean()) if sel.any() else float("nan")
         rows.append({"bin": label, "grasps": int(sel.sum()), "held": int(held[sel].sum()), "fraction": frac})
         print(f"{label:>14} {int(sel.sum()):7d} {int(held[sel].sum()):6d} {frac:8.3f}")
-    fc = eps > 1e-9
+    fc = eps > 0.0
     corr = float(np.corrcoef(eps, held.astype(float))[0, 1]) if held.std() > 0 and eps.std() > 0 else float("nan")
     print(f"force-closure grasps that fail: {int(np.sum(fc & ~held))} of {int(fc.sum())}; "
           f"zero-epsilon grasps that hold: {int(np.sum(~fc & held))} of {int((~fc).sum())}; "

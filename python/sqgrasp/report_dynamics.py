@@ -53,7 +53,7 @@ class DynamicsSectionConfig:
 
     @staticmethod
     def full() -> DynamicsSectionConfig:
-        """Every one of the paper's grasps (about 4 minutes on 2 cores)."""
+        """Every one of the paper's grasps (about 2 minutes on 2 cores: 122 s measured, 2026-12-22)."""
         return DynamicsSectionConfig(14_400)
 
     @staticmethod
