@@ -26,7 +26,7 @@ import numpy as np
 
 import sqgrasp
 from sqgrasp import Superquadric
-from sqgrasp.dynamics import OUTCOME_NAMES
+from sqgrasp.dynamics import OUTCOME_NAMES, epsilon_as_proxy
 
 HERE = pathlib.Path(__file__).resolve().parent
 BINS = (0.0, 0.05, 0.1, 0.2, 0.3, 1.0)
@@ -104,10 +104,10 @@ def main() -> None:
         frac = float(held[sel].mean()) if sel.any() else float("nan")
         rows.append({"bin": label, "grasps": int(sel.sum()), "held": int(held[sel].sum()), "fraction": frac})
         print(f"{label:>14} {int(sel.sum()):7d} {int(held[sel].sum()):6d} {frac:8.3f}")
-    fc = eps > 0.0
-    corr = float(np.corrcoef(eps, held.astype(float))[0, 1]) if held.std() > 0 and eps.std() > 0 else float("nan")
-    print(f"force-closure grasps that fail: {int(np.sum(fc & ~held))} of {int(fc.sum())}; "
-          f"zero-epsilon grasps that hold: {int(np.sum(~fc & held))} of {int((~fc).sum())}; "
+    proxy = epsilon_as_proxy(eps, held, np.ones(len(eps), dtype=bool))  # every grasp here was validated
+    corr = float("nan") if proxy["correlation"] is None else proxy["correlation"]
+    print(f"force-closure grasps that fail: {proxy['force_closure_failed']} of {proxy['force_closure']}; "
+          f"zero-epsilon grasps that hold: {proxy['zero_epsilon_held']} of {proxy['zero_epsilon']}; "
           f"point-biserial correlation {corr:.3f}")
     sensitivity = {}
     if args.sensitivity:
@@ -121,8 +121,8 @@ def main() -> None:
            "p90_ms": 1e3 * float(np.percentile(times, 90)),
            "held_median_ms": 1e3 * full, "us_per_step": 1e6 * per_step, "batch_wall_s": wall, "outcomes": counts,
            "held_fraction": float(held.mean()), "bins": rows, "correlation": corr,
-           "fc_fail": int(np.sum(fc & ~held)), "fc": int(fc.sum()), "zero_hold": int(np.sum(~fc & held)),
-           "zero": int((~fc).sum()), "sensitivity": sensitivity}
+           "fc_fail": proxy["force_closure_failed"], "fc": proxy["force_closure"], "zero_hold": proxy["zero_epsilon_held"],
+           "zero": proxy["zero_epsilon"], "sensitivity": sensitivity}
     (HERE / "results").mkdir(exist_ok=True)
     name = "dynamics.json" if args.protocol == "six_axis" else f"dynamics_{args.protocol}.json"
     (HERE / "results" / name).write_text(json.dumps(out, indent=2))

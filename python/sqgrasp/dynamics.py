@@ -258,12 +258,7 @@ def held_by_epsilon(quality: Any, held: Any, validated: Any) -> list[dict[str, A
     """Held rate per EPSILON_BINS over the validated grasps: for each bin its label, the validated grasps
     in it, how many held and their share (None when the bin is empty). `quality` (N,) epsilon, `held` (N,)
     bool, `validated` (N,) bool (the grasps that were run: the kinematic test ended ok)."""
-    q = np.asarray(quality, dtype=np.float64)
-    h = np.asarray(held, dtype=bool)
-    v = np.asarray(validated, dtype=bool)
-    if not q.shape == h.shape == v.shape or q.ndim != 1:
-        raise ValueError(f"quality, held and validated must be 1-D arrays of one length, got shapes {q.shape}, "
-                         f"{h.shape}, {v.shape}")
+    q, h, v = _proxy_arrays(quality, held, validated)
     rows = []
     for label, low, high in EPSILON_BINS:
         in_bin = q == 0.0 if high == 0.0 else ((q > 0.0) & (q < high) if low == 0.0 else (q >= low) & (q < high))
@@ -271,6 +266,30 @@ def held_by_epsilon(quality: Any, held: Any, validated: Any) -> list[dict[str, A
         k = int(np.count_nonzero(in_bin & v & h))
         rows.append({"bin": label, "grasps": n, "held": k, "rate": k / n if n else None})
     return rows
+
+
+def _proxy_arrays(quality: Any, held: Any, validated: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    q = np.asarray(quality, dtype=np.float64)
+    h = np.asarray(held, dtype=bool)
+    v = np.asarray(validated, dtype=bool)
+    if not q.shape == h.shape == v.shape or q.ndim != 1:
+        raise ValueError(f"quality, held and validated must be 1-D arrays of one length, got shapes {q.shape}, "
+                         f"{h.shape}, {v.shape}")
+    return q, h, v
+
+
+def epsilon_as_proxy(quality: Any, held: Any, validated: Any) -> dict[str, Any]:
+    """How well epsilon predicts holding, over the validated grasps (arguments as held_by_epsilon):
+    `force_closure` and `zero_epsilon` (epsilon > 0 and == 0), `force_closure_failed` and `zero_epsilon_held`,
+    `by_epsilon` (held_by_epsilon) and the point-biserial `correlation` of epsilon with holding (None when
+    either is constant)."""
+    q, h, v = _proxy_arrays(quality, held, validated)
+    fc = q > 0.0
+    qv, hv = q[v], h[v]
+    corr = float(np.corrcoef(qv, hv.astype(float))[0, 1]) if hv.std() > 0 and qv.std() > 0 else None
+    return {"force_closure": int(np.count_nonzero(fc & v)), "force_closure_failed": int(np.count_nonzero(fc & v & ~h)),
+            "zero_epsilon": int(np.count_nonzero(~fc & v)), "zero_epsilon_held": int(np.count_nonzero(~fc & v & h)),
+            "by_epsilon": held_by_epsilon(q, h, v), "correlation": corr}
 
 
 @dataclass(frozen=True)

@@ -66,7 +66,7 @@ def dynamics_section(root: str | os.PathLike[str] | None = None, *, config: Dyna
                      threads: int | None = None) -> dict[str, Any]:
     """Validate the configured sample of the paper's grasps and summarise it (a JSON-ready dict); with
     `root`, the typical cases' strips are written there (`dynamics_<case>.png`, under "figures")."""
-    from .dynamics import OUTCOME_NAMES, held_by_epsilon
+    from .dynamics import OUTCOME_NAMES, epsilon_as_proxy
     from .hand import barrett_hand
     from .sampling import paper_protocol
     from .shapes import Superquadric
@@ -93,15 +93,11 @@ def dynamics_section(root: str | os.PathLike[str] | None = None, *, config: Dyna
         outcome.append(b.dynamics.outcome)
         where += [((e1, e2), k) for k in range(len(idx))]
     q, h, v, o = (np.concatenate(x) for x in (quality, held, ok, outcome))
-    fc = q > 0.0
-    corr = float(np.corrcoef(q[v], h[v].astype(float))[0, 1]) if h[v].std() > 0 and q[v].std() > 0 else None
     section: dict[str, Any] = {
         "config": asdict(cfg), "grasps": int(len(q)), "validated": int(v.sum()), "held": int(h.sum()),
         "held_rate": float(h[v].mean()) if v.any() else None,
         "outcomes": {name: int(np.sum(o == k)) for k, name in enumerate(OUTCOME_NAMES)},
-        "by_epsilon": held_by_epsilon(q, h, v), "correlation": corr,
-        "force_closure": int((fc & v).sum()), "force_closure_failed": int((fc & v & ~h).sum()),
-        "zero_epsilon": int((~fc & v).sum()), "zero_epsilon_held": int((~fc & v & h).sum())}
+        **epsilon_as_proxy(q, h, v)}
     cases = _typical_cases(q, h, v, np.concatenate([batches[s].dyn_displacement for s in batches]))
     section["cases"] = {key: None if i is None else {"shape": list(where[i][0]), "quality": float(q[i]),
                                                      "outcome": OUTCOME_NAMES[int(o[i])]}

@@ -64,7 +64,7 @@ def cmd_validate(args: argparse.Namespace) -> int:
 
     import numpy as np
 
-    from ..dynamics import OUTCOME_NAMES, held_by_epsilon
+    from ..dynamics import OUTCOME_NAMES, epsilon_as_proxy
     from ..tester import STATUS_NAMES
     from .object_commands import random_grasps
 
@@ -75,18 +75,16 @@ def cmd_validate(args: argparse.Namespace) -> int:
     batch = tester.test_many(points, normals, rolls, spreads, threads=args.threads, validate=args.protocol)
     seconds = time.perf_counter() - t0
     ok = batch.status == 0
-    fc = batch.quality > 0.0
     held = np.asarray(batch.held, dtype=bool)
     n_ok, n_held = int(ok.sum()), int(held.sum())
+    proxy = epsilon_as_proxy(batch.quality, held, ok)  # a grasp that is not ok has epsilon 0
     info = {
         "object": name, "hand": args.hand, "protocol": args.protocol, "grasps": args.grasps, "seed": args.seed,
         "status": {s: int(np.count_nonzero(batch.status == i)) for i, s in enumerate(STATUS_NAMES)},
-        "force_closure": int(fc.sum()), "validated": n_ok, "held": n_held,
+        "force_closure": proxy["force_closure"], "validated": n_ok, "held": n_held,
         "held_rate": n_held / n_ok if n_ok else None,
         "outcomes": {o: int(np.count_nonzero(batch.dyn_outcome == o)) for o in OUTCOME_NAMES},
-        "force_closure_failed": int(np.count_nonzero(fc & ok & ~held)),
-        "zero_epsilon_held": int(np.count_nonzero(~fc & held)),
-        "by_epsilon": held_by_epsilon(batch.quality, held, ok),
+        **{k: proxy[k] for k in ("force_closure_failed", "zero_epsilon_held", "by_epsilon")},
         "mass_kg": float(batch.dynamics.mass), "seconds": round(seconds, 3)}
     if args.json:
         print(json.dumps(info, indent=1))
