@@ -15,12 +15,14 @@ the simulated quality of the returned grasp, median over `--seeds` seeds, for:
 
 The reference "optimum" is the best of `--optimum` random grasps (10,000 by default). Also measured: the
 quality the transfer loses (the candidates' best on the fitted superquadric against their best on the
-mesh, per transfer mode) and the time of one sqgrasp.plan call at 200 simulations (fit and model load
+mesh, per transfer mode), how extreme the reference is (its second and tenth best as shares of its best,
+and what another `--optimum` random grasps of another seed reach: the same effort run again), and the
+time of one sqgrasp.plan call at 200 simulations (fit and model load
 included; the priors loaded once before), median of `--timing-repeats` in this (warm) process, and the
 cold start: a fresh Python process importing sqgrasp and planning the first mesh once (`--cold`).
 
-    .venv/bin/python benchmarks/bench_plan.py [--seeds 10] [--optimum 10000] [--meshes 20] [--threads 2]
-        [--json benchmarks/results/bench_plan.json]
+    .venv/bin/python benchmarks/bench_plan.py [--seeds 10] [--seed-offset 0] [--optimum 10000] [--meshes 20]
+        [--threads 2] [--no-independent] [--json benchmarks/results/bench_plan.json]
 """
 
 from __future__ import annotations
@@ -61,10 +63,16 @@ def _one_object(label: str, obj: object, args: argparse.Namespace, hand: object)
     target, shape, fit = prepare_object(obj, 0, True)
     model = _prior_for(shape)  # the prior plan itself uses for this shape
     tester = sqgrasp.GraspTester(hand, target)
-    optimum = random_grasps(tester, args.optimum, seed=10**6, threads=args.threads).quality
+    reference = random_grasps(tester, args.optimum, seed=10**6, threads=args.threads)
+    optimum = reference.quality
     seeds, rows = learned_seeds(model, target, shape, 5)
     q = tester.test_many(seeds.points, seeds.normals, seeds.rolls, seeds.spreads, threads=args.threads).quality
     row: dict = {"object": label, "optimum": optimum, "learned": float(q.max()), "learned_simulations": len(q)}
+    if args.independent and optimum > 0:  # how far the reference sits above what the same effort finds again
+        ranked = np.sort(reference.evaluated.quality)[::-1]
+        again = random_grasps(tester, args.optimum, seed=10**6 + 1, threads=args.threads).quality
+        row["reference"] = {"second": float(ranked[1] / optimum), "tenth": float(ranked[9] / optimum),
+                            "independent": float(again / optimum)}
     if fit is not None:  # what the transfer loses: the candidates on the fitted superquadric, then on the mesh
         on_sq = sqgrasp.GraspTester(hand, shape)
         k = len(q) // 2
@@ -72,7 +80,7 @@ def _one_object(label: str, obj: object, args: argparse.Namespace, hand: object)
         row["transfer"] = {"on_fit": float(q_sq.max()), "keep": float(q[:k].max()), "project": float(q[k:].max()),
                            "fit_residual_mm": fit.residual, "fit_e": [fit.shape.e1, fit.shape.e2]}
     curves = {s: {b: [] for b in BUDGETS} for s in ("random", "search", "learned+search")}
-    for s in range(args.seeds):
+    for s in range(args.seed_offset, args.seed_offset + args.seeds):
         pool = surface_pool(tester, seed=s)
         rnd = random_grasps(tester, max(BUDGETS), seed=s, threads=args.threads, pool=pool)
         for b in BUDGETS:
@@ -111,6 +119,14 @@ def _table(rows: list[dict], n_opt: int) -> str:
         m = r["median"]
         lines.append(f"| {r['object']} | {r['optimum']:.3f} | {m['random'][200]:.3f} | {m['search'][200]:.3f} | "
                      f"{r['learned']:.3f} | {m['learned+search'][200]:.3f} | {r['plan_200_s']:.3f} |")
+    ref = [r["reference"] for r in rows if "reference" in r]
+    if ref:
+        again = [x["independent"] for x in ref]
+        lines.append("")
+        lines.append(f"The reference itself (median over {len(ref)} objects): the second best of the {n_opt:,} random grasps is "
+                     f"{np.median([x['second'] for x in ref]):.3f} of the best, the tenth {np.median([x['tenth'] for x in ref]):.3f}; "
+                     f"another {n_opt:,} random grasps (another seed) reach {np.median(again):.3f} of it "
+                     f"(>= 0.97 on {sum(a >= 0.97 for a in again)}/{len(ref)} objects).")
     tr = [r["transfer"] for r in rows if "transfer" in r]
     if tr:
         lines.append("")
@@ -128,6 +144,9 @@ def _table(rows: list[dict], n_opt: int) -> str:
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--seeds", type=int, default=10)
+    p.add_argument("--seed-offset", type=int, default=0, help="the seeds are seed_offset .. seed_offset + seeds - 1")
+    p.add_argument("--no-independent", dest="independent", action="store_false",
+                   help="skip the second reference-sized random run (how far the optimum sits above a rerun)")
     p.add_argument("--optimum", type=int, default=10_000, help="random grasps for the reference optimum")
     p.add_argument("--meshes", type=int, default=20, help=f"real meshes (at most {len(MESHES)})")
     p.add_argument("--threads", type=int, default=2)
