@@ -26,12 +26,13 @@ import numpy as np
 
 import sqgrasp
 from sqgrasp import Superquadric
-from sqgrasp.dynamics import OUTCOME_NAMES, epsilon_as_proxy
+from sqgrasp.dynamics import OUTCOME_NAMES, epsilon_as_proxy, held_by_epsilon
 
 HERE = pathlib.Path(__file__).resolve().parent
-BINS = (0.0, 0.05, 0.1, 0.2, 0.3, 1.0)
-"""Epsilon bin edges after the bin of epsilon exactly 0 (no force closure, as everywhere in sqgrasp): (0, 0.05),
-then [low, high)."""
+BINS = (("0 (no FC)", 0.0, 0.0), ("(0, 0.05)", 0.0, 0.05), ("[0.05, 0.1)", 0.05, 0.1), ("[0.1, 0.2)", 0.1, 0.2),
+        ("[0.2, 0.3)", 0.2, 0.3), ("[0.3, 1)", 0.3, 1.0))
+"""Epsilon bins as sqgrasp.dynamics.EPSILON_BINS (epsilon exactly 0 is no force closure, as everywhere in
+sqgrasp), with the low end split at 0.05."""
 
 
 def main() -> None:
@@ -96,15 +97,13 @@ def main() -> None:
     print("outcomes:", ", ".join(f"{k} {v}" for k, v in counts.items()))
     print(f"held overall: {held.mean():.3f}")
     print(f"{'epsilon':>14} {'grasps':>7} {'held':>6} {'fraction':>8}")
+    validated = np.ones(len(eps), dtype=bool)  # every grasp here was validated
     rows = []
-    bins = [("0 (no FC)", eps == 0.0)] + [
-        (f"({lo:g}, {hi:g})" if lo == 0 else f"[{lo:g}, {hi:g})", (eps > lo if lo == 0 else eps >= lo) & (eps < hi))
-        for lo, hi in zip(BINS[:-1], BINS[1:])]
-    for label, sel in bins:
-        frac = float(held[sel].mean()) if sel.any() else float("nan")
-        rows.append({"bin": label, "grasps": int(sel.sum()), "held": int(held[sel].sum()), "fraction": frac})
-        print(f"{label:>14} {int(sel.sum()):7d} {int(held[sel].sum()):6d} {frac:8.3f}")
-    proxy = epsilon_as_proxy(eps, held, np.ones(len(eps), dtype=bool))  # every grasp here was validated
+    for b in held_by_epsilon(eps, held, validated, bins=BINS):
+        frac = float("nan") if b["rate"] is None else b["rate"]
+        rows.append({"bin": b["bin"], "grasps": b["grasps"], "held": b["held"], "fraction": frac})
+        print(f"{b['bin']:>14} {b['grasps']:7d} {b['held']:6d} {frac:8.3f}")
+    proxy = epsilon_as_proxy(eps, held, validated)
     corr = float("nan") if proxy["correlation"] is None else proxy["correlation"]
     print(f"force-closure grasps that fail: {proxy['force_closure_failed']} of {proxy['force_closure']}; "
           f"zero-epsilon grasps that hold: {proxy['zero_epsilon_held']} of {proxy['zero_epsilon']}; "

@@ -71,7 +71,8 @@ def _one_object(label: str, obj: object, args: argparse.Namespace, hand: object)
     if args.independent and optimum > 0:  # how far the reference sits above what the same effort finds again
         ranked = np.sort(reference.evaluated.quality)[::-1]
         again = random_grasps(tester, args.optimum, seed=10**6 + 1, threads=args.threads).quality
-        row["reference"] = {"second": float(ranked[1] / optimum), "tenth": float(ranked[9] / optimum),
+        row["reference"] = {"second": float(ranked[min(1, len(ranked) - 1)] / optimum),
+                            "tenth": float(ranked[min(9, len(ranked) - 1)] / optimum),
                             "independent": float(again / optimum)}
     if fit is not None:  # what the transfer loses: the candidates on the fitted superquadric, then on the mesh
         on_sq = sqgrasp.GraspTester(hand, shape)

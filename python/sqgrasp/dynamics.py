@@ -254,13 +254,16 @@ EPSILON_BINS: tuple[tuple[str, float, float], ...] = (
 closure), "0-0.1" is 0 < epsilon < 0.1, the others low <= epsilon < high."""
 
 
-def held_by_epsilon(quality: Any, held: Any, validated: Any) -> list[dict[str, Any]]:
-    """Held rate per EPSILON_BINS over the validated grasps: for each bin its label, the validated grasps
+def held_by_epsilon(quality: Any, held: Any, validated: Any,
+                    bins: tuple[tuple[str, float, float], ...] = EPSILON_BINS) -> list[dict[str, Any]]:
+    """Held rate per epsilon bin over the validated grasps: for each bin its label, the validated grasps
     in it, how many held and their share (None when the bin is empty). `quality` (N,) epsilon, `held` (N,)
-    bool, `validated` (N,) bool (the grasps that were run: the kinematic test ended ok)."""
+    bool, `validated` (N,) bool (the grasps that were run: the kinematic test ended ok); `bins` as
+    EPSILON_BINS: (label, low, high), high 0 is epsilon exactly 0, low 0 is 0 < epsilon < high, the
+    others low <= epsilon < high."""
     q, h, v = _proxy_arrays(quality, held, validated)
     rows = []
-    for label, low, high in EPSILON_BINS:
+    for label, low, high in bins:
         in_bin = q == 0.0 if high == 0.0 else ((q > 0.0) & (q < high) if low == 0.0 else (q >= low) & (q < high))
         n = int(np.count_nonzero(in_bin & v))
         k = int(np.count_nonzero(in_bin & v & h))
