@@ -30,7 +30,10 @@ Sections (each a table, all in benchmarks/results/learners.json):
    (random, GP-UCB, expected improvement over the best grasp of each shape); against simulations spent: the
    GP's test error on the paper's test grasps, the test error of the paper's SVR trained on the paper's rule
    (the best 150 of each shape) applied to the grasps simulated so far, and the planned quality on the
-   three test shapes.
+   three test shapes;
+7. the grasp library: learner nearest_shape on a 10 x 10 grid of shapes with the same 400 grasps on each
+   (sqgrasp.sampling.shape_grid_protocol, 40,000 simulations, generated into --library-data), its planned
+   grasps simulated on the paper's test shapes and on three sets of 10 held-out shapes, as in section 4.
 """
 
 from __future__ import annotations
@@ -54,7 +57,7 @@ from sqgrasp._rng import stable_rng
 HERE = pathlib.Path(__file__).resolve().parent
 PAPER_SHAPES = ((1.0, 0.3), (0.6, 0.5), (1.3, 0.2))
 PAPER_PLANNED = {"1.0,0.3": 0.405, "0.6,0.5": 0.277, "1.3,0.2": 0.383}  # the paper's SVR, planned grasps
-LEARNER_PARAMS = {"svr": {}, "gp": {}, "gbt": {}, "mlp": {}}
+LEARNER_PARAMS = {"svr": {}, "gp": {}, "gbt": {}, "mlp": {}, "nearest_shape": {}}
 
 
 def say(msg: str) -> None:
@@ -347,10 +350,69 @@ def section_active(run: Run) -> None:
           f"paper's SVR on all {len(y):,}: {run.results['active']['reference_paper_svr_error_std']}", head, rows)
 
 
+def section_library(run: Run) -> None:
+    """The grasp library: learner nearest_shape on a shape_grid dataset (generated into --library-data, or
+    resumed there), each planned grasp simulated on the paper's three test shapes and on held-out shapes of
+    every seed in --library-held-out-seeds, against the best of --random-grasps random grasps (no simulation
+    chooses; the library plans the best grasps simulated on the nearest grid shapes)."""
+    import sqgrasp
+    from sqgrasp.planner import plan_grasps
+    from sqgrasp.sampling import shape_grid_protocol
+
+    args, sim = run.args, run.sim
+    proto = shape_grid_protocol(args.library_grid, n_per_position=args.library_per_position)
+    t0 = time.perf_counter()
+    sqgrasp.generate(proto, args.library_data, workers=args.library_workers, progress=False)
+    gen_s = time.perf_counter() - t0
+    X, y, digest = learn.read_grasp_table(args.library_data)
+    say(f"7 library data: {len(y)} grasps on {len(proto.shapes)} shapes ({gen_s:.0f} s, resumed where it was)")
+    seeds = [int(v) for v in args.library_held_out_seeds.split(",") if v]
+    sets = {sd: (list(PAPER_SHAPES) if sd == 0 else []) + held_out_shapes(args.held_out, seed=sd) for sd in seeds}
+    grid = np.array(proto.shapes)
+    optimum: dict[str, float] = {}
+    for shapes in sets.values():
+        for a, b in shapes:
+            if f"{a:g},{b:g}" not in optimum:
+                optimum[f"{a:g},{b:g}"] = sim.random_optimum((a, b), args.random_grasps)
+    out: dict[str, Any] = {"grid": args.library_grid, "per_position": args.library_per_position,
+                           "simulations": int(len(y)), "generate_s": gen_s, "sha256": digest,
+                           "random_grasps": args.random_grasps, "random_optimum": optimum,
+                           "nearest_grid_distance": {f"{a:g},{b:g}": float(np.min(np.hypot(*(grid - (a, b)).T)))
+                                                     for shapes in sets.values() for a, b in shapes},
+                           "variants": {}}
+    rows = []
+    for n_shapes in [int(v) for v in args.library_shapes.split(",") if v]:
+        t0 = time.perf_counter()
+        model = learn.make_learner("nearest_shape", n_shapes=n_shapes).fit(X, y)
+        entry: dict[str, Any] = {"fit_s": time.perf_counter() - t0, "sets": {}}
+        for sd, shapes in sets.items():
+            per = {}
+            for a, b in shapes:
+                t1 = time.perf_counter()
+                g = plan_grasps(model, a, b, 1)[0]
+                plan_s = time.perf_counter() - t1
+                q = float(sim.tester((a, b)).test(g.point, g.normal, g.roll, g.spread).quality)
+                per[f"{a:g},{b:g}"] = {"predicted": g.predicted_quality, "simulated": q, "plan_s": plan_s,
+                                       "ratio": q / optimum[f"{a:g},{b:g}"]}
+            held = [per[f"{a:g},{b:g}"]["ratio"] for a, b in shapes[3 if sd == 0 else 0:]]
+            med, share = float(np.median(held)), float(np.mean([r >= 0.9 for r in held]))
+            entry["sets"][str(sd)] = {"per_shape": per, "held_out_median_ratio": med, "held_out_share_ge_0.9": share}
+            paper3 = [per[f"{a:g},{b:g}"]["simulated"] for a, b in PAPER_SHAPES] if sd == 0 else ["", "", ""]
+            rows.append([f"nearest_shape n_shapes={n_shapes}", sd] + paper3
+                        + [med, share, float(np.median([v["plan_s"] for v in per.values()]))])
+            say(f"7 library n_shapes={n_shapes} held-out seed {sd}: {med:.3f}")
+        out["variants"][f"n_shapes={n_shapes}"] = entry
+    run.results["library"] = out
+    table(f"7. grasp library: nearest_shape on shape_grid_protocol({args.library_grid}, n_per_position="
+          f"{args.library_per_position}) = {len(y)} simulations; optimum = best of {args.random_grasps} random",
+          ["model", "held-out seed", "1.0,0.3", "0.6,0.5", "1.3,0.2", f"held-out ({args.held_out}) median ratio",
+           "share >= 0.9", "plan_s"], rows)
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--data", default="report/data/paper", help="the paper dataset folder (sqgrasp reproduce)")
-    ap.add_argument("--learners", default="svr,gp,gbt,mlp", help="comma-separated learner names")
+    ap.add_argument("--learners", default="svr,gp,gbt,mlp,nearest_shape", help="comma-separated learner names")
     ap.add_argument("--repeats", type=int, default=3, help="timing repeats (medians)")
     ap.add_argument("--random-grasps", type=int, default=1600, help="random grasps a shape for the optimum")
     ap.add_argument("--held-out", type=int, default=10, help="extra held-out superquadrics for planning")
@@ -376,7 +438,17 @@ def main() -> int:
                     help="re-learn the GP kernel while at most this many grasps are fitted (default 0: the kernel "
                          "learned on the first random draw is kept; re-learned on UCB's clustered picks its length "
                          "scales shrink and the test error grows)")
-    ap.add_argument("--skip", default="", help="comma-separated sections to skip (1-6)")
+    ap.add_argument("--library-data", default="data/shape_grid",
+                    help="section 7's shape_grid dataset folder (generated there if missing, resumed if cut short)")
+    ap.add_argument("--library-grid", type=int, default=10, help="section 7: a grid of N x N shapes (default 10)")
+    ap.add_argument("--library-per-position", type=int, default=25,
+                    help="section 7: random (roll, spread) per position, the same on every shape (default 25)")
+    ap.add_argument("--library-shapes", default="1,3",
+                    help="section 7: comma-separated n_shapes of nearest_shape (shapes interpolated; default 1,3)")
+    ap.add_argument("--library-held-out-seeds", default="0,1,2",
+                    help="section 7: held-out shape sets (held_out_shapes(seed=...); 0 is section 4's)")
+    ap.add_argument("--library-workers", type=int, default=2, help="section 7: generate's worker processes")
+    ap.add_argument("--skip", default="", help="comma-separated sections to skip (1-7)")
     ap.add_argument("--full", action="store_true", help="--random-grasps 10000 --grid default --active-budget 3600 "
                                                         "--active-batch 300")
     ap.add_argument("--out", default=str(HERE / "results" / "learners.json"))
@@ -392,7 +464,8 @@ def main() -> int:
     out = pathlib.Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
     for key, section in (("1", None), ("2", section_grouped_cv), ("3", section_cv_selection),
-                         ("5", section_all_data), ("4", section_planning), ("6", section_active)):
+                         ("5", section_all_data), ("4", section_planning), ("6", section_active),
+                         ("7", section_library)):
         if section is not None and key not in skip:
             section(run)
         run.results["total_s"] = time.perf_counter() - t_start

@@ -307,7 +307,7 @@ def protocol_from_manifest(manifest: dict[str, Any]) -> Any:
     shapes = tuple(ObjectSpec.from_json(s) if isinstance(s, dict) else tuple(s) for s in p["shapes"])
     return SamplingProtocol(p["name"], shapes, np.asarray(p["positions"], dtype=np.float64),
                             p["n_per_position"], tuple(p["roll_range"]), tuple(p["spread_range"]), cfg["seed"],
-                            p["extent"])
+                            p["extent"], bool(p.get("shared_grasps", False)))
 
 
 # ----------------------------------------------------------------------------------------------- rows

@@ -1,4 +1,4 @@
-"""Pluggable grasp-quality learners (issue 21): one protocol, five implementations, a registry.
+"""Pluggable grasp-quality learners (issue 21): one protocol, six implementations, a registry.
 
 - `Learner`: the protocol the planner, the benchmarks and `train_model` use: `fit(X, y)`, `predict(X)`,
   `value_and_gradient(X)` -> (f (N,), df/dX (N, d)), a class attribute `gradient_kind` ("exact", or
@@ -14,7 +14,9 @@
   "mlp" `MLPLearner` (a small tanh MLP on standardised features and targets; exact gradient by
   back-propagation),
   "two_stage" `TwoStageLearner` (for all data, zero-quality grasps included: P(force closure | X) from a
-  classifier times E[quality | X, force closure] from any regressor above).
+  classifier times E[quality | X, force closure] from any regressor above),
+  "nearest_shape" `NearestShapeLearner` (a grasp library: the simulated grasps of the nearest training
+  shape; it plans the best of them, and on a dense grid of shapes those plans are the best of all here).
 - `learner_names()`, `make_learner(name, **params)` (bad names or values raise at once, naming them),
   `learner_name(model)`, `plan_grasp_any(model, e1, e2)` (`sqgrasp.planner.plan_grasp`, which plans every
   learner: the paper's ascent for models with an RBF expansion, from random octant seeds otherwise).
@@ -33,7 +35,7 @@ from ._rng import stable_rng
 from ._validate import integer, real
 from .learn import GraspQualityModel, RBFExpansion, _validate
 
-__all__ = ["GBTLearner", "GPLearner", "LEARNERS", "Learner", "MLPLearner", "TwoStageLearner",
+__all__ = ["GBTLearner", "GPLearner", "LEARNERS", "Learner", "MLPLearner", "NearestShapeLearner", "TwoStageLearner",
            "finite_difference_gradient", "learner_name", "learner_names", "make_learner", "plan_grasp_any"]
 
 
@@ -480,15 +482,114 @@ class TwoStageLearner(_Base):
 
 
 # ----------------------------------------------------------------------------------------------------
+# Nearest simulated shape (a grasp library)
+
+
+class NearestShapeLearner(_Base):
+    """A grasp library: the quality of a grasp on a shape is read off the simulated grasps of the nearest
+    training shapes. The first `n_shape` features are the shape part (the paper's e1, e2). A query takes the
+    `n_shapes` (default 3: it planned better than 1 on four of five held-out sets) training shapes nearest to
+    its shape part (Euclidean; of equally near ones the first in
+    sorted order) and on each the mean quality of its `n_neighbors` training grasps nearest to the query's
+    grasp part (Euclidean); the shapes' values are averaged with weights 1 / distance (Shepard's
+    interpolation; a shape at distance 0 alone). Nothing is smoothed across grasps: planning on a shape
+    ascends from (and, the gradient being zero, stays at) the simulated grasps of its nearest training shape
+    (`planning_seeds`), so a planned grasp was simulated on a shape next to the one asked about, never
+    extrapolated. That is why it plans well where smooth regressors fail: quality has cliffs (a grasp one
+    step from a good one scores 0) and a smooth model's maxima sit on them; a library's do not. It needs
+    dense shape coverage, best with the same grasps on every shape, so that n_shapes > 1 compares like with
+    like (`sqgrasp.sampling.shape_grid_protocol`).
+
+    The prediction is piecewise constant in the grasp part: its gradient there is zero wherever it is
+    defined (away from the cells' boundaries), and `value_and_gradient` returns zero for the whole
+    gradient, so the planner's ascent stays on the stored grasps. Fitted: `shapes_` (S, n_shape) the sorted
+    distinct training shapes, `shape_rows_` the training rows of each, `X_`, `y_`."""
+
+    gradient_kind: ClassVar[str] = "exact"
+    learner_name: ClassVar[str] = "nearest_shape"
+
+    def __init__(self, n_shape: int = 2, n_shapes: int = 3, n_neighbors: int = 1) -> None:
+        self.n_shape = n_shape
+        self.n_shapes = n_shapes
+        self.n_neighbors = n_neighbors
+
+    def _check_params(self) -> None:
+        integer("n_shape", self.n_shape, low=0)
+        integer("n_shapes", self.n_shapes, low=1)
+        integer("n_neighbors", self.n_neighbors, low=1)
+
+    def fit(self, X: Any, y: Any) -> NearestShapeLearner:
+        """Store X (N, d), y (N,) grouped by shape; returns self."""
+        from scipy.spatial import cKDTree
+
+        self._check_params()
+        X, y = _validate(self, X, y, y_numeric=True, dtype=np.float64)
+        self.n_shape_ = min(int(self.n_shape), X.shape[1])
+        self.shapes_, labels = np.unique(X[:, :self.n_shape_], axis=0, return_inverse=True)
+        labels = np.ravel(labels)
+        self.shape_rows_ = [np.flatnonzero(labels == k) for k in range(len(self.shapes_))]
+        self.X_, self.y_ = X.copy(), y.astype(np.float64, copy=True)
+        self._trees = ([cKDTree(X[rows, self.n_shape_:]) for rows in self.shape_rows_]
+                       if X.shape[1] > self.n_shape_ else None)
+        return self
+
+    def nearest_shapes(self, shape_part: Any, k: int | None = None) -> tuple[NDArray[np.intp], NDArray[np.float64]]:
+        """(indices into `shapes_` (M, k), distances (M, k)) of the k (default n_shapes, at most all)
+        training shapes nearest to each row of shape_part (M, n_shape), nearest first."""
+        check_is_fitted(self, "shapes_")
+        k = min(int(self.n_shapes) if k is None else integer("k", k, low=1), len(self.shapes_))
+        a = np.asarray(shape_part, dtype=np.float64).reshape(-1, self.n_shape_)
+        idx = np.empty((len(a), k), dtype=np.intp)
+        dist = np.empty((len(a), k))
+        for lo in range(0, len(a), 4096):  # bounded memory for large queries
+            d = np.sqrt(((a[lo:lo + 4096, None, :] - self.shapes_[None, :, :]) ** 2).sum(axis=2))
+            order = np.argsort(d, axis=1, kind="stable")[:, :k]  # equally near: the first shape first
+            idx[lo:lo + 4096] = order
+            dist[lo:lo + 4096] = np.take_along_axis(d, order, axis=1)
+        return idx, dist
+
+    def _on_shape(self, k: int, Xb: NDArray[np.float64]) -> NDArray[np.float64]:
+        """Mean quality of shape k's n_neighbors training grasps nearest to each grasp part of Xb."""
+        rows = self.shape_rows_[k]
+        m = min(int(self.n_neighbors), len(rows))
+        if self._trees is None:  # no grasp part: every row of the shape is as near
+            return np.full(len(Xb), self.y_[rows[:m]].mean())
+        _, j = self._trees[k].query(Xb, k=m)
+        return self.y_[rows[np.asarray(j).reshape(len(Xb), m)]].mean(axis=1)
+
+    def _predict_checked(self, X: NDArray[np.float64]) -> NDArray[np.float64]:
+        idx, dist = self.nearest_shapes(X[:, :self.n_shape_])
+        exact = dist[:, :1] <= 0.0
+        w = np.where(exact, (np.arange(idx.shape[1]) == 0)[None, :].astype(np.float64),
+                     1.0 / np.maximum(dist, np.finfo(np.float64).tiny))
+        w /= w.sum(axis=1, keepdims=True)
+        out = np.zeros(len(X))
+        for c in range(idx.shape[1]):
+            for k in np.unique(idx[:, c]):
+                q = np.flatnonzero(idx[:, c] == k)
+                out[q] += w[q, c] * self._on_shape(int(k), X[q, self.n_shape_:])
+        return out
+
+    def _value_and_gradient(self, X: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        return self._predict_checked(X), np.zeros_like(X)
+
+    def planning_seeds(self, shape_part: Any) -> NDArray[np.float64]:
+        """The grasp parts (M, d - n_shape) of the nearest training shape's simulated grasps: where the
+        planner starts (and, the gradient being zero, ends)."""
+        k = int(self.nearest_shapes(np.atleast_2d(np.asarray(shape_part, dtype=np.float64)), 1)[0][0, 0])
+        return self.X_[self.shape_rows_[k], self.n_shape_:].copy()
+
+
+# ----------------------------------------------------------------------------------------------------
 # Registry
 
 LEARNERS: dict[str, type] = {"svr": GraspQualityModel, "gp": GPLearner, "gbt": GBTLearner, "mlp": MLPLearner,
-                             "two_stage": TwoStageLearner}
+                             "two_stage": TwoStageLearner, "nearest_shape": NearestShapeLearner}
 """Learner name -> its class."""
 
 
 def learner_names() -> tuple[str, ...]:
-    """The names `make_learner` knows: ("svr", "gp", "gbt", "mlp", "two_stage")."""
+    """The names `make_learner` knows: ("svr", "gp", "gbt", "mlp", "two_stage", "nearest_shape")."""
     return tuple(LEARNERS)
 
 

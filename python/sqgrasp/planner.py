@@ -10,8 +10,9 @@ the unit circle and spread into [0, pi/2]. The step adapts (it grows after an im
 after a failed one), so f never decreases.
 
 Any learner of `sqgrasp.learn.learners()` plans the same way: a GP through its posterior mean, an RBF
-expansion over its training rows (seeded there); a learner without an expansion (gbt, mlp, two_stage) from
-random seeds of the octant with its own value_and_gradient.
+expansion over its training rows (seeded there); nearest_shape from the simulated grasps of the nearest
+training shape (its maxima: its gradient is zero); a learner without an expansion (gbt, mlp, two_stage)
+from random seeds of the octant with its own value_and_gradient.
 
 `plan_grasps(model, e1, e2, candidates=k)` returns the k best distinct local maxima from different seeds;
 `plan_grasp` the single ascent of the paper; `plan_and_test` re-simulates the candidates with the grasp
@@ -151,12 +152,15 @@ def _rbf_of(model: Any) -> RBFExpansion | None:
 
 def _conditioned(model: Any, e1: float, e2: float, n_seeds: int = 2000, seed: int = 0) -> tuple[Any, NDArray[np.float64]]:
     """(f restricted to shape (e1, e2), as a function of X^b; the seeds' grasp parts (M, 7)). A model with an
-    RBF expansion is seeded at its centres (the paper's support vectors, a GP's training rows); any other
-    learner at `n_seeds` random grasp parts of the octant (octant_seeds)."""
+    RBF expansion is seeded at its centres (the paper's support vectors, a GP's training rows); a learner
+    with `planning_seeds` (nearest_shape) at the grasps it names; any other learner at `n_seeds` random
+    grasp parts of the octant (octant_seeds)."""
     full = _rbf_of(model)
     if full is None:
         if model.n_features_in_ != _D:
             raise ValueError(f"model takes {model.n_features_in_} features: the planner needs the {_D} of {FEATURE_NAMES}")
+        if callable(getattr(model, "planning_seeds", None)):  # a grasp library: its stored grasps
+            return _LearnerSlice(model, e1, e2), np.asarray(model.planning_seeds([e1, e2]), dtype=np.float64)
         return _LearnerSlice(model, e1, e2), octant_seeds(n_seeds, seed)
     if full.n_features != _D:
         raise ValueError(f"model takes {full.n_features} features: the planner needs the {_D} of {FEATURE_NAMES}")

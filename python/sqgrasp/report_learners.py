@@ -2,8 +2,8 @@
 
 `sqgrasp reproduce` already has the paper's dataset, its selection (the best 150 grasps a shape, 135 train /
 15 test) and the SVR trained on it. This section fits the learners that train in seconds on the same training
-grasps (gbt, mlp, and the GP, which plans best in benchmarks/bench_learners.py, on at most `gp_max_train` of
-them), scores each on the same test grasps, plans each one's grasp for the paper's three test shapes in two
+grasps (gbt, mlp, the GP on at most 600 of them, and the grasp library nearest_shape, which plans best in
+benchmarks/bench_learners.py), scores each on the same test grasps, plans each one's grasp for the paper's three test shapes in two
 ways that let no simulation choose (the single ascent; the best predicted of 5 distinct maxima) and
 simulates those grasps.
 
@@ -22,10 +22,11 @@ import numpy as np
 
 __all__ = ["LEARNERS", "learners_html", "learners_section"]
 
-LEARNERS: dict[str, dict[str, Any]] = {"gbt": {}, "mlp": {}, "gp": {"max_train": 600}}
+LEARNERS: dict[str, dict[str, Any]] = {"gbt": {}, "mlp": {}, "gp": {"max_train": 600}, "nearest_shape": {}}
 """The learners the report fits beside the paper's SVR, with their parameters: the GP on a random 600 of
 the training grasps (its fit is cubic in them; on all 1,215 it alone took 23 s). The whole section took 16 s
-of CPU on the paper's dataset (AMD EPYC, one thread, 2026-12-21)."""
+of CPU on the paper's dataset (AMD EPYC, one thread, 2026-12-21); the grasp library (nearest_shape) adds
+milliseconds."""
 
 CANDIDATES = 5
 
@@ -99,6 +100,7 @@ def learners_html(section: dict[str, Any] | None) -> str:
             f"and scored on the same {section['n_test']} test grasps; then each plans a grasp for the three test "
             f"shapes without any simulation choosing: its single gradient ascent, and the best predicted of "
             f"{section['candidates']} distinct maxima. Cells: simulated quality (predicted). gbt's trees are "
-            f"piecewise constant, so its ascent does not move from its best seed. The held-out-shape, all-data and "
+            f"piecewise constant, so its ascent does not move from its best seed; nearest_shape is a grasp library "
+            f"that plans the best grasps simulated on the nearest training shapes. The held-out-shape, all-data and "
             f"active-learning measurements are benchmarks/bench_learners.py's (README).</p>"
             f"<table><tr>{h}</tr>{body}</table>")

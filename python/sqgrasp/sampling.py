@@ -43,6 +43,7 @@ from .shapes import paper_training_set
 __all__ = [
     "ChunkSpec", "GraspSet", "SamplingProtocol", "shape_key", "shape_spec", "fibonacci_positions", "fig3_positions", "fig3_protocol",
     "grid_positions", "grid_protocol", "noise_protocol", "paper_positions", "paper_protocol", "random_positions",
+    "shape_grid", "shape_grid_protocol",
 ]
 
 TWO_PI = 2.0 * math.pi
@@ -150,6 +151,7 @@ class ChunkSpec:
     roll_range: tuple[float, float]
     spread_range: tuple[float, float]
     seed: int
+    shared: bool = False
 
     def _sq(self, name: str) -> Any:
         if self.object.kind != "superquadric":
@@ -181,8 +183,10 @@ class ChunkSpec:
     def key(self) -> str:
         """The string the chunk's random stream is derived from (with the seed): protocol name, the object
         (its family's stream_key: `e1=..|e2=..` for the paper's superquadrics) and position values, exactly
-        (float repr), so a chunk's grasps do not depend on its index."""
-        return f"{self.protocol}|{self.object.stream_key()}|eta={float(self.eta)!r}|omega={float(self.omega)!r}"
+        (float repr), so a chunk's grasps do not depend on its index. In a protocol with shared grasps the
+        object is left out: every shape draws the same (roll, spread) at a position."""
+        obj = "shared" if self.shared else self.object.stream_key()
+        return f"{self.protocol}|{obj}|eta={float(self.eta)!r}|omega={float(self.omega)!r}"
 
     def rng(self) -> np.random.Generator:
         """The chunk's own random Generator (fresh on every call)."""
@@ -272,7 +276,9 @@ class SamplingProtocol:
     or GraspObjects of a family with surface parameters, e.g. a posed superquadric) at every position of `positions` ((P, 2) array of (eta, omega),
     eta in [-pi/2, pi/2], omega in [-pi, pi]), `n_per_position` random (roll, spread) pairs at each, roll
     uniform in `roll_range` and spread uniform in `spread_range` (within [0, pi]; equal bounds fix it).
-    `name` (letters, digits, '_' and '.') prefixes the chunk ids and keys the random streams."""
+    `name` (letters, digits, '_' and '.') prefixes the chunk ids and keys the random streams. With
+    `shared_grasps` every shape gets the same (roll, spread) draws at each position (common random numbers:
+    shapes differ only by the shape, which is what a library interpolating across shapes needs)."""
 
     name: str
     shapes: tuple[tuple[float, float] | ObjectSpec, ...]
@@ -282,6 +288,7 @@ class SamplingProtocol:
     spread_range: tuple[float, float] = (0.0, HALF_PI)
     seed: int = 0
     extent: float = 180.0
+    shared_grasps: bool = False
     _chunks: tuple[ChunkSpec, ...] = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
@@ -305,11 +312,14 @@ class SamplingProtocol:
         object.__setattr__(self, "roll_range", _range("roll_range", self.roll_range, None, None))
         object.__setattr__(self, "spread_range", _range("spread_range", self.spread_range, 0.0, math.pi))
         object.__setattr__(self, "seed", integer("seed", self.seed, low=0))
+        if not isinstance(self.shared_grasps, (bool, np.bool_)):
+            raise TypeError(f"shared_grasps must be a bool, got {type(self.shared_grasps).__name__} {self.shared_grasps!r}")
+        object.__setattr__(self, "shared_grasps", bool(self.shared_grasps))
         chunks = []
         for si, spec in enumerate(self.objects):
             for pi_, (eta, omega) in enumerate(pairs):
                 chunks.append(ChunkSpec(self.name, len(chunks), si, pi_, spec, eta, omega, self.n_per_position,
-                                        self.roll_range, self.spread_range, self.seed))
+                                        self.roll_range, self.spread_range, self.seed, self.shared_grasps))
         object.__setattr__(self, "_chunks", tuple(chunks))
 
     @property
@@ -353,7 +363,7 @@ class SamplingProtocol:
     def with_seed(self, seed: int) -> SamplingProtocol:
         """The same protocol with another seed."""
         return SamplingProtocol(self.name, self.shapes, self.positions, self.n_per_position, self.roll_range,
-                                self.spread_range, seed, self.extent)
+                                self.spread_range, seed, self.extent, self.shared_grasps)
 
 
 def grid_positions(etas: Sequence[float], omegas: Sequence[float], merge_poles: bool = True) -> NDArray[np.float64]:
@@ -421,6 +431,30 @@ def paper_protocol(shapes: Sequence[tuple[float, float]] | None = None, seed: in
     [0, pi/2]) on each shape (default: the nine of paper_training_set()), 14,400 grasps."""
     return SamplingProtocol("paper", tuple(paper_training_set() if shapes is None else shapes), paper_positions(),
                             n_per_position, (0.0, TWO_PI), (0.0, HALF_PI), seed, extent)
+
+
+def shape_grid(n: int = 10, low: float = 0.1, high: float = 2.0) -> list[tuple[float, float]]:
+    """n x n shapes (e1, e2), each exponent on n even steps from `low` to `high` (rounded to 3 decimals),
+    e1-major: the shape coverage a grasp library (learner "nearest_shape") needs."""
+    n = integer("n", n, low=1, high=100)
+    low = real("low", low, low=0.0, high=2.0, low_open=True)
+    high = real("high", high, low=low, high=2.0)
+    if n > 1 and high == low:
+        raise ValueError(f"high = {high} equals low: allowed high > low for n = {n} > 1")
+    axis = [round(float(v), 3) for v in np.linspace(low, high, n)]
+    if len(set(axis)) != n:
+        raise ValueError(f"n = {n} steps from {low} to {high} do not stay distinct at 3 decimals: allowed fewer steps")
+    return [(a, b) for a in axis for b in axis]
+
+
+def shape_grid_protocol(n: int = 10, seed: int = 0, n_per_position: int = 25, low: float = 0.1, high: float = 2.0,
+                        extent: float = 180.0) -> SamplingProtocol:
+    """A grasp library's data: the paper's 16 positions x `n_per_position` random (roll, spread) on each
+    of the n x n shapes of shape_grid(n, low, high), the same draws on every shape (shared_grasps). The
+    default, 100 shapes x 400 grasps = 40,000 simulations (under a minute on two cores), is what planning
+    without search on unseen shapes needs (measured in benchmarks/bench_learners.py)."""
+    return SamplingProtocol("shape_grid", tuple(shape_grid(n, low, high)), paper_positions(), n_per_position,
+                            (0.0, TWO_PI), (0.0, HALF_PI), seed, extent, True)
 
 
 def fig3_protocol(shapes: Sequence[tuple[float, float]] = ((1.0, 1.0), (1.0, 0.2)), seed: int = 0,

@@ -42,7 +42,8 @@ def one_thread():
 
 
 FAST = {"svr": {}, "gp": {"max_train": 400}, "gbt": {"max_iter": 40}, "mlp": {"max_iter": 200},
-        "two_stage": {"regressor": "mlp", "regressor_params": {"max_iter": 200}, "classifier_params": {"max_iter": 200}}}
+        "two_stage": {"regressor": "mlp", "regressor_params": {"max_iter": 200}, "classifier_params": {"max_iter": 200}},
+        "nearest_shape": {}}
 
 
 @pytest.fixture(scope="module")
@@ -54,7 +55,7 @@ def fitted(small) -> dict[str, object]:
 
 
 def test_registry() -> None:
-    assert learn.learners() == ("svr", "gp", "gbt", "mlp", "two_stage")
+    assert learn.learners() == ("svr", "gp", "gbt", "mlp", "two_stage", "nearest_shape")
     assert type(learn.make_learner("svr")) is learn.GraspQualityModel
     assert learn.make_learner("svr").get_params() == learn.GraspQualityModel().get_params()
     for name in learn.learners():
@@ -78,6 +79,9 @@ def test_registry() -> None:
     ("two_stage", {"regressor": "two_stage"}, "regressor"),
     ("two_stage", {"regressor": "gp", "regressor_params": {"noise_level": 0.0}}, "noise_level"),
     ("two_stage", {"classifier": "svm"}, "classifier"),
+    ("nearest_shape", {"n_shapes": 0}, "n_shapes"),
+    ("nearest_shape", {"n_neighbors": 0}, "n_neighbors"),
+    ("nearest_shape", {"n_shape": -1}, "n_shape"),
 ])
 def test_bad_hyperparameters(name, kwargs, match) -> None:
     with pytest.raises(ValueError, match=match):
@@ -101,6 +105,8 @@ def test_bad_types() -> None:
     ("two_stage", {"regressor": "gp", "regressor_params": {"optimize": False}, "classifier_params": {"max_iter": 50}}),
     ("two_stage", {"regressor": "gbt", "regressor_params": {"max_iter": 30}, "classifier": "gbt",
                    "classifier_params": {"max_iter": 30}}),
+    ("nearest_shape", {}),
+    ("nearest_shape", {"n_shapes": 3, "n_neighbors": 2}),
 ])
 def test_check_estimator(name, kwargs) -> None:
     from sklearn.utils.estimator_checks import check_estimator
@@ -163,7 +169,7 @@ def test_two_stage_product(fitted, small) -> None:
     assert p[closure].mean() > 0.8 and p[~closure].mean() < 0.3
 
 
-@pytest.mark.parametrize("name", ["gp", "gbt", "mlp", "two_stage"])
+@pytest.mark.parametrize("name", ["gp", "gbt", "mlp", "two_stage", "nearest_shape"])
 def test_save_load(tmp_path, fitted, data, name) -> None:
     X, _ = data
     m = fitted[name]
@@ -277,3 +283,104 @@ def test_plan_grasp_any(fitted, name) -> None:
     assert g.predicted_quality == pytest.approx(float(m.predict(g.features[None, :])[0]), abs=1e-9)
     if name == "gp":  # planned as the paper plans: seeds are the GP's training rows
         assert g.seed_index < m.n_train_used_
+
+
+# ----------------------------------------------------------------------------------------------------
+# The grasp library (nearest_shape)
+
+
+def _brute_nearest_shape(Xtr, ytr, x, n_shapes, n_neighbors):
+    """The library's prediction for one row x, by loops: the n_shapes nearest shapes (first of equals
+    first), on each the mean of the n_neighbors nearest grasps, weighted 1 / distance (0: that shape alone)."""
+    shapes = sorted({tuple(r) for r in Xtr[:, :2]})
+    d = [float(np.hypot(*(np.array(c) - x[:2]))) for c in shapes]
+    order = sorted(range(len(shapes)), key=lambda i: (d[i], i))[:n_shapes]
+    vals = []
+    for i in order:
+        rows = [r for r in range(len(Xtr)) if tuple(Xtr[r, :2]) == shapes[i]]
+        g = sorted(rows, key=lambda r: (float(np.linalg.norm(Xtr[r, 2:] - x[2:])), r))[:n_neighbors]
+        vals.append(float(np.mean(ytr[g])))
+    if d[order[0]] == 0.0:
+        return vals[0]
+    w = np.array([1.0 / d[i] for i in order])
+    return float(np.dot(w, vals) / w.sum())
+
+
+@pytest.mark.parametrize("n_shapes, n_neighbors", [(1, 1), (2, 1), (3, 1), (3, 4)])
+def test_nearest_shape_matches_brute_force(data, n_shapes, n_neighbors) -> None:
+    X, y = data
+    rng = np.random.default_rng(5)
+    rows = rng.choice(len(X), 300, replace=False)
+    m = learn.make_learner("nearest_shape", n_shapes=n_shapes, n_neighbors=n_neighbors).fit(X[rows], y[rows])
+    q = X[rng.choice(len(X), 40, replace=False)].copy()
+    q[:20, :2] += rng.uniform(-0.3, 0.3, (20, 2))  # between the training shapes
+    q[:, 2:] += rng.normal(0.0, 0.05, (40, 7))  # off the training grasps
+    got = m.predict(q)
+    want = [_brute_nearest_shape(X[rows], y[rows], x, n_shapes, n_neighbors) for x in q]
+    np.testing.assert_allclose(got, want, rtol=0, atol=1e-12)
+    v, g = m.value_and_gradient(q)
+    np.testing.assert_array_equal(v, got)
+    assert not g.any()  # piecewise constant in the grasp part
+
+
+def test_nearest_shape_interpolates_between_shapes() -> None:
+    # two shapes, the same single grasp, qualities 0.2 and 0.4: a query a quarter of the way is 0.25
+    X = np.array([[0.5, 1.0, 1, 0, 0, 1, 0, 1, 0], [1.5, 1.0, 1, 0, 0, 1, 0, 1, 0]], dtype=float)
+    m = learn.make_learner("nearest_shape", n_shapes=2).fit(X, [0.2, 0.4])
+    q = X[:1].copy()
+    q[0, 0] = 0.75
+    assert m.predict(q)[0] == pytest.approx(0.2 * 0.75 / 1.0 + 0.4 * 0.25 / 1.0)  # weights 1/0.25, 1/0.75
+    np.testing.assert_array_equal(m.predict(X), [0.2, 0.4])  # on a training shape: that shape alone
+    one = learn.make_learner("nearest_shape", n_shapes=1).fit(X, [0.2, 0.4])
+    assert one.predict(q)[0] == 0.2
+
+
+def test_nearest_shape_plans_the_best_grasp_of_the_nearest_shape() -> None:
+    from sqgrasp.planner import plan_grasps
+
+    proto = sampling.shape_grid_protocol(3, n_per_position=4)
+    X = proto.sample().features()
+    y = synthetic_quality(X)
+    m = learn.make_learner("nearest_shape", n_shapes=1).fit(X, y)
+    shape = (0.6, 1.2)  # the grid is 0.1, 1.05, 2.0 a side: the nearest shape is (1.05, 1.05)
+    near = min({tuple(r) for r in X[:, :2]}, key=lambda c: np.hypot(c[0] - shape[0], c[1] - shape[1]))
+    rows = np.flatnonzero((X[:, 0] == near[0]) & (X[:, 1] == near[1]))
+    grasps = plan_grasps(m, *shape, 3)
+    best = rows[np.argsort(-y[rows], kind="stable")[:3]]
+    np.testing.assert_allclose([g.predicted_quality for g in grasps], y[best], atol=1e-12)
+    np.testing.assert_allclose(grasps[0].features[2:], X[best[0], 2:], atol=1e-9)  # a stored grasp, unmoved
+    assert grasps[0].features[:2].tolist() == list(shape)
+
+
+def test_shape_grid_protocol_shares_its_grasps(tmp_path) -> None:
+    from sqgrasp.dataset import protocol_from_manifest
+    from sqgrasp.generation.config import dataset_config, make_protocol, tester_config
+    from sqgrasp.hand import barrett_hand
+
+    assert sampling.shape_grid(3) == [(a, b) for a in (0.1, 1.05, 2.0) for b in (0.1, 1.05, 2.0)]
+    assert len(sampling.shape_grid()) == 100
+    with pytest.raises(ValueError, match="high"):
+        sampling.shape_grid(3, low=1.0, high=0.5)
+    with pytest.raises(ValueError, match="distinct"):
+        sampling.shape_grid(100, low=1.0, high=1.01)
+    proto = sampling.shape_grid_protocol(2, n_per_position=3)
+    assert proto.shared_grasps and proto.n_grasps == 4 * 16 * 3
+    g = proto.sample()
+    per_shape = [(g.roll[g.e1 == a][g.e2[g.e1 == a] == b], g.spread[g.e1 == a][g.e2[g.e1 == a] == b])
+                 for a, b in proto.shapes]
+    for r, s in per_shape[1:]:
+        np.testing.assert_array_equal(r, per_shape[0][0])
+        np.testing.assert_array_equal(s, per_shape[0][1])
+    unshared = sampling.paper_protocol(shapes=proto.shapes, n_per_position=3).sample()
+    assert not np.array_equal(unshared.roll[:48], unshared.roll[48:96])
+    assert make_protocol("shape_grid").n_grasps == 40_000
+    with pytest.raises(ValueError, match="its own shapes"):
+        make_protocol("shape_grid", shapes=[(1.0, 1.0)])
+    # the manifest records the flag and gives it back; other protocols' configurations do not change
+    cfg = dataset_config(proto, tester_config(), barrett_hand())
+    assert cfg["protocol"]["shared_grasps"] is True
+    assert "shared_grasps" not in dataset_config(sampling.paper_protocol(), tester_config(), barrett_hand())["protocol"]
+    back = protocol_from_manifest({"config": cfg})
+    assert back.shared_grasps and back.sample().equals(g)
+    with pytest.raises(TypeError, match="shared_grasps"):
+        sampling.SamplingProtocol("x", ((1.0, 1.0),), np.zeros((1, 2)), 1, shared_grasps="yes")

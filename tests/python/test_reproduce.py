@@ -220,7 +220,7 @@ def test_learners_section_in_the_report(quick_report) -> None:
     """The other learners on the report's own split (sqgrasp.report_learners), beside the paper's SVR."""
     out, results = quick_report
     sec = json.loads((out / "results.json").read_text())["learners"]
-    assert list(sec["learners"]) == ["svr", "gbt", "mlp", "gp"]
+    assert list(sec["learners"]) == ["svr", "gbt", "mlp", "gp", "nearest_shape"]
     assert sec["learners"]["svr"]["test"] == results["training"]["test"]
     assert set(sec["learners"]["gp"]["planned"]) == set(results["planned"])
     assert "Other learners on the paper's split" in (out / "index.html").read_text()

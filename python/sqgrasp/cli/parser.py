@@ -35,9 +35,11 @@ def _add_shapes(sub: Any, commands: dict[str, Command]) -> None:
 def _add_generate(sub: Any, commands: dict[str, Command]) -> None:
     """`sqgrasp generate`: a sampling protocol tested into a dataset."""
     p = sub.add_parser("generate", help="test a sampling protocol's grasps into a resumable Parquet dataset")
-    p.add_argument("--protocol", choices=("paper", "fig3", "noise"), default="paper",
+    p.add_argument("--protocol", choices=("paper", "fig3", "noise", "shape_grid"), default="paper",
                    help="paper: 16 positions x 100 grasps on the nine training shapes (14,400); fig3: the 16 x 9 "
-                        "grid x 25 on the sphere and the rounded diamond; noise: 160 grasps on the sphere")
+                        "grid x 25 on the sphere and the rounded diamond; noise: 160 grasps on the sphere; "
+                        "shape_grid: 16 positions x 25 grasps on a 10 x 10 grid of shapes, the same grasps on "
+                        "each (40,000: the data of the nearest_shape learner)")
     p.add_argument("--out", default=None, help="dataset folder (default data/<protocol>); rerun to resume")
     p.add_argument("--workers", type=int, default=None, help="local worker processes (default: every core; 0: "
                                                               "this process)")
@@ -128,7 +130,9 @@ def _add_train(sub: Any, commands: dict[str, Command]) -> None:
     p.add_argument("--C", type=float, default=600.0, help="SVR C (default 600)")
     p.add_argument("--scale", action="store_true", help="standardise features (the paper did not)")
     p.add_argument("--learner", default="svr",
-                   help="svr (the paper's, default), gp, gbt, mlp or two_stage (see sqgrasp.learn.learners())")
+                   help="svr (the paper's, default), gp, gbt, mlp, two_stage or nearest_shape (a grasp library: "
+                        "train it on a `generate --protocol shape_grid` dataset with --selection all --test-fraction 0; see "
+                        "sqgrasp.learn.learners())")
     p.add_argument("--learner-param", action="append", metavar="NAME=VALUE",
                    help="a parameter of a --learner other than svr, VALUE as JSON (repeatable), e.g. max_iter=200")
     p.add_argument("--allow-duplicates", action="store_true",

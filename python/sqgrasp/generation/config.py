@@ -15,11 +15,11 @@ from collections.abc import Sequence
 from .. import dataset as _ds
 from .._validate import integer, real
 from ..objects import ObjectSpec
-from ..sampling import SamplingProtocol, fig3_protocol, noise_protocol, paper_protocol
+from ..sampling import SamplingProtocol, fig3_protocol, noise_protocol, paper_protocol, shape_grid_protocol
 
 __all__ = ["PROTOCOLS", "TesterConfig", "as_protocol", "dataset_config", "hand_file", "make_protocol", "tester_config"]
 
-PROTOCOLS: tuple[str, ...] = ("paper", "fig3", "noise")
+PROTOCOLS: tuple[str, ...] = ("paper", "fig3", "noise", "shape_grid")
 """Names accepted by make_protocol, `generate(protocol=...)` and `sqgrasp generate --protocol`."""
 
 _OWN_OPTIONS = ("object_material", "contact_threshold")
@@ -31,9 +31,9 @@ _DEFAULT_OPTIONS = {"compute_volume": True}
 
 def make_protocol(name: str, *, seed: int = 0, shapes: Sequence[tuple[float, float]] | None = None,
                   n_per_position: int | None = None) -> SamplingProtocol:
-    """A named protocol of sqgrasp.sampling ('paper', 'fig3' or 'noise') with `seed`, optionally on other
-    `shapes` ((e1, e2) pairs; 'noise' takes one) or with another `n_per_position` (not for 'noise', which
-    tests one grasp at each of its positions)."""
+    """A named protocol of sqgrasp.sampling ('paper', 'fig3', 'noise' or 'shape_grid') with `seed`,
+    optionally on other `shapes` ((e1, e2) pairs; 'noise' takes one, 'shape_grid' none: it is its own 10 x 10
+    grid) or with another `n_per_position` (not for 'noise', which tests one grasp at each of its positions)."""
     if not isinstance(name, str):
         raise TypeError(f"protocol must be a protocol name (str) or a SamplingProtocol, got {type(name).__name__}")
     if name not in PROTOCOLS:
@@ -58,6 +58,11 @@ def make_protocol(name: str, *, seed: int = 0, shapes: Sequence[tuple[float, flo
         kwargs["shapes"] = shapes
     if n_per_position is not None:
         kwargs["n_per_position"] = n_per_position
+    if name == "shape_grid":
+        if shapes is not None:
+            raise ValueError("the shape_grid protocol makes its own shapes (sqgrasp.sampling.shape_grid): "
+                             "pass no shapes (or use the paper protocol with yours)")
+        return shape_grid_protocol(**kwargs)
     return (paper_protocol if name == "paper" else fig3_protocol)(**kwargs)
 
 
@@ -195,6 +200,8 @@ def dataset_config(protocol: SamplingProtocol, config: TesterConfig, hand: Any) 
             "roll_range": list(protocol.roll_range),
             "spread_range": list(protocol.spread_range),
             "extent": protocol.extent,
+            # recorded only when set, so the manifests (and hashes) of every other protocol stay as they were
+            **({"shared_grasps": True} if protocol.shared_grasps else {}),
         },
         "seed": protocol.seed,
         "mesh": {"kind": "superquadric", "resolution": config.resolution},
