@@ -297,22 +297,52 @@ def learned_candidates(model: Any, shape: Any, candidates: int = 5) -> tuple[Gra
     parts at least 0.05 apart, as plan_grasps dedupes), without their own ascents: plan_grasps's further
     ascents took 0.5 to 60 s a shape (measured), a budget the search spends better. Equal semi-axes:
     planned at the shape's extent, then posed; otherwise planned on Superquadric(e1, e2) at 180 mm and
-    carried over by (eta, omega)."""
-    from .features import grasp_from_features
+    carried over by (eta, omega). A grasp library (learner nearest_shape) gives its own plans instead
+    (sqgrasp.plan_grasps: the best grasps simulated on the nearest training shapes)."""
     from .shapes import Superquadric
 
     if not isinstance(shape, Superquadric):
         raise TypeError(f"shape must be a sqgrasp.Superquadric, got {type(shape).__name__}")
     k = integer("candidates", candidates, low=1, high=1000)
+    if _plans_itself(model):
+        return _learner_candidates(model, shape, k)
     rbf = _expansion(model)
     if rbf.n_features == LAYOUTS["sqgrasp.axes.v1"]:
         return _axes_candidates(rbf, shape, k)
     if rbf.n_features != LAYOUTS["sqgrasp.table1.v1"]:
         raise ValueError(f"model takes {rbf.n_features} features: allowed 9 (sqgrasp.table1.v1) or 13 "
                          "(sqgrasp.axes.v1)")
+    feats, predicted = _candidate_features(rbf, np.array([float(shape.e1), float(shape.e2)]), k)
+    return _posed_candidates(shape, feats, predicted)
+
+
+def _plans_itself(model: Any) -> bool:
+    """A learner without an RBF expansion whose own planner names its grasps (the grasp library,
+    nearest_shape): its plan_grasps gives the candidates."""
+    return callable(getattr(model, "planning_seeds", None)) and not callable(getattr(model, "expansion", None))
+
+
+def _learner_candidates(model: Any, shape: Any, k: int) -> tuple[GraspCandidates, NDArray[np.float64]]:
+    """learned_candidates for such a learner (in the paper's features): sqgrasp.plan_grasps's k distinct
+    maxima on Superquadric(e1, e2), posed as the expansion's."""
+    from .planner import plan_grasps
+
+    n = getattr(model, "n_features_in_", None)
+    if n != LAYOUTS["sqgrasp.table1.v1"]:
+        raise ValueError(f"model takes {n} features: a learner planning itself must take the 9 of sqgrasp.table1.v1")
+    grasps = plan_grasps(model, float(shape.e1), float(shape.e2), k)
+    feats = np.array([g.features for g in grasps])
+    return _posed_candidates(shape, feats, np.array([g.predicted_quality for g in grasps], dtype=np.float64))
+
+
+def _posed_candidates(shape: Any, feats: NDArray[np.float64], predicted: NDArray[np.float64]
+                      ) -> tuple[GraspCandidates, NDArray[np.float64]]:
+    """Paper-layout feature rows on Superquadric(e1, e2) as grasps on `shape`: at the shape's extent, then
+    posed (equal semi-axes), or planned at 180 mm and carried over by (eta, omega)."""
+    from .features import grasp_from_features
+
     equal = shape.feature_layout is not None
     extent = float(shape.extent) if equal else 180.0
-    feats, predicted = _candidate_features(rbf, np.array([float(shape.e1), float(shape.e2)]), k)
     g = grasp_from_features(feats, extent=extent)
     if equal:
         pose = shape.pose
@@ -488,8 +518,9 @@ def plan(object: Any, hand: Any = None, *, strategy: str = "learned+search", bud
          model: Any = None, candidates: int = 5, threads: int | None = None) -> PlannedObjectGrasp:
     """The best grasp of `object` (a Superquadric, a MeshObject, a Mesh or any GraspObject, or a point cloud: a PointCloud or
     (N, 3) points in mm, fitted first) for `budget` simulations with `strategy` (one of STRATEGIES; see
-    the module). `hand` defaults to sqgrasp.barrett_hand(); `model` (the svr or gp learner, or an
-    RBFExpansion, in the paper's features) to the shipped prior (default_model()); `candidates` learned
+    the module). `hand` defaults to sqgrasp.barrett_hand(); `model` (the svr or gp learner, an
+    RBFExpansion, or a grasp library (learner nearest_shape), in the paper's features) to the shipped prior
+    (default_model()); `candidates` learned
     grasps (each simulated once per transfer on a mesh); `threads` for test_many (None: all cores).
     Deterministic for a seed and the same for any thread count.
 

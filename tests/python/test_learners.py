@@ -384,3 +384,23 @@ def test_shape_grid_protocol_shares_its_grasps(tmp_path) -> None:
     assert back.shared_grasps and back.sample().equals(g)
     with pytest.raises(TypeError, match="shared_grasps"):
         sampling.SamplingProtocol("x", ((1.0, 1.0),), np.zeros((1, 2)), 1, shared_grasps="yes")
+
+
+def test_plan_takes_a_grasp_library() -> None:
+    """sqgrasp.plan(model=library): the learned candidates are the library's own plans (plan_grasps),
+    simulated on the object; a library in other features is refused."""
+    import sqgrasp
+    from sqgrasp.planner import plan_grasps
+    from sqgrasp.shapes import Superquadric
+
+    X = sampling.shape_grid_protocol(3, n_per_position=4).sample().features()
+    lib = learn.make_learner("nearest_shape").fit(X, synthetic_quality(X))
+    got = sqgrasp.plan(Superquadric(0.6, 0.5), strategy="learned", model=lib, candidates=3, threads=1)
+    want = plan_grasps(lib, 0.6, 0.5, 3)
+    assert [r["predicted_quality"] for r in got.candidates] == pytest.approx([g.predicted_quality for g in want])
+    assert got.simulations == 3
+    np.testing.assert_allclose(got.point, [g.point for g in want][int(np.argmax(
+        [r["simulated_quality"] for r in got.candidates]))], atol=1e-9)
+    bad = learn.make_learner("nearest_shape").fit(X[:, :8], synthetic_quality(X))
+    with pytest.raises(ValueError, match="9 of sqgrasp.table1.v1"):
+        sqgrasp.plan(Superquadric(0.6, 0.5), strategy="learned", model=bad)
