@@ -538,7 +538,10 @@ class NearestShapeLearner(_Base):
         training shapes nearest to each row of shape_part (M, n_shape), nearest first."""
         check_is_fitted(self, "shapes_")
         k = min(int(self.n_shapes) if k is None else integer("k", k, low=1), len(self.shapes_))
-        a = np.asarray(shape_part, dtype=np.float64).reshape(-1, self.n_shape_)
+        a = np.asarray(shape_part, dtype=np.float64)
+        a = a[None, :] if a.ndim == 1 else a
+        if a.ndim != 2 or a.shape[1] != self.n_shape_:
+            raise ValueError(f"shape_part must have shape (M, {self.n_shape_}) (the n_shape columns), got {np.shape(shape_part)}")
         idx = np.empty((len(a), k), dtype=np.intp)
         dist = np.empty((len(a), k))
         for lo in range(0, len(a), 4096):  # bounded memory for large queries

@@ -333,6 +333,10 @@ def test_nearest_shape_interpolates_between_shapes() -> None:
     np.testing.assert_array_equal(m.predict(X), [0.2, 0.4])  # on a training shape: that shape alone
     one = learn.make_learner("nearest_shape", n_shapes=1).fit(X, [0.2, 0.4])
     assert one.predict(q)[0] == 0.2
+    flat = learn.make_learner("nearest_shape", n_shape=0).fit(X, [0.2, 0.4])  # no shape part: plain 1-NN
+    assert len(flat.shapes_) == 1 and flat.predict(q)[0] == 0.2
+    with pytest.raises(ValueError, match="shape_part"):
+        one.nearest_shapes([0.5, 1.0, 2.0])
 
 
 def test_nearest_shape_plans_the_best_grasp_of_the_nearest_shape() -> None:
