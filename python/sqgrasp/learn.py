@@ -13,8 +13,9 @@ support vector regressor f(X) of eq. (10) with its exact gradient, metrics, and 
 - `train_model` runs selection, fit and metrics and records the training metadata; it refuses a split
   whose test grasps repeat training grasps. `train_model(..., learner=name)` fits another learner.
 - Other learners (`sqgrasp.learners`): `learners()` lists their names ("svr", "gp", "gbt", "mlp",
-  "two_stage", "nearest_shape"), `make_learner(name, **params)` makes one; shape-grouped cross-validation of their
-  hyper-parameters is in `sqgrasp.model_selection`, active learning in `sqgrasp.active`.
+  "two_stage", "nearest_shape"), `make_learner(name, **params)` makes one; shape-grouped
+  cross-validation of their hyper-parameters is in `sqgrasp.model_selection`, active learning in
+  `sqgrasp.active`.
 - Re-exported here: the selections and metrics of `sqgrasp.selection`, and the model files and training
   tables of `sqgrasp.model_io` (`save_model`, `load_model`: a JSON header checked before anything is
   unpickled; load only files you trust, unpickling runs code).

@@ -16,7 +16,7 @@
   "two_stage" `TwoStageLearner` (for all data, zero-quality grasps included: P(force closure | X) from a
   classifier times E[quality | X, force closure] from any regressor above),
   "nearest_shape" `NearestShapeLearner` (a grasp library: the simulated grasps of the nearest training
-  shape; it plans the best of them, and on a dense grid of shapes those plans are the best of all here).
+  shapes; it plans the best of them, and on a dense grid of shapes those plans are the best of all here).
 - `learner_names()`, `make_learner(name, **params)` (bad names or values raise at once, naming them),
   `learner_name(model)`, `plan_grasp_any(model, e1, e2)` (`sqgrasp.planner.plan_grasp`, which plans every
   learner: the paper's ascent for models with an RBF expansion, from random octant seeds otherwise).
@@ -489,10 +489,9 @@ class NearestShapeLearner(_Base):
     """A grasp library: the quality of a grasp on a shape is read off the simulated grasps of the nearest
     training shapes. The first `n_shape` features are the shape part (the paper's e1, e2). A query takes the
     `n_shapes` (default 3: it planned better than 1 on four of five held-out sets) training shapes nearest to
-    its shape part (Euclidean; of equally near ones the first in
-    sorted order) and on each the mean quality of its `n_neighbors` training grasps nearest to the query's
-    grasp part (Euclidean); the shapes' values are averaged with weights 1 / distance (Shepard's
-    interpolation; a shape at distance 0 alone). Nothing is smoothed across grasps: planning on a shape
+    its shape part (Euclidean; of equally near ones the first in sorted order) and on each the mean quality
+    of its `n_neighbors` training grasps nearest to the query's grasp part (Euclidean); the shapes' values
+    are averaged with weights 1 / distance (Shepard's interpolation; a shape at distance 0 alone). Nothing is smoothed across grasps: planning on a shape
     ascends from (and, the gradient being zero, stays at) the simulated grasps of its nearest training shape
     (`planning_seeds`), so a planned grasp was simulated on a shape next to the one asked about, never
     extrapolated. That is why it plans well where smooth regressors fail: quality has cliffs (a grasp one

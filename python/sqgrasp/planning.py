@@ -520,8 +520,8 @@ def plan(object: Any, hand: Any = None, *, strategy: str = "learned+search", bud
     (N, 3) points in mm, fitted first) for `budget` simulations with `strategy` (one of STRATEGIES; see
     the module). `hand` defaults to sqgrasp.barrett_hand(); `model` (the svr or gp learner, an
     RBFExpansion, or a grasp library (learner nearest_shape), in the paper's features) to the shipped prior
-    (default_model()); `candidates` learned
-    grasps (each simulated once per transfer on a mesh); `threads` for test_many (None: all cores).
+    (default_model()); `candidates` learned grasps (each simulated once per transfer on a mesh); `threads`
+    for test_many (None: all cores).
     Deterministic for a seed and the same for any thread count.
 
     The shipped prior is learned for the Barrett hand: with another hand and no `model`, "learned+search"

@@ -3,9 +3,9 @@
 `sqgrasp reproduce` already has the paper's dataset, its selection (the best 150 grasps a shape, 135 train /
 15 test) and the SVR trained on it. This section fits the learners that train in seconds on the same training
 grasps (gbt, mlp, the GP on at most 600 of them, and the grasp library nearest_shape, which plans best in
-benchmarks/bench_learners.py), scores each on the same test grasps, plans each one's grasp for the paper's three test shapes in two
-ways that let no simulation choose (the single ascent; the best predicted of 5 distinct maxima) and
-simulates those grasps.
+benchmarks/bench_learners.py), scores each on the same test grasps, plans each one's grasp for the paper's
+three test shapes in two ways that let no simulation choose (the single ascent; the best predicted of 5
+distinct maxima) and simulates those grasps.
 
 It is computed by the run, not read from benchmarks/results/learners.json: a report describes its own
 dataset, and that file may come from another dataset, machine or commit, or be absent. The benchmark's

@@ -131,8 +131,8 @@ def _add_train(sub: Any, commands: dict[str, Command]) -> None:
     p.add_argument("--scale", action="store_true", help="standardise features (the paper did not)")
     p.add_argument("--learner", default="svr",
                    help="svr (the paper's, default), gp, gbt, mlp, two_stage or nearest_shape (a grasp library: "
-                        "train it on a `generate --protocol shape_grid` dataset with --selection all --test-fraction 0; see "
-                        "sqgrasp.learn.learners())")
+                        "train it on a `generate --protocol shape_grid` dataset with --selection all "
+                        "--test-fraction 0; see sqgrasp.learn.learners())")
     p.add_argument("--learner-param", action="append", metavar="NAME=VALUE",
                    help="a parameter of a --learner other than svr, VALUE as JSON (repeatable), e.g. max_iter=200")
     p.add_argument("--allow-duplicates", action="store_true",
