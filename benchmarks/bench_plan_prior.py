@@ -25,7 +25,7 @@ import numpy as np
 import sqgrasp
 from bench_plan import _objects
 from sqgrasp.planning import _prior_for, learned_seeds, prepare_object
-from sqgrasp.search import GraspCandidates, random_grasps, search_grasps, surface_pool
+from sqgrasp.search import GraspCandidates, SearchResult, random_grasps, search_grasps, surface_pool
 
 BUDGET = 200
 N_SEEDS = 5  # as many as the prior's candidates on a superquadric
@@ -38,10 +38,10 @@ def _band(arg: str) -> tuple[float, float]:
     return lo, hi
 
 
-def oracle_seeds(pool_run: object, optimum: float, lo: float, hi: float) -> GraspCandidates | None:
+def oracle_seeds(pool_run: SearchResult, optimum: float, lo: float, hi: float) -> GraspCandidates | None:
     """N_SEEDS grasps of `pool_run` (a SearchResult of random grasps) with quality in [lo, hi] x optimum,
     spread over the band by rank (the best first); None when the band holds none."""
-    ev = pool_run.evaluated  # type: ignore[attr-defined]
+    ev = pool_run.evaluated
     share = ev.quality / optimum
     inside = np.flatnonzero((share >= lo) & (share <= hi))
     if len(inside) == 0:
@@ -79,12 +79,11 @@ def main(argv: list[str] | None = None) -> int:
             if seeds is None:
                 row["arms"][name] = None
                 continue
-            best_seed = float(tester.test_many(seeds.points, seeds.normals, seeds.rolls, seeds.spreads,
-                                               threads=args.threads).quality.max())
-            found = [search_grasps(tester, BUDGET, s, seeds, threads=args.threads,
-                                   pool=surface_pool(tester, seed=s)).quality for s in range(args.seeds)]
-            row["arms"][name] = {"best_seed": best_seed / optimum, "found": float(np.median(found)) / optimum,
-                                 "seeds": len(seeds)}
+            runs = [search_grasps(tester, BUDGET, s, seeds, threads=args.threads, pool=surface_pool(tester, seed=s))
+                    for s in range(args.seeds)]
+            best_seed = runs[0].best_seed_quality  # the seeds are simulated as given, the same in every run
+            row["arms"][name] = {"best_seed": best_seed / optimum,
+                                 "found": float(np.median([r.quality for r in runs])) / optimum, "seeds": len(seeds)}
         rows.append(row)
         print(label, " | ".join(f"{k}: -" if v is None else f"{k}: {v['best_seed']:.3f} -> {v['found']:.3f}"
                                 for k, v in row["arms"].items()), flush=True)
