@@ -12,6 +12,8 @@ void expose_grasp_object(py::module_& m);
 void expose_tester(py::module_& m);
 void expose_fit(py::module_& m);
 void expose_dynamics(py::module_& m);
+void expose_tree_ensemble(py::module_& m);
+void expose_hand_frame_features(py::module_& m);
 
 PYBIND11_MODULE(_core, m) {
   m.doc() = "sqgrasp C++ core: superquadrics, the Barrett hand, the grasp tester and grasp quality.";
@@ -23,4 +25,6 @@ PYBIND11_MODULE(_core, m) {
   expose_tester(m);
   expose_fit(m);
   expose_dynamics(m);
+  expose_tree_ensemble(m);
+  expose_hand_frame_features(m);
 }
