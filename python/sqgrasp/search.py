@@ -22,6 +22,11 @@ budget, the search proper is the unseeded search cut short by their number, and 
 while it is the best grasp found (SEED_SHARE), so a wrong prior costs the search's last len(seeds)
 simulations and nothing else.
 
+A screen (a prior's predicted quality, e.g. sqgrasp.geometry_prior's) can choose where the simulations go:
+each generation after the first is then drawn `screen_factor` times over and its best-predicted children
+and fresh draws are simulated (`search_grasps(..., screen=...)`; sqgrasp.plan screens with the geometry
+prior on meshes).
+
 Guarantees: deterministic for a seed and the same for any thread count (the tester's batches are; the
 search is serial numpy on a stable random stream); exactly `budget` simulations (seeds included); the
 returned grasp is the best simulated, so never worse than the best seed; `history[i]` is the best quality
@@ -239,9 +244,20 @@ def default_population(budget: int) -> int:
     return int(min(32, max(8, budget // 12)))
 
 
+def _screened(screen: Any, g: GraspCandidates, keep: int) -> GraspCandidates:
+    """The `keep` grasps of `g` the screen predicts best (ties to the earlier drawn)."""
+    if keep == 0 or len(g) <= keep:
+        return g[:keep]
+    predicted = np.asarray(screen(g), dtype=np.float64)
+    if predicted.shape != (len(g),):
+        raise ValueError(f"screen returned shape {predicted.shape} for {len(g)} grasps: allowed ({len(g)},)")
+    top = np.sort(np.argsort(-predicted, kind="stable")[:keep])
+    return GraspCandidates(g.points[top], g.normals[top], g.rolls[top], g.spreads[top])
+
+
 def search_grasps(tester: Any, budget: int = 200, seed: int = 0, seeds: Any = None, *, threads: int | None = None,
                   population: int | None = None, elite_fraction: float = 0.25, explore: float = 0.125,
-                  pool: SurfacePool | None = None) -> SearchResult:
+                  pool: SurfacePool | None = None, screen: Any = None, screen_factor: int = 4) -> SearchResult:
     """The best grasp on `tester`'s object for `budget` simulations (see the module docstring for the method).
 
     `seeds` (a GraspCandidates, a GraspSet or (points, normals, rolls, spreads)) are simulated first, as
@@ -254,6 +270,11 @@ def search_grasps(tester: Any, budget: int = 200, seed: int = 0, seeds: Any = No
     exactly the first budget - len(seeds) of search_grasps(budget)'s -- and a share `explore` of every later
     generation is drawn uniformly afresh (all of it while no grasp has quality > 0). `pool` is the surface
     parametrisation (None: surface_pool(tester, seed=seed)).
+
+    `screen` (None, or a callable taking a GraspCandidates and returning a predicted quality per grasp, as
+    sqgrasp.geometry_prior.GeometryPrior.screen does) filters every generation after the first: its
+    children and its fresh draws are each drawn `screen_factor` times over and the best-predicted kept. The
+    simulations spent are the same; the screen only chooses which grasps they go to.
     """
     budget = _budget(budget)
     seed = integer("seed", seed, low=0)
@@ -262,6 +283,10 @@ def search_grasps(tester: Any, budget: int = 200, seed: int = 0, seeds: Any = No
     explore = real("explore", explore, low=0.0, high=1.0)
     if threads is not None:
         threads = integer("threads", threads, low=1, high=1024)
+    if screen is not None and not callable(screen):
+        raise TypeError(f"screen must be None or a callable GraspCandidates -> predicted qualities, got "
+                        f"{type(screen).__name__}")
+    factor = 1 if screen is None else integer("screen_factor", screen_factor, low=1, high=1000)
     seed_g = None if seeds is None else GraspCandidates.of(seeds)
     if seed_g is not None and len(seed_g) > budget:
         raise ValueError(f"seeds holds {len(seed_g)} grasps, more than budget = {budget}: each seed is one "
@@ -302,14 +327,18 @@ def search_grasps(tester: Any, budget: int = 200, seed: int = 0, seeds: Any = No
         order = good[np.lexsort((good, -quality[good]))]
         elites = order[:max(1, int(math.ceil(elite_fraction * min(done, pop))))]
         n_child = n - n_fresh
+        m_child = n_child * factor  # drawn; a screen keeps the best-predicted n_child (factor 1: all)
         w = np.log(len(elites) + 1.0) - np.log(np.arange(1, len(elites) + 1))  # CMA-style rank weights
-        parent = elites[rng.choice(len(elites), size=n_child, p=w / w.sum())] if n_child else elites[:0]
-        moved = all_g.points[parent] + rng.normal(0.0, sig_p, (n_child, 3))
+        parent = elites[rng.choice(len(elites), size=m_child, p=w / w.sum())] if m_child else elites[:0]
+        moved = all_g.points[parent] + rng.normal(0.0, sig_p, (m_child, 3))
         snap = pool.snap(moved)
         child = GraspCandidates(pool.points[snap], pool.normals[snap],
-                                np.remainder(all_g.rolls[parent] + rng.normal(0.0, sig_r, n_child), TWO_PI),
-                                _reflect_spread(all_g.spreads[parent] + rng.normal(0.0, sig_s, n_child)))
-        gen = child.concat(_uniform(pool, rng, n_fresh))[:budget - len(quality)]
+                                np.remainder(all_g.rolls[parent] + rng.normal(0.0, sig_r, m_child), TWO_PI),
+                                _reflect_spread(all_g.spreads[parent] + rng.normal(0.0, sig_s, m_child)))
+        fresh = _uniform(pool, rng, n_fresh * factor)
+        if screen is not None:
+            child, fresh = _screened(screen, child, n_child), _screened(screen, fresh, n_fresh)
+        gen = child.concat(fresh)[:budget - len(quality)]
         q, s = _simulate(tester, gen, threads)
         all_g = all_g.concat(gen)
         quality, status = np.concatenate([quality, q]), np.concatenate([status, s])

@@ -161,3 +161,28 @@ def test_bad_options_and_seeds_are_refused(tester) -> None:
         search_grasps(tester, 5, elite_fraction=0.0)
     with pytest.raises(ValueError, match="seed"):
         search_grasps(tester, 5, seed=-1)
+
+
+def test_a_screen_chooses_where_the_simulations_go(tester) -> None:
+    pool = surface_pool(tester, seed=0)
+    target = pool.points[np.argmax(pool.points[:, 2])]  # a screen that prefers grasps near the top
+
+    def near_top(g: GraspCandidates) -> np.ndarray:
+        return -np.linalg.norm(g.points - target, axis=1)
+
+    plain = search_grasps(tester, 96, 0, pool=pool, threads=2)
+    screened = search_grasps(tester, 96, 0, pool=pool, threads=2, screen=near_top)
+    assert screened.simulations == plain.simulations == 96
+    later = slice(plain.generation_sizes[0], None)  # the first generation is not screened: the same in both
+    assert np.array_equal(screened.evaluated.points[:plain.generation_sizes[0]], plain.evaluated.points[:plain.generation_sizes[0]])
+    d_plain = np.linalg.norm(plain.evaluated.points[later] - target, axis=1)
+    d_screened = np.linalg.norm(screened.evaluated.points[later] - target, axis=1)
+    assert np.median(d_screened) < 0.8 * np.median(d_plain)
+    one = search_grasps(tester, 96, 0, pool=pool, threads=1, screen=near_top)
+    assert np.array_equal(one.evaluated.points, screened.evaluated.points) and one.quality == screened.quality
+    with pytest.raises(TypeError, match="screen must be"):
+        search_grasps(tester, 20, 0, pool=pool, screen=3)
+    with pytest.raises(ValueError, match="screen_factor"):
+        search_grasps(tester, 20, 0, pool=pool, screen=near_top, screen_factor=0)
+    with pytest.raises(ValueError, match="screen returned shape"):
+        search_grasps(tester, 40, 0, pool=pool, screen=lambda g: np.zeros(3))
