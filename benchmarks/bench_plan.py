@@ -8,10 +8,13 @@ the simulated quality of the returned grasp, median over `--seeds` seeds, for:
 - random: uniform grasps on the surface (a budget's grasps are a prefix of the largest budget's, so one
   run per seed gives every budget);
 - search: sqgrasp.search_grasps alone;
-- learned: the shipped prior's 5 candidates (the paper-layout GP on the paper's shapes; on a mesh the
-  any-axes GP, sqgrasp.shape_prior, on its fitted superquadric, transferred both ways, 10 grasps),
-  simulated; it spends 5 or 10 simulations whatever the budget;
-- learned+search: the learned grasps seed the search (sqgrasp.plan's default).
+- learned: the shipped prior's candidates as sqgrasp.plan takes them (the paper-layout GP's 5 on the
+  paper's shapes; on a mesh the geometry prior's best 10 on the mesh itself, sqgrasp.geometry_prior),
+  simulated, median over the seeds; it spends 5 or 10 simulations whatever the budget;
+- learned+search: the learned grasps seed the search, and on a mesh the geometry prior screens its
+  generations (sqgrasp.plan's default);
+- on meshes, at 200 simulations only: the search seeded by the fitted superquadric's GP prior (the any-axes
+  GP, sqgrasp.shape_prior, transferred both ways, 10 grasps): plan's default before the geometry prior.
 
 The reference "optimum" is the best of `--optimum` random grasps (10,000 by default). Also measured: the
 quality the transfer loses (the candidates' best on the fitted superquadric against their best on the
@@ -36,7 +39,8 @@ import time
 import numpy as np
 
 import sqgrasp
-from sqgrasp.planning import _prior_for, learned_seeds, prepare_object
+from sqgrasp.geometry_prior import default_geometry_prior
+from sqgrasp.planning import _prior_for, learned_seeds, prepare_object, prior_seeds
 from sqgrasp.search import random_grasps, search_grasps, surface_pool
 
 BUDGETS = (25, 50, 100, 200, 400)
@@ -61,13 +65,13 @@ def _objects(n_meshes: int) -> list[tuple[str, object]]:
 def _one_object(label: str, obj: object, args: argparse.Namespace, hand: object) -> dict:
     t0 = time.perf_counter()
     target, shape, fit = prepare_object(obj, 0, True)
-    model = _prior_for(shape)  # the prior plan itself uses for this shape
+    # what plan itself does: a superquadric is planned on by its shipped GP prior; a mesh by the geometry
+    # prior on the mesh (its seeds, and its screen of the search's generations), no fit
+    plan_shape = shape if target is shape else None
     tester = sqgrasp.GraspTester(hand, target)
     reference = random_grasps(tester, args.optimum, seed=10**6, threads=args.threads)
     optimum = reference.quality
-    seeds, rows = learned_seeds(model, target, shape, 5)
-    q = tester.test_many(seeds.points, seeds.normals, seeds.rolls, seeds.spreads, threads=args.threads).quality
-    row: dict = {"object": label, "optimum": optimum, "learned": float(q.max()), "learned_simulations": len(q)}
+    row: dict = {"object": label, "optimum": optimum}
     if args.independent and optimum > 0:  # how far the reference sits above what the same effort finds again
         ranked = np.sort(reference.evaluated.quality)[::-1]
         again = random_grasps(tester, args.optimum, seed=10**6 + 1, threads=args.threads).quality
@@ -75,19 +79,34 @@ def _one_object(label: str, obj: object, args: argparse.Namespace, hand: object)
                             "tenth": float(ranked[min(9, len(ranked) - 1)] / optimum),
                             "independent": float(again / optimum)}
     if fit is not None:  # what the transfer loses: the candidates on the fitted superquadric, then on the mesh
+        seeds, _ = learned_seeds(_prior_for(shape), target, shape, 5)
+        q = tester.test_many(seeds.points, seeds.normals, seeds.rolls, seeds.spreads, threads=args.threads).quality
         on_sq = sqgrasp.GraspTester(hand, shape)
         k = len(q) // 2
         q_sq = on_sq.test_many(seeds.points[:k], seeds.normals[:k], seeds.rolls[:k], seeds.spreads[:k]).quality
         row["transfer"] = {"on_fit": float(q_sq.max()), "keep": float(q[:k].max()), "project": float(q[k:].max()),
                            "fit_residual_mm": fit.residual, "fit_e": [fit.shape.e1, fit.shape.e2]}
     curves = {s: {b: [] for b in BUDGETS} for s in ("random", "search", "learned+search")}
+    learned, fitted = [], []
     for s in range(args.seed_offset, args.seed_offset + args.seeds):
         pool = surface_pool(tester, seed=s)
+        screen = None if plan_shape is not None else default_geometry_prior().screen(tester, pool)
         rnd = random_grasps(tester, max(BUDGETS), seed=s, threads=args.threads, pool=pool)
+        seeds, _ = prior_seeds(None, target, plan_shape, 5, tester=tester, pool=pool, seed=s)
+        q = tester.test_many(seeds.points, seeds.normals, seeds.rolls, seeds.spreads, threads=args.threads).quality
+        learned.append(float(q.max()))
+        row["learned_simulations"] = len(q)
         for b in BUDGETS:
             curves["random"][b].append(float(rnd.history[b - 1]))
             curves["search"][b].append(search_grasps(tester, b, s, threads=args.threads, pool=pool).quality)
-            curves["learned+search"][b].append(search_grasps(tester, b, s, seeds, threads=args.threads, pool=pool).quality)
+            curves["learned+search"][b].append(
+                search_grasps(tester, b, s, seeds[:b], threads=args.threads, pool=pool, screen=screen).quality)
+        if fit is not None:  # the fitted superquadric's prior as plan ran it before the geometry prior, at 200
+            fseeds, _ = learned_seeds(_prior_for(shape), target, shape, 5)
+            fitted.append(search_grasps(tester, 200, s, fseeds, threads=args.threads, pool=pool).quality)
+    row["learned"] = float(np.median(learned))
+    if fitted:
+        row["fitted_prior_search_200"] = float(np.median(fitted))
     row["median"] = {k: {b: float(np.median(v)) for b, v in c.items()} for k, c in curves.items()}
     times, cpu = [], []
     for _ in range(args.timing_repeats):
@@ -111,6 +130,18 @@ def _table(rows: list[dict], n_opt: int) -> str:
         beats = sum(r["median"]["learned+search"][b] > r["median"]["random"][b] for r in rows)
         lines.append(f"| {b} | {np.median(ratio['random']):.3f} | {np.median(ratio['search']):.3f} | "
                      f"{np.median(learned):.3f} | {np.median(ratio['learned+search']):.3f} | {beats}/{len(rows)} |")
+    at200 = [r["median"]["learned+search"][200] / r["optimum"] for r in rows if r["optimum"] > 0]
+    lines.append("")
+    lines.append(f"learned+search at 200 simulations is >= 0.97 of the optimum on {sum(a >= 0.97 for a in at200)}/"
+                 f"{len(at200)} objects.")
+    fitted = [r for r in rows if "fitted_prior_search_200" in r and r["optimum"] > 0]
+    if fitted:
+        old_prior = [r["fitted_prior_search_200"] / r["optimum"] for r in fitted]
+        new_prior = [r["median"]["learned+search"][200] / r["optimum"] for r in fitted]
+        lines.append(f"On the {len(fitted)} meshes at 200 simulations: seeded by the geometry prior and screened "
+                     f"(plan's default) {np.median(new_prior):.3f} of the optimum on the median mesh, seeded by the "
+                     f"fitted superquadric's GP prior instead {np.median(old_prior):.3f} (better on "
+                     f"{sum(a > b for a, b in zip(new_prior, old_prior))}/{len(fitted)}).")
     lines.append("")
     lines.append(f"Per object at 200 simulations (median over seeds; optimum = best of {n_opt:,} random):")
     lines.append("")

@@ -1,5 +1,6 @@
 """How good must the learned prior be for the planner's goal (issue 18)? learned+search at 200 simulations,
-seeded with the shipped prior's grasps and with "oracle" seeds of known quality, on bench_plan's objects.
+seeded with the fitted superquadric's prior, with "oracle" seeds of known quality and (on meshes) with the
+geometry prior as sqgrasp.plan runs it (its seeds drawn per seed, its screen), on bench_plan's objects.
 
 bench_plan measures learned+search at 200 simulations at 0.939 of the optimum on the median object, against
 a goal of 0.97. This asks where the shortfall comes from: the search, or the prior that seeds it. For each
@@ -24,7 +25,8 @@ import numpy as np
 
 import sqgrasp
 from bench_plan import _objects
-from sqgrasp.planning import _prior_for, learned_seeds, prepare_object
+from sqgrasp.geometry_prior import default_geometry_prior
+from sqgrasp.planning import _prior_for, learned_seeds, prepare_object, prior_seeds
 from sqgrasp.search import GraspCandidates, SearchResult, random_grasps, search_grasps, surface_pool
 
 BUDGET = 200
@@ -72,9 +74,19 @@ def main(argv: list[str] | None = None) -> int:
         optimum = random_grasps(tester, args.optimum, seed=10**6, threads=args.threads).quality
         pool_run = random_grasps(tester, args.pool, seed=10**6 + 2, threads=args.threads)
         prior, _ = learned_seeds(_prior_for(shape), target, shape, N_SEEDS)
-        arms: dict[str, GraspCandidates | None] = {"shipped prior": prior}
+        arms: dict[str, GraspCandidates | None] = {"fitted prior": prior}
         arms.update({f"oracle {lo:g}-{hi:g}": oracle_seeds(pool_run, optimum, lo, hi) for lo, hi in bands})
         row: dict = {"object": label, "optimum": optimum, "arms": {}}
+        if target is not shape:  # plan's default on a mesh: the geometry prior's seeds (per seed) and screen
+            runs = []
+            for s in range(args.seeds):
+                pool = surface_pool(tester, seed=s)
+                seeds, _ = prior_seeds(None, target, None, N_SEEDS, tester=tester, pool=pool, seed=s)
+                runs.append(search_grasps(tester, BUDGET, s, seeds, threads=args.threads, pool=pool,
+                                          screen=default_geometry_prior().screen(tester, pool)))
+            row["arms"]["geometry prior"] = {"best_seed": float(np.median([r.best_seed_quality for r in runs])) / optimum,
+                                             "found": float(np.median([r.quality for r in runs])) / optimum,
+                                             "seeds": 2 * N_SEEDS}
         for name, seeds in arms.items():
             if seeds is None:
                 row["arms"][name] = None
@@ -90,8 +102,8 @@ def main(argv: list[str] | None = None) -> int:
     print(f"\nlearned+search at {BUDGET} simulations, median over {args.seeds} seeds, as shares of the best of "
           f"{args.optimum} random grasps; medians over the objects ({time.perf_counter() - t0:.0f} s)")
     print(f"{'seeds':<22} {'objects':>7} {'best seed':>10} {'found':>7} {'>= 0.97':>8}")
-    for name in rows[0]["arms"]:
-        got = [r["arms"][name] for r in rows if r["arms"][name] is not None]
+    for name in dict.fromkeys(k for r in rows for k in r["arms"]):
+        got = [r["arms"][name] for r in rows if r["arms"].get(name) is not None]
         if not got:
             print(f"{name:<22} {0:>7} (no object has grasps in this band)")
             continue

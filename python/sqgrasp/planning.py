@@ -8,6 +8,8 @@ Strategies, each spending at most `budget` simulations on the object:
   support vector) and the next best-predicted distinct training grasps, `candidates` in all, on the
   object's superquadric -- the object itself, or the superquadric fitted to it (sqgrasp.fit.superquadric on
   points sampled from the mesh, or on the cloud) -- transferred to the object and simulated; the best kept.
+  A mesh with the shipped priors is not fitted: the geometry prior (sqgrasp.geometry_prior) ranks grasps
+  on the mesh itself from its surface in the hand's frame and its best 2 x `candidates` are simulated.
 - "learned+search" (default): the learned candidates seed the search.
 
 The shipped prior (sqgrasp/data/planner_prior_gp_table1_v1.npz, 53 KB compressed, no pickle; rebuilt by
@@ -43,10 +45,10 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ._validate import finite_array, integer
-from .search import GraspCandidates, SearchResult, random_grasps, search_grasps, surface_pool
+from .search import GraspCandidates, SearchResult, SurfacePool, random_grasps, search_grasps, surface_pool
 
 __all__ = ["AXES_MODEL_PATH", "DEFAULT_MODEL_PATH", "LAYOUTS", "build_axes_model", "PlannedObjectGrasp", "STRATEGIES", "TRANSFERS", "build_default_model",
-           "default_model", "learned_candidates", "learned_seeds", "load_prior", "palm_y", "plan", "prepare_object",
+           "default_model", "learned_candidates", "learned_seeds", "load_prior", "palm_y", "plan", "prepare_object", "prior_seeds",
            "transfer_roll", "transfer_to_mesh"]
 
 STRATEGIES: tuple[str, ...] = ("random", "search", "learned", "learned+search")
@@ -514,14 +516,37 @@ def learned_seeds(model: Any, target: Any, shape: Any, k: int = 5, budget: int =
     return GraspCandidates(seeds.points[:n], seeds.normals[:n], seeds.rolls[:n], seeds.spreads[:n]), rows[:n]
 
 
+def prior_seeds(model: Any, target: Any, shape: Any, k: int = 5, budget: int = 10_000_000, *, tester: Any = None,
+                pool: SurfacePool | None = None, seed: int = 0) -> tuple[GraspCandidates, list[dict[str, Any]]]:
+    """The learned grasps plan seeds its search with, at most `budget`, and one row per grasp
+    (predicted_quality, transfer, prior): with no superquadric to plan on (`shape` None: a mesh with the
+    shipped priors) the geometry prior's best 2 * `k` of the mesh itself (sqgrasp.geometry_prior; `tester`
+    and its surface `pool` needed); else learned_seeds of `model` (None: the shipped prior for `shape`)."""
+    if shape is not None:
+        seeds, rows = learned_seeds(_prior_for(shape) if model is None else model, target, shape, k, budget)
+        return seeds, [{**row, "prior": "superquadric"} for row in rows]
+    from .geometry_prior import default_geometry_prior, geometry_candidates
+
+    if tester is None or pool is None:
+        raise ValueError("the geometry prior needs the tester and its surface pool (tester=, pool=)")
+    seeds, predicted = geometry_candidates(default_geometry_prior(), tester, pool, min(2 * k, budget), seed=seed)
+    return seeds, [{"predicted_quality": float(p), "transfer": None, "prior": "geometry"} for p in predicted]
+
+
+def _geometry_screen(tester: Any, pool: SurfacePool) -> Any:
+    from .geometry_prior import default_geometry_prior
+
+    return default_geometry_prior().screen(tester, pool)
+
+
 def plan(object: Any, hand: Any = None, *, strategy: str = "learned+search", budget: int = 200, seed: int = 0,
          model: Any = None, candidates: int = 5, threads: int | None = None) -> PlannedObjectGrasp:
     """The best grasp of `object` (a Superquadric, a MeshObject, a Mesh or any GraspObject, or a point cloud: a PointCloud or
     (N, 3) points in mm, fitted first) for `budget` simulations with `strategy` (one of STRATEGIES; see
     the module). `hand` defaults to sqgrasp.barrett_hand(); `model` (the svr or gp learner, an
     RBFExpansion, or a grasp library (learner nearest_shape), in the paper's features) to the shipped prior
-    (default_model()); `candidates` learned grasps (each simulated once per transfer on a mesh); `threads`
-    for test_many (None: all cores).
+    (default_model()); `candidates` learned grasps (on a mesh: each simulated once per transfer, or twice as
+    many of the geometry prior's when `model` is None); `threads` for test_many (None: all cores).
     Deterministic for a seed and the same for any thread count.
 
     The shipped prior is learned for the Barrett hand: with another hand and no `model`, "learned+search"
@@ -542,21 +567,23 @@ def plan(object: Any, hand: Any = None, *, strategy: str = "learned+search", bud
                              "learned for the Barrett hand (pass model=..., or use 'search')")
         strategy = "search"
     learned = strategy.startswith("learned")
-    target, shape, fit = prepare_object(object, seed, learned)
+    # a mesh with the shipped priors is ranked by the geometry prior on the mesh itself: no fit
+    target, shape, fit = prepare_object(object, seed, learned and model is not None)
     tester = GraspTester(hand, target)
+    pool = surface_pool(tester, seed=seed) if strategy != "learned" or shape is None else None
     t1 = time.perf_counter()
     rows: list[dict[str, Any]] = []
     seeds = None
     if learned:
-        seeds, rows = learned_seeds(_prior_for(shape) if model is None else model, target, shape, k, budget)
+        seeds, rows = prior_seeds(model, target, shape, k, budget, tester=tester, pool=pool, seed=seed)
     t2 = time.perf_counter()
-    pool = surface_pool(tester, seed=seed) if strategy != "learned" else None
     if strategy == "random":
         found = random_grasps(tester, budget, seed, threads=threads, pool=pool)
     elif strategy == "learned":
         found = search_grasps(tester, len(seeds), seed, seeds, threads=threads, pool=_seeds_only(seeds))
-    else:
-        found = search_grasps(tester, budget, seed, seeds, threads=threads, pool=pool)
+    else:  # the geometry prior, when it chose the seeds, also screens the search's generations
+        screen = _geometry_screen(tester, pool) if learned and shape is None else None
+        found = search_grasps(tester, budget, seed, seeds, threads=threads, pool=pool, screen=screen)
     t3 = time.perf_counter()
     for i, row in enumerate(rows):
         row["simulated_quality"] = float(found.evaluated.quality[i])

@@ -3,11 +3,11 @@ prior, measured on the paper's three test shapes (and a few real meshes where py
 
 For each object and seed, three runs of `budget` simulations on the object's own tester: random grasps
 (sqgrasp.search.random_grasps), the cross-entropy search alone (search_grasps) and the search seeded by
-the shipped prior's learned candidates (learned+search, what sqgrasp.plan does by default; with seed s
-it is exactly sqgrasp.plan(object, budget=budget, seed=s)). A curve is the best quality found after each
-number of simulations in `checkpoints` of that one run (its `history`), median over the seeds; the
-learned candidates alone are one point (5 simulations, 10 on a mesh: both transfers). The reference is
-the best of `optimum` random grasps.
+the shipped priors' learned candidates (learned+search, what sqgrasp.plan does by default: on a mesh the
+geometry prior's, which also screens the search; with seed s it is exactly sqgrasp.plan(object,
+budget=budget, seed=s)). A curve is the best quality found after each number of simulations in
+`checkpoints` of that one run (its `history`), median over the seeds; the learned candidates alone are one
+point (5 simulations, 10 on a mesh). The reference is the best of `optimum` random grasps.
 
 Small sizes so that `sqgrasp reproduce` stays quick (a curve point at b simulations is read off a run of
 `budget`, not a run whose budget is b, whose step sizes shrink sooner); the full measurement -- every
@@ -108,7 +108,8 @@ def beyond_section(root: str | os.PathLike[str] | None = None, *, config: Beyond
     `beyond_curves.png`. `hand` defaults to barrett_hand(), `model` to the shipped prior, `threads` to
     every core (the results are the same for any thread count)."""
     from .hand import barrett_hand
-    from .planning import DEFAULT_MODEL_PATH, default_model, learned_seeds, prepare_object
+    from .geometry_prior import GEOMETRY_PRIOR_PATH, default_geometry_prior
+    from .planning import DEFAULT_MODEL_PATH, prepare_object, prior_seeds
     from .search import random_grasps, search_grasps, surface_pool
     from .tester import GraspTester
 
@@ -120,33 +121,34 @@ def beyond_section(root: str | os.PathLike[str] | None = None, *, config: Beyond
     if objects is None:
         objects, note = beyond_objects(cfg.meshes)
     hand = barrett_hand() if hand is None else hand
-    prior = default_model() if model is None else model
-    out: dict[str, Any] = {"config": {**asdict(cfg), "checkpoints": list(cfg.checkpoints)},
-                           "prior": DEFAULT_MODEL_PATH.name if model is None else type(model).__name__,
+    prior = (f"{DEFAULT_MODEL_PATH.name} on superquadrics, {GEOMETRY_PRIOR_PATH.name} on meshes" if model is None
+             else type(model).__name__)
+    out: dict[str, Any] = {"config": {**asdict(cfg), "checkpoints": list(cfg.checkpoints)}, "prior": prior,
                            "note": note, "objects": {}, "figures": {}}
     planned: list[tuple[str, Any, Any]] = []
     for label, obj in objects:
         t0 = time.perf_counter()
-        target, shape, fit = prepare_object(obj, 0, True)
+        target, shape, fit = prepare_object(obj, 0, model is not None)  # as plan: a mesh is fitted for a model only
         tester = GraspTester(hand, target)
         optimum = random_grasps(tester, cfg.optimum, seed=OPTIMUM_SEED, threads=threads).quality
-        seeds, rows = learned_seeds(prior, target, shape, 5, cfg.budget)
         hist: dict[str, list[np.ndarray]] = {s: [] for s in STRATEGY_NAMES}
-        first = None
+        first, rows, n_learned = None, [], 0
         for s in range(cfg.seeds):
             pool = surface_pool(tester, seed=s)
+            seeds, seed_rows = prior_seeds(model, target, shape, 5, cfg.budget, tester=tester, pool=pool, seed=s)
+            screen = default_geometry_prior().screen(tester, pool) if shape is None else None
             runs = {"random": random_grasps(tester, cfg.budget, s, threads=threads, pool=pool),
                     "search": search_grasps(tester, cfg.budget, s, threads=threads, pool=pool),
-                    "learned+search": search_grasps(tester, cfg.budget, s, seeds, threads=threads, pool=pool)}
+                    "learned+search": search_grasps(tester, cfg.budget, s, seeds, threads=threads, pool=pool,
+                                                    screen=screen)}
             for name, r in runs.items():
                 hist[name].append(r.history)
             if s == 0:
-                first = runs["learned+search"]
+                first, rows, n_learned = runs["learned+search"], seed_rows, len(seeds)
         assert first is not None
-        n_learned = len(seeds)
         learned_q = float(first.evaluated.quality[:n_learned].max())
         entry: dict[str, Any] = {
-            "kind": "superquadric" if fit is None else "mesh", "optimum": float(optimum),
+            "kind": "superquadric" if target is shape else "mesh", "optimum": float(optimum),
             "learned": {"quality": learned_q, "simulations": n_learned,
                         "transfers": sorted({r["transfer"] for r in rows if r["transfer"]})},
             "curves": {name: _median_curve(h, cfg.checkpoints) for name, h in hist.items()},
@@ -233,9 +235,11 @@ def beyond_html(section: dict[str, Any] | None) -> str:
             f"For each object{note}, {cfg['seeds']} seed(s) of three runs of {cfg['budget']} simulations each: "
             f"random grasps, the cross-entropy search (<code>sqgrasp.search_grasps</code>) and the search seeded "
             f"by the shipped learned prior's candidates (<code>sqgrasp.plan</code>'s default, learned+search; "
-            f"prior {html.escape(str(section['prior']))}, a GP on the paper's data). A curve point is the best "
-            f"quality after that many simulations of the run, median over the seeds; a mesh's learned candidates "
-            f"are planned on its fitted superquadric and simulated with both transfers. Small sizes to keep the "
+            f"prior {html.escape(str(section['prior']))}). A curve point is the best "
+            f"quality after that many simulations of the run, median over the seeds. A superquadric's learned "
+            f"candidates come from a GP on the paper's data; a mesh's from the geometry prior, trees that read the "
+            f"mesh's own surface in the hand's frame (<code>sqgrasp.geometry_prior</code>), which also screens "
+            f"the search's generations. Small sizes to keep the "
             f"report quick (the reference is only the best of {cfg['optimum']:,} random grasps, which a search can "
             f"beat): the full measurement (each budget its own run, more seeds, the best of 10,000 random grasps, "
             f"20 real meshes) is <code>benchmarks/bench_plan.py</code>'s, in the README.</p>"

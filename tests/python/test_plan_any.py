@@ -148,10 +148,30 @@ def test_transfer_to_a_mesh_moves_points_onto_it(duck) -> None:
         transfer_to_mesh(cands, duck, "snap")
 
 
-def test_a_real_mesh_plans_with_its_fit_and_both_transfers(hand, duck) -> None:
+def test_a_real_mesh_plans_with_the_geometry_prior_and_no_fit(hand, duck) -> None:
     g = sqgrasp.plan(duck, hand, budget=40, seed=0)
+    assert g.fit is None and g.prior_shape is None and g.simulations == 40
+    assert [c["prior"] for c in g.candidates] == ["geometry"] * 10 and all(c["transfer"] is None for c in g.candidates)
+    assert g.simulated_quality >= max(c["simulated_quality"] for c in g.candidates)
+    assert g.result.quality == g.simulated_quality and g.tester.object is duck
+    # the seeds are the geometry prior's, simulated first, and the same for any thread count
+    seeds = g.search.evaluated[:10]
+    from sqgrasp.geometry_prior import default_geometry_prior, geometry_candidates
+    from sqgrasp.search import surface_pool
+
+    want, predicted = geometry_candidates(default_geometry_prior(), g.tester, surface_pool(g.tester, seed=0), 10, seed=0)
+    assert np.array_equal(seeds.points, want.points) and [c["predicted_quality"] for c in g.candidates] == list(predicted)
+    one = sqgrasp.plan(duck, hand, budget=40, seed=0, threads=1)
+    assert one.simulated_quality == g.simulated_quality and np.array_equal(one.point, g.point)
+    learned = sqgrasp.plan(duck, hand, strategy="learned", budget=40, seed=0)
+    assert learned.simulations == 10 and learned.simulated_quality == max(c["simulated_quality"] for c in g.candidates)
+
+
+def test_a_real_mesh_plans_on_its_fit_with_a_given_model_and_both_transfers(hand, duck) -> None:
+    g = sqgrasp.plan(duck, hand, budget=40, seed=0, model=default_model("sqgrasp.axes.v1"))
     assert g.fit is not None and g.prior_shape is g.fit.shape and g.simulations == 40
     assert [c["transfer"] for c in g.candidates] == ["keep"] * 5 + ["project"] * 5
+    assert [c["prior"] for c in g.candidates] == ["superquadric"] * 10
     assert g.simulated_quality >= max(c["simulated_quality"] for c in g.candidates)
     assert g.result.quality == g.simulated_quality and g.tester.object is duck
 
@@ -169,15 +189,19 @@ def test_a_point_cloud_plans_end_to_end_on_a_real_object(hand, duck) -> None:
 
 
 def test_a_composite_plans_with_the_learned_prior_on_its_outer_surface(hand) -> None:
-    # any GraspObject plans with the prior: a composite is fitted on its union's outer surface (its own
-    # sample_surface) and searched from it too, so no grasp starts on a part's face inside another part
+    # any GraspObject plans with a prior: the geometry prior by default; a given model on a superquadric
+    # fitted on the union's outer surface (its own sample_surface). Both search from that surface, so no
+    # grasp starts on a part's face inside another part
     from sqgrasp.search import surface_pool
 
     t = np.eye(4)
     t[:3, 3] = (0.0, 0.0, 60.0)
     comp = sqgrasp.CompositeObject([sqgrasp.Superquadric(1.0, 1.0, axes=(40, 40, 40)),
                                     sqgrasp.Superquadric(0.5, 0.5, axes=(30, 30, 70), pose=t)])
-    g = sqgrasp.plan(comp, hand, budget=30, seed=0)
+    geo = sqgrasp.plan(comp, hand, budget=30, seed=0)
+    assert geo.fit is None and [c["prior"] for c in geo.candidates] == ["geometry"] * 10 and geo.simulations == 30
+    assert np.all(comp.inside_outside(geo.search.evaluated.points) >= 1.0 - 1e-6)
+    g = sqgrasp.plan(comp, hand, budget=30, seed=0, model=default_model("sqgrasp.axes.v1"))
     assert g.fit is not None and g.tester.object is comp and g.simulations == 30
     assert [c["transfer"] for c in g.candidates] == ["keep"] * 5 + ["project"] * 5
     assert g.simulated_quality >= max(c["simulated_quality"] for c in g.candidates)
@@ -212,7 +236,8 @@ def test_the_plan_command_on_a_mesh_file(tmp_path, capsys) -> None:
     assert main(["plan", "--mesh", _pybullet("objects/mug.obj"), "--units", "m", "--budget", "30",
                  "--png", str(png)]) == 0
     out = capsys.readouterr().out
-    assert "learned+search, 30 simulations" in out and "fitted superquadric" in out and png.stat().st_size > 1000
+    assert "learned+search, 30 simulations" in out and "the geometry prior on the mesh itself (10 seeds" in out
+    assert png.stat().st_size > 1000
     assert main(["plan", "--mesh", _pybullet("objects/mug.obj"), "--units", "m", "--strategy", "nope"]) == 2
     assert "strategy = 'nope'" in capsys.readouterr().err
     assert main(["plan", "--budget", "10"]) == 2

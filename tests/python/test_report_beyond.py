@@ -1,7 +1,7 @@
 """The report's "Beyond the paper" section (issue 18): its curves are the runs' own best-so-far qualities
 (recomputed independently here), monotone in the simulations spent, learned+search never below its learned
-seeds and equal to sqgrasp.plan; a mesh is planned through its fit with both transfers; the HTML and the
-pictures show it; bad sizes are refused by name."""
+seeds and equal to sqgrasp.plan; a mesh is planned with the geometry prior (through its fit with both
+transfers when a model is given); the HTML and the pictures show it; bad sizes are refused by name."""
 
 from __future__ import annotations
 
@@ -43,12 +43,15 @@ def test_curves_are_the_runs_own_and_monotone(section) -> None:
             assert len(c) == len(CFG.checkpoints) and np.all(np.diff(c) >= 0.0), (label, name, c)
             assert np.all((c >= 0.0) & (c < 1.5)), (label, name, c)
         assert 0.0 < entry["optimum"] < 1.5
-        # the learned candidates are simulated first: from then on learned+search is never below them
+        # the learned candidates are simulated first: from then on learned+search is never below them (a
+        # superquadric's are the same for every seed; a mesh's geometry prior draws them per seed, and
+        # `learned` is seed 0's)
         n = entry["learned"]["simulations"]
-        for c, v in zip(CFG.checkpoints, entry["curves"]["learned+search"]):
-            if c >= n:
-                assert v >= entry["learned"]["quality"], (label, c)
-        assert min(entry["final"]["learned+search"]) >= entry["learned"]["quality"]
+        if entry["kind"] == "superquadric":
+            for c, v in zip(CFG.checkpoints, entry["curves"]["learned+search"]):
+                if c >= n:
+                    assert v >= entry["learned"]["quality"], (label, c)
+        assert entry["final"]["learned+search"][0] >= entry["learned"]["quality"]
 
 
 def test_learned_search_is_what_plan_returns(section) -> None:
@@ -60,8 +63,19 @@ def test_learned_search_is_what_plan_returns(section) -> None:
     assert e["kind"] == "superquadric" and e["fit"] is None and e["learned"]["simulations"] == 5
 
 
-def test_a_mesh_is_planned_through_its_fit(section) -> None:
-    _, _, sec = section
+def test_a_mesh_is_planned_as_plan_does_with_the_geometry_prior(section) -> None:
+    _, objects, sec = section
+    e = sec["objects"]["sphere mesh"]
+    assert e["kind"] == "mesh" and e["learned"]["simulations"] == 10 and e["learned"]["transfers"] == []
+    assert e["fit"] is None
+    for s in range(CFG.seeds):
+        assert e["final"]["learned+search"][s] == sqgrasp.plan(objects[1][1], budget=40, seed=s).simulated_quality
+
+
+def test_a_mesh_is_planned_through_its_fit_for_a_given_model() -> None:
+    objects = [("sphere mesh", sqgrasp.MeshObject(sqgrasp.Superquadric(1.0, 1.0).mesh()))]
+    sec = beyond_section(None, config=BeyondConfig(20, (10, 20), 1, 50, False), objects=objects,
+                         model=default_model("sqgrasp.axes.v1"), threads=2)
     e = sec["objects"]["sphere mesh"]
     assert e["kind"] == "mesh" and e["learned"]["simulations"] == 10 and e["learned"]["transfers"] == ["keep", "project"]
     assert abs(e["fit"]["e1"] - 1.0) < 0.2 and abs(e["fit"]["e2"] - 1.0) < 0.2  # the sphere's fit is a sphere

@@ -101,7 +101,14 @@ def test_plan_uses_the_axes_prior_for_unequal_axes_and_fitted_shapes(hand) -> No
     assert [c["predicted_quality"] for c in paper.candidates] == predicted.tolist()  # equal axes: the paper's prior
     data = pytest.importorskip("pybullet_data")
     duck = sqgrasp.load_mesh(os.path.join(data.getDataPath(), "duck.obj"), units="m", scale=0.1)
-    g = sqgrasp.plan(duck, hand, strategy="learned", seed=0)
+    # a cloud's fit is planned on by the axes prior itself; a mesh by it when it is the model given (the
+    # shipped default for meshes is the geometry prior, tests/python/test_geometry_prior.py)
+    cloud = sqgrasp.PointCloud(*duck.sample_surface(1500, seed=2))
+    g = sqgrasp.plan(cloud, hand, strategy="learned", seed=0)
+    _, predicted = learned_candidates(default_model(AXES_LAYOUT), g.prior_shape, 5)
+    assert g.prior_shape.feature_layout is None and g.tester.object is g.prior_shape
+    assert [c["predicted_quality"] for c in g.candidates] == predicted.tolist()
+    g = sqgrasp.plan(duck, hand, strategy="learned", seed=0, model=default_model(AXES_LAYOUT))
     _, predicted = learned_candidates(default_model(AXES_LAYOUT), g.prior_shape, 5)
     assert g.prior_shape.feature_layout is None
     assert [c["predicted_quality"] for c in g.candidates] == predicted.tolist() * 2  # keep, then project

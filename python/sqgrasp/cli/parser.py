@@ -147,8 +147,9 @@ def _add_plan(sub: Any, commands: dict[str, Command]) -> None:
                                     "grasp of any object for a budget of simulations (--mesh FILE or --cloud FILE)")
     p.add_argument("model", nargs="?", default=None,
                    help="model file written by `sqgrasp train` (a pickle: load only files you trust; its header is "
-                        "checked before it is read); with --mesh/--cloud optional (default: the shipped prior, the GP "
-                        "on the paper's data)")
+                        "checked before it is read); with --mesh/--cloud optional (default: the shipped priors: on a mesh "
+                        "the geometry prior on the mesh itself, on a cloud's fit the GP on superquadrics; a MODEL "
+                        "plans on the mesh's fitted superquadric)")
     p.add_argument("--e1", type=float, default=None, help="shape exponent e1, 0 < e1 <= 2 (with MODEL)")
     p.add_argument("--e2", type=float, default=None, help="shape exponent e2, 0 < e2 <= 2 (with MODEL)")
     p.add_argument("--mesh", default=None, help="plan on this object: a mesh file, URDF or SDF (sqgrasp.plan)")

@@ -106,6 +106,7 @@ def cmd_plan_object(args: argparse.Namespace) -> int:
             "roll_deg": round(math.degrees(g.roll), 3),
             "spread_deg": round(math.degrees(g.spread), 3) if "spread" in g.tester.hand.dof_names else None,
             "links_in_contact": list(g.result.links_in_contact), "time_s": round(g.timings["total_s"], 3),
+            "prior": g.candidates[0]["prior"] if g.candidates else None,
             "fit": None if g.fit is None else {"e1": g.fit.shape.e1, "e2": g.fit.shape.e2,
                                                "semi_axes_mm": np.round(g.fit.shape.semi_axes, 2).tolist(),
                                                "residual_mm": g.fit.residual}}
@@ -121,6 +122,8 @@ def cmd_plan_object(args: argparse.Namespace) -> int:
         f = info["fit"]
         print(f"fitted superquadric: e1 {f['e1']:.3f} e2 {f['e2']:.3f} semi-axes {f['semi_axes_mm']} mm "
               f"(residual {f['residual_mm']:.2f} mm)")
+    if info["prior"] == "geometry":
+        print(f"learned prior: the geometry prior on the mesh itself ({len(g.candidates)} seeds, the search screened)")
     pred = "" if g.predicted_quality is None else f", predicted {g.predicted_quality:.4f}"
     print(f"{info['object']}: {g.strategy}, {g.simulations} simulations, {info['time_s']} s: epsilon "
           f"{g.simulated_quality:.4f}{pred} ({g.status}; {', '.join(info['links_in_contact'])})")
