@@ -28,7 +28,8 @@ void expose_hand_frame_features(py::module_& m) {
       "hand_frame_features",
       [](const DoubleArray& cloud, const Eigen::Vector3d& center, double extent, const DoubleArray& points,
          const DoubleArray& normals, const DoubleArray& rolls, const DoubleArray& spreads) {
-        const Eigen::Matrix3Xd c = columns(cloud, "cloud"), p = columns(points, "points"), n = columns(normals, "normals");
+        const Eigen::Matrix3Xd c = columns(cloud, "cloud"), p = columns(points, "points"),
+                               n = columns(normals, "normals");
         const Eigen::VectorXd r = vector(rolls, "rolls"), s = vector(spreads, "spreads");
         py::gil_scoped_release release;
         return hand_frame_features(c, center, extent, p, n, r, s);

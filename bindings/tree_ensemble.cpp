@@ -31,10 +31,10 @@ void expose_tree_ensemble(py::module_& m) {
       .def(py::init([](const Int32Array& feature, const DoubleArray& threshold, const Int32Array& left,
                        const Int32Array& right, const DoubleArray& value, const Int32Array& roots, double baseline,
                        int n_features) {
-             return TreeEnsemble(vector_of<std::int32_t>(feature, "feature"),
-                                 vector_of<double>(threshold, "threshold"), vector_of<std::int32_t>(left, "left"),
-                                 vector_of<std::int32_t>(right, "right"), vector_of<double>(value, "value"),
-                                 vector_of<std::int32_t>(roots, "roots"), baseline, n_features);
+             return TreeEnsemble(vector_of<std::int32_t>(feature, "feature"), vector_of<double>(threshold, "threshold"),
+                                 vector_of<std::int32_t>(left, "left"), vector_of<std::int32_t>(right, "right"),
+                                 vector_of<double>(value, "value"), vector_of<std::int32_t>(roots, "roots"), baseline,
+                                 n_features);
            }),
            py::arg("feature"), py::arg("threshold"), py::arg("left"), py::arg("right"), py::arg("value"),
            py::arg("roots"), py::arg("baseline"), py::arg("n_features"))

@@ -15,7 +15,8 @@ Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor> hand_fram
     const HandFrameGrid& grid) {
   const Eigen::Index n = points.cols(), k = cloud.cols();
   if (normals.cols() != n || rolls.size() != n || spreads.size() != n)
-    throw std::invalid_argument("hand_frame_features: points, normals, rolls and spreads must have one entry per grasp");
+    throw std::invalid_argument(
+        "hand_frame_features: points, normals, rolls and spreads must have one entry per grasp");
   if (k == 0) throw std::invalid_argument("hand_frame_features: the cloud is empty");
   if (grid.nx < 1 || grid.ny < 1 || grid.nz < 1 || !(grid.half_x > 0) || !(grid.half_y > 0) || !(grid.z_hi > grid.z_lo))
     throw std::invalid_argument("hand_frame_features: the grid is empty");

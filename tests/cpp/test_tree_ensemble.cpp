@@ -29,10 +29,10 @@ TreeEnsemble two_trees() {
 TEST(TreeEnsemble, HandWorkedTrees) {
   const TreeEnsemble t = two_trees();
   Rows X(5, 2);
-  X << 0.0, 5.0,  // x0 <= 1: 10
-      1.0, 5.0,   // x0 == threshold goes left: 10
-      2.0, -1.0,  // right, x1 <= 0: 20
-      2.0, 0.5,   // right, x1 > 0: 30
+  X << 0.0, 5.0,                                      // x0 <= 1: 10
+      1.0, 5.0,                                       // x0 == threshold goes left: 10
+      2.0, -1.0,                                      // right, x1 <= 0: 20
+      2.0, 0.5,                                       // right, x1 > 0: 30
       std::numeric_limits<double>::quiet_NaN(), 0.0;  // NaN goes right, then x1 <= 0: 20
   const Eigen::VectorXd p = t.predict(X);
   const double want[] = {10, 10, 20, 30, 20};
@@ -48,11 +48,17 @@ TEST(TreeEnsemble, RandomTreesMatchARecursiveWalk) {
   std::vector<std::int32_t> f, l, r, roots;
   std::vector<double> thr, v;
   // grow each tree breadth-first: a node splits with probability 0.6 until depth 5
-  struct Pending { int node, depth; };
+  struct Pending {
+    int node, depth;
+  };
   for (int t = 0; t < 7; ++t) {
     roots.push_back(static_cast<int>(f.size()));
     std::vector<Pending> queue = {{static_cast<int>(f.size()), 0}};
-    f.push_back(-1); l.push_back(0); r.push_back(0); thr.push_back(0); v.push_back(u(rng));
+    f.push_back(-1);
+    l.push_back(0);
+    r.push_back(0);
+    thr.push_back(0);
+    v.push_back(u(rng));
     for (std::size_t q = 0; q < queue.size(); ++q) {
       const Pending p = queue[q];
       if (p.depth >= 5 || u(rng) < -0.2) continue;
@@ -61,7 +67,11 @@ TEST(TreeEnsemble, RandomTreesMatchARecursiveWalk) {
       for (int side = 0; side < 2; ++side) {
         const int c = static_cast<int>(f.size());
         (side ? r : l)[p.node] = c;
-        f.push_back(-1); l.push_back(0); r.push_back(0); thr.push_back(0); v.push_back(u(rng));
+        f.push_back(-1);
+        l.push_back(0);
+        r.push_back(0);
+        thr.push_back(0);
+        v.push_back(u(rng));
         queue.push_back({c, p.depth + 1});
       }
     }
@@ -88,7 +98,7 @@ TEST(TreeEnsemble, RefusesStructuresAWalkCouldNotFinish) {
   EXPECT_THROW(TreeEnsemble({0, -1, -1, -1}, {0, 0, 0, 0}, {1, 0, 0, 0}, {3, 0, 0, 0}, {0, 1, 2, 3}, {0, 3}, 0, 2),
                std::invalid_argument);
   EXPECT_THROW(TreeEnsemble({2, -1, -1}, {0, 0, 0}, {1, 0, 0}, {2, 0, 0}, {0, 1, 2}, {0}, 0, 2), std::invalid_argument);
-  EXPECT_THROW(TreeEnsemble({-1}, {0}, {0}, {0}, {1}, {1}, 0, 2), std::invalid_argument);            // root past the end
+  EXPECT_THROW(TreeEnsemble({-1}, {0}, {0}, {0}, {1}, {1}, 0, 2), std::invalid_argument);  // root past the end
   EXPECT_THROW(TreeEnsemble({-1, -1}, {0}, {0, 0}, {0, 0}, {1, 2}, {0}, 0, 2), std::invalid_argument);  // lengths
   EXPECT_THROW(TreeEnsemble({-1}, {0}, {0}, {0}, {std::nan("")}, {0}, 0, 2), std::invalid_argument);
   const TreeEnsemble ok = two_trees();
