@@ -1,6 +1,7 @@
 """How good must the learned prior be for the planner's goal (issue 18)? learned+search at 200 simulations,
-seeded with the fitted superquadric's prior, with "oracle" seeds of known quality and (on meshes) with the
-geometry prior as sqgrasp.plan runs it (its seeds drawn per seed, its screen), on bench_plan's objects.
+seeded with the superquadric prior (the GP on the shape, or on a mesh's fitted superquadric), with "oracle"
+seeds of known quality and (on meshes) with the geometry prior as sqgrasp.plan runs it (its seeds drawn
+per seed, its screen), on bench_plan's objects.
 
 bench_plan measures learned+search at 200 simulations at 0.939 of the optimum on the median object, against
 a goal of 0.97. This asks where the shortfall comes from: the search, or the prior that seeds it. For each
@@ -74,7 +75,7 @@ def main(argv: list[str] | None = None) -> int:
         optimum = random_grasps(tester, args.optimum, seed=10**6, threads=args.threads).quality
         pool_run = random_grasps(tester, args.pool, seed=10**6 + 2, threads=args.threads)
         prior, _ = learned_seeds(_prior_for(shape), target, shape, N_SEEDS)
-        arms: dict[str, GraspCandidates | None] = {"fitted prior": prior}
+        arms: dict[str, GraspCandidates | None] = {"superquadric prior": prior}
         arms.update({f"oracle {lo:g}-{hi:g}": oracle_seeds(pool_run, optimum, lo, hi) for lo, hi in bands})
         row: dict = {"object": label, "optimum": optimum, "arms": {}}
         if target is not shape:  # plan's default on a mesh: the geometry prior's seeds (per seed) and screen
