@@ -39,7 +39,6 @@ import time
 import numpy as np
 
 import sqgrasp
-from sqgrasp.geometry_prior import default_geometry_prior
 from sqgrasp.planning import _prior_for, learned_seeds, prepare_object, prior_seeds
 from sqgrasp.search import random_grasps, search_grasps, surface_pool
 
@@ -78,21 +77,21 @@ def _one_object(label: str, obj: object, args: argparse.Namespace, hand: object)
         row["reference"] = {"second": float(ranked[min(1, len(ranked) - 1)] / optimum),
                             "tenth": float(ranked[min(9, len(ranked) - 1)] / optimum),
                             "independent": float(again / optimum)}
+    fseeds = None
     if fit is not None:  # what the transfer loses: the candidates on the fitted superquadric, then on the mesh
-        seeds, _ = learned_seeds(_prior_for(shape), target, shape, 5)
-        q = tester.test_many(seeds.points, seeds.normals, seeds.rolls, seeds.spreads, threads=args.threads).quality
+        fseeds, _ = learned_seeds(_prior_for(shape), target, shape, 5)  # the same for every seed
+        q = tester.test_many(fseeds.points, fseeds.normals, fseeds.rolls, fseeds.spreads, threads=args.threads).quality
         on_sq = sqgrasp.GraspTester(hand, shape)
         k = len(q) // 2
-        q_sq = on_sq.test_many(seeds.points[:k], seeds.normals[:k], seeds.rolls[:k], seeds.spreads[:k]).quality
+        q_sq = on_sq.test_many(fseeds.points[:k], fseeds.normals[:k], fseeds.rolls[:k], fseeds.spreads[:k]).quality
         row["transfer"] = {"on_fit": float(q_sq.max()), "keep": float(q[:k].max()), "project": float(q[k:].max()),
                            "fit_residual_mm": fit.residual, "fit_e": [fit.shape.e1, fit.shape.e2]}
     curves = {s: {b: [] for b in BUDGETS} for s in ("random", "search", "learned+search")}
     learned, fitted = [], []
     for s in range(args.seed_offset, args.seed_offset + args.seeds):
         pool = surface_pool(tester, seed=s)
-        screen = None if plan_shape is not None else default_geometry_prior().screen(tester, pool)
         rnd = random_grasps(tester, max(BUDGETS), seed=s, threads=args.threads, pool=pool)
-        seeds, _ = prior_seeds(None, target, plan_shape, 5, tester=tester, pool=pool, seed=s)
+        seeds, _, screen = prior_seeds(None, target, plan_shape, 5, tester=tester, pool=pool, seed=s)
         q = tester.test_many(seeds.points, seeds.normals, seeds.rolls, seeds.spreads, threads=args.threads).quality
         learned.append(float(q.max()))
         row["learned_simulations"] = len(q)
@@ -101,8 +100,7 @@ def _one_object(label: str, obj: object, args: argparse.Namespace, hand: object)
             curves["search"][b].append(search_grasps(tester, b, s, threads=args.threads, pool=pool).quality)
             curves["learned+search"][b].append(
                 search_grasps(tester, b, s, seeds[:b], threads=args.threads, pool=pool, screen=screen).quality)
-        if fit is not None:  # the fitted superquadric's prior as plan ran it before the geometry prior, at 200
-            fseeds, _ = learned_seeds(_prior_for(shape), target, shape, 5)
+        if fseeds is not None:  # the fitted superquadric's prior as plan ran it before the geometry prior, at 200
             fitted.append(search_grasps(tester, 200, s, fseeds, threads=args.threads, pool=pool).quality)
     row["learned"] = float(np.median(learned))
     if fitted:

@@ -26,7 +26,6 @@ import numpy as np
 
 import sqgrasp
 from bench_plan import _objects
-from sqgrasp.geometry_prior import default_geometry_prior
 from sqgrasp.planning import _prior_for, learned_seeds, prepare_object, prior_seeds
 from sqgrasp.search import GraspCandidates, SearchResult, random_grasps, search_grasps, surface_pool
 
@@ -82,9 +81,8 @@ def main(argv: list[str] | None = None) -> int:
             runs = []
             for s in range(args.seeds):
                 pool = surface_pool(tester, seed=s)
-                seeds, _ = prior_seeds(None, target, None, N_SEEDS, tester=tester, pool=pool, seed=s)
-                runs.append(search_grasps(tester, BUDGET, s, seeds, threads=args.threads, pool=pool,
-                                          screen=default_geometry_prior().screen(tester, pool)))
+                seeds, _, screen = prior_seeds(None, target, None, N_SEEDS, tester=tester, pool=pool, seed=s)
+                runs.append(search_grasps(tester, BUDGET, s, seeds, threads=args.threads, pool=pool, screen=screen))
             row["arms"]["geometry prior"] = {"best_seed": float(np.median([r.best_seed_quality for r in runs])) / optimum,
                                              "found": float(np.median([r.quality for r in runs])) / optimum,
                                              "seeds": 2 * N_SEEDS}

@@ -517,26 +517,23 @@ def learned_seeds(model: Any, target: Any, shape: Any, k: int = 5, budget: int =
 
 
 def prior_seeds(model: Any, target: Any, shape: Any, k: int = 5, budget: int = 10_000_000, *, tester: Any = None,
-                pool: SurfacePool | None = None, seed: int = 0) -> tuple[GraspCandidates, list[dict[str, Any]]]:
-    """The learned grasps plan seeds its search with, at most `budget`, and one row per grasp
-    (predicted_quality, transfer, prior): with no superquadric to plan on (`shape` None: a mesh with the
-    shipped priors) the geometry prior's best 2 * `k` of the mesh itself (sqgrasp.geometry_prior; `tester`
-    and its surface `pool` needed); else learned_seeds of `model` (None: the shipped prior for `shape`)."""
+                pool: SurfacePool | None = None, seed: int = 0) -> tuple[GraspCandidates, list[dict[str, Any]], Any]:
+    """What the learned prior gives plan's search: the grasps it seeds it with (at most `budget`), one row
+    per grasp (predicted_quality, transfer, prior) and the search's screen (None: unscreened). With no
+    superquadric to plan on (`shape` None: a mesh with the shipped priors) the geometry prior's best 2 * `k`
+    of the mesh itself and its screen (sqgrasp.geometry_prior; `tester` and its surface `pool` needed);
+    else learned_seeds of `model` (None: the shipped prior for `shape`), unscreened."""
     if shape is not None:
         seeds, rows = learned_seeds(_prior_for(shape) if model is None else model, target, shape, k, budget)
-        return seeds, [{**row, "prior": "superquadric"} for row in rows]
+        return seeds, [{**row, "prior": "superquadric"} for row in rows], None
     from .geometry_prior import default_geometry_prior, geometry_candidates
 
     if tester is None or pool is None:
         raise ValueError("the geometry prior needs the tester and its surface pool (tester=, pool=)")
-    seeds, predicted = geometry_candidates(default_geometry_prior(), tester, pool, min(2 * k, budget), seed=seed)
-    return seeds, [{"predicted_quality": float(p), "transfer": None, "prior": "geometry"} for p in predicted]
-
-
-def _geometry_screen(tester: Any, pool: SurfacePool) -> Any:
-    from .geometry_prior import default_geometry_prior
-
-    return default_geometry_prior().screen(tester, pool)
+    prior = default_geometry_prior()
+    seeds, predicted = geometry_candidates(prior, tester, pool, min(2 * k, budget), seed=seed)
+    rows = [{"predicted_quality": float(p), "transfer": None, "prior": "geometry"} for p in predicted]
+    return seeds, rows, prior.screen(tester, pool)
 
 
 def plan(object: Any, hand: Any = None, *, strategy: str = "learned+search", budget: int = 200, seed: int = 0,
@@ -573,16 +570,15 @@ def plan(object: Any, hand: Any = None, *, strategy: str = "learned+search", bud
     pool = surface_pool(tester, seed=seed) if strategy != "learned" or shape is None else None
     t1 = time.perf_counter()
     rows: list[dict[str, Any]] = []
-    seeds = None
+    seeds = screen = None
     if learned:
-        seeds, rows = prior_seeds(model, target, shape, k, budget, tester=tester, pool=pool, seed=seed)
+        seeds, rows, screen = prior_seeds(model, target, shape, k, budget, tester=tester, pool=pool, seed=seed)
     t2 = time.perf_counter()
     if strategy == "random":
         found = random_grasps(tester, budget, seed, threads=threads, pool=pool)
     elif strategy == "learned":
         found = search_grasps(tester, len(seeds), seed, seeds, threads=threads, pool=_seeds_only(seeds))
     else:  # the geometry prior, when it chose the seeds, also screens the search's generations
-        screen = _geometry_screen(tester, pool) if learned and shape is None else None
         found = search_grasps(tester, budget, seed, seeds, threads=threads, pool=pool, screen=screen)
     t3 = time.perf_counter()
     for i, row in enumerate(rows):

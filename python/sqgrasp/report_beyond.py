@@ -108,7 +108,7 @@ def beyond_section(root: str | os.PathLike[str] | None = None, *, config: Beyond
     `beyond_curves.png`. `hand` defaults to barrett_hand(), `model` to the shipped prior, `threads` to
     every core (the results are the same for any thread count)."""
     from .hand import barrett_hand
-    from .geometry_prior import GEOMETRY_PRIOR_PATH, default_geometry_prior
+    from .geometry_prior import GEOMETRY_PRIOR_PATH
     from .planning import DEFAULT_MODEL_PATH, prepare_object, prior_seeds
     from .search import random_grasps, search_grasps, surface_pool
     from .tester import GraspTester
@@ -135,8 +135,8 @@ def beyond_section(root: str | os.PathLike[str] | None = None, *, config: Beyond
         first, rows, n_learned = None, [], 0
         for s in range(cfg.seeds):
             pool = surface_pool(tester, seed=s)
-            seeds, seed_rows = prior_seeds(model, target, shape, 5, cfg.budget, tester=tester, pool=pool, seed=s)
-            screen = default_geometry_prior().screen(tester, pool) if shape is None else None
+            seeds, seed_rows, screen = prior_seeds(model, target, shape, 5, cfg.budget, tester=tester, pool=pool,
+                                                   seed=s)
             runs = {"random": random_grasps(tester, cfg.budget, s, threads=threads, pool=pool),
                     "search": search_grasps(tester, cfg.budget, s, threads=threads, pool=pool),
                     "learned+search": search_grasps(tester, cfg.budget, s, seeds, threads=threads, pool=pool,
